@@ -1,0 +1,315 @@
+//! The TD actor-critic for a population: the neutral learner (eq. 9) for agents with β = 0
+//! and the exponential learner (eq. 19) for the others, in one tensor program.
+//!
+//! After every environment step, for each agent k (shapes `[P, 1, ·]`, one transition each):
+//!
+//! ```text
+//! critic terms      neutral_td (β_k = 0) or exponential_td (β_k ≠ 0), see those modules
+//! actor loss        −A_k · log π_k(a|s)
+//! loss              Σ_k w_k · (critic loss_k + actor loss_k)      w_k = γ^t or 1 (variant)
+//! ```
+//!
+//! then one backward pass on the summed loss and one element-wise Adam step for the actors
+//! and one for the critics, each agent with its own learning rates. Agents are independent:
+//! the gradient of the sum restricted to agent k's parameters is agent k's own gradient.
+
+use crate::adam::{PopulationAdam, PopulationAdamConfig, param_shapes};
+use crate::authors::{CriticSpace, Variant, linear_exponential_td};
+use crate::exponential_td::{CriticLoss, exponential_td};
+use crate::neutral_td::neutral_td;
+use crate::population::{Actor, Critic, MlpConfig};
+use crate::seeding::Stream;
+use crate::{AgentSpec, TdTerms};
+use burn::config::Config;
+use burn::tensor::backend::AutodiffBackend;
+use burn::tensor::{Bool, Int, Tensor, TensorData};
+
+/// Everything that defines a TD actor-critic learner except the agents.
+#[derive(Config, Debug, PartialEq)]
+pub struct ActorCriticConfig {
+    /// The actor's network. Default: one hidden layer of 64 units.
+    #[config(default = "MlpConfig::new()")]
+    pub actor: MlpConfig,
+    /// The critic's network. Default: one hidden layer of 64 units.
+    #[config(default = "MlpConfig::new()")]
+    pub critic: MlpConfig,
+    /// Discount factor γ. Default 0.99 (the paper).
+    #[config(default = 0.99)]
+    pub gamma: f64,
+    /// Factor applied to rewards before learning (never to reported returns). Default 1.
+    #[config(default = 1.0)]
+    pub reward_scale: f64,
+    /// Loss form of the exponential critic. Default [`CriticLoss::Paper`].
+    #[config(default = "CriticLoss::Paper")]
+    pub critic_loss: CriticLoss,
+    /// Departures from the mathematics (the published code's behaviour). Default: none.
+    #[config(default = "Variant::default()")]
+    pub variant: Variant,
+    /// Adam's hyper-parameters. Default PyTorch's.
+    #[config(default = "PopulationAdamConfig::new()")]
+    pub adam: PopulationAdamConfig,
+}
+
+impl ActorCriticConfig {
+    /// A learner for `agents` on an environment with `obs_size` observations and
+    /// `num_actions` actions; `negative_rewards` tells the `authors` sign rule about the
+    /// environment (true for Acrobot).
+    pub fn init<B: AutodiffBackend>(
+        &self,
+        agents: &[AgentSpec],
+        obs_size: usize,
+        num_actions: usize,
+        negative_rewards: bool,
+        device: &B::Device,
+    ) -> ActorCritic<B> {
+        let seeds: Vec<u64> = agents.iter().map(|a| a.seed).collect();
+        let actor = Actor {
+            net: self
+                .actor
+                .init(obs_size, num_actions, &seeds, Stream::ActorInit, device),
+        };
+        let critic = Critic {
+            net: self
+                .critic
+                .init(obs_size, 1, &seeds, Stream::CriticInit, device),
+        };
+        let lr_a: Vec<f64> = agents.iter().map(|a| a.lr_actor).collect();
+        let lr_c: Vec<f64> = agents.iter().map(|a| a.lr_critic).collect();
+        let p = agents.len();
+        let column = |v: Vec<f32>| Tensor::from_data(TensorData::new(v, [p, 1, 1]), device);
+        let beta = column(agents.iter().map(|a| a.beta as f32).collect());
+        let actor_scale = column(
+            agents
+                .iter()
+                .map(|a| self.variant.sign.actor_scale(a.beta, negative_rewards) as f32)
+                .collect(),
+        );
+        let neutral: Vec<bool> = agents.iter().map(|a| a.beta == 0.0).collect();
+        ActorCritic {
+            actor_opt: self
+                .adam
+                .init(&lr_a, &param_shapes(&actor.net), &device.clone()),
+            critic_opt: self
+                .adam
+                .init(&lr_c, &param_shapes(&critic.net), &device.clone()),
+            actor,
+            critic,
+            config: self.clone(),
+            agents: agents.to_vec(),
+            beta,
+            actor_scale,
+            any_neutral: neutral.iter().any(|&n| n),
+            any_exponential: neutral.iter().any(|&n| !n),
+            neutral: Tensor::from_data(TensorData::new(neutral, [p, 1, 1]), device),
+            device: device.clone(),
+        }
+    }
+}
+
+/// One transition per agent, as tensors `[P, 1, ·]`.
+#[derive(Debug, Clone)]
+pub struct TdBatch<B: AutodiffBackend> {
+    /// log π(·|s) from the forward pass that chose the actions (with its graph), `[P, 1, A]`.
+    pub log_probs: Tensor<B, 3>,
+    /// The actions taken, `[P, 1, 1]`.
+    pub actions: Tensor<B, 3, Int>,
+    /// s, `[P, 1, obs]`.
+    pub obs: Tensor<B, 3>,
+    /// s', `[P, 1, obs]` (the last observation of the episode when it ended).
+    pub next_obs: Tensor<B, 3>,
+    /// Rewards, already multiplied by the reward scale, `[P, 1, 1]`.
+    pub reward: Tensor<B, 3>,
+    /// True where s' is terminal (not merely truncated), `[P, 1, 1]`.
+    pub terminated: Tensor<B, 3, Bool>,
+    /// Loss weights w_k (γ^t under the `authors` weighting, else 1), `[P, 1, 1]`.
+    pub weight: Tensor<B, 3>,
+}
+
+/// Per-agent numbers from one update, on the CPU.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UpdateStats {
+    /// The agent's critic loss.
+    pub critic_loss: f32,
+    /// The agent's actor loss.
+    pub actor_loss: f32,
+    /// The certainty-equivalent value of s in (scaled) reward units: V(s) for β = 0,
+    /// (1/β)·u(s) otherwise.
+    pub certainty_equivalent: f32,
+}
+
+/// A population of TD actor-critic agents: modules, optimizers and per-agent settings.
+#[derive(Debug)]
+pub struct ActorCritic<B: AutodiffBackend> {
+    /// The actors of all agents.
+    pub actor: Actor<B>,
+    /// The critics of all agents.
+    pub critic: Critic<B>,
+    /// Adam for the actors.
+    pub actor_opt: PopulationAdam<B::InnerBackend>,
+    /// Adam for the critics.
+    pub critic_opt: PopulationAdam<B::InnerBackend>,
+    config: ActorCriticConfig,
+    agents: Vec<AgentSpec>,
+    beta: Tensor<B, 3>,
+    actor_scale: Tensor<B, 3>,
+    neutral: Tensor<B, 3, Bool>,
+    any_neutral: bool,
+    any_exponential: bool,
+    device: B::Device,
+}
+
+impl<B: AutodiffBackend> ActorCritic<B> {
+    /// The learner's configuration.
+    pub fn config(&self) -> &ActorCriticConfig {
+        &self.config
+    }
+
+    /// The agents.
+    pub fn agents(&self) -> &[AgentSpec] {
+        &self.agents
+    }
+
+    /// The device the modules live on.
+    pub fn device(&self) -> &B::Device {
+        &self.device
+    }
+
+    /// The critic terms of every agent for a batch (`[P, N, 1]` each): the neutral ones where
+    /// β = 0, the exponential ones elsewhere.
+    pub fn td_terms(
+        &self,
+        value: Tensor<B, 3>,
+        next_value: Tensor<B, 3>,
+        reward: Tensor<B, 3>,
+        terminated: Tensor<B, 3, Bool>,
+    ) -> TdTerms<B> {
+        let gamma = self.config.gamma;
+        let variant = self.config.variant;
+        let neutral_terms = self.any_neutral.then(|| {
+            neutral_td(
+                value.clone(),
+                next_value.clone(),
+                reward.clone(),
+                terminated.clone(),
+                gamma,
+            )
+        });
+        if !self.any_exponential {
+            return neutral_terms.expect("a population has at least one agent");
+        }
+        let shape = value.dims();
+        let neutral = self.neutral.clone().expand(shape);
+        // Neutral agents' values are not log-values: keep them out of the exponentials, so no
+        // overflow reaches the (masked) exponential branch, forward or backward.
+        let (value_x, next_x) = if self.any_neutral {
+            let fill = match variant.critic_space {
+                CriticSpace::Log => 0.0,
+                CriticSpace::Linear => 1.0,
+            };
+            (
+                value.mask_fill(neutral.clone(), fill),
+                next_value.mask_fill(neutral.clone(), fill),
+            )
+        } else {
+            (value, next_value)
+        };
+        // β and the actor scale of neutral agents are 0; give the exponential branch 1 there.
+        let beta = self.beta.clone().mask_fill(self.neutral.clone(), 1.0);
+        let exp_terms = match variant.critic_space {
+            CriticSpace::Log => exponential_td(
+                value_x,
+                next_x,
+                reward,
+                terminated,
+                beta,
+                self.actor_scale.clone(),
+                gamma,
+                variant.terminal.log(),
+                self.config.critic_loss,
+            ),
+            CriticSpace::Linear => linear_exponential_td(
+                value_x,
+                next_x,
+                reward,
+                terminated,
+                beta,
+                self.actor_scale.clone(),
+                gamma,
+                variant.terminal.linear(),
+            ),
+        };
+        match neutral_terms {
+            None => exp_terms,
+            Some(n) => TdTerms {
+                critic_loss: exp_terms
+                    .critic_loss
+                    .mask_where(neutral.clone(), n.critic_loss),
+                advantage: exp_terms.advantage.mask_where(neutral.clone(), n.advantage),
+                certainty_equivalent: exp_terms
+                    .certainty_equivalent
+                    .mask_where(neutral, n.certainty_equivalent),
+            },
+        }
+    }
+
+    /// Per-agent losses `[P, N, 1]` (critic, actor) for a batch of transitions.
+    pub fn losses(
+        &self,
+        log_probs: Tensor<B, 3>,
+        actions: Tensor<B, 3, Int>,
+        value: Tensor<B, 3>,
+        next_value: Tensor<B, 3>,
+        reward: Tensor<B, 3>,
+        terminated: Tensor<B, 3, Bool>,
+    ) -> (Tensor<B, 3>, Tensor<B, 3>, Tensor<B, 3>) {
+        let terms = self.td_terms(value, next_value, reward, terminated);
+        // actor loss = −A · log π(a|s)
+        let log_pi_a = log_probs.gather(2, actions);
+        let actor_loss = (terms.advantage * log_pi_a).neg();
+        (terms.critic_loss, actor_loss, terms.certainty_equivalent)
+    }
+
+    /// One update of every active agent on one transition each; returns each agent's numbers.
+    pub fn update(&mut self, batch: TdBatch<B>, active: &[bool]) -> Vec<UpdateStats> {
+        let p = self.agents.len();
+        // V(s) and V(s') in one critic pass: [P, 2, obs] → [P, 2, 1].
+        let values = self
+            .critic
+            .forward(Tensor::cat(vec![batch.obs, batch.next_obs], 1));
+        let value = values.clone().narrow(1, 0, 1);
+        let next_value = values.narrow(1, 1, 1);
+        let (critic_loss, actor_loss, ce) = self.losses(
+            batch.log_probs,
+            batch.actions,
+            value,
+            next_value,
+            batch.reward,
+            batch.terminated,
+        );
+        // loss = Σ_k w_k (critic_k + actor_k), frozen agents contributing nothing.
+        let frozen: Vec<bool> = active.iter().map(|a| !a).collect();
+        let frozen =
+            Tensor::<B, 3, Bool>::from_data(TensorData::new(frozen, [p, 1, 1]), &self.device);
+        let per_agent =
+            ((critic_loss.clone() + actor_loss.clone()) * batch.weight).mask_fill(frozen, 0.0);
+        let loss = per_agent.sum();
+        // backward: gradients of every agent's parameters at once.
+        let grads = loss.backward();
+        // optimizer steps: element-wise Adam, each agent with its own rates.
+        self.actor_opt.step(&mut self.actor.net, &grads, active);
+        self.critic_opt.step(&mut self.critic.net, &grads, active);
+
+        let stats = Tensor::cat(vec![critic_loss.inner(), actor_loss.inner(), ce.inner()], 2)
+            .into_data()
+            .iter::<f32>()
+            .collect::<Vec<_>>();
+        stats
+            .chunks_exact(3)
+            .map(|c| UpdateStats {
+                critic_loss: c[0],
+                actor_loss: c[1],
+                certainty_equivalent: c[2],
+            })
+            .collect()
+    }
+}

@@ -1,0 +1,85 @@
+//! Which environment a run uses, with all its constants: serialisable into `config.json`.
+
+use rs_envs::{Acrobot, AcrobotConfig, CartPole, CartPoleConfig, Env, EnvError};
+use serde::{Deserialize, Serialize};
+
+/// An environment and its configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "name", rename_all = "kebab-case")]
+pub enum EnvSpec {
+    /// Cart-Pole.
+    Cartpole(CartPoleConfig),
+    /// Acrobot.
+    Acrobot(AcrobotConfig),
+}
+
+impl EnvSpec {
+    /// The paper's Cart-Pole: Gymnasium's constants, episodes capped at 200 steps.
+    pub fn paper_cartpole() -> Self {
+        EnvSpec::Cartpole(CartPoleConfig::v0())
+    }
+
+    /// The paper's Acrobot: Gymnasium's constants, episodes capped at 200 steps.
+    pub fn paper_acrobot() -> Self {
+        EnvSpec::Acrobot(AcrobotConfig {
+            max_episode_steps: Some(200),
+            ..AcrobotConfig::default()
+        })
+    }
+
+    /// Short name (`cartpole`, `acrobot`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            EnvSpec::Cartpole(_) => "cartpole",
+            EnvSpec::Acrobot(_) => "acrobot",
+        }
+    }
+
+    /// A fresh environment.
+    pub fn make(&self) -> Box<dyn Env + Send> {
+        match self {
+            EnvSpec::Cartpole(c) => Box::new(CartPole::new(c.clone())),
+            EnvSpec::Acrobot(c) => Box::new(Acrobot::new(c.clone())),
+        }
+    }
+
+    /// Observation size.
+    pub fn observation_size(&self) -> usize {
+        match self {
+            EnvSpec::Cartpole(_) => 4,
+            EnvSpec::Acrobot(_) => 6,
+        }
+    }
+
+    /// Number of actions.
+    pub fn num_actions(&self) -> usize {
+        match self {
+            EnvSpec::Cartpole(_) => 2,
+            EnvSpec::Acrobot(_) => 3,
+        }
+    }
+
+    /// True when every reward is ≤ 0 (Acrobot's -1 per step); the `authors` sign rule uses it.
+    pub fn negative_rewards(&self) -> bool {
+        match self {
+            EnvSpec::Cartpole(c) => c.sutton_barto_reward,
+            EnvSpec::Acrobot(_) => true,
+        }
+    }
+
+    /// Set a constant by name.
+    pub fn set_param(&mut self, name: &str, value: f64) -> Result<(), EnvError> {
+        match self {
+            EnvSpec::Cartpole(c) => c.set_param(name, value),
+            EnvSpec::Acrobot(c) => c.set_param(name, value),
+        }
+    }
+
+    /// The episode time limit.
+    pub fn max_episode_steps(&self) -> Option<u32> {
+        match self {
+            EnvSpec::Cartpole(c) => c.max_episode_steps,
+            EnvSpec::Acrobot(c) => c.max_episode_steps,
+        }
+    }
+}

@@ -1,0 +1,57 @@
+//! Evaluation rollouts: the learned stochastic policies of a population played for a number
+//! of test episodes, through the actor's inner (non-autodiff) module, so no graph is built.
+
+use crate::env_spec::EnvSpec;
+use crate::population::Actor;
+use crate::seeding::{Stream, sample_categorical, stream};
+use burn::tensor::backend::Backend;
+use burn::tensor::{Tensor, TensorData};
+use rs_envs::EnvError;
+
+/// Play `episodes` test episodes for each agent of `actor` (a `valid()` module), agent k's
+/// environment seeded with `seed + k`... no: with `seed` for every agent, so that all agents
+/// face the same sequence of start states, and agent k's actions drawn from a stream of its
+/// own seed `agent_seeds[k]` mixed with `seed`. Returns the undiscounted returns, per agent.
+pub fn evaluate<B: Backend>(
+    actor: &Actor<B>,
+    env: &EnvSpec,
+    agent_seeds: &[u64],
+    episodes: usize,
+    seed: u64,
+) -> Result<Vec<Vec<f64>>, EnvError> {
+    let p = agent_seeds.len();
+    let d = env.observation_size();
+    let n_act = env.num_actions();
+    let device = actor.net.layers[0].weight.device();
+    let mut envs: Vec<_> = (0..p).map(|_| env.make()).collect();
+    let mut rngs: Vec<_> = agent_seeds
+        .iter()
+        .map(|&s| stream(s ^ seed.rotate_left(32), Stream::Evaluation))
+        .collect();
+    let mut obs = Vec::with_capacity(p * d);
+    for e in envs.iter_mut() {
+        obs.extend_from_slice(&e.reset(Some(seed)));
+    }
+    let mut returns = vec![Vec::with_capacity(episodes); p];
+    let mut current = vec![0.0f64; p];
+    while returns.iter().any(|r| r.len() < episodes) {
+        let x = Tensor::<B, 3>::from_data(TensorData::new(obs.clone(), [p, 1, d]), &device);
+        let probs: Vec<f32> = actor.log_probs(x).exp().into_data().iter::<f32>().collect();
+        for k in 0..p {
+            if returns[k].len() >= episodes {
+                continue;
+            }
+            let a = sample_categorical(&probs[k * n_act..(k + 1) * n_act], &mut rngs[k]);
+            let step = envs[k].step(a)?;
+            current[k] += step.reward;
+            if step.terminated || step.truncated {
+                returns[k].push(current[k]);
+                current[k] = 0.0;
+                obs[k * d..(k + 1) * d].copy_from_slice(&envs[k].reset(None));
+            } else {
+                obs[k * d..(k + 1) * d].copy_from_slice(&step.observation);
+            }
+        }
+    }
+    Ok(returns)
+}

@@ -1,0 +1,91 @@
+//! Exponential TD actor-critic (paper eq. 19) with a log-space critic.
+//!
+//! The risk-sensitive value V̄(s) = E[exp(β Σ_i γ^i r_i) | s] > 0, with V̄(terminal) = 1,
+//! satisfies the multiplicative Bellman equation V̄(s) = E[e^{βr} · V̄(s')^γ]. The critic
+//! outputs u_w(s) ≈ ln V̄(s), so the target lives in log space:
+//!
+//! ```text
+//! u' = 0 if terminated else sg(u_w(s'))        ln V̄(terminal) = ln 1 = 0
+//! τ  = β·r + γ·u'                              ln R^β
+//! critic loss J_r = (e^τ − e^{u_w(s)})²        the paper's J_r; Burn's autodiff gives ∇_w J_r
+//! advantage   A   = sg(β · (e^τ − e^{u_w(s)})) β, not the paper's |β|
+//! actor loss      = −A · log π_θ(a|s)
+//! ```
+//!
+//! The difference e^τ − e^u is formed as e^u·(e^{τ−u} − 1), in log space. In f32 this
+//! [`CriticLoss::Paper`] form holds for |u| ≲ 40 (e^{2u} overflows near 44). For larger
+//! |β|·|R| the [`CriticLoss::Relative`] form divides by the detached scale sg(e^{2u}):
+//!
+//! ```text
+//! critic loss = (e^{τ − sg(u)} − e^{u − sg(u)})²     same fixed point E[e^{τ−u}] = 1
+//! advantage   = sg(β · (e^{τ−u} − 1))                every exponent O(δ)
+//! ```
+//!
+//! (1/β)·u_w(s) is the certainty-equivalent value in reward units (the entropic risk measure);
+//! it tends to the neutral V(s) as β → 0. With u_w = β·V_w the advantage is
+//! β(e^τ − e^u) ≈ β²·δ, so the actor's update direction tends to the neutral one.
+
+use crate::TdTerms;
+use burn::tensor::backend::Backend;
+use burn::tensor::{Bool, Tensor};
+use serde::{Deserialize, Serialize};
+
+/// Which form of the exponential critic's loss to differentiate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CriticLoss {
+    /// The paper's J_r = (e^τ − e^u)², with the difference formed in log space. Default.
+    #[default]
+    Paper,
+    /// J_r divided by the detached scale e^{2u}: the same fixed point, every exponent O(δ);
+    /// for large |β|·|R|.
+    Relative,
+}
+
+/// The exponential TD terms for a batch of transitions, every tensor `[P, N, 1]`.
+///
+/// `log_value` is u_w(s) (with gradient), `next_log_value` u_w(s') (detached here), `reward`
+/// the (scaled) reward, `beta` each agent's β (broadcast `[P, 1, 1]`), `actor_scale` the factor
+/// of the advantage (β by default; see [`crate::authors`] for the published code's rule), and
+/// `terminal_log_value` the u' used on termination (0 = ln 1 by default).
+#[allow(clippy::too_many_arguments)]
+pub fn exponential_td<B: Backend>(
+    log_value: Tensor<B, 3>,
+    next_log_value: Tensor<B, 3>,
+    reward: Tensor<B, 3>,
+    terminated: Tensor<B, 3, Bool>,
+    beta: Tensor<B, 3>,
+    actor_scale: Tensor<B, 3>,
+    gamma: f64,
+    terminal_log_value: f64,
+    form: CriticLoss,
+) -> TdTerms<B> {
+    // u' = ln V̄(terminal) on termination, sg(u(s')) otherwise (truncation bootstraps).
+    let next_log_value = next_log_value
+        .detach()
+        .mask_fill(terminated, terminal_log_value);
+    // τ = βr + γu'
+    let tau = beta.clone() * reward + next_log_value.mul_scalar(gamma);
+    let certainty_equivalent = log_value.clone().detach() / beta;
+    match form {
+        CriticLoss::Paper => {
+            // e^τ − e^u = e^u · (e^{τ−u} − 1)
+            let diff = log_value.clone().exp() * ((tau - log_value).exp() - 1.0);
+            TdTerms {
+                critic_loss: diff.clone().square(),
+                advantage: (actor_scale * diff).detach(),
+                certainty_equivalent,
+            }
+        }
+        CriticLoss::Relative => {
+            let u0 = log_value.clone().detach();
+            let ratio = (tau - u0.clone()).exp();
+            let critic_loss = (ratio.clone() - (log_value - u0).exp()).square();
+            TdTerms {
+                critic_loss,
+                advantage: (actor_scale * (ratio - 1.0)).detach(),
+                certainty_equivalent,
+            }
+        }
+    }
+}

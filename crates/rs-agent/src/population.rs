@@ -1,0 +1,183 @@
+//! Networks with a leading population dimension: P independent MLPs evaluated as one batched
+//! matmul per layer.
+//!
+//! A layer holds weights `[P, in, out]` and biases `[P, 1, out]`; the input is `[P, N, in]`
+//! (N states per agent) and the output `[P, N, out]`. Agent k only ever touches slice k, so the
+//! agents are independent: the gradient of a loss summed over agents, restricted to slice k, is
+//! the gradient of agent k's own loss.
+
+use crate::seeding::{Stream, stream};
+use burn::config::Config;
+use burn::module::{Module, Param};
+use burn::tensor::activation::{log_softmax, relu};
+use burn::tensor::backend::Backend;
+use burn::tensor::{Tensor, TensorData};
+
+/// Shape of one network (actor or critic): hidden layers with ReLU between them.
+#[derive(Config, Debug, PartialEq)]
+pub struct MlpConfig {
+    /// Sizes of the hidden layers. Default: one layer of 64 units (the paper's Acrobot
+    /// network; Cart-Pole uses 16).
+    #[config(default = "vec![64]")]
+    pub hidden: Vec<usize>,
+}
+
+impl MlpConfig {
+    /// Layer widths from input to output.
+    fn widths(&self, input: usize, output: usize) -> Vec<usize> {
+        let mut w = Vec::with_capacity(self.hidden.len() + 2);
+        w.push(input);
+        w.extend_from_slice(&self.hidden);
+        w.push(output);
+        w
+    }
+
+    /// A population of MLPs `input → hidden… → output`, agent k initialised from `seeds[k]`.
+    ///
+    /// Each agent's layers are drawn as Burn's `Linear` default (Kaiming-uniform with gain
+    /// 1/√3, i.e. weights and biases uniform in ±1/√fan_in, PyTorch's default), from the agent's
+    /// own stream, so an agent's initial weights do not depend on P or on the backend.
+    pub fn init<B: Backend>(
+        &self,
+        input: usize,
+        output: usize,
+        seeds: &[u64],
+        purpose: Stream,
+        device: &B::Device,
+    ) -> PopulationMlp<B> {
+        let widths = self.widths(input, output);
+        let mut rngs: Vec<_> = seeds.iter().map(|&s| stream(s, purpose)).collect();
+        let p = seeds.len();
+        let layers = widths
+            .windows(2)
+            .map(|w| {
+                let (fan_in, fan_out) = (w[0], w[1]);
+                let bound = 3.0f64.sqrt() * (1.0 / 3.0f64.sqrt()) * (1.0 / (fan_in as f64).sqrt());
+                let mut weight = Vec::with_capacity(p * fan_in * fan_out);
+                let mut bias = Vec::with_capacity(p * fan_out);
+                for rng in rngs.iter_mut() {
+                    weight.extend((0..fan_in * fan_out).map(|_| rng.uniform(-bound, bound) as f32));
+                    bias.extend((0..fan_out).map(|_| rng.uniform(-bound, bound) as f32));
+                }
+                PopulationLinear {
+                    weight: Param::from_tensor(Tensor::from_data(
+                        TensorData::new(weight, [p, fan_in, fan_out]),
+                        device,
+                    )),
+                    bias: Param::from_tensor(Tensor::from_data(
+                        TensorData::new(bias, [p, 1, fan_out]),
+                        device,
+                    )),
+                }
+            })
+            .collect();
+        PopulationMlp { layers }
+    }
+}
+
+/// One affine layer for P agents: `y = x · W + b`.
+#[derive(Module, Debug)]
+pub struct PopulationLinear<B: Backend> {
+    /// Weights, `[P, in, out]`.
+    pub weight: Param<Tensor<B, 3>>,
+    /// Biases, `[P, 1, out]`.
+    pub bias: Param<Tensor<B, 3>>,
+}
+
+impl<B: Backend> PopulationLinear<B> {
+    /// `[P, N, in] → [P, N, out]`.
+    pub fn forward(&self, x: Tensor<B, 3>) -> Tensor<B, 3> {
+        x.matmul(self.weight.val()) + self.bias.val()
+    }
+}
+
+/// P independent MLPs with ReLU between layers and a linear output.
+#[derive(Module, Debug)]
+pub struct PopulationMlp<B: Backend> {
+    /// The layers, input first.
+    pub layers: Vec<PopulationLinear<B>>,
+}
+
+impl<B: Backend> PopulationMlp<B> {
+    /// `[P, N, in] → [P, N, out]`.
+    pub fn forward(&self, mut x: Tensor<B, 3>) -> Tensor<B, 3> {
+        let last = self.layers.len() - 1;
+        for (i, layer) in self.layers.iter().enumerate() {
+            x = layer.forward(x);
+            if i < last {
+                x = relu(x);
+            }
+        }
+        x
+    }
+
+    /// Population size P.
+    pub fn population(&self) -> usize {
+        self.layers[0].weight.dims()[0]
+    }
+
+    /// Every parameter, in a fixed order (layer by layer, weight then bias).
+    pub fn params(&self) -> Vec<&Param<Tensor<B, 3>>> {
+        self.layers
+            .iter()
+            .flat_map(|l| [&l.weight, &l.bias])
+            .collect()
+    }
+
+    /// Every parameter, mutably, in the order of [`Self::params`].
+    pub fn params_mut(&mut self) -> Vec<&mut Param<Tensor<B, 3>>> {
+        self.layers
+            .iter_mut()
+            .flat_map(|l| [&mut l.weight, &mut l.bias])
+            .collect()
+    }
+
+    /// Agent k's parameters flattened (in the order of [`Self::params`]), for tests and
+    /// inspection.
+    pub fn agent_parameters(&self, k: usize) -> Vec<f32> {
+        self.params()
+            .into_iter()
+            .flat_map(|p| {
+                let t = p.val();
+                let [_, a, b] = t.dims();
+                t.narrow(0, k, 1)
+                    .into_data()
+                    .iter::<f32>()
+                    .take(a * b)
+                    .collect::<Vec<_>>()
+            })
+            .collect()
+    }
+}
+
+/// The policy π_θ(a|s) of P agents: an MLP whose outputs are the logits of a categorical
+/// distribution over the environment's actions.
+#[derive(Module, Debug)]
+pub struct Actor<B: Backend> {
+    /// Logits network, `[P, N, obs] → [P, N, actions]`.
+    pub net: PopulationMlp<B>,
+}
+
+impl<B: Backend> Actor<B> {
+    /// log π(·|s): `[P, N, obs] → [P, N, actions]`.
+    pub fn log_probs(&self, obs: Tensor<B, 3>) -> Tensor<B, 3> {
+        log_softmax(self.net.forward(obs), 2)
+    }
+}
+
+/// The critic of P agents: an MLP with one output, `[P, N, obs] → [P, N, 1]`.
+///
+/// What the output means depends on the learner: V(s) for the neutral learner, u(s) ≈ ln V̄(s)
+/// for the exponential one (log-space critic), V̄(s) itself in the `authors` variant.
+#[derive(Module, Debug)]
+pub struct Critic<B: Backend> {
+    /// Value network.
+    pub net: PopulationMlp<B>,
+}
+
+impl<B: Backend> Critic<B> {
+    /// `[P, N, obs] → [P, N, 1]`.
+    pub fn forward(&self, obs: Tensor<B, 3>) -> Tensor<B, 3> {
+        self.net.forward(obs)
+    }
+}
