@@ -19,7 +19,7 @@ use crate::exponential_td::{CriticLoss, exponential_td};
 use crate::neutral_td::neutral_td;
 use crate::population::{Actor, Critic, MlpConfig};
 use crate::seeding::Stream;
-use crate::{AgentSpec, TdTerms};
+use crate::{AgentSpec, TdTerms, float_tensor};
 use burn::config::Config;
 use burn::tensor::backend::AutodiffBackend;
 use burn::tensor::{Bool, Int, Tensor, TensorData};
@@ -76,7 +76,7 @@ impl ActorCriticConfig {
         let lr_a: Vec<f64> = agents.iter().map(|a| a.lr_actor).collect();
         let lr_c: Vec<f64> = agents.iter().map(|a| a.lr_critic).collect();
         let p = agents.len();
-        let column = |v: Vec<f32>| Tensor::from_data(TensorData::new(v, [p, 1, 1]), device);
+        let column = |v: Vec<f32>| float_tensor(v, [p, 1, 1], device);
         let beta = column(agents.iter().map(|a| a.beta as f32).collect());
         let actor_scale = column(
             agents

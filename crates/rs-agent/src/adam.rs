@@ -19,6 +19,7 @@
 //! moments and step count exactly.
 
 use crate::population::PopulationMlp;
+use crate::{float_options, float_tensor};
 use burn::config::Config;
 use burn::module::Param;
 use burn::tensor::backend::{AutodiffBackend, Backend};
@@ -53,7 +54,12 @@ impl PopulationAdamConfig {
             time: vec![0; lrs.len()],
             moments: net_shapes
                 .iter()
-                .map(|&s| (Tensor::zeros(s, device), Tensor::zeros(s, device)))
+                .map(|&s| {
+                    (
+                        Tensor::zeros(s, float_options::<B>(device)),
+                        Tensor::zeros(s, float_options::<B>(device)),
+                    )
+                })
                 .collect(),
         }
     }
@@ -116,9 +122,7 @@ impl<B: Backend> PopulationAdam<B> {
             eps.push(c.epsilon * bc2_sqrt);
         }
         let inner_device = self.moments[0].0.device();
-        let column = |v: Vec<f32>| -> Tensor<B, 3> {
-            Tensor::from_data(TensorData::new(v, [p, 1, 1]), &inner_device)
-        };
+        let column = |v: Vec<f32>| -> Tensor<B, 3> { float_tensor(v, [p, 1, 1], &inner_device) };
         let combined = column(combined);
         let eps = column(eps);
         let lr = column(self.lr.clone());
@@ -193,8 +197,8 @@ impl<B: Backend> PopulationAdam<B> {
                     m.dims()
                 ));
             }
-            *m = Tensor::from_data(TensorData::new(ms.clone(), *shape), &device);
-            *v = Tensor::from_data(TensorData::new(vs.clone(), *shape), &device);
+            *m = float_tensor(ms.clone(), *shape, &device);
+            *v = float_tensor(vs.clone(), *shape, &device);
         }
         self.time.clone_from(&snap.time);
         Ok(())

@@ -9,7 +9,7 @@
 
 use crate::actor_critic::{ActorCritic, TdBatch};
 use crate::seeding::{Stream, sample_categorical, stream};
-use crate::{AgentError, EpisodeRecord};
+use crate::{AgentError, EpisodeRecord, float_tensor};
 use burn::tensor::backend::AutodiffBackend;
 use burn::tensor::{Bool, Int, Tensor, TensorData};
 use rs_envs::{Env, NumpyRng};
@@ -103,6 +103,14 @@ impl<B: AutodiffBackend> PopulationDriver<B> {
         }
     }
 
+    /// Give each agent its own episode budget.
+    pub fn set_episode_budgets(&mut self, budgets: &[u64]) {
+        assert_eq!(budgets.len(), self.progress.len(), "one budget per agent");
+        for (p, &b) in self.progress.iter_mut().zip(budgets) {
+            p.episode_budget = b;
+        }
+    }
+
     /// One environment step and one update for every active agent. Returns the episodes that
     /// ended in this step, and the actions taken (inactive agents: `None`).
     pub fn step(&mut self) -> Result<(Vec<EpisodeRecord>, Vec<Option<usize>>), AgentError> {
@@ -110,7 +118,7 @@ impl<B: AutodiffBackend> PopulationDriver<B> {
         let d = self.obs_size;
         let device = self.learner.device().clone();
         let active: Vec<bool> = self.progress.iter().map(AgentProgress::active).collect();
-        let obs = Tensor::<B, 3>::from_data(TensorData::new(self.obs.clone(), [p, 1, d]), &device);
+        let obs: Tensor<B, 3> = float_tensor(self.obs.clone(), [p, 1, d], &device);
 
         // Act: π(·|s) from the autodiff forward pass whose graph the update reuses.
         let log_probs = self.learner.actor.log_probs(obs.clone());
@@ -154,8 +162,7 @@ impl<B: AutodiffBackend> PopulationDriver<B> {
             prog.episode_return += step.reward;
         }
 
-        let column =
-            |v: Vec<f32>| Tensor::<B, 3>::from_data(TensorData::new(v, [p, 1, 1]), &device);
+        let column = |v: Vec<f32>| float_tensor::<B, 3>(v, [p, 1, 1], &device);
         let batch = TdBatch {
             log_probs,
             actions: Tensor::<B, 3, Int>::from_data(
@@ -163,7 +170,7 @@ impl<B: AutodiffBackend> PopulationDriver<B> {
                 &device,
             ),
             obs,
-            next_obs: Tensor::from_data(TensorData::new(next_obs.clone(), [p, 1, d]), &device),
+            next_obs: float_tensor(next_obs.clone(), [p, 1, d], &device),
             reward: column(rewards),
             terminated: Tensor::<B, 3, Bool>::from_data(
                 TensorData::new(terminated, [p, 1, 1]),

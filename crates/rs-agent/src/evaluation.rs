@@ -2,10 +2,11 @@
 //! of test episodes, through the actor's inner (non-autodiff) module, so no graph is built.
 
 use crate::env_spec::EnvSpec;
+use crate::float_tensor;
 use crate::population::Actor;
 use crate::seeding::{Stream, sample_categorical, stream};
+use burn::tensor::Tensor;
 use burn::tensor::backend::Backend;
-use burn::tensor::{Tensor, TensorData};
 use rs_envs::EnvError;
 
 /// Play `episodes` test episodes for each agent of `actor` (a `valid()` module), agent k's
@@ -35,7 +36,7 @@ pub fn evaluate<B: Backend>(
     let mut returns = vec![Vec::with_capacity(episodes); p];
     let mut current = vec![0.0f64; p];
     while returns.iter().any(|r| r.len() < episodes) {
-        let x = Tensor::<B, 3>::from_data(TensorData::new(obs.clone(), [p, 1, d]), &device);
+        let x: Tensor<B, 3> = float_tensor(obs.clone(), [p, 1, d], &device);
         let probs: Vec<f32> = actor.log_probs(x).exp().into_data().iter::<f32>().collect();
         for k in 0..p {
             if returns[k].len() >= episodes {

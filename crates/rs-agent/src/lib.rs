@@ -34,9 +34,30 @@ pub use env_spec::EnvSpec;
 pub use exponential_td::CriticLoss;
 pub use population::{Actor, Critic, MlpConfig, PopulationMlp};
 
-use burn::tensor::Tensor;
 use burn::tensor::backend::Backend;
+use burn::tensor::{Element, Tensor, TensorCreationOptions, TensorData};
 use serde::{Deserialize, Serialize};
+
+/// Creation options for a float tensor of the backend's own float type.
+///
+/// Burn 0.21 resolves an unspecified dtype from per-device settings that backends sharing a
+/// device (NdArray<f32> and NdArray<f64> on the CPU) also share; naming the dtype keeps an
+/// f64 backend in f64.
+pub fn float_options<B: Backend>(device: &B::Device) -> TensorCreationOptions<B> {
+    (device, <B::FloatElem as Element>::dtype()).into()
+}
+
+/// A float tensor of the backend's float type from f32 values.
+pub fn float_tensor<B: Backend, const D: usize>(
+    values: Vec<f32>,
+    shape: [usize; D],
+    device: &B::Device,
+) -> Tensor<B, D> {
+    Tensor::from_data(
+        TensorData::new(values, shape).convert::<B::FloatElem>(),
+        float_options::<B>(device),
+    )
+}
 
 /// One agent of a population: its seed, risk parameter and learning rates.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

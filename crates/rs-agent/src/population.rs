@@ -6,12 +6,13 @@
 //! agents are independent: the gradient of a loss summed over agents, restricted to slice k, is
 //! the gradient of agent k's own loss.
 
+use crate::float_tensor;
 use crate::seeding::{Stream, stream};
 use burn::config::Config;
 use burn::module::{Module, Param};
+use burn::tensor::Tensor;
 use burn::tensor::activation::{log_softmax, relu};
 use burn::tensor::backend::Backend;
-use burn::tensor::{Tensor, TensorData};
 
 /// Shape of one network (actor or critic): hidden layers with ReLU between them.
 #[derive(Config, Debug, PartialEq)]
@@ -60,14 +61,8 @@ impl MlpConfig {
                     bias.extend((0..fan_out).map(|_| rng.uniform(-bound, bound) as f32));
                 }
                 PopulationLinear {
-                    weight: Param::from_tensor(Tensor::from_data(
-                        TensorData::new(weight, [p, fan_in, fan_out]),
-                        device,
-                    )),
-                    bias: Param::from_tensor(Tensor::from_data(
-                        TensorData::new(bias, [p, 1, fan_out]),
-                        device,
-                    )),
+                    weight: Param::from_tensor(float_tensor(weight, [p, fan_in, fan_out], device)),
+                    bias: Param::from_tensor(float_tensor(bias, [p, 1, fan_out], device)),
                 }
             })
             .collect();

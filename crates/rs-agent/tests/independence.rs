@@ -1,0 +1,66 @@
+//! A population is P independent agents: agent k's actions and parameters are bit-identical
+//! to those of agent k trained alone.
+
+use burn::backend::{Autodiff, NdArray};
+use rs_agent::{ActorCriticConfig, AgentSpec, EnvSpec, MlpConfig, PopulationDriver};
+
+type B = Autodiff<NdArray<f32>>;
+
+fn config() -> ActorCriticConfig {
+    ActorCriticConfig::new()
+        .with_actor(MlpConfig::new().with_hidden(vec![16]))
+        .with_critic(MlpConfig::new().with_hidden(vec![16]))
+}
+
+/// Train `agents` together for `steps` environment steps; per agent: actions and final
+/// parameters (actor then critic).
+fn train(agents: &[AgentSpec], budgets: &[u64], steps: usize) -> Vec<(Vec<usize>, Vec<f32>)> {
+    let env = EnvSpec::paper_cartpole();
+    let learner = config().init::<B>(agents, 4, 2, false, &Default::default());
+    let envs = agents.iter().map(|_| env.make()).collect();
+    let mut driver = PopulationDriver::new(learner, envs, 0);
+    // Per-agent budgets: an agent freezes once it has completed its own episodes.
+    driver.set_episode_budgets(budgets);
+    let mut actions = vec![Vec::new(); agents.len()];
+    for _ in 0..steps {
+        let (_, acts) = driver.step().unwrap();
+        for (k, a) in acts.into_iter().enumerate() {
+            if let Some(a) = a {
+                actions[k].push(a);
+            }
+        }
+    }
+    (0..agents.len())
+        .map(|k| {
+            let mut params = driver.learner.actor.net.agent_parameters(k);
+            params.extend(driver.learner.critic.net.agent_parameters(k));
+            (actions[k].clone(), params)
+        })
+        .collect()
+}
+
+#[test]
+fn population_agents_match_agents_trained_alone() {
+    let betas = [0.001, -0.001, 0.0, 0.01, -0.01, 0.005, 0.1, -0.05];
+    let lrs = [7e-4, 1e-3, 3e-4, 5e-4, 1e-4, 7e-4, 1e-3, 3e-4];
+    let agents: Vec<AgentSpec> = (0..8)
+        .map(|k| AgentSpec::new(100 + k as u64, betas[k], lrs[k]))
+        .collect();
+    // Agent 5 spends its budget early and must stay frozen exactly as it would alone.
+    let mut budgets = vec![u64::MAX; 8];
+    budgets[5] = 10;
+    let steps = 2_500;
+    let together = train(&agents, &budgets, steps);
+    for (k, agent) in agents.iter().enumerate() {
+        let alone = train(&[*agent], &budgets[k..=k], steps);
+        assert!(together[k].0.len() >= 100, "agent {k} took too few steps");
+        assert_eq!(together[k].0, alone[0].0, "agent {k}: actions differ");
+        let same_bits = together[k]
+            .1
+            .iter()
+            .zip(&alone[0].1)
+            .all(|(a, b)| a.to_bits() == b.to_bits());
+        assert!(same_bits, "agent {k}: parameters differ");
+    }
+    assert!(together[0].0.len() == steps && together[5].0.len() < steps);
+}

@@ -1,0 +1,258 @@
+//! The learners in training (f32): risk attitude, critic fixed points, truncation, numerics.
+
+mod common;
+
+use burn::backend::{Autodiff, NdArray};
+use burn::tensor::Tensor;
+use common::{Bandit, Chain};
+use rs_agent::{
+    ActorCriticConfig, AgentError, AgentSpec, CriticLoss, EnvSpec, MlpConfig, PopulationDriver,
+    SignRule, Variant, float_options, float_tensor,
+};
+use rs_envs::Env;
+
+type B = Autodiff<NdArray<f32>>;
+
+fn small(h: usize) -> ActorCriticConfig {
+    ActorCriticConfig::new()
+        .with_actor(MlpConfig::new().with_hidden(vec![h]))
+        .with_critic(MlpConfig::new().with_hidden(vec![h]))
+}
+
+// ---------------------------------------------------------------- risk attitude (bandit)
+
+/// Train one population on the bandit; return P(safe arm) per agent.
+fn bandit_preferences(
+    agents: &[AgentSpec],
+    variant: Variant,
+    shift: f64,
+    episodes: u64,
+) -> Vec<f64> {
+    let device = Default::default();
+    let learner = small(8)
+        .with_variant(variant)
+        .init::<B>(agents, 1, 2, shift < -2.0, &device);
+    let envs = agents
+        .iter()
+        .map(|_| Box::new(Bandit::new(shift)) as Box<dyn Env + Send>)
+        .collect();
+    let mut driver = PopulationDriver::new(learner, envs, episodes);
+    driver.run(|_| {}).unwrap();
+    let x = Tensor::<B, 3>::ones([agents.len(), 1, 1], float_options::<B>(&device));
+    driver
+        .learner
+        .actor
+        .log_probs(x)
+        .exp()
+        .narrow(2, 0, 1)
+        .into_data()
+        .iter::<f64>()
+        .collect()
+}
+
+#[test]
+fn exponential_actor_critic_has_the_risk_attitude_of_its_beta() {
+    let mut agents: Vec<AgentSpec> = (0..10).map(|s| AgentSpec::new(s, -0.5, 1e-2)).collect();
+    agents.extend((0..10).map(|s| AgentSpec::new(s, 0.5, 1e-2)));
+    let p_safe = bandit_preferences(&agents, Variant::default(), 0.0, 3000);
+    for (k, p) in p_safe.iter().enumerate() {
+        if k < 10 {
+            assert!(*p > 0.9, "beta -0.5, seed {k}: P(safe) = {p}");
+        } else {
+            assert!(
+                *p < 0.1,
+                "beta +0.5, seed {}: P(risky) = {}",
+                k - 10,
+                1.0 - p
+            );
+        }
+    }
+}
+
+/// The published code's |β| sign rule makes a risk-averse agent (β < 0) on positive rewards
+/// (Cart-Pole's +1 per step) prefer the *risky* arm: the paper's eq. 19 error, documented.
+#[test]
+fn authors_sign_rule_fails_risk_aversion_on_positive_rewards() {
+    let agents: Vec<AgentSpec> = (0..10).map(|s| AgentSpec::new(s, -0.5, 1e-2)).collect();
+    let variant = Variant {
+        sign: SignRule::AbsBeta,
+        ..Variant::default()
+    };
+    let p_safe = bandit_preferences(&agents, variant, 0.0, 3000);
+    for (k, p) in p_safe.iter().enumerate() {
+        assert!(
+            *p < 0.1,
+            "seed {k}: P(safe) = {p}: expected the wrong (risk-seeking) choice"
+        );
+    }
+}
+
+// ---------------------------------------------------------------- critic values
+
+/// Learned certainty equivalents on a 3-state chain with coin-flip rewards (0 or 2), γ = 1,
+/// against the analytic (1/β) ln E[e^{βR}] = (3 − s)·(1/β) ln((1 + e^{2β})/2), and V(s) = E[R].
+///
+/// The critic is measured as the average of its estimates over the second half of training
+/// (every 30 steps): a constant-step learner on noisy targets jitters around its fixed point,
+/// and the fixed point is what the test is about.
+#[test]
+fn critic_learns_the_certainty_equivalent() {
+    let device = Default::default();
+    let betas = [-0.5, 0.5, 0.0];
+    let agents: Vec<AgentSpec> = betas
+        .iter()
+        .flat_map(|&b| (0..3).map(move |s| AgentSpec::new(s, b, 3e-4)))
+        .collect();
+    let learner = small(16)
+        .with_gamma(1.0)
+        .init::<B>(&agents, 3, 1, false, &device);
+    let envs = agents
+        .iter()
+        .map(|_| Box::new(Chain::new(3, false, false)) as Box<dyn Env + Send>)
+        .collect();
+    let mut driver = PopulationDriver::new(learner, envs, u64::MAX);
+    let eye: Vec<f32> = (0..agents.len() * 9)
+        .map(|i| f32::from(i % 9 % 4 == 0))
+        .collect();
+    let eye: Tensor<B, 3> = float_tensor(eye, [agents.len(), 3, 3], &device);
+    let steps = 60_000;
+    let mut values = vec![0.0f64; agents.len() * 3];
+    let mut samples = 0.0;
+    for t in 0..steps {
+        driver.step().unwrap();
+        if t >= steps / 2 && t % 30 == 0 {
+            let v = driver.learner.critic.forward(eye.clone()).into_data();
+            values
+                .iter_mut()
+                .zip(v.iter::<f64>())
+                .for_each(|(a, b)| *a += b);
+            samples += 1.0;
+        }
+    }
+    values.iter_mut().for_each(|v| *v /= samples);
+    let mut worst: f64 = 0.0;
+    for (k, a) in agents.iter().enumerate() {
+        for s in 0..3 {
+            let steps = (3 - s) as f64;
+            let (learned, analytic) = if a.beta == 0.0 {
+                (values[k * 3 + s], steps)
+            } else {
+                let per_step = ((1.0 + (2.0 * a.beta).exp()) / 2.0).ln() / a.beta;
+                (values[k * 3 + s] / a.beta, steps * per_step)
+            };
+            let err = (learned - analytic).abs() / analytic;
+            println!(
+                "beta {} seed {} state {s}: {learned:.4} vs {analytic:.4}",
+                a.beta, a.seed
+            );
+            worst = worst.max(err);
+        }
+    }
+    assert!(worst < 0.02, "worst relative error {worst}");
+    if false {
+        {}
+    }
+}
+
+/// Truncation bootstraps: on a one-state chain cut by a time limit after every step (reward
+/// 1, γ = 0.5), the neutral fixed point is V = 1 + 0.5·V = 2 (terminal would give 1), and the
+/// exponential one u = β + 0.5·u, u/β = 2.
+#[test]
+fn truncation_is_bootstrapped_not_terminal() {
+    let device = Default::default();
+    let agents = [AgentSpec::new(0, 0.0, 3e-3), AgentSpec::new(0, 0.3, 3e-3)];
+    let learner = small(8)
+        .with_gamma(0.5)
+        .init::<B>(&agents, 1, 1, false, &device);
+    let envs = agents
+        .iter()
+        .map(|_| Box::new(Chain::new(1, true, true)) as Box<dyn Env + Send>)
+        .collect();
+    let mut driver = PopulationDriver::new(learner, envs, 4000);
+    driver.run(|_| {}).unwrap();
+    let v: Vec<f64> = driver
+        .learner
+        .critic
+        .forward(Tensor::ones([2, 1, 1], float_options::<B>(&device)))
+        .into_data()
+        .iter::<f64>()
+        .collect();
+    assert!((v[0] - 2.0).abs() < 0.02, "neutral V = {}", v[0]);
+    assert!(
+        (v[1] / 0.3 - 2.0).abs() < 0.02,
+        "exponential u/beta = {}",
+        v[1] / 0.3
+    );
+}
+
+// ---------------------------------------------------------------- numerics
+
+fn acrobot_run(agents: &[AgentSpec], form: CriticLoss, steps: usize) {
+    let device = Default::default();
+    let env = EnvSpec::paper_acrobot();
+    let learner = small(64)
+        .with_critic_loss(form)
+        .init::<B>(agents, 6, 3, true, &device);
+    let envs = agents.iter().map(|_| env.make()).collect();
+    let mut driver = PopulationDriver::new(learner, envs, u64::MAX);
+    for _ in 0..steps {
+        driver.step().unwrap_or_else(|e| panic!("{form:?}: {e}"));
+    }
+    for k in 0..agents.len() {
+        let mut all = driver.learner.actor.net.agent_parameters(k);
+        all.extend(driver.learner.critic.net.agent_parameters(k));
+        assert!(
+            all.iter().all(|x| x.is_finite()),
+            "{form:?} agent {k}: non-finite parameter"
+        );
+    }
+}
+
+/// β = −0.4 on Acrobot (|β|·|R| up to ~35 over 200-step episodes) with the paper form.
+#[test]
+fn paper_form_stays_finite_on_acrobot() {
+    acrobot_run(&[AgentSpec::new(0, -0.4, 7e-4)], CriticLoss::Paper, 20_000);
+}
+
+/// β = ±2 on Acrobot (|β|·|R| up to ~170) with the relative form.
+#[test]
+fn relative_form_stays_finite_on_acrobot() {
+    acrobot_run(
+        &[AgentSpec::new(0, 2.0, 7e-4), AgentSpec::new(1, -2.0, 7e-4)],
+        CriticLoss::Relative,
+        20_000,
+    );
+}
+
+/// A non-finite loss is an error naming the agent, episode and step.
+#[test]
+fn non_finite_loss_is_an_error_with_its_place() {
+    let device = Default::default();
+    let env = EnvSpec::paper_cartpole();
+    let agents = [AgentSpec::new(0, 0.0, 7e-4), AgentSpec::new(1, 0.1, 7e-4)];
+    // Rewards × 1e5: τ = β·r = 1e4 overflows e^τ for agent 1 on its first step, while the
+    // neutral agent 0's δ² ≈ 1e10 stays finite.
+    let learner = small(16)
+        .with_reward_scale(1e5)
+        .init::<B>(&agents, 4, 2, false, &device);
+    let envs = agents.iter().map(|_| env.make()).collect();
+    let mut driver = PopulationDriver::new(learner, envs, 10);
+    let err = driver.step().unwrap_err();
+    assert!(
+        matches!(
+            err,
+            AgentError::NonFinite {
+                agent: 1,
+                episode: 0,
+                step: 0,
+                ..
+            }
+        ),
+        "{err:?}"
+    );
+    let msg = err.to_string();
+    assert!(
+        msg.contains("agent 1") && msg.contains("episode 0") && msg.contains("step 0"),
+        "{msg}"
+    );
+}
