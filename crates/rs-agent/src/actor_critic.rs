@@ -15,11 +15,12 @@
 
 use crate::adam::{PopulationAdam, PopulationAdamConfig, param_shapes};
 use crate::authors::{CriticSpace, Variant, linear_exponential_td};
+use crate::driver::{PopulationLearner, Transitions};
 use crate::exponential_td::{CriticLoss, exponential_td};
 use crate::neutral_td::neutral_td;
 use crate::population::{Actor, Critic, MlpConfig};
 use crate::seeding::Stream;
-use crate::{AgentSpec, TdTerms, float_tensor};
+use crate::{AgentError, AgentSpec, TdTerms, float_tensor};
 use burn::config::Config;
 use burn::tensor::backend::AutodiffBackend;
 use burn::tensor::{Bool, Int, Tensor, TensorData};
@@ -311,5 +312,77 @@ impl<B: AutodiffBackend> ActorCritic<B> {
                 certainty_equivalent: c[2],
             })
             .collect()
+    }
+}
+
+impl<B: AutodiffBackend> PopulationLearner<B> for ActorCritic<B> {
+    /// log π(·|s) with its autodiff graph: the update reuses the acting forward pass.
+    type Pending = Tensor<B, 3>;
+
+    fn agents(&self) -> &[AgentSpec] {
+        &self.agents
+    }
+
+    fn actor(&self) -> &Actor<B> {
+        &self.actor
+    }
+
+    fn reward_scale(&self) -> f64 {
+        self.config.reward_scale
+    }
+
+    fn device(&self) -> &B::Device {
+        &self.device
+    }
+
+    fn act(&mut self, obs: Tensor<B, 3>) -> (Vec<f32>, Tensor<B, 3>) {
+        let log_probs = self.actor.log_probs(obs);
+        let probs = log_probs
+            .clone()
+            .inner()
+            .exp()
+            .into_data()
+            .iter::<f32>()
+            .collect();
+        (probs, log_probs)
+    }
+
+    fn learn(
+        &mut self,
+        log_probs: Tensor<B, 3>,
+        obs: Tensor<B, 3>,
+        t: &Transitions<'_>,
+    ) -> Result<Vec<Option<UpdateStats>>, AgentError> {
+        let p = self.agents.len();
+        let device = self.device.clone();
+        let gamma = self.config.gamma;
+        let weights: Vec<f32> = if self.config.variant.discount_weighting {
+            t.step_in_episode
+                .iter()
+                .map(|&s| gamma.powi(s as i32) as f32)
+                .collect()
+        } else {
+            vec![1.0; p]
+        };
+        let column = |v: Vec<f32>| float_tensor::<B, 3>(v, [p, 1, 1], &device);
+        let actions: Vec<i64> = t.actions.iter().map(|&a| a as i64).collect();
+        let batch = TdBatch {
+            log_probs,
+            actions: Tensor::from_data(TensorData::new(actions, [p, 1, 1]), &device),
+            obs,
+            next_obs: float_tensor(t.next_obs.to_vec(), [p, 1, t.obs_size], &device),
+            reward: column(t.rewards.to_vec()),
+            terminated: Tensor::from_data(
+                TensorData::new(t.terminated.to_vec(), [p, 1, 1]),
+                &device,
+            ),
+            weight: column(weights),
+        };
+        let stats = self.update(batch, t.active);
+        Ok(stats
+            .into_iter()
+            .zip(t.active)
+            .map(|(s, &a)| a.then_some(s))
+            .collect())
     }
 }

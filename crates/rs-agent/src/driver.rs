@@ -1,5 +1,6 @@
-//! The batched environment driver: P environments stepped together with a population of TD
-//! actor-critic agents, one update after every step.
+//! The batched environment driver: P environments stepped together with a population learner
+//! (the TD actor-critic, which updates after every step, or REINFORCE, which updates each agent
+//! at the end of its episodes).
 //!
 //! Each agent has its own environment (first reset with the agent's seed, as
 //! `env.reset(seed=seed)`), its own action stream, and its own episode budget. An environment
@@ -7,11 +8,12 @@
 //! `terminated = false`). An agent whose budget is spent is frozen: its environment no longer
 //! steps and its parameters, optimizer moments and step count stay as they were.
 
-use crate::actor_critic::{ActorCritic, TdBatch};
+use crate::actor_critic::UpdateStats;
+use crate::population::Actor;
 use crate::seeding::{Stream, sample_categorical, stream};
-use crate::{AgentError, EpisodeRecord, float_tensor};
+use crate::{AgentError, AgentSpec, EpisodeRecord, float_tensor};
+use burn::tensor::Tensor;
 use burn::tensor::backend::AutodiffBackend;
-use burn::tensor::{Bool, Int, Tensor, TensorData};
 use rs_envs::{Env, NumpyRng};
 use serde::{Deserialize, Serialize};
 
@@ -30,8 +32,11 @@ pub struct AgentProgress {
     pub total_steps: u64,
     /// Undiscounted, unscaled return of the current episode so far.
     pub episode_return: f64,
-    /// Sums over the current episode of (certainty equivalent, critic loss, actor loss).
+    /// Sums over the current episode's updates of (certainty equivalent, critic loss, actor
+    /// loss).
     pub sums: [f64; 3],
+    /// Number of updates summed in `sums`.
+    pub updates: u64,
 }
 
 impl AgentProgress {
@@ -41,21 +46,69 @@ impl AgentProgress {
     }
 }
 
+/// One environment step of the whole population, on the CPU (agent-major vectors).
+#[derive(Debug, Clone, Copy)]
+pub struct Transitions<'a> {
+    /// s, `P × obs_size`.
+    pub obs: &'a [f32],
+    /// s' (the episode's last observation when it ended), `P × obs_size`.
+    pub next_obs: &'a [f32],
+    /// Actions taken (0 for inactive agents).
+    pub actions: &'a [usize],
+    /// Rewards multiplied by the reward scale (0 for inactive agents).
+    pub rewards: &'a [f32],
+    /// s' is terminal.
+    pub terminated: &'a [bool],
+    /// The episode ended (terminated or truncated).
+    pub done: &'a [bool],
+    /// 0-based index of this step within its episode.
+    pub step_in_episode: &'a [u64],
+    /// The agent took part in this step (its budget is not spent).
+    pub active: &'a [bool],
+    /// Observation size.
+    pub obs_size: usize,
+}
+
+/// A population learner the driver can step: it chooses the action distribution and learns
+/// from each step's transitions.
+pub trait PopulationLearner<B: AutodiffBackend> {
+    /// What acting hands to learning (the TD learner: the forward pass's graph).
+    type Pending;
+    /// The agents.
+    fn agents(&self) -> &[AgentSpec];
+    /// The actors (for evaluation and inspection).
+    fn actor(&self) -> &Actor<B>;
+    /// The factor applied to rewards before learning.
+    fn reward_scale(&self) -> f64;
+    /// The device.
+    fn device(&self) -> &B::Device;
+    /// π(·|s) for every agent, `P × num_actions` probabilities, for observations `[P, 1, obs]`.
+    fn act(&mut self, obs: Tensor<B, 3>) -> (Vec<f32>, Self::Pending);
+    /// Learn from one step; per agent the numbers of the update it made (`None`: no update).
+    fn learn(
+        &mut self,
+        pending: Self::Pending,
+        obs: Tensor<B, 3>,
+        transitions: &Transitions<'_>,
+    ) -> Result<Vec<Option<UpdateStats>>, AgentError>;
+}
+
 /// P environments and a population learner, stepped together.
-pub struct PopulationDriver<B: AutodiffBackend> {
+pub struct PopulationDriver<B: AutodiffBackend, L: PopulationLearner<B>> {
     /// The learner.
-    pub learner: ActorCritic<B>,
+    pub learner: L,
     envs: Vec<Box<dyn Env + Send>>,
     obs: Vec<f32>,
     progress: Vec<AgentProgress>,
     obs_size: usize,
     num_actions: usize,
+    _backend: std::marker::PhantomData<B>,
 }
 
-impl<B: AutodiffBackend> PopulationDriver<B> {
+impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
     /// A driver for `learner`'s agents, each with its own environment from `envs` and
     /// `episodes` training episodes. Resets every environment with its agent's seed.
-    pub fn new(learner: ActorCritic<B>, mut envs: Vec<Box<dyn Env + Send>>, episodes: u64) -> Self {
+    pub fn new(learner: L, mut envs: Vec<Box<dyn Env + Send>>, episodes: u64) -> Self {
         let agents = learner.agents().to_vec();
         assert_eq!(envs.len(), agents.len(), "one environment per agent");
         let obs_size = envs[0].observation_size();
@@ -74,6 +127,7 @@ impl<B: AutodiffBackend> PopulationDriver<B> {
                 total_steps: 0,
                 episode_return: 0.0,
                 sums: [0.0; 3],
+                updates: 0,
             })
             .collect();
         PopulationDriver {
@@ -83,6 +137,7 @@ impl<B: AutodiffBackend> PopulationDriver<B> {
             progress,
             obs_size,
             num_actions,
+            _backend: std::marker::PhantomData,
         }
     }
 
@@ -111,35 +166,25 @@ impl<B: AutodiffBackend> PopulationDriver<B> {
         }
     }
 
-    /// One environment step and one update for every active agent. Returns the episodes that
-    /// ended in this step, and the actions taken (inactive agents: `None`).
+    /// One environment step and the learner's updates for every active agent. Returns the
+    /// episodes that ended in this step, and the actions taken (inactive agents: `None`).
     pub fn step(&mut self) -> Result<(Vec<EpisodeRecord>, Vec<Option<usize>>), AgentError> {
         let p = self.progress.len();
         let d = self.obs_size;
         let device = self.learner.device().clone();
         let active: Vec<bool> = self.progress.iter().map(AgentProgress::active).collect();
         let obs: Tensor<B, 3> = float_tensor(self.obs.clone(), [p, 1, d], &device);
+        let scale = self.learner.reward_scale();
 
-        // Act: π(·|s) from the autodiff forward pass whose graph the update reuses.
-        let log_probs = self.learner.actor.log_probs(obs.clone());
-        let probs: Vec<f32> = log_probs
-            .clone()
-            .inner()
-            .exp()
-            .into_data()
-            .iter::<f32>()
-            .collect();
-        let gamma = self.learner.config().gamma;
-        let scale = self.learner.config().reward_scale;
-        let discount_weighting = self.learner.config().variant.discount_weighting;
-
+        // Act: each agent samples from its own π(·|s) with its own stream.
+        let (probs, pending) = self.learner.act(obs.clone());
         let mut actions = vec![None; p];
-        let mut action_ids = vec![0i64; p];
+        let mut action_ids = vec![0usize; p];
         let mut rewards = vec![0f32; p];
         let mut terminated = vec![false; p];
-        let mut weights = vec![1f32; p];
         let mut next_obs = self.obs.clone();
         let mut done = vec![false; p];
+        let steps_in_episode: Vec<u64> = self.progress.iter().map(|q| q.step_in_episode).collect();
         for k in 0..p {
             if !active[k] {
                 continue;
@@ -151,58 +196,53 @@ impl<B: AutodiffBackend> PopulationDriver<B> {
             );
             let step = self.envs[k].step(a)?;
             actions[k] = Some(a);
-            action_ids[k] = a as i64;
+            action_ids[k] = a;
             rewards[k] = (step.reward * scale) as f32;
             terminated[k] = step.terminated;
-            if discount_weighting {
-                weights[k] = gamma.powi(prog.step_in_episode as i32) as f32;
-            }
             next_obs[k * d..(k + 1) * d].copy_from_slice(&step.observation);
             done[k] = step.terminated || step.truncated;
             prog.episode_return += step.reward;
         }
 
-        let column = |v: Vec<f32>| float_tensor::<B, 3>(v, [p, 1, 1], &device);
-        let batch = TdBatch {
-            log_probs,
-            actions: Tensor::<B, 3, Int>::from_data(
-                TensorData::new(action_ids, [p, 1, 1]),
-                &device,
-            ),
-            obs,
-            next_obs: float_tensor(next_obs.clone(), [p, 1, d], &device),
-            reward: column(rewards),
-            terminated: Tensor::<B, 3, Bool>::from_data(
-                TensorData::new(terminated, [p, 1, 1]),
-                &device,
-            ),
-            weight: column(weights),
+        // Learn.
+        let transitions = Transitions {
+            obs: &self.obs,
+            next_obs: &next_obs,
+            actions: &action_ids,
+            rewards: &rewards,
+            terminated: &terminated,
+            done: &done,
+            step_in_episode: &steps_in_episode,
+            active: &active,
+            obs_size: d,
         };
-        let stats = self.learner.update(batch, &active);
+        let stats = self.learner.learn(pending, obs, &transitions)?;
 
         let mut finished = Vec::new();
         for k in 0..p {
             if !active[k] {
                 continue;
             }
-            let s = stats[k];
             let prog = &mut self.progress[k];
-            if !(s.critic_loss.is_finite() && s.actor_loss.is_finite()) {
-                return Err(AgentError::NonFinite {
-                    agent: k,
-                    episode: prog.episodes_done,
-                    step: prog.step_in_episode,
-                    critic_loss: s.critic_loss,
-                    actor_loss: s.actor_loss,
-                });
+            if let Some(s) = stats[k] {
+                if !(s.critic_loss.is_finite() && s.actor_loss.is_finite()) {
+                    return Err(AgentError::NonFinite {
+                        agent: k,
+                        episode: prog.episodes_done,
+                        step: prog.step_in_episode,
+                        critic_loss: s.critic_loss,
+                        actor_loss: s.actor_loss,
+                    });
+                }
+                prog.sums[0] += f64::from(s.certainty_equivalent) / scale;
+                prog.sums[1] += f64::from(s.critic_loss);
+                prog.sums[2] += f64::from(s.actor_loss);
+                prog.updates += 1;
             }
             prog.step_in_episode += 1;
             prog.total_steps += 1;
-            prog.sums[0] += f64::from(s.certainty_equivalent) / scale;
-            prog.sums[1] += f64::from(s.critic_loss);
-            prog.sums[2] += f64::from(s.actor_loss);
             if done[k] {
-                let n = prog.step_in_episode as f64;
+                let n = prog.updates.max(1) as f64;
                 finished.push(EpisodeRecord {
                     agent: k,
                     episode: prog.episodes_done,
@@ -216,6 +256,7 @@ impl<B: AutodiffBackend> PopulationDriver<B> {
                 prog.step_in_episode = 0;
                 prog.episode_return = 0.0;
                 prog.sums = [0.0; 3];
+                prog.updates = 0;
                 let o = self.envs[k].reset(None);
                 next_obs[k * d..(k + 1) * d].copy_from_slice(&o);
             }

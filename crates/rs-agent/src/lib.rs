@@ -9,8 +9,9 @@
 //! - [`neutral_td`]: risk-neutral TD(0) actor-critic (paper eq. 9);
 //! - [`exponential_td`]: exponential TD actor-critic (eq. 19) with a log-space critic;
 //! - [`authors`]: the published code's departures, each selectable;
-//! - [`actor_critic`]: the population learner combining them; [`driver`]: P environments
-//!   stepped with it;
+//! - [`actor_critic`]: the population TD learner combining them;
+//! - [`reinforce`]: risk-sensitive REINFORCE (eq. 14), with or without a critic baseline;
+//! - [`driver`]: P environments stepped with a population learner;
 //! - [`evaluation`]: test rollouts through `module.valid()` (no autodiff graph).
 //!
 //! The mathematics and its departures from the paper are in `../shared/spec/algorithm.md`.
@@ -24,15 +25,17 @@ pub mod evaluation;
 pub mod exponential_td;
 pub mod neutral_td;
 pub mod population;
+pub mod reinforce;
 pub mod seeding;
 
 pub use actor_critic::{ActorCritic, ActorCriticConfig, TdBatch, UpdateStats};
 pub use adam::{PopulationAdam, PopulationAdamConfig};
 pub use authors::{CriticSpace, SignRule, TerminalValue, Variant};
-pub use driver::{AgentProgress, PopulationDriver};
+pub use driver::{AgentProgress, PopulationDriver, PopulationLearner, Transitions};
 pub use env_spec::EnvSpec;
 pub use exponential_td::CriticLoss;
 pub use population::{Actor, Critic, MlpConfig, PopulationMlp};
+pub use reinforce::{Reinforce, ReinforceConfig};
 
 use burn::tensor::backend::Backend;
 use burn::tensor::{Element, Tensor, TensorCreationOptions, TensorData};

@@ -7,7 +7,7 @@ use burn::tensor::Tensor;
 use common::{Bandit, Chain};
 use rs_agent::{
     ActorCriticConfig, AgentError, AgentSpec, CriticLoss, EnvSpec, MlpConfig, PopulationDriver,
-    SignRule, Variant, float_options, float_tensor,
+    ReinforceConfig, SignRule, Variant, float_options, float_tensor,
 };
 use rs_envs::Env;
 
@@ -65,6 +65,59 @@ fn exponential_actor_critic_has_the_risk_attitude_of_its_beta() {
                 k - 10,
                 1.0 - p
             );
+        }
+    }
+}
+
+/// Train REINFORCE on the bandit; return P(safe arm) per agent.
+fn reinforce_preferences(agents: &[AgentSpec], baseline: bool, episodes: u64) -> Vec<f64> {
+    let device = Default::default();
+    let learner = ReinforceConfig::new()
+        .with_actor(MlpConfig::new().with_hidden(vec![8]))
+        .with_critic(MlpConfig::new().with_hidden(vec![8]))
+        .with_baseline(baseline)
+        .init::<B>(agents, 1, 2, &device);
+    let envs = agents
+        .iter()
+        .map(|_| Box::new(Bandit::new(0.0)) as Box<dyn Env + Send>)
+        .collect();
+    let mut driver = PopulationDriver::new(learner, envs, episodes);
+    driver.run(|_| {}).unwrap();
+    let x = Tensor::<B, 3>::ones([agents.len(), 1, 1], float_options::<B>(&device));
+    driver
+        .learner
+        .actor
+        .log_probs(x)
+        .exp()
+        .narrow(2, 0, 1)
+        .into_data()
+        .iter::<f64>()
+        .collect()
+}
+
+#[test]
+fn risk_sensitive_reinforce_has_the_risk_attitude_of_its_beta() {
+    // Without a baseline every weight has the sign of β, so the signal is a small difference
+    // of same-signed noisy weights: a small step and many episodes (a large step lets a
+    // risk-seeking agent lock onto whichever arm it happened to sample most).
+    for (baseline, lr, episodes) in [(false, 1e-2, 60_000), (true, 1e-2, 20_000)] {
+        let mut agents: Vec<AgentSpec> = (0..10).map(|s| AgentSpec::new(s, -0.5, lr)).collect();
+        agents.extend((0..10).map(|s| AgentSpec::new(s, 0.5, lr)));
+        let p_safe = reinforce_preferences(&agents, baseline, episodes);
+        println!("baseline {baseline}: P(safe) {p_safe:.3?}");
+        for (k, p) in p_safe.iter().enumerate() {
+            if k < 10 {
+                assert!(
+                    *p > 0.9,
+                    "baseline {baseline}, beta -0.5, seed {k}: P(safe) = {p}"
+                );
+            } else {
+                let seed = k - 10;
+                assert!(
+                    *p < 0.1,
+                    "baseline {baseline}, beta +0.5, seed {seed}: P(safe) = {p}"
+                );
+            }
         }
     }
 }
