@@ -14,7 +14,7 @@ use crate::seeding::{Stream, sample_categorical, stream};
 use crate::{AgentError, AgentSpec, EpisodeRecord, float_tensor};
 use burn::tensor::Tensor;
 use burn::tensor::backend::AutodiffBackend;
-use rs_envs::{Env, NumpyRng};
+use rs_envs::{Env, EnvSnapshot, NumpyRng};
 use serde::{Deserialize, Serialize};
 
 /// Where one agent is in its training.
@@ -93,6 +93,17 @@ pub trait PopulationLearner<B: AutodiffBackend> {
     ) -> Result<Vec<Option<UpdateStats>>, AgentError>;
 }
 
+/// Everything of a driver but its learner, for checkpoints: restoring it continues bit for bit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DriverState {
+    /// Current observations, `P × obs_size`.
+    pub obs: Vec<f32>,
+    /// Per-agent progress (streams, counters, episode sums).
+    pub progress: Vec<AgentProgress>,
+    /// The environments.
+    pub envs: Vec<EnvSnapshot>,
+}
+
 /// P environments and a population learner, stepped together.
 pub struct PopulationDriver<B: AutodiffBackend, L: PopulationLearner<B>> {
     /// The learner.
@@ -137,6 +148,40 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
             progress,
             obs_size,
             num_actions,
+            _backend: std::marker::PhantomData,
+        }
+    }
+
+    /// The driver's state, or `None` if an environment cannot be saved.
+    pub fn snapshot(&self) -> Option<DriverState> {
+        Some(DriverState {
+            obs: self.obs.clone(),
+            progress: self.progress.clone(),
+            envs: self
+                .envs
+                .iter()
+                .map(|e| e.snapshot())
+                .collect::<Option<_>>()?,
+        })
+    }
+
+    /// A driver continuing from a saved state with `learner` (restored from the same
+    /// checkpoint).
+    pub fn from_state(learner: L, state: DriverState) -> Self {
+        let envs: Vec<Box<dyn Env + Send>> =
+            state.envs.into_iter().map(EnvSnapshot::restore).collect();
+        assert_eq!(
+            envs.len(),
+            learner.agents().len(),
+            "one environment per agent"
+        );
+        PopulationDriver {
+            obs_size: envs[0].observation_size(),
+            num_actions: envs[0].num_actions(),
+            learner,
+            envs,
+            obs: state.obs,
+            progress: state.progress,
             _backend: std::marker::PhantomData,
         }
     }

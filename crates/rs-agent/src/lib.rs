@@ -31,7 +31,7 @@ pub mod seeding;
 pub use actor_critic::{ActorCritic, ActorCriticConfig, TdBatch, UpdateStats};
 pub use adam::{PopulationAdam, PopulationAdamConfig};
 pub use authors::{CriticSpace, SignRule, TerminalValue, Variant};
-pub use driver::{AgentProgress, PopulationDriver, PopulationLearner, Transitions};
+pub use driver::{AgentProgress, DriverState, PopulationDriver, PopulationLearner, Transitions};
 pub use env_spec::EnvSpec;
 pub use exponential_td::CriticLoss;
 pub use population::{Actor, Critic, MlpConfig, PopulationMlp};

@@ -91,12 +91,15 @@ impl ReinforceConfig {
     }
 }
 
-/// One agent's current episode.
-#[derive(Debug, Clone, Default)]
-struct Episode {
-    obs: Vec<f32>,
-    actions: Vec<i64>,
-    rewards: Vec<f32>,
+/// One agent's episode in progress (what an update at its end will use).
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Episode {
+    /// Observations, `T × obs_size`.
+    pub obs: Vec<f32>,
+    /// Actions.
+    pub actions: Vec<i64>,
+    /// Scaled rewards.
+    pub rewards: Vec<f32>,
 }
 
 /// A population of risk-sensitive REINFORCE agents.
@@ -139,6 +142,18 @@ impl<B: AutodiffBackend> Reinforce<B> {
     /// The learner's configuration.
     pub fn config(&self) -> &ReinforceConfig {
         &self.config
+    }
+
+    /// The episodes in progress and the per-agent episode counters, for checkpoints.
+    pub fn pending(&self) -> (Vec<Episode>, Vec<u64>) {
+        (self.episodes.clone(), self.episode_index.clone())
+    }
+
+    /// Restore what [`Self::pending`] returned.
+    pub fn set_pending(&mut self, episodes: Vec<Episode>, index: Vec<u64>) {
+        assert_eq!(episodes.len(), self.agents.len(), "one episode per agent");
+        self.episodes = episodes;
+        self.episode_index = index;
     }
 
     /// Update the agents in `finished` on their completed episodes.

@@ -376,6 +376,10 @@ impl Env for Acrobot {
         Ok(())
     }
 
+    fn snapshot(&self) -> Option<crate::EnvSnapshot> {
+        Some(crate::EnvSnapshot::Acrobot(self.clone()))
+    }
+
     fn observation(&self) -> Observation {
         let s = self.state;
         if self.state_is_f32 {

@@ -359,6 +359,10 @@ impl Env for CartPole {
         Ok(())
     }
 
+    fn snapshot(&self) -> Option<crate::EnvSnapshot> {
+        Some(crate::EnvSnapshot::Cartpole(self.clone()))
+    }
+
     fn observation(&self) -> Observation {
         let s = self.state;
         Observation::from_slice(&[s[0] as f32, s[1] as f32, s[2] as f32, s[3] as f32])

@@ -173,6 +173,32 @@ pub trait Env {
     fn set_state(&mut self, state: &[f64]) -> Result<(), EnvError>;
     /// The observation of the current state.
     fn observation(&self) -> Observation;
+    /// A serialisable copy of the whole environment (constants, state, generator, counters),
+    /// from which [`EnvSnapshot::restore`] continues bit for bit; `None` for environments that
+    /// cannot be saved.
+    fn snapshot(&self) -> Option<EnvSnapshot> {
+        None
+    }
+}
+
+/// A saved environment, for checkpoints.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "env", rename_all = "kebab-case")]
+pub enum EnvSnapshot {
+    /// A Cart-Pole.
+    Cartpole(CartPole),
+    /// An Acrobot.
+    Acrobot(Acrobot),
+}
+
+impl EnvSnapshot {
+    /// The environment again, exactly as it was saved.
+    pub fn restore(self) -> Box<dyn Env + Send> {
+        match self {
+            EnvSnapshot::Cartpole(e) => Box::new(e),
+            EnvSnapshot::Acrobot(e) => Box::new(e),
+        }
+    }
 }
 
 /// Steps since the last reset and the time limit, as Gymnasium's `TimeLimit` wrapper keeps them.

@@ -83,11 +83,31 @@ const PCG_MULT: u128 = 0x2360_ED05_1FC6_5DA4_4385_DF64_9FCC_F645;
 
 /// numpy's `PCG64` bit generator (XSL-RR output), seeded through `SeedSequence`.
 ///
-/// Serialisable, so a checkpoint can carry an environment's generator and continue it exactly.
+/// Serialisable (the 128-bit words as hex strings, which every JSON reader keeps exact), so a
+/// checkpoint can carry an environment's generator and continue it exactly.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct NumpyRng {
+    #[serde(with = "hex128")]
     state: u128,
+    #[serde(with = "hex128")]
     inc: u128,
+}
+
+/// u128 as a `0x…` hex string.
+mod hex128 {
+    use serde::{Deserialize, Deserializer, Serializer, de::Error};
+
+    pub fn serialize<S: Serializer>(v: &u128, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&format!("{v:#034x}"))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<u128, D::Error> {
+        let text = String::deserialize(d)?;
+        let digits = text
+            .strip_prefix("0x")
+            .ok_or_else(|| D::Error::custom("expected a 0x-prefixed hex string"))?;
+        u128::from_str_radix(digits, 16).map_err(D::Error::custom)
+    }
 }
 
 impl NumpyRng {

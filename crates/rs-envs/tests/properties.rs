@@ -157,3 +157,27 @@ fn set_param_validates() {
         Err(EnvError::InvalidParameter { .. })
     ));
 }
+
+#[test]
+fn snapshots_continue_bit_for_bit() {
+    let mut a = Acrobot::new(AcrobotConfig {
+        torque_noise_max: 0.1,
+        ..AcrobotConfig::default()
+    });
+    a.reset(Some(3));
+    for t in 0..7 {
+        a.step(t % 3).unwrap();
+    }
+    let json = serde_json::to_string(&a.snapshot().unwrap()).unwrap();
+    let mut b = serde_json::from_str::<rs_envs::EnvSnapshot>(&json)
+        .unwrap()
+        .restore();
+    for t in 0..50 {
+        let (x, y) = (a.step(t % 3).unwrap(), b.step(t % 3).unwrap());
+        assert_eq!(x, y);
+        if x.terminated || x.truncated {
+            assert_eq!(a.reset(None), b.reset(None));
+        }
+    }
+    assert_eq!(a.state(), b.state());
+}

@@ -1,1 +1,17 @@
-//! rs-train
+//! # rs-train — the exptd command line's library half
+//!
+//! `rs-train` trains the paper's learners with its settings (`train`, the default command),
+//! evaluates checkpoints (`eval`, with changed physics via `--set` and sweeps via
+//! `--perturb`), continues runs bit-identically (`resume`) and describes checkpoints
+//! (`info`). The binary in `src/main.rs` parses flags into these modules' calls.
+
+pub mod checkpoint;
+pub mod cli;
+pub mod config;
+pub mod error;
+pub mod eval;
+pub mod stats;
+pub mod train;
+
+pub use config::{Algo, BackendKind, RunConfig};
+pub use error::CliError;

@@ -1,0 +1,46 @@
+//! One population update — act, environment step, learn — of the exponential TD actor-critic
+//! on Cart-Pole, for P agents with h hidden units, on the ndarray and flex backends.
+//! Throughput is in agent-updates per second (elements = P).
+//!
+//! `cargo bench -p rs-agent --bench update`
+#![allow(missing_docs)] // criterion_group! generates undocumented items
+
+use burn::backend::{Autodiff, Flex, NdArray};
+use burn::tensor::backend::AutodiffBackend;
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use rs_agent::{ActorCriticConfig, AgentSpec, EnvSpec, MlpConfig, PopulationDriver};
+use std::time::Duration;
+
+fn bench_backend<B: AutodiffBackend>(c: &mut Criterion, name: &str) {
+    let mut g = c.benchmark_group(format!("update_{name}"));
+    g.sample_size(20)
+        .warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(2));
+    for h in [16usize, 64] {
+        for p in [1usize, 10, 30, 100] {
+            let env = EnvSpec::paper_cartpole();
+            let agents: Vec<AgentSpec> = (0..p as u64)
+                .map(|s| AgentSpec::new(s, 0.001, 7e-4))
+                .collect();
+            let learner = ActorCriticConfig::new()
+                .with_actor(MlpConfig::new().with_hidden(vec![h]))
+                .with_critic(MlpConfig::new().with_hidden(vec![h]))
+                .init::<B>(&agents, 4, 2, false, &Default::default());
+            let envs = agents.iter().map(|_| env.make()).collect();
+            let mut driver = PopulationDriver::new(learner, envs, u64::MAX);
+            g.throughput(Throughput::Elements(p as u64));
+            g.bench_with_input(BenchmarkId::new(format!("h{h}"), p), &p, |b, _| {
+                b.iter(|| driver.step().unwrap())
+            });
+        }
+    }
+    g.finish();
+}
+
+fn benches(c: &mut Criterion) {
+    bench_backend::<Autodiff<NdArray<f32>>>(c, "ndarray");
+    bench_backend::<Autodiff<Flex>>(c, "flex");
+}
+
+criterion_group!(update, benches);
+criterion_main!(update);

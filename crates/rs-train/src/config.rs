@@ -1,0 +1,144 @@
+//! The whole resolved configuration of a run, saved as `config.json` beside its checkpoints and
+//! reloaded from there by `eval`, `resume` and `info`.
+
+use crate::error::CliError;
+use rs_agent::{
+    ActorCriticConfig, AgentSpec, CriticLoss, EnvSpec, MlpConfig, PopulationAdamConfig,
+    ReinforceConfig, Variant,
+};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Which learner.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Algo {
+    /// TD actor-critic: exponential (eq. 19) for β ≠ 0, neutral (eq. 9) for β = 0.
+    Ac,
+    /// Risk-sensitive REINFORCE (eq. 14).
+    Reinforce,
+}
+
+/// Which Burn backend.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum BackendKind {
+    /// burn-ndarray (CPU).
+    Ndarray,
+    /// burn-flex (CPU).
+    Flex,
+}
+
+/// Everything that defines a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunConfig {
+    /// Version of exptd that wrote it.
+    pub exptd_version: String,
+    /// The environment with all its constants.
+    pub env: EnvSpec,
+    /// The learner.
+    pub algo: Algo,
+    /// The population: one agent per (seed, β, learning rate).
+    pub agents: Vec<AgentSpec>,
+    /// Hidden layer sizes of actor and critic.
+    pub hidden: Vec<usize>,
+    /// Discount factor.
+    pub gamma: f64,
+    /// Training episodes per agent.
+    pub episodes: u64,
+    /// Reward scale applied before learning.
+    pub reward_scale: f64,
+    /// Exponential critic loss form.
+    pub critic_loss: CriticLoss,
+    /// Departures from the mathematics (the `authors` variant and its single switches).
+    pub variant: Variant,
+    /// REINFORCE baseline.
+    pub baseline: bool,
+    /// Backend the run trains on.
+    pub backend: BackendKind,
+    /// Checkpoint every this many episodes (of the slowest agent); 0 = only at the end.
+    pub checkpoint_every: u64,
+    /// Test episodes after training.
+    pub eval_episodes: usize,
+    /// Seed of the test episodes.
+    pub eval_seed: u64,
+}
+
+impl RunConfig {
+    /// The TD learner's configuration.
+    pub fn actor_critic(&self) -> ActorCriticConfig {
+        ActorCriticConfig::new()
+            .with_actor(MlpConfig::new().with_hidden(self.hidden.clone()))
+            .with_critic(MlpConfig::new().with_hidden(self.hidden.clone()))
+            .with_gamma(self.gamma)
+            .with_reward_scale(self.reward_scale)
+            .with_critic_loss(self.critic_loss)
+            .with_variant(self.variant)
+            .with_adam(PopulationAdamConfig::new())
+    }
+
+    /// The REINFORCE learner's configuration.
+    pub fn reinforce(&self) -> ReinforceConfig {
+        ReinforceConfig::new()
+            .with_actor(MlpConfig::new().with_hidden(self.hidden.clone()))
+            .with_critic(MlpConfig::new().with_hidden(self.hidden.clone()))
+            .with_gamma(self.gamma)
+            .with_reward_scale(self.reward_scale)
+            .with_baseline(self.baseline)
+    }
+
+    /// Check every value; the message names the offending flag.
+    pub fn validate(&self) -> Result<(), CliError> {
+        let usage = |m: String| Err(CliError::Usage(m));
+        if self.episodes == 0 {
+            return usage("--episodes must be at least 1".into());
+        }
+        if !(self.gamma > 0.0 && self.gamma <= 1.0) {
+            return usage(format!("--gamma must be in (0, 1], got {}", self.gamma));
+        }
+        if self.hidden.is_empty() || self.hidden.contains(&0) {
+            return usage(format!(
+                "--hidden sizes must be positive, got {:?}",
+                self.hidden
+            ));
+        }
+        if !(self.reward_scale.is_finite() && self.reward_scale != 0.0) {
+            return usage(format!(
+                "--reward-scale must be finite and non-zero, got {}",
+                self.reward_scale
+            ));
+        }
+        if self.agents.is_empty() {
+            return usage("the population is empty (no seeds, betas or learning rates)".into());
+        }
+        for a in &self.agents {
+            if !a.beta.is_finite() {
+                return usage(format!("--beta must be finite, got {}", a.beta));
+            }
+            for (flag, lr) in [("--lr-actor", a.lr_actor), ("--lr-critic", a.lr_critic)] {
+                if !(lr.is_finite() && lr > 0.0) {
+                    return usage(format!(
+                        "{flag} (or --lr) must be positive and finite, got {lr}"
+                    ));
+                }
+            }
+        }
+        if self.eval_episodes == 0 {
+            return usage("--eval-episodes must be at least 1".into());
+        }
+        Ok(())
+    }
+
+    /// Read `config.json` from a run directory.
+    pub fn load(run_dir: &Path) -> Result<Self, CliError> {
+        let path = run_dir.join("config.json");
+        let text = std::fs::read_to_string(&path).map_err(|e| CliError::BadRun {
+            path: path.clone(),
+            reason: e.to_string(),
+        })?;
+        serde_json::from_str(&text).map_err(|e| CliError::BadRun {
+            path,
+            reason: format!("not a valid config.json: {e}"),
+        })
+    }
+}

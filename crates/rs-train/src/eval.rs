@@ -1,0 +1,293 @@
+//! Evaluation of checkpoints: test returns per agent and pooled over agents, under the
+//! training physics, changed constants (`--set`) or a sweep of one constant (`--perturb`).
+
+use crate::checkpoint;
+use crate::config::RunConfig;
+use crate::error::CliError;
+use crate::stats::{Summary, summarize};
+use anyhow::Context;
+use burn::tensor::backend::Backend;
+use rs_agent::EnvSpec;
+use serde::Serialize;
+use std::path::Path;
+
+/// One agent's test statistics.
+#[derive(Debug, Clone, Serialize)]
+pub struct AgentEval {
+    /// Index in the population.
+    pub agent: usize,
+    /// Seed.
+    pub seed: u64,
+    /// β.
+    pub beta: f64,
+    /// Actor learning rate.
+    pub lr_actor: f64,
+    /// Critic learning rate.
+    pub lr_critic: f64,
+    /// Statistics of its test returns.
+    pub summary: Summary,
+}
+
+/// What `eval.json` holds.
+#[derive(Debug, Clone, Serialize)]
+pub struct EvalReport {
+    /// The checkpoint evaluated.
+    pub checkpoint: String,
+    /// Test episodes per agent.
+    pub episodes: usize,
+    /// Seed of the test episodes' resets and action streams.
+    pub seed: u64,
+    /// The environment, with the constants used for testing.
+    pub env: EnvSpec,
+    /// How the confidence interval is computed.
+    pub ci_method: &'static str,
+    /// How CVaR and VaR are computed.
+    pub risk_method: &'static str,
+    /// Per agent.
+    pub agents: Vec<AgentEval>,
+    /// All agents' returns pooled.
+    pub pooled: Summary,
+}
+
+const CI_METHOD: &str = "normal approximation: mean +/- 1.6449 * sd / sqrt(n)";
+const RISK_METHOD: &str = "VaR10 = ceil(0.1 n)-th smallest return; CVaR10 = mean of the worst 0.1 n returns with a fractional boundary weight (Rockafellar-Uryasev)";
+
+/// Build the report from per-agent returns.
+pub fn report(
+    config: &RunConfig,
+    returns: &[Vec<f64>],
+    episodes: usize,
+    seed: u64,
+    ckpt: &Path,
+) -> EvalReport {
+    report_env(config, &config.env, returns, episodes, seed, ckpt)
+}
+
+fn report_env(
+    config: &RunConfig,
+    env: &EnvSpec,
+    returns: &[Vec<f64>],
+    episodes: usize,
+    seed: u64,
+    ckpt: &Path,
+) -> EvalReport {
+    let agents = config
+        .agents
+        .iter()
+        .zip(returns)
+        .enumerate()
+        .map(|(k, (a, r))| AgentEval {
+            agent: k,
+            seed: a.seed,
+            beta: a.beta,
+            lr_actor: a.lr_actor,
+            lr_critic: a.lr_critic,
+            summary: summarize(r),
+        })
+        .collect();
+    let pooled: Vec<f64> = returns.iter().flatten().copied().collect();
+    EvalReport {
+        checkpoint: ckpt.display().to_string(),
+        episodes,
+        seed,
+        env: env.clone(),
+        ci_method: CI_METHOD,
+        risk_method: RISK_METHOD,
+        agents,
+        pooled: summarize(&pooled),
+    }
+}
+
+/// Print the per-agent table and the pooled row.
+pub fn print_table(agents: &[AgentEval], pooled: &Summary) {
+    println!(
+        "{:>5} {:>6} {:>8} {:>9} {:>9} {:>9} {:>21} {:>9} {:>9} {:>9} {:>9}",
+        "agent",
+        "seed",
+        "beta",
+        "lr",
+        "mean",
+        "std",
+        "90% CI of mean",
+        "CVaR10",
+        "VaR10",
+        "min",
+        "max"
+    );
+    let row = |label: String, seed: String, beta: String, lr: String, s: &Summary| {
+        println!(
+            "{label:>5} {seed:>6} {beta:>8} {lr:>9} {:>9.2} {:>9.2} {:>21} {:>9.2} {:>9.2} {:>9.2} {:>9.2}",
+            s.mean,
+            s.std,
+            format!("[{:.2}, {:.2}]", s.ci90_low, s.ci90_high),
+            s.cvar10,
+            s.var10,
+            s.min,
+            s.max
+        )
+    };
+    for a in agents {
+        row(
+            a.agent.to_string(),
+            a.seed.to_string(),
+            a.beta.to_string(),
+            format!("{:e}", a.lr_actor),
+            &a.summary,
+        );
+    }
+    row("all".into(), "-".into(), "-".into(), "-".into(), pooled);
+}
+
+/// A `--perturb name=start:stop:step` sweep.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sweep {
+    /// The constant.
+    pub name: String,
+    /// The values, start to stop inclusive.
+    pub values: Vec<f64>,
+}
+
+/// Parse `name=start:stop:step`.
+pub fn parse_sweep(s: &str) -> Result<Sweep, String> {
+    let (name, range) = s
+        .split_once('=')
+        .ok_or_else(|| format!("expected NAME=START:STOP:STEP, got '{s}'"))?;
+    let parts: Vec<f64> = range
+        .split(':')
+        .map(|x| {
+            x.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("'{x}' is not a number in '{s}'"))
+        })
+        .collect::<Result<_, _>>()?;
+    let [start, stop, step] = parts[..] else {
+        return Err(format!("expected NAME=START:STOP:STEP, got '{s}'"));
+    };
+    if !(step > 0.0 && step.is_finite() && start.is_finite() && stop.is_finite() && start <= stop) {
+        return Err(format!("need START <= STOP and STEP > 0 in '{s}'"));
+    }
+    let n = ((stop - start) / step + 1e-9).floor() as usize + 1;
+    if n > 10_000 {
+        return Err(format!("'{s}' gives {n} values; at most 10000"));
+    }
+    // Values rounded to 12 significant decimals so 0.2 + 3·0.1 prints as 0.5.
+    let values = (0..n)
+        .map(|i| {
+            let v = start + i as f64 * step;
+            format!("{v:.12}").parse::<f64>().unwrap_or(v)
+        })
+        .collect();
+    Ok(Sweep {
+        name: name.trim().to_string(),
+        values,
+    })
+}
+
+/// Parse `name=value`.
+pub fn parse_set(s: &str) -> Result<(String, f64), String> {
+    let (name, value) = s
+        .split_once('=')
+        .ok_or_else(|| format!("expected NAME=VALUE, got '{s}'"))?;
+    let v = value
+        .trim()
+        .parse::<f64>()
+        .map_err(|_| format!("'{value}' is not a number in '{s}'"))?;
+    Ok((name.trim().to_string(), v))
+}
+
+/// Apply `--set` pairs to an environment, as usage errors when refused.
+pub fn apply_sets(env: &mut EnvSpec, sets: &[(String, f64)]) -> Result<(), CliError> {
+    for (name, value) in sets {
+        env.set_param(name, *value)
+            .map_err(|e| CliError::Usage(format!("--set {name}={value}: {e}")))?;
+    }
+    Ok(())
+}
+
+/// The `eval` command on backend B.
+pub fn run<B: Backend>(
+    path: &Path,
+    episodes: usize,
+    seed: Option<u64>,
+    sets: &[(String, f64)],
+    sweep: Option<&Sweep>,
+    json: bool,
+) -> anyhow::Result<()> {
+    let (run_dir, ckpt) = checkpoint::resolve(path)?;
+    let state = checkpoint::read_state(&ckpt)?;
+    let config = &state.config;
+    let seed = seed.unwrap_or(config.eval_seed);
+    let device = B::Device::default();
+    let actor = checkpoint::load_actor::<B>(&ckpt, &state, &device)?;
+    let seeds: Vec<u64> = config.agents.iter().map(|a| a.seed).collect();
+    let mut env = config.env.clone();
+    apply_sets(&mut env, sets)?;
+    let out_dir = if path == run_dir {
+        run_dir.clone()
+    } else {
+        ckpt.clone()
+    };
+
+    match sweep {
+        None => {
+            let returns = rs_agent::evaluation::evaluate(&actor, &env, &seeds, episodes, seed)?;
+            let rep = report_env(config, &env, &returns, episodes, seed, &ckpt);
+            let file = out_dir.join("eval.json");
+            checkpoint::write_atomic(&file, &serde_json::to_vec_pretty(&rep)?)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&rep)?);
+            } else {
+                println!(
+                    "{} test episodes per agent, seed {seed}, {}",
+                    episodes,
+                    ckpt.display()
+                );
+                print_table(&rep.agents, &rep.pooled);
+                println!("wrote {}", file.display());
+            }
+        }
+        Some(sw) => {
+            let mut rows = Vec::new();
+            for &v in &sw.values {
+                let mut e = env.clone();
+                e.set_param(&sw.name, v)
+                    .map_err(|err| CliError::Usage(format!("--perturb {}={v}: {err}", sw.name)))?;
+                let returns = rs_agent::evaluation::evaluate(&actor, &e, &seeds, episodes, seed)?;
+                rows.push((v, report_env(config, &e, &returns, episodes, seed, &ckpt)));
+            }
+            let stem = format!("perturb-{}", sw.name);
+            let mut csv = String::from("value,mean,ci90_low,ci90_high,cvar10,var10,min,max\n");
+            for (v, r) in &rows {
+                let s = &r.pooled;
+                csv.push_str(&format!(
+                    "{v},{},{},{},{},{},{},{}\n",
+                    s.mean, s.ci90_low, s.ci90_high, s.cvar10, s.var10, s.min, s.max
+                ));
+            }
+            checkpoint::write_atomic(&out_dir.join(format!("{stem}.csv")), csv.as_bytes())?;
+            let json_rows: Vec<_> = rows
+                .iter()
+                .map(|(v, r)| serde_json::json!({ "value": v, "report": r }))
+                .collect();
+            let body = serde_json::json!({ "parameter": sw.name, "rows": json_rows });
+            checkpoint::write_atomic(
+                &out_dir.join(format!("{stem}.json")),
+                &serde_json::to_vec_pretty(&body)?,
+            )
+            .context("writing the sweep")?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&body)?);
+            } else {
+                println!(
+                    "{:>10} {:>9} {:>9}   (all agents pooled, {episodes} episodes each)",
+                    sw.name, "mean", "CVaR10"
+                );
+                for (v, r) in &rows {
+                    println!("{v:>10} {:>9.2} {:>9.2}", r.pooled.mean, r.pooled.cvar10);
+                }
+                println!("wrote {}", out_dir.join(format!("{stem}.csv")).display());
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,379 @@
+//! End-to-end tests through the `rs-train` binary: the README's quick start, resume
+//! equivalence, backend swap, and every bad input (one-line message, exit code 2).
+
+use assert_cmd::Command;
+use burn::backend::{Flex, NdArray};
+use predicates::prelude::*;
+use std::path::Path;
+
+fn rs_train() -> Command {
+    let mut c = Command::cargo_bin("rs-train").unwrap();
+    c.env("NO_COLOR", "1");
+    c
+}
+
+/// A short training run: 2 seeds, 30 episodes.
+fn short_run(dir: &Path, extra: &[&str]) {
+    rs_train()
+        .args([
+            "--env",
+            "cartpole",
+            "--beta",
+            "0.001",
+            "--seeds",
+            "0..2",
+            "--episodes",
+            "30",
+        ])
+        .args([
+            "--eval-episodes",
+            "20",
+            "--checkpoint-every",
+            "10",
+            "--quiet",
+            "--out",
+        ])
+        .arg(dir)
+        .args(extra)
+        .assert()
+        .success();
+}
+
+fn sorted_metrics(dir: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let mut rows: Vec<String> = text.lines().skip(1).map(String::from).collect();
+    rows.sort();
+    rows
+}
+
+fn actor_weights(ckpt: &Path) -> Vec<Vec<f32>> {
+    let state = rs_train::checkpoint::read_state(ckpt).unwrap();
+    let actor = rs_train::checkpoint::load_actor::<NdArray<f32>>(ckpt, &state, &Default::default())
+        .unwrap();
+    (0..state.config.agents.len())
+        .map(|k| actor.net.agent_parameters(k))
+        .collect()
+}
+
+#[test]
+fn training_writes_every_file_and_eval_and_info_read_them() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    short_run(&run, &[]);
+    for f in [
+        "config.json",
+        "metrics.csv",
+        "summary.json",
+        "eval.json",
+        "checkpoints/latest",
+    ] {
+        assert!(run.join(f).exists(), "{f} missing");
+    }
+    for ep in ["ep-000010", "ep-000020", "ep-000030"] {
+        for f in ["actor.mpk", "critic.mpk", "state.json", "config.json"] {
+            assert!(
+                run.join("checkpoints").join(ep).join(f).exists(),
+                "{ep}/{f} missing"
+            );
+        }
+    }
+    assert_eq!(
+        std::fs::read_to_string(run.join("checkpoints/latest")).unwrap(),
+        "ep-000030"
+    );
+    // one row per agent per episode
+    assert_eq!(sorted_metrics(&run).len(), 2 * 30);
+    let config: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("config.json")).unwrap()).unwrap();
+    assert_eq!(config["backend"], "ndarray");
+    assert_eq!(config["agents"].as_array().unwrap().len(), 2);
+    assert_eq!(config["exptd_version"], env!("CARGO_PKG_VERSION"));
+
+    rs_train()
+        .args(["eval"])
+        .arg(&run)
+        .args(["--episodes", "50"])
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("CVaR10").and(predicate::str::contains("all")));
+    let eval: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("eval.json")).unwrap()).unwrap();
+    assert_eq!(eval["episodes"], 50);
+    assert_eq!(eval["agents"].as_array().unwrap().len(), 2);
+
+    rs_train()
+        .args(["eval"])
+        .arg(&run)
+        .args(["--episodes", "10", "--perturb", "length=0.2:0.8:0.2"])
+        .assert()
+        .success();
+    let sweep = std::fs::read_to_string(run.join("perturb-length.csv")).unwrap();
+    assert_eq!(sweep.lines().count(), 1 + 4, "{sweep}");
+
+    rs_train()
+        .arg("info")
+        .arg(run.join("checkpoints/ep-000020"))
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("cartpole").and(predicate::str::contains("adam steps")));
+}
+
+#[test]
+fn resume_matches_the_uninterrupted_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (straight, split) = (tmp.path().join("straight"), tmp.path().join("split"));
+    let common = [
+        "--beta",
+        "0.001,0",
+        "--seeds",
+        "0..2",
+        "--eval-episodes",
+        "10",
+        "--quiet",
+        "--checkpoint-every",
+        "0",
+    ];
+    rs_train()
+        .args(common)
+        .args(["--episodes", "200", "--out"])
+        .arg(&straight)
+        .assert()
+        .success();
+    rs_train()
+        .args(common)
+        .args(["--episodes", "100", "--out"])
+        .arg(&split)
+        .assert()
+        .success();
+    rs_train()
+        .arg("resume")
+        .arg(&split)
+        .args(["--episodes", "200", "--quiet"])
+        .assert()
+        .success();
+    assert_eq!(sorted_metrics(&straight), sorted_metrics(&split));
+    assert_eq!(sorted_metrics(&split).len(), 4 * 200);
+    let a = actor_weights(&straight.join("checkpoints/ep-000200"));
+    let b = actor_weights(&split.join("checkpoints/ep-000200"));
+    assert_eq!(a, b, "final weights differ");
+}
+
+#[test]
+fn resume_after_a_mid_run_checkpoint_replays_the_rows_after_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    short_run(&run, &[]);
+    let before = sorted_metrics(&run);
+    // Pretend the run died after its 20-episode checkpoint.
+    std::fs::write(run.join("checkpoints/latest"), "ep-000020").unwrap();
+    rs_train()
+        .arg("resume")
+        .arg(&run)
+        .arg("--quiet")
+        .assert()
+        .success();
+    assert_eq!(sorted_metrics(&run), before);
+}
+
+#[test]
+fn a_checkpoint_evaluates_the_same_on_either_backend() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    short_run(&run, &[]);
+    let ckpt = run.join("checkpoints/ep-000030");
+    let state = rs_train::checkpoint::read_state(&ckpt).unwrap();
+    let seeds: Vec<u64> = state.config.agents.iter().map(|a| a.seed).collect();
+    let nd = rs_train::checkpoint::load_actor::<NdArray<f32>>(&ckpt, &state, &Default::default())
+        .unwrap();
+    let fx = rs_train::checkpoint::load_actor::<Flex>(&ckpt, &state, &Default::default()).unwrap();
+    let env = &state.config.env;
+    let r_nd = rs_agent::evaluation::evaluate(&nd, env, &seeds, 200, 7).unwrap();
+    let r_fx = rs_agent::evaluation::evaluate(&fx, env, &seeds, 200, 7).unwrap();
+    // Same weights; the two backends' f32 kernels agreed on every sampled action here.
+    assert_eq!(r_nd, r_fx);
+
+    // And a run trained on flex evaluates on ndarray.
+    let flex_run = tmp.path().join("flex");
+    short_run(&flex_run, &["--backend", "flex"]);
+    rs_train()
+        .arg("eval")
+        .arg(&flex_run)
+        .args(["--backend", "ndarray", "--episodes", "20"])
+        .assert()
+        .success();
+}
+
+fn usage_error(args: &[&str], message: &str) {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    let assert = rs_train()
+        .args(args)
+        .args([
+            "--episodes",
+            "2",
+            "--eval-episodes",
+            "2",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&out)
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains(message));
+    let stderr = String::from_utf8(assert.get_output().stderr.clone()).unwrap();
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
+#[test]
+fn bad_training_flags_exit_2_with_a_message() {
+    usage_error(&["--env", "mountaincar"], "invalid value 'mountaincar'");
+    usage_error(&["--algo", "ppo"], "invalid value 'ppo'");
+    usage_error(&["--gamma", "0"], "--gamma must be in (0, 1]");
+    usage_error(&["--gamma", "1.5"], "--gamma must be in (0, 1]");
+    usage_error(&["--lr", "0"], "must be positive and finite");
+    usage_error(&["--lr=-1e-3"], "must be positive and finite");
+    usage_error(&["--lr", "NaN"], "must be positive and finite");
+    usage_error(&["--lr-critic", "inf"], "must be positive and finite");
+    usage_error(&["--beta", "NaN"], "--beta must be finite");
+    usage_error(&["--hidden", "0"], "--hidden sizes must be positive");
+    usage_error(&["--seeds", "5..2"], "--seeds");
+    usage_error(&["--set", "lenght=0.8"], "unknown parameter 'lenght'");
+    usage_error(&["--set", "length=-0.5"], "must be positive");
+    usage_error(&["--set", "masspole=abc"], "is not a number");
+    usage_error(&["--max-steps", "0"], "--max-steps must be at least 1");
+}
+
+#[test]
+fn zero_episodes_is_a_usage_error() {
+    let tmp = tempfile::tempdir().unwrap();
+    rs_train()
+        .args(["--episodes", "0", "--quiet", "--out"])
+        .arg(tmp.path().join("r"))
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("--episodes must be at least 1"));
+}
+
+#[test]
+fn an_existing_out_directory_is_never_overwritten() {
+    let tmp = tempfile::tempdir().unwrap();
+    let other = tmp.path().join("notes");
+    std::fs::create_dir_all(&other).unwrap();
+    std::fs::write(other.join("thesis.tex"), "precious").unwrap();
+    rs_train()
+        .args(["--episodes", "2", "--quiet", "--out"])
+        .arg(&other)
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains(
+            "exists and is not a run directory",
+        ));
+    assert_eq!(
+        std::fs::read_to_string(other.join("thesis.tex")).unwrap(),
+        "precious"
+    );
+    let run = tmp.path().join("run");
+    short_run(&run, &[]);
+    rs_train()
+        .args(["--episodes", "2", "--quiet", "--out"])
+        .arg(&run)
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("already a run directory"));
+}
+
+#[test]
+fn bad_checkpoints_exit_2_with_a_message() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    short_run(&run, &[]);
+    let expect = |args: Vec<&std::ffi::OsStr>, message: &str| {
+        let a = rs_train()
+            .args(args)
+            .assert()
+            .code(2)
+            .stderr(predicate::str::contains(message));
+        let stderr = String::from_utf8(a.get_output().stderr.clone()).unwrap();
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    };
+    let missing = tmp.path().join("nowhere");
+    expect(
+        vec!["eval".as_ref(), missing.as_os_str()],
+        "no such run directory",
+    );
+    expect(
+        vec!["resume".as_ref(), missing.as_os_str()],
+        "no such run directory",
+    );
+    expect(
+        vec!["info".as_ref(), tmp.path().as_os_str()],
+        "not a run directory",
+    );
+
+    // truncated state.json
+    let ckpt = run.join("checkpoints/ep-000010");
+    let state = std::fs::read(ckpt.join("state.json")).unwrap();
+    std::fs::write(ckpt.join("state.json"), &state[..state.len() / 2]).unwrap();
+    expect(
+        vec!["eval".as_ref(), ckpt.as_os_str()],
+        "truncated or corrupt",
+    );
+
+    // corrupt actor.mpk
+    let ckpt = run.join("checkpoints/ep-000020");
+    std::fs::write(ckpt.join("actor.mpk"), b"not a messagepack record").unwrap();
+    expect(vec!["eval".as_ref(), ckpt.as_os_str()], "cannot read");
+
+    // a checkpoint of another environment's network in this run's checkpoint
+    let acro = tmp.path().join("acro");
+    rs_train()
+        .args([
+            "--env",
+            "acrobot",
+            "--seeds",
+            "0..2",
+            "--episodes",
+            "1",
+            "--eval-episodes",
+            "1",
+        ])
+        .args(["--checkpoint-every", "0", "--quiet", "--out"])
+        .arg(&acro)
+        .assert()
+        .success();
+    let ckpt = run.join("checkpoints/ep-000030");
+    std::fs::copy(
+        acro.join("checkpoints/ep-000001/actor.mpk"),
+        ckpt.join("actor.mpk"),
+    )
+    .unwrap();
+    expect(
+        vec!["eval".as_ref(), ckpt.as_os_str()],
+        "another env or architecture",
+    );
+    expect(
+        vec!["resume".as_ref(), run.as_os_str()],
+        "another env or architecture",
+    );
+}
+
+#[test]
+fn eval_rejects_bad_physics() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    short_run(&run, &[]);
+    let expect = |extra: &[&str], message: &str| {
+        rs_train()
+            .arg("eval")
+            .arg(&run)
+            .args(extra)
+            .assert()
+            .code(2)
+            .stderr(predicate::str::contains(message));
+    };
+    expect(&["--set", "link_length_1=1.3"], "unknown parameter");
+    expect(&["--set", "masscart=0"], "must be positive");
+    expect(&["--perturb", "length=0.8:0.2:0.1"], "START <= STOP");
+    expect(&["--perturb", "length=0.0:0.4:0.2"], "must be positive");
+    expect(&["--episodes", "0"], "--episodes must be at least 1");
+}
