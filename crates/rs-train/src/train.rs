@@ -70,7 +70,7 @@ pub fn run<B: AutodiffBackend>(
 ) -> anyhow::Result<TrainSummary> {
     let device = B::Device::default();
     let metrics_path = run_dir.join("metrics.csv");
-    let (mut driver, mut metrics) = match resume_from {
+    let (mut driver, metrics) = match resume_from {
         None => {
             let learner = Learner::<B>::new(config, &device);
             let envs = config.agents.iter().map(|_| config.env.make()).collect();
@@ -98,6 +98,10 @@ pub fn run<B: AutodiffBackend>(
             (driver, f)
         }
     };
+    // Rows reach the file at least every second (and at every checkpoint), so metrics.csv
+    // can be followed while the run goes on.
+    let mut metrics = std::io::BufWriter::new(metrics);
+    let mut last_flush = Instant::now();
 
     let p = config.agents.len() as u64;
     let total = config.episodes * p;
@@ -126,13 +130,11 @@ pub fn run<B: AutodiffBackend>(
     let mut recent: VecDeque<f64> = VecDeque::with_capacity(100);
     let mut next_checkpoint = next_multiple(min_episodes(&driver), config.checkpoint_every);
     let mut last_line = Instant::now();
-    let mut buffer = String::new();
 
     while !driver.is_done() {
         if INTERRUPTED.load(Ordering::SeqCst) {
-            metrics.write_all(buffer.as_bytes())?;
             metrics.flush()?;
-            let bytes = metrics.metadata()?.len();
+            let bytes = metrics.get_ref().metadata()?.len();
             save(run_dir, config, &driver, bytes)?;
             bar.abandon();
             return Err(CliError::Interrupted {
@@ -142,7 +144,7 @@ pub fn run<B: AutodiffBackend>(
         }
         let (finished, _) = driver.step()?;
         for e in &finished {
-            buffer.push_str(&metrics_row(config, e));
+            metrics.write_all(metrics_row(config, e).as_bytes())?;
             if recent.len() == 100 {
                 recent.pop_front();
             }
@@ -162,20 +164,31 @@ pub fn run<B: AutodiffBackend>(
                 last_line = Instant::now();
             }
         }
+        if last_flush.elapsed().as_secs_f64() >= 1.0 {
+            metrics.flush()?;
+            last_flush = Instant::now();
+        }
         if config.checkpoint_every > 0
             && min_episodes(&driver) >= next_checkpoint
             && !driver.is_done()
         {
-            metrics.write_all(buffer.as_bytes())?;
-            buffer.clear();
             metrics.flush()?;
-            save(run_dir, config, &driver, metrics.metadata()?.len())?;
+            save(
+                run_dir,
+                config,
+                &driver,
+                metrics.get_ref().metadata()?.len(),
+            )?;
             next_checkpoint = next_multiple(min_episodes(&driver), config.checkpoint_every);
         }
     }
-    metrics.write_all(buffer.as_bytes())?;
     metrics.flush()?;
-    let ckpt = save(run_dir, config, &driver, metrics.metadata()?.len())?;
+    let ckpt = save(
+        run_dir,
+        config,
+        &driver,
+        metrics.get_ref().metadata()?.len(),
+    )?;
     bar.finish_and_clear();
     let train_seconds = start.elapsed().as_secs_f64();
     let env_steps: u64 = driver.progress().iter().map(|q| q.total_steps).sum();

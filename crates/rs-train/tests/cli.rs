@@ -377,3 +377,52 @@ fn eval_rejects_bad_physics() {
     expect(&["--perturb", "length=0.0:0.4:0.2"], "must be positive");
     expect(&["--episodes", "0"], "--episodes must be at least 1");
 }
+
+/// Ctrl-C (SIGINT) during training writes a checkpoint, prints the resume command and exits
+/// non-zero; the run then resumes.
+#[cfg(unix)]
+#[test]
+fn ctrl_c_checkpoints_and_prints_the_resume_command() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    let bin = assert_cmd::cargo::cargo_bin("rs-train");
+    let mut child = std::process::Command::new(bin)
+        .args([
+            "--episodes",
+            "1000000",
+            "--checkpoint-every",
+            "0",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&run)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until training is under way (metrics.csv has rows), then interrupt.
+    let t0 = std::time::Instant::now();
+    while std::fs::read_to_string(run.join("metrics.csv")).map_or(0, |s| s.lines().count()) < 5 {
+        if t0.elapsed().as_secs() > 60 {
+            child.kill().unwrap();
+            panic!("training did not start");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let status = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(out.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("rs-train resume"), "{stderr}");
+    let latest = std::fs::read_to_string(run.join("checkpoints/latest")).unwrap();
+    assert!(
+        run.join("checkpoints")
+            .join(latest)
+            .join("state.json")
+            .exists()
+    );
+    rs_train().arg("info").arg(&run).assert().success();
+}
