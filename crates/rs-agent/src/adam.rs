@@ -17,6 +17,11 @@
 //!
 //! An agent that is not active in a step (its episode budget is spent) keeps its parameters,
 //! moments and step count exactly.
+//!
+//! Every parameter of the network is updated in one pass: the gradients are flattened into
+//! one `[P, n]` tensor (n = parameters per agent), updated element-wise, and split back. The
+//! arithmetic per element is the same as per parameter tensor; the number of tensor operations
+//! per step no longer grows with the number of layers.
 
 use crate::population::PopulationMlp;
 use crate::{float_options, float_tensor};
@@ -41,26 +46,23 @@ pub struct PopulationAdamConfig {
 }
 
 impl PopulationAdamConfig {
-    /// An optimizer for a network of `net`'s shape, with one learning rate per agent.
+    /// An optimizer for a network with parameters of `net_shapes` (`[P, a, b]` each, see
+    /// [`param_shapes`]), with one learning rate per agent.
     pub fn init<B: Backend>(
         &self,
         lrs: &[f64],
         net_shapes: &[[usize; 3]],
         device: &B::Device,
     ) -> PopulationAdam<B> {
+        let p = lrs.len();
+        let n = net_shapes.iter().map(|s| s[1] * s[2]).sum();
         PopulationAdam {
             config: self.clone(),
             lr: lrs.iter().map(|&l| l as f32).collect(),
-            time: vec![0; lrs.len()],
-            moments: net_shapes
-                .iter()
-                .map(|&s| {
-                    (
-                        Tensor::zeros(s, float_options::<B>(device)),
-                        Tensor::zeros(s, float_options::<B>(device)),
-                    )
-                })
-                .collect(),
+            time: vec![0; p],
+            shapes: net_shapes.to_vec(),
+            m: Tensor::zeros([p, n], float_options::<B>(device)),
+            v: Tensor::zeros([p, n], float_options::<B>(device)),
         }
     }
 }
@@ -71,8 +73,12 @@ pub struct PopulationAdam<B: Backend> {
     config: PopulationAdamConfig,
     lr: Vec<f32>,
     time: Vec<u32>,
-    /// (first, second) moments, one pair per parameter of the network.
-    moments: Vec<(Tensor<B, 3>, Tensor<B, 3>)>,
+    /// Shapes of the network's parameters, in the order of [`PopulationMlp::params`].
+    shapes: Vec<[usize; 3]>,
+    /// First moments of every parameter, flattened per agent: `[P, n]`.
+    m: Tensor<B, 2>,
+    /// Second moments, `[P, n]`.
+    v: Tensor<B, 2>,
 }
 
 /// Adam's state as plain numbers, for checkpoints.
@@ -80,8 +86,12 @@ pub struct PopulationAdam<B: Backend> {
 pub struct AdamSnapshot {
     /// Per-agent step counts.
     pub time: Vec<u32>,
-    /// Per-parameter (shape, first moment, second moment), row-major.
-    pub moments: Vec<([usize; 3], Vec<f32>, Vec<f32>)>,
+    /// The network's parameter shapes.
+    pub shapes: Vec<[usize; 3]>,
+    /// First moments, `[P, n]` row-major (agent k's n values, parameter after parameter).
+    pub m: Vec<f32>,
+    /// Second moments, like `m`.
+    pub v: Vec<f32>,
 }
 
 /// The shapes of a network's parameters, in the order of [`PopulationMlp::params`].
@@ -121,48 +131,63 @@ impl<B: Backend> PopulationAdam<B> {
             combined.push(bc2_sqrt / (1.0 - c.beta_1.powi(t)));
             eps.push(c.epsilon * bc2_sqrt);
         }
-        let inner_device = self.moments[0].0.device();
-        let column = |v: Vec<f32>| -> Tensor<B, 3> { float_tensor(v, [p, 1, 1], &inner_device) };
+        let device = self.m.device();
+        let column = |v: Vec<f32>| -> Tensor<B, 2> { float_tensor(v, [p, 1], &device) };
         let combined = column(combined);
         let eps = column(eps);
         let lr = column(self.lr.clone());
-        let frozen: Tensor<B, 3, Bool> = Tensor::from_data(
-            TensorData::new(active.iter().map(|a| !a).collect::<Vec<_>>(), [p, 1, 1]),
-            &inner_device,
-        );
-        let all_active = active.iter().all(|&a| a);
 
-        for (param, (m, v)) in net.params_mut().into_iter().zip(self.moments.iter_mut()) {
-            let value = param.val();
-            let shape = value.dims();
-            let theta = value.clone().inner();
-            let grad = value.grad(grads).unwrap_or_else(|| theta.zeros_like());
-            let m_new = m
-                .clone()
-                .mul_scalar(c.beta_1)
-                .add(grad.clone().mul_scalar(1.0 - c.beta_1));
-            let v_new = v
-                .clone()
-                .mul_scalar(c.beta_2)
-                .add(grad.square().mul_scalar(1.0 - c.beta_2));
-            let update = m_new
-                .clone()
-                .mul(combined.clone())
-                .div(v_new.clone().sqrt().add(eps.clone()));
-            let theta_new = theta.clone() - update.mul(lr.clone());
-            let (theta_new, m_new, v_new) = if all_active {
-                (theta_new, m_new, v_new)
-            } else {
-                let mask = frozen.clone().expand(shape);
-                (
-                    theta_new.mask_where(mask.clone(), theta),
-                    m_new.mask_where(mask.clone(), m.clone()),
-                    v_new.mask_where(mask, v.clone()),
-                )
-            };
-            *m = m_new;
-            *v = v_new;
-            *param = Param::initialized(param.id, Tensor::from_inner(theta_new).require_grad());
+        // θ and g of every parameter, flattened per agent into [P, n].
+        let mut params = net.params_mut();
+        let (thetas, grads): (Vec<_>, Vec<_>) = params
+            .iter()
+            .map(|param| {
+                let value = param.val();
+                let [_, a, b] = value.dims();
+                let theta = value.clone().inner();
+                let grad = value.grad(grads).unwrap_or_else(|| theta.zeros_like());
+                (theta.reshape([p, a * b]), grad.reshape([p, a * b]))
+            })
+            .unzip();
+        let theta = Tensor::cat(thetas, 1);
+        let grad = Tensor::cat(grads, 1);
+
+        let m_new = self
+            .m
+            .clone()
+            .mul_scalar(c.beta_1)
+            .add(grad.clone().mul_scalar(1.0 - c.beta_1));
+        let v_new = self
+            .v
+            .clone()
+            .mul_scalar(c.beta_2)
+            .add(grad.square().mul_scalar(1.0 - c.beta_2));
+        let update = m_new
+            .clone()
+            .mul(combined)
+            .div(v_new.clone().sqrt().add(eps));
+        let mut theta_new = theta.clone() - update.mul(lr);
+        if active.iter().all(|&a| a) {
+            self.m = m_new;
+            self.v = v_new;
+        } else {
+            let frozen: Tensor<B, 2, Bool> = Tensor::from_data(
+                TensorData::new(active.iter().map(|a| !a).collect::<Vec<_>>(), [p, 1]),
+                &device,
+            );
+            let mask = frozen.expand(theta.dims());
+            theta_new = theta_new.mask_where(mask.clone(), theta);
+            self.m = m_new.mask_where(mask.clone(), self.m.clone());
+            self.v = v_new.mask_where(mask, self.v.clone());
+        }
+
+        // Split back into the parameters.
+        let mut offset = 0;
+        for (param, shape) in params.iter_mut().zip(&self.shapes) {
+            let len = shape[1] * shape[2];
+            let value = theta_new.clone().narrow(1, offset, len).reshape(*shape);
+            offset += len;
+            **param = Param::initialized(param.id, Tensor::from_inner(value).require_grad());
         }
     }
 
@@ -170,36 +195,25 @@ impl<B: Backend> PopulationAdam<B> {
     pub fn snapshot(&self) -> AdamSnapshot {
         AdamSnapshot {
             time: self.time.clone(),
-            moments: self
-                .moments
-                .iter()
-                .map(|(m, v)| {
-                    (
-                        m.dims(),
-                        m.to_data().iter::<f32>().collect(),
-                        v.to_data().iter::<f32>().collect(),
-                    )
-                })
-                .collect(),
+            shapes: self.shapes.clone(),
+            m: self.m.to_data().iter::<f32>().collect(),
+            v: self.v.to_data().iter::<f32>().collect(),
         }
     }
 
     /// Restore a state taken by [`Self::snapshot`] (shapes must match).
     pub fn restore(&mut self, snap: &AdamSnapshot) -> Result<(), String> {
-        if snap.time.len() != self.time.len() || snap.moments.len() != self.moments.len() {
+        let dims = self.m.dims();
+        if snap.time.len() != self.time.len()
+            || snap.shapes != self.shapes
+            || snap.m.len() != dims[0] * dims[1]
+            || snap.v.len() != snap.m.len()
+        {
             return Err("optimizer state does not match the network".into());
         }
-        let device = self.moments[0].0.device();
-        for ((m, v), (shape, ms, vs)) in self.moments.iter_mut().zip(&snap.moments) {
-            if m.dims() != *shape {
-                return Err(format!(
-                    "optimizer moment shape {shape:?} != {:?}",
-                    m.dims()
-                ));
-            }
-            *m = float_tensor(ms.clone(), *shape, &device);
-            *v = float_tensor(vs.clone(), *shape, &device);
-        }
+        let device = self.m.device();
+        self.m = float_tensor(snap.m.clone(), dims, &device);
+        self.v = float_tensor(snap.v.clone(), dims, &device);
         self.time.clone_from(&snap.time);
         Ok(())
     }

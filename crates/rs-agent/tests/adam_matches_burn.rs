@@ -88,9 +88,13 @@ fn frozen_agents_keep_everything() {
     assert_eq!(adam.time(), &[5, 0, 5]);
     assert_eq!(actor.net.agent_parameters(1), before);
     let snap = adam.snapshot();
-    assert!(snap.moments.iter().all(|(s, m, _)| {
-        // agent 1's slice of every moment is still zero
-        let per = s[1] * s[2];
-        m[per..2 * per].iter().all(|&x| x == 0.0)
-    }));
+    // agent 1's row of the moments is still zero, the others' are not
+    let n = snap.m.len() / 3;
+    assert!(
+        snap.m[n..2 * n]
+            .iter()
+            .chain(&snap.v[n..2 * n])
+            .all(|&x| x == 0.0)
+    );
+    assert!(snap.m[..n].iter().any(|&x| x != 0.0));
 }

@@ -417,6 +417,10 @@ fn train_on(
     match config.backend {
         BackendKind::Ndarray => train::run::<Autodiff<NdArray<f32>>>(run_dir, config, resume, out)?,
         BackendKind::Flex => train::run::<Autodiff<Flex>>(run_dir, config, resume, out)?,
+        #[cfg(feature = "wgpu")]
+        BackendKind::Wgpu => {
+            train::run::<Autodiff<burn::backend::Wgpu>>(run_dir, config, resume, out)?
+        }
     };
     Ok(())
 }
@@ -497,6 +501,15 @@ fn eval_cmd(args: &EvalArgs) -> anyhow::Result<()> {
     let sweep = args.perturb.as_ref();
     match backend {
         BackendKind::Ndarray => eval::run::<NdArray<f32>>(
+            &args.path,
+            args.episodes,
+            args.seed,
+            &args.sets,
+            sweep,
+            args.json,
+        ),
+        #[cfg(feature = "wgpu")]
+        BackendKind::Wgpu => eval::run::<burn::backend::Wgpu>(
             &args.path,
             args.episodes,
             args.seed,

@@ -27,6 +27,9 @@ pub enum BackendKind {
     Ndarray,
     /// burn-flex (CPU).
     Flex,
+    /// burn-wgpu (GPU; build with `--features wgpu`).
+    #[cfg(feature = "wgpu")]
+    Wgpu,
 }
 
 /// Everything that defines a run.
