@@ -13,13 +13,12 @@
 //! and one for the critics, each agent with its own learning rates. Agents are independent:
 //! the gradient of the sum restricted to agent k's parameters is agent k's own gradient.
 
-use crate::adam::{PopulationAdam, PopulationAdamConfig, param_shapes};
+use crate::adam::{self, PopulationAdam, PopulationAdamConfig};
 use crate::authors::{CriticSpace, Variant, linear_exponential_td};
 use crate::driver::{PopulationLearner, Transitions};
 use crate::exponential_td::{CriticLoss, exponential_td};
 use crate::neutral_td::neutral_td;
-use crate::population::{Actor, Critic, MlpConfig};
-use crate::seeding::Stream;
+use crate::population::{Actor, Critic, MlpConfig, init_actor_critic};
 use crate::{AgentError, AgentSpec, TdTerms, float_tensor};
 use burn::config::Config;
 use burn::tensor::backend::AutodiffBackend;
@@ -63,19 +62,16 @@ impl ActorCriticConfig {
         negative_rewards: bool,
         device: &B::Device,
     ) -> ActorCritic<B> {
-        let seeds: Vec<u64> = agents.iter().map(|a| a.seed).collect();
-        let actor = Actor {
-            net: self
-                .actor
-                .init(obs_size, num_actions, &seeds, Stream::ActorInit, device),
-        };
-        let critic = Critic {
-            net: self
-                .critic
-                .init(obs_size, 1, &seeds, Stream::CriticInit, device),
-        };
-        let lr_a: Vec<f64> = agents.iter().map(|a| a.lr_actor).collect();
-        let lr_c: Vec<f64> = agents.iter().map(|a| a.lr_critic).collect();
+        let (actor, critic) = init_actor_critic(
+            &self.actor,
+            &self.critic,
+            agents,
+            obs_size,
+            num_actions,
+            device,
+        );
+        let (actor_opt, critic_opt) =
+            adam::init_pair(&self.adam, agents, &actor.net, &critic.net, device);
         let p = agents.len();
         let column = |v: Vec<f32>| float_tensor(v, [p, 1, 1], device);
         let beta = column(agents.iter().map(|a| a.beta as f32).collect());
@@ -87,12 +83,8 @@ impl ActorCriticConfig {
         );
         let neutral: Vec<bool> = agents.iter().map(|a| a.beta == 0.0).collect();
         ActorCritic {
-            actor_opt: self
-                .adam
-                .init(&lr_a, &param_shapes(&actor.net), &device.clone()),
-            critic_opt: self
-                .adam
-                .init(&lr_c, &param_shapes(&critic.net), &device.clone()),
+            actor_opt,
+            critic_opt,
             actor,
             critic,
             config: self.clone(),

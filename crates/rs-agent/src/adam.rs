@@ -94,6 +94,25 @@ pub struct AdamSnapshot {
     pub v: Vec<f32>,
 }
 
+/// Adam for an actor and for a critic, with the agents' actor and critic learning rates.
+pub fn init_pair<B: AutodiffBackend>(
+    config: &PopulationAdamConfig,
+    agents: &[crate::AgentSpec],
+    actor: &PopulationMlp<B>,
+    critic: &PopulationMlp<B>,
+    device: &B::Device,
+) -> (
+    PopulationAdam<B::InnerBackend>,
+    PopulationAdam<B::InnerBackend>,
+) {
+    let lr_a: Vec<f64> = agents.iter().map(|a| a.lr_actor).collect();
+    let lr_c: Vec<f64> = agents.iter().map(|a| a.lr_critic).collect();
+    (
+        config.init(&lr_a, &param_shapes(actor), device),
+        config.init(&lr_c, &param_shapes(critic), device),
+    )
+}
+
 /// The shapes of a network's parameters, in the order of [`PopulationMlp::params`].
 pub fn param_shapes<B: Backend>(net: &PopulationMlp<B>) -> Vec<[usize; 3]> {
     net.params().iter().map(|p| p.dims()).collect()

@@ -70,6 +70,26 @@ impl MlpConfig {
     }
 }
 
+/// An actor and a critic for `agents`, each agent's networks initialised from its own seed.
+pub fn init_actor_critic<B: Backend>(
+    actor: &MlpConfig,
+    critic: &MlpConfig,
+    agents: &[crate::AgentSpec],
+    obs_size: usize,
+    num_actions: usize,
+    device: &B::Device,
+) -> (Actor<B>, Critic<B>) {
+    let seeds: Vec<u64> = agents.iter().map(|a| a.seed).collect();
+    (
+        Actor {
+            net: actor.init(obs_size, num_actions, &seeds, Stream::ActorInit, device),
+        },
+        Critic {
+            net: critic.init(obs_size, 1, &seeds, Stream::CriticInit, device),
+        },
+    )
+}
+
 /// One affine layer for P agents: `y = x · W + b`.
 #[derive(Module, Debug)]
 pub struct PopulationLinear<B: Backend> {

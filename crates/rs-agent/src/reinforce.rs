@@ -20,10 +20,9 @@
 //! population's parameters.
 
 use crate::actor_critic::UpdateStats;
-use crate::adam::{PopulationAdam, PopulationAdamConfig, param_shapes};
+use crate::adam::{self, PopulationAdam, PopulationAdamConfig};
 use crate::driver::{PopulationLearner, Transitions};
-use crate::population::{Actor, Critic, MlpConfig, PopulationMlp};
-use crate::seeding::Stream;
+use crate::population::{Actor, Critic, MlpConfig, PopulationMlp, init_actor_critic};
 use crate::{AgentError, AgentSpec, float_tensor};
 use burn::config::Config;
 use burn::module::AutodiffModule;
@@ -64,22 +63,19 @@ impl ReinforceConfig {
         num_actions: usize,
         device: &B::Device,
     ) -> Reinforce<B> {
-        let seeds: Vec<u64> = agents.iter().map(|a| a.seed).collect();
-        let actor = Actor {
-            net: self
-                .actor
-                .init(obs_size, num_actions, &seeds, Stream::ActorInit, device),
-        };
-        let critic = Critic {
-            net: self
-                .critic
-                .init(obs_size, 1, &seeds, Stream::CriticInit, device),
-        };
-        let lr_a: Vec<f64> = agents.iter().map(|a| a.lr_actor).collect();
-        let lr_c: Vec<f64> = agents.iter().map(|a| a.lr_critic).collect();
+        let (actor, critic) = init_actor_critic(
+            &self.actor,
+            &self.critic,
+            agents,
+            obs_size,
+            num_actions,
+            device,
+        );
+        let (actor_opt, critic_opt) =
+            adam::init_pair(&self.adam, agents, &actor.net, &critic.net, device);
         Reinforce {
-            actor_opt: self.adam.init(&lr_a, &param_shapes(&actor.net), device),
-            critic_opt: self.adam.init(&lr_c, &param_shapes(&critic.net), device),
+            actor_opt,
+            critic_opt,
             actor,
             critic,
             config: self.clone(),

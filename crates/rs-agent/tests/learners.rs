@@ -7,7 +7,7 @@ use burn::tensor::Tensor;
 use common::{Bandit, Chain};
 use rs_agent::{
     ActorCriticConfig, AgentError, AgentSpec, CriticLoss, EnvSpec, MlpConfig, PopulationDriver,
-    ReinforceConfig, SignRule, Variant, float_options, float_tensor,
+    PopulationLearner, ReinforceConfig, SignRule, Variant, float_options, float_tensor,
 };
 use rs_envs::Env;
 
@@ -21,33 +21,40 @@ fn small(h: usize) -> ActorCriticConfig {
 
 // ---------------------------------------------------------------- risk attitude (bandit)
 
-/// Train one population on the bandit; return P(safe arm) per agent.
-fn bandit_preferences(
-    agents: &[AgentSpec],
-    variant: Variant,
-    shift: f64,
-    episodes: u64,
-) -> Vec<f64> {
-    let device = Default::default();
-    let learner = small(8)
-        .with_variant(variant)
-        .init::<B>(agents, 1, 2, shift < -2.0, &device);
-    let envs = agents
-        .iter()
+/// Train `learner`'s population on the bandit (rewards shifted by `shift`); return P(safe
+/// arm) per agent.
+fn train_on_bandit<L: PopulationLearner<B>>(learner: L, shift: f64, episodes: u64) -> Vec<f64> {
+    let p = learner.agents().len();
+    let envs = (0..p)
         .map(|_| Box::new(Bandit::new(shift)) as Box<dyn Env + Send>)
         .collect();
     let mut driver = PopulationDriver::new(learner, envs, episodes);
     driver.run(|_| {}).unwrap();
-    let x = Tensor::<B, 3>::ones([agents.len(), 1, 1], float_options::<B>(&device));
+    let device = Default::default();
+    let x = Tensor::<B, 3>::ones([p, 1, 1], float_options::<B>(&device));
     driver
         .learner
-        .actor
+        .actor()
         .log_probs(x)
         .exp()
         .narrow(2, 0, 1)
         .into_data()
         .iter::<f64>()
         .collect()
+}
+
+/// Train the TD actor-critic on the bandit; return P(safe arm) per agent.
+fn bandit_preferences(
+    agents: &[AgentSpec],
+    variant: Variant,
+    shift: f64,
+    episodes: u64,
+) -> Vec<f64> {
+    let learner =
+        small(8)
+            .with_variant(variant)
+            .init::<B>(agents, 1, 2, shift < -2.0, &Default::default());
+    train_on_bandit(learner, shift, episodes)
 }
 
 #[test]
@@ -71,28 +78,12 @@ fn exponential_actor_critic_has_the_risk_attitude_of_its_beta() {
 
 /// Train REINFORCE on the bandit; return P(safe arm) per agent.
 fn reinforce_preferences(agents: &[AgentSpec], baseline: bool, episodes: u64) -> Vec<f64> {
-    let device = Default::default();
     let learner = ReinforceConfig::new()
         .with_actor(MlpConfig::new().with_hidden(vec![8]))
         .with_critic(MlpConfig::new().with_hidden(vec![8]))
         .with_baseline(baseline)
-        .init::<B>(agents, 1, 2, &device);
-    let envs = agents
-        .iter()
-        .map(|_| Box::new(Bandit::new(0.0)) as Box<dyn Env + Send>)
-        .collect();
-    let mut driver = PopulationDriver::new(learner, envs, episodes);
-    driver.run(|_| {}).unwrap();
-    let x = Tensor::<B, 3>::ones([agents.len(), 1, 1], float_options::<B>(&device));
-    driver
-        .learner
-        .actor
-        .log_probs(x)
-        .exp()
-        .narrow(2, 0, 1)
-        .into_data()
-        .iter::<f64>()
-        .collect()
+        .init::<B>(agents, 1, 2, &Default::default());
+    train_on_bandit(learner, 0.0, episodes)
 }
 
 #[test]
