@@ -37,6 +37,24 @@ fn mask<BK: burn::tensor::backend::Backend>(v: Vec<bool>, n: usize) -> Tensor<BK
     Tensor::from_data(TensorData::new(v, [p, n, 1]), &Default::default())
 }
 
+/// Every parameter's gradient, flattened in parameter order.
+fn flat_grads(
+    net: &rs_agent::PopulationMlp<B64>,
+    grads: &<B64 as burn::tensor::backend::AutodiffBackend>::Gradients,
+) -> Vec<f64> {
+    net.params()
+        .iter()
+        .flat_map(|p| {
+            p.val()
+                .grad(grads)
+                .unwrap()
+                .into_data()
+                .iter::<f64>()
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
 fn scalars<BK: burn::tensor::backend::Backend>(t: Tensor<BK, 3>) -> Vec<f64> {
     t.into_data().iter::<f64>().collect()
 }
@@ -76,21 +94,7 @@ fn critic_objective(
     let loss = terms.critic_loss.sum();
     let value = loss.clone().into_scalar();
     let grads = loss.backward();
-    let g = learner
-        .critic
-        .net
-        .params()
-        .iter()
-        .flat_map(|p| {
-            p.val()
-                .grad(&grads)
-                .unwrap()
-                .into_data()
-                .iter::<f64>()
-                .collect::<Vec<_>>()
-        })
-        .collect();
-    (value, g)
+    (value, flat_grads(&learner.critic.net, &grads))
 }
 
 fn perturbed(learner: &mut ActorCritic<B64>, index: usize, delta: f64) {
@@ -333,19 +337,7 @@ fn small_beta_actor_direction_matches_neutral() {
             mask(terminated.clone(), n),
         );
         let grads = actor_loss.sum().backward();
-        l.actor
-            .net
-            .params()
-            .iter()
-            .flat_map(|p| {
-                p.val()
-                    .grad(&grads)
-                    .unwrap()
-                    .into_data()
-                    .iter::<f64>()
-                    .collect::<Vec<_>>()
-            })
-            .collect()
+        flat_grads(&l.actor.net, &grads)
     };
     let g0 = direction(&neutral);
     let g1 = direction(&exp);
