@@ -10,6 +10,7 @@ pub mod cli;
 pub mod config;
 pub mod error;
 pub mod eval;
+pub mod experiment;
 pub mod stats;
 pub mod train;
 

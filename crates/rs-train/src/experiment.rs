@@ -1,0 +1,339 @@
+//! The paper's experiments as job lists (`../shared/spec/algorithm.md` §5): presets, the
+//! deterministic sharding of a preset's jobs, and their grouping into populations.
+//!
+//! A job is one agent: (preset, configuration, learning rate, seed). Jobs that share an
+//! architecture and training setup (environment, learner, variant, reward scale, episodes)
+//! train as one population. `--shard I/N` keeps the jobs whose index in the preset's job list
+//! is ≡ I−1 (mod N), so the N shards partition the list and each is reproducible.
+//!
+//! This module defines what each preset runs; the command that runs presets and the report
+//! that merges shards build on it.
+
+use crate::config::Algo;
+use rs_agent::Variant;
+use serde::{Deserialize, Serialize};
+
+/// The presets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Preset {
+    /// Fig. 1: Cart-Pole, β ∈ {0, +0.001, −0.001}, 2,000 episodes.
+    Fig1,
+    /// Fig. 2: Cart-Pole, neutral, 5,000 episodes.
+    Fig2,
+    /// Fig. 3: Cart-Pole, β ∈ {0, ±0.001, ±0.005, ±0.01} (CVaR10 against β).
+    Fig3,
+    /// Fig. 4: Acrobot, β ∈ {0, +0.1, −0.01} and the scripts' ±0.05, ±0.1.
+    Fig4,
+    /// Default mathematics vs the `authors` variant vs each single departure, with the
+    /// paper's β values, plus the value-scale control (neutral learner, rewards × β).
+    Ablation,
+}
+
+impl Preset {
+    /// Every preset, in order (`all`).
+    pub const ALL: [Preset; 5] = [
+        Preset::Fig1,
+        Preset::Fig2,
+        Preset::Fig3,
+        Preset::Fig4,
+        Preset::Ablation,
+    ];
+
+    /// The preset's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Fig1 => "fig1",
+            Preset::Fig2 => "fig2",
+            Preset::Fig3 => "fig3",
+            Preset::Fig4 => "fig4",
+            Preset::Ablation => "ablation",
+        }
+    }
+}
+
+/// The environments of the experiments.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ExperimentEnv {
+    /// Cart-Pole, h = 16.
+    Cartpole,
+    /// Acrobot, h = 64.
+    Acrobot,
+}
+
+/// One configuration of a preset (everything but learning rate and seed).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Setup {
+    /// Preset it belongs to.
+    pub preset: Preset,
+    /// Short label, unique within the preset (e.g. `b-0.001`, `authors-b0.1`).
+    pub label: String,
+    /// Environment.
+    pub env: ExperimentEnv,
+    /// Learner.
+    pub algo: Algo,
+    /// Risk parameter.
+    pub beta: f64,
+    /// Departures from the mathematics.
+    pub variant: Variant,
+    /// Reward scale before learning.
+    pub reward_scale: f64,
+    /// Training episodes.
+    pub episodes: u64,
+}
+
+/// One agent of an experiment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Job {
+    /// Position in the preset's job list.
+    pub index: usize,
+    /// The configuration.
+    pub setup: Setup,
+    /// Learning rate (actor and critic).
+    pub lr: f64,
+    /// Seed.
+    pub seed: u64,
+}
+
+fn setup(preset: Preset, label: String, env: ExperimentEnv, beta: f64) -> Setup {
+    Setup {
+        preset,
+        label,
+        env,
+        algo: Algo::Ac,
+        beta,
+        variant: Variant::default(),
+        reward_scale: 1.0,
+        episodes: 2000,
+    }
+}
+
+fn beta_setups(preset: Preset, env: ExperimentEnv, betas: &[f64], episodes: u64) -> Vec<Setup> {
+    betas
+        .iter()
+        .map(|&b| Setup {
+            episodes,
+            ..setup(preset, format!("b{b}"), env, b)
+        })
+        .collect()
+}
+
+/// The configurations of a preset.
+pub fn setups(preset: Preset) -> Vec<Setup> {
+    use ExperimentEnv::{Acrobot, Cartpole};
+    match preset {
+        Preset::Fig1 => beta_setups(preset, Cartpole, &[0.0, 0.001, -0.001], 2000),
+        Preset::Fig2 => beta_setups(preset, Cartpole, &[0.0], 5000),
+        Preset::Fig3 => beta_setups(
+            preset,
+            Cartpole,
+            &[0.0, 0.001, -0.001, 0.005, -0.005, 0.01, -0.01],
+            2000,
+        ),
+        Preset::Fig4 => beta_setups(
+            preset,
+            Acrobot,
+            &[0.0, 0.1, -0.01, 0.05, -0.05, -0.1, 0.01],
+            2000,
+        ),
+        Preset::Ablation => {
+            let mut out = Vec::new();
+            for (env, env_name, betas) in [
+                (Cartpole, "cartpole", [0.001, -0.001]),
+                (Acrobot, "acrobot", [0.1, -0.01]),
+            ] {
+                for beta in betas {
+                    let authors = Variant::authors();
+                    let departures = [
+                        ("default", Variant::default()),
+                        ("authors", authors),
+                        (
+                            "terminal",
+                            Variant {
+                                terminal: authors.terminal,
+                                ..Variant::default()
+                            },
+                        ),
+                        (
+                            "sign",
+                            Variant {
+                                sign: authors.sign,
+                                ..Variant::default()
+                            },
+                        ),
+                        (
+                            "discount",
+                            Variant {
+                                discount_weighting: true,
+                                ..Variant::default()
+                            },
+                        ),
+                        (
+                            "linear",
+                            Variant {
+                                critic_space: authors.critic_space,
+                                ..Variant::default()
+                            },
+                        ),
+                    ];
+                    for (name, variant) in departures {
+                        out.push(Setup {
+                            variant,
+                            ..setup(preset, format!("{env_name}-{name}-b{beta}"), env, beta)
+                        });
+                    }
+                }
+                // Value-scale control: the neutral learner with rewards × |β|, whose targets
+                // have the size of the exponential critic's (≈ β·V); one per distinct |β|.
+                let mut scales: Vec<f64> = betas.iter().map(|b| b.abs()).collect();
+                scales.dedup();
+                for scale in scales {
+                    out.push(Setup {
+                        reward_scale: scale,
+                        ..setup(preset, format!("{env_name}-scale{scale}"), env, 0.0)
+                    });
+                }
+            }
+            out
+        }
+    }
+}
+
+/// The job list of `presets` for `seeds` × learning rates `lrs`, in a fixed order.
+pub fn jobs(presets: &[Preset], seeds: &[u64], lrs: &[f64]) -> Vec<Job> {
+    let mut out = Vec::new();
+    for &p in presets {
+        for s in setups(p) {
+            for &lr in lrs {
+                for &seed in seeds {
+                    out.push(Job {
+                        index: out.len(),
+                        setup: s.clone(),
+                        lr,
+                        seed,
+                    });
+                }
+            }
+        }
+    }
+    out
+}
+
+/// `--shard I/N`: shard I (1-based) of N.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    /// 1-based index.
+    pub index: usize,
+    /// Number of shards.
+    pub count: usize,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || format!("--shard: expected I/N with 1 <= I <= N, got '{s}'");
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let index: usize = i.trim().parse().map_err(|_| bad())?;
+        let count: usize = n.trim().parse().map_err(|_| bad())?;
+        if index == 0 || index > count {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+impl Shard {
+    /// The jobs of this shard: every job whose index ≡ I−1 (mod N).
+    pub fn select(&self, jobs: &[Job]) -> Vec<Job> {
+        jobs.iter()
+            .filter(|j| j.index % self.count == self.index - 1)
+            .cloned()
+            .collect()
+    }
+}
+
+/// Jobs grouped into populations: one per distinct training setup (environment, learner,
+/// variant, reward scale, episodes), β, learning rate and seed varying within it. Groups
+/// keep the order of their first job.
+pub fn populations(jobs: &[Job]) -> Vec<Vec<Job>> {
+    let mut groups: Vec<Vec<Job>> = Vec::new();
+    for j in jobs {
+        let s = &j.setup;
+        let same = |g: &Vec<Job>| {
+            let t = &g[0].setup;
+            t.env == s.env
+                && t.algo == s.algo
+                && t.variant == s.variant
+                && t.reward_scale == s.reward_scale
+                && t.episodes == s.episodes
+        };
+        match groups.iter_mut().find(|g| same(g)) {
+            Some(g) => g.push(j.clone()),
+            None => groups.push(vec![j.clone()]),
+        }
+    }
+    groups
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const LRS: [f64; 5] = [1e-4, 3e-4, 5e-4, 7e-4, 1e-3];
+
+    #[test]
+    fn preset_sizes() {
+        let seeds: Vec<u64> = (0..10).collect();
+        assert_eq!(jobs(&[Preset::Fig1], &seeds, &LRS).len(), 3 * 5 * 10);
+        assert_eq!(jobs(&[Preset::Fig2], &seeds, &LRS).len(), 5 * 10);
+        assert_eq!(jobs(&[Preset::Fig3], &seeds, &LRS).len(), 7 * 5 * 10);
+        assert_eq!(jobs(&[Preset::Fig4], &seeds, &LRS).len(), 7 * 5 * 10);
+        // 2 envs × 2 β × 6 variants, plus one scale control per distinct |β|:
+        // Cart-Pole |β| = 0.001 (one), Acrobot 0.1 and 0.01 (two).
+        let ablation = setups(Preset::Ablation);
+        assert_eq!(ablation.len(), 2 * 2 * 6 + 1 + 2);
+        let mut labels: Vec<String> = ablation.into_iter().map(|s| s.label).collect();
+        labels.sort();
+        labels.dedup();
+        assert_eq!(labels.len(), 27, "labels are unique");
+    }
+
+    #[test]
+    fn shards_partition_the_job_list() {
+        let all = jobs(&Preset::ALL, &[0, 1], &[3e-4, 7e-4]);
+        let mut seen = Vec::new();
+        for i in 1..=3 {
+            let shard: Shard = format!("{i}/3").parse().unwrap();
+            seen.extend(shard.select(&all).into_iter().map(|j| j.index));
+        }
+        seen.sort();
+        assert_eq!(seen, (0..all.len()).collect::<Vec<_>>());
+        assert!("0/3".parse::<Shard>().is_err());
+        assert!("4/3".parse::<Shard>().is_err());
+        assert!("a/3".parse::<Shard>().is_err());
+    }
+
+    #[test]
+    fn populations_group_by_training_setup() {
+        let all = jobs(
+            &[Preset::Fig1, Preset::Fig2, Preset::Fig4],
+            &[0, 1],
+            &[7e-4],
+        );
+        let groups = populations(&all);
+        // Cart-Pole 2000 episodes (fig1), Cart-Pole 5000 episodes (fig2), Acrobot (fig4)
+        assert_eq!(groups.len(), 3);
+        assert_eq!(groups[0].len(), 3 * 2);
+        assert_eq!(groups[1].len(), 2);
+        assert_eq!(groups[2].len(), 7 * 2);
+        let ablation = populations(&jobs(&[Preset::Ablation], &[0], &[7e-4]));
+        // per env: 6 variants (the default and the scale control differ by reward scale)
+        assert!(
+            ablation
+                .iter()
+                .all(|g| g.iter().all(|j| j.setup.env == g[0].setup.env))
+        );
+    }
+}
