@@ -39,6 +39,43 @@ pub enum Command {
     Resume(ResumeArgs),
     /// Describe what a checkpoint holds.
     Info(InfoArgs),
+    /// Train a preset of the paper's experiments (§IV), or one shard of it.
+    Experiment(ExperimentArgs),
+}
+
+/// Flags of `experiment`.
+#[derive(Args, Debug, Clone)]
+pub struct ExperimentArgs {
+    /// Preset: fig1, fig2, fig3, fig4, ablation, or all.
+    pub preset: String,
+    /// Number of seeds (0..N).
+    #[arg(long, default_value_t = 10)]
+    pub seeds: u64,
+    /// Learning-rate grid.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "1e-4,3e-4,5e-4,7e-4,1e-3"
+    )]
+    pub lrs: Vec<f64>,
+    /// Output directory (one run directory per population inside).
+    #[arg(long, default_value = "runs/experiment")]
+    pub out: PathBuf,
+    /// Run only shard I of N of the job list (e.g. `--shard 2/8` in a Slurm array).
+    #[arg(long)]
+    pub shard: Option<crate::experiment::Shard>,
+    /// Burn backend.
+    #[arg(long, value_enum, default_value = "ndarray")]
+    pub backend: BackendKind,
+    /// Override every preset's training episodes (for quick trials).
+    #[arg(long)]
+    pub episodes: Option<u64>,
+    /// Test episodes per agent.
+    #[arg(long, default_value_t = 1000)]
+    pub eval_episodes: usize,
+    /// No progress output.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// The environments.
@@ -433,7 +470,110 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Eval(args)) => eval_cmd(&args),
         Some(Command::Resume(args)) => resume_cmd(&args),
         Some(Command::Info(args)) => info_cmd(&args),
+        Some(Command::Experiment(args)) => experiment_cmd(&args),
     }
+}
+
+/// The run configuration of one population of experiment jobs.
+fn population_config(
+    jobs: &[crate::experiment::Job],
+    args: &ExperimentArgs,
+) -> Result<RunConfig, CliError> {
+    use crate::experiment::ExperimentEnv;
+    let s = &jobs[0].setup;
+    let (env, hidden) = match s.env {
+        ExperimentEnv::Cartpole => (EnvSpec::paper_cartpole(), 16),
+        ExperimentEnv::Acrobot => (EnvSpec::paper_acrobot(), 64),
+    };
+    let config = RunConfig {
+        exptd_version: env!("CARGO_PKG_VERSION").to_string(),
+        env,
+        algo: s.algo,
+        agents: jobs
+            .iter()
+            .map(|j| AgentSpec::new(j.seed, j.setup.beta, j.lr))
+            .collect(),
+        hidden: vec![hidden],
+        gamma: 0.99,
+        episodes: args.episodes.unwrap_or(s.episodes),
+        reward_scale: s.reward_scale,
+        critic_loss: CriticLoss::Paper,
+        variant: s.variant,
+        baseline: false,
+        backend: args.backend,
+        checkpoint_every: 500,
+        eval_episodes: args.eval_episodes,
+        eval_seed: 12_345,
+    };
+    config.validate()?;
+    Ok(config)
+}
+
+fn experiment_cmd(args: &ExperimentArgs) -> anyhow::Result<()> {
+    use crate::experiment::{self, Preset};
+    let presets: Vec<Preset> = if args.preset == "all" {
+        Preset::ALL.to_vec()
+    } else {
+        vec![Preset::from_str(&args.preset, true).map_err(|_| {
+            CliError::Usage(format!(
+                "unknown preset '{}': fig1, fig2, fig3, fig4, ablation or all",
+                args.preset
+            ))
+        })?]
+    };
+    if args.seeds == 0 || args.lrs.is_empty() {
+        return Err(CliError::Usage("--seeds and --lrs must not be empty".into()).into());
+    }
+    let seeds: Vec<u64> = (0..args.seeds).collect();
+    let all = experiment::jobs(&presets, &seeds, &args.lrs);
+    let jobs = match args.shard {
+        Some(sh) => sh.select(&all),
+        None => all.clone(),
+    };
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let manifest = serde_json::json!({
+        "presets": presets,
+        "seeds": seeds,
+        "lrs": args.lrs,
+        "shard": args.shard,
+        "total_jobs": all.len(),
+        "jobs": jobs,
+    });
+    checkpoint::write_atomic(
+        &args.out.join("jobs.json"),
+        &serde_json::to_vec_pretty(&manifest)?,
+    )?;
+    install_ctrlc();
+    for group in experiment::populations(&jobs) {
+        let config = population_config(&group, args)?;
+        let s = &group[0].setup;
+        let name = format!(
+            "pop-{:05}-{}-{}",
+            group[0].index,
+            s.preset.name(),
+            config.env.name()
+        );
+        let run_dir = args.out.join(name);
+        let out = Output {
+            quiet: args.quiet,
+            json: false,
+        };
+        if run_dir.join("summary.json").exists() {
+            continue; // finished earlier (a re-run of a killed shard skips it)
+        }
+        if let Ok((_, ckpt)) = checkpoint::resolve(&run_dir) {
+            train_on(&run_dir, &config, Some(&ckpt), out)?;
+        } else {
+            std::fs::create_dir_all(&run_dir)?;
+            checkpoint::write_atomic(
+                &run_dir.join("config.json"),
+                &serde_json::to_vec_pretty(&config)?,
+            )?;
+            train_on(&run_dir, &config, None, out)?;
+        }
+    }
+    Ok(())
 }
 
 fn train_cmd(args: &TrainArgs) -> anyhow::Result<()> {

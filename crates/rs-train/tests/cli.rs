@@ -426,3 +426,79 @@ fn ctrl_c_checkpoints_and_prints_the_resume_command() {
     );
     rs_train().arg("info").arg(&run).assert().success();
 }
+
+/// A tiny preset end to end: shards 1/2 and 2/2 together train exactly the agents of the
+/// unsharded run, with the same results; a re-run skips finished populations.
+#[test]
+fn experiment_shards_partition_the_preset() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = |out: &Path, shard: Option<&str>| {
+        let mut c = rs_train();
+        c.args([
+            "experiment",
+            "fig1",
+            "--seeds",
+            "2",
+            "--lrs",
+            "3e-4,7e-4",
+            "--episodes",
+            "5",
+        ])
+        .args(["--eval-episodes", "3", "--quiet", "--out"])
+        .arg(out);
+        if let Some(s) = shard {
+            c.args(["--shard", s]);
+        }
+        c.assert().success();
+    };
+    let agents_of = |out: &Path| -> Vec<String> {
+        let mut rows = Vec::new();
+        for entry in std::fs::read_dir(out).unwrap() {
+            let dir = entry.unwrap().path();
+            if !dir.is_dir() {
+                continue;
+            }
+            let eval: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(dir.join("eval.json")).unwrap())
+                    .unwrap();
+            for a in eval["agents"].as_array().unwrap() {
+                rows.push(format!(
+                    "{} {} {} {}",
+                    a["seed"], a["beta"], a["lr_actor"], a["summary"]["mean"]
+                ));
+            }
+        }
+        rows.sort();
+        rows
+    };
+    let (whole, parts) = (tmp.path().join("whole"), tmp.path().join("parts"));
+    run(&whole, None);
+    run(&parts, Some("1/2"));
+    let parts2 = tmp.path().join("parts2");
+    run(&parts2, Some("2/2"));
+    let mut sharded = agents_of(&parts);
+    sharded.extend(agents_of(&parts2));
+    sharded.sort();
+    let unsharded = agents_of(&whole);
+    assert_eq!(unsharded.len(), 3 * 2 * 2);
+    // Agents are independent, so a shard's agents match the unsharded run's exactly.
+    assert_eq!(sharded, unsharded);
+    // Re-running a finished shard trains nothing again.
+    let before = std::fs::read_to_string(whole.join("jobs.json")).unwrap();
+    run(&whole, None);
+    assert_eq!(
+        std::fs::read_to_string(whole.join("jobs.json")).unwrap(),
+        before
+    );
+    rs_train()
+        .args(["experiment", "fig9", "--out"])
+        .arg(tmp.path().join("x"))
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("unknown preset"));
+    rs_train()
+        .args(["experiment", "fig1", "--shard", "3/2", "--out"])
+        .arg(tmp.path().join("x"))
+        .assert()
+        .code(2);
+}
