@@ -280,11 +280,13 @@ impl<B: AutodiffBackend> ActorCritic<B> {
             batch.terminated,
         );
         // loss = Σ_k w_k (critic_k + actor_k), frozen agents contributing nothing.
-        let frozen: Vec<bool> = active.iter().map(|a| !a).collect();
-        let frozen =
-            Tensor::<B, 3, Bool>::from_data(TensorData::new(frozen, [p, 1, 1]), &self.device);
-        let per_agent =
-            ((critic_loss.clone() + actor_loss.clone()) * batch.weight).mask_fill(frozen, 0.0);
+        let mut per_agent = (critic_loss.clone() + actor_loss.clone()) * batch.weight;
+        if active.iter().any(|a| !a) {
+            let frozen: Vec<bool> = active.iter().map(|a| !a).collect();
+            let frozen =
+                Tensor::<B, 3, Bool>::from_data(TensorData::new(frozen, [p, 1, 1]), &self.device);
+            per_agent = per_agent.mask_fill(frozen, 0.0);
+        }
         let loss = per_agent.sum();
         // backward: gradients of every agent's parameters at once.
         let grads = loss.backward();

@@ -9,10 +9,10 @@ use burn::tensor::Tensor;
 use burn::tensor::backend::Backend;
 use rs_envs::EnvError;
 
-/// Play `episodes` test episodes for each agent of `actor` (a `valid()` module), agent k's
-/// environment seeded with `seed + k`... no: with `seed` for every agent, so that all agents
-/// face the same sequence of start states, and agent k's actions drawn from a stream of its
-/// own seed `agent_seeds[k]` mixed with `seed`. Returns the undiscounted returns, per agent.
+/// Play `episodes` test episodes for each agent of `actor` (a `valid()` module). Every
+/// agent's environment is first reset with `seed`, so all agents face the same sequence of
+/// start states; agent k's actions come from a stream of its own seed `agent_seeds[k]` mixed
+/// with `seed`. Returns the undiscounted returns, per agent.
 pub fn evaluate<B: Backend>(
     actor: &Actor<B>,
     env: &EnvSpec,
