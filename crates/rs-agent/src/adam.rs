@@ -15,20 +15,30 @@
 //! Burn's (ε 1e-5, which would swamp the ~1e-6 gradients that β = 0.001 produces). There is no
 //! global-norm gradient clipping: it would couple the agents.
 //!
+//! One departure from Burn's arithmetic: moments that fall below `f32::MIN_POSITIVE`
+//! (subnormal) are set to zero, as flush-to-zero hardware would. A parameter whose gradient
+//! stays zero (a dead ReLU unit) has m decaying by β1 a step until it sticks at the smallest
+//! subnormal (β1 · 2^-149 rounds back to 2^-149); subnormal arithmetic is ~100× slower on x86,
+//! and such moments made a long run's optimizer steps a third slower. Values above 1.2e-38 are
+//! untouched, so the bit-for-bit equality with Burn holds wherever Burn's moments are normal.
+//!
 //! An agent that is not active in a step (its episode budget is spent) keeps its parameters,
 //! moments and step count exactly.
 //!
 //! Every parameter of the network is updated in one pass: the gradients are flattened into
 //! one `[P, n]` tensor (n = parameters per agent), updated element-wise, and split back. The
 //! arithmetic per element is the same as per parameter tensor; the number of tensor operations
-//! per step no longer grows with the number of layers.
+//! per step no longer grows with the number of layers. Per-agent factors are applied as scalars
+//! when the agents share them (bias corrections while every active agent is at the same step,
+//! the learning rate when all rates are equal) and as full `[P, n]` tensors otherwise: the same
+//! f32 operation per element, without the backends' slow broadcasting of `[P, 1]` columns.
 
 use crate::population::PopulationMlp;
 use crate::{float_options, float_tensor};
 use burn::config::Config;
 use burn::module::Param;
 use burn::tensor::backend::{AutodiffBackend, Backend};
-use burn::tensor::{Bool, Tensor, TensorData};
+use burn::tensor::{Bool, FloatDType, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
 /// Adam's hyper-parameters (learning rates are per agent, given to [`PopulationAdam::new`]).
@@ -56,9 +66,11 @@ impl PopulationAdamConfig {
     ) -> PopulationAdam<B> {
         let p = lrs.len();
         let n = net_shapes.iter().map(|s| s[1] * s[2]).sum();
+        let lr: Vec<f32> = lrs.iter().map(|&l| l as f32).collect();
         PopulationAdam {
             config: self.clone(),
-            lr: lrs.iter().map(|&l| l as f32).collect(),
+            lr_factor: Factor::new(&lr, n, device),
+            lr,
             time: vec![0; p],
             shapes: net_shapes.to_vec(),
             m: Tensor::zeros([p, n], float_options::<B>(device)),
@@ -72,6 +84,8 @@ impl PopulationAdamConfig {
 pub struct PopulationAdam<B: Backend> {
     config: PopulationAdamConfig,
     lr: Vec<f32>,
+    /// The learning rates as a multiplier of `[P, n]` tensors (built once).
+    lr_factor: Factor<B>,
     time: Vec<u32>,
     /// Shapes of the network's parameters, in the order of [`PopulationMlp::params`].
     shapes: Vec<[usize; 3]>,
@@ -143,18 +157,31 @@ impl<B: Backend> PopulationAdam<B> {
             }
         }
         // Per-agent factors in f32, exactly as Burn's AdaptiveMomentum computes its scalars.
-        let (mut combined, mut eps) = (Vec::with_capacity(p), Vec::with_capacity(p));
-        for &t in &self.time {
+        // Frozen agents' values are discarded below, so when every active agent is at the same
+        // step (the usual case) the factors are scalars.
+        let factors = |t: u32| {
             let t = t.max(1) as i32;
             let bc2_sqrt = (1.0 - c.beta_2.powi(t)).sqrt();
-            combined.push(bc2_sqrt / (1.0 - c.beta_1.powi(t)));
-            eps.push(c.epsilon * bc2_sqrt);
-        }
+            (bc2_sqrt / (1.0 - c.beta_1.powi(t)), c.epsilon * bc2_sqrt)
+        };
         let device = self.m.device();
-        let column = |v: Vec<f32>| -> Tensor<B, 2> { float_tensor(v, [p, 1], &device) };
-        let combined = column(combined);
-        let eps = column(eps);
-        let lr = column(self.lr.clone());
+        let mut active_times = self.time.iter().zip(active).filter(|(_, a)| **a);
+        let shared_time = active_times
+            .next()
+            .map(|(&t0, _)| t0)
+            .filter(|&t0| active_times.all(|(&t, _)| t == t0));
+        let (combined, eps) = match shared_time {
+            Some(t) => {
+                let (combined, eps) = factors(t);
+                (Factor::Scalar(combined), Factor::Scalar(eps))
+            }
+            None => {
+                let (combined, eps): (Vec<f32>, Vec<f32>) =
+                    self.time.iter().map(|&t| factors(t)).unzip();
+                let column = |v: Vec<f32>| Factor::Column(float_tensor(v, [p, 1], &device));
+                (column(combined), column(eps))
+            }
+        };
 
         // θ and g of every parameter, flattened per agent into [P, n].
         let mut params = net.params_mut();
@@ -181,11 +208,16 @@ impl<B: Backend> PopulationAdam<B> {
             .clone()
             .mul_scalar(c.beta_2)
             .add(grad.square().mul_scalar(1.0 - c.beta_2));
-        let update = m_new
-            .clone()
-            .mul(combined)
-            .div(v_new.clone().sqrt().add(eps));
-        let mut theta_new = theta.clone() - update.mul(lr);
+        // Flush subnormal moments to zero (see the module documentation).
+        // (x · 1 for normal x, x · 0 otherwise: cheaper than `mask_fill` on both backends.)
+        let dtype = FloatDType::from(m_new.dtype());
+        let normal = |x: Tensor<B, 2>| x.greater_equal_elem(f32::MIN_POSITIVE).cast(dtype);
+        let m_new = m_new.clone() * normal(m_new.abs());
+        let v_new = v_new.clone() * normal(v_new);
+        let update = combined
+            .mul(m_new.clone())
+            .div(eps.add(v_new.clone().sqrt()));
+        let mut theta_new = theta.clone() - self.lr_factor.mul(update);
         if active.iter().all(|&a| a) {
             self.m = m_new;
             self.v = v_new;
@@ -235,5 +267,50 @@ impl<B: Backend> PopulationAdam<B> {
         self.v = float_tensor(snap.v.clone(), dims, &device);
         self.time.clone_from(&snap.time);
         Ok(())
+    }
+}
+
+/// A per-agent factor applied to `[P, n]` tensors: one scalar when all agents share it, else
+/// a `[P, 1]` column (broadcast) or a full `[P, n]` tensor. Each form performs the same f32
+/// operation on every element; the scalar and full forms avoid flex's slow broadcasting.
+#[derive(Debug, Clone)]
+enum Factor<B: Backend> {
+    Scalar(f32),
+    Column(Tensor<B, 2>),
+    Full(Tensor<B, 2>),
+}
+
+impl<B: Backend> Factor<B> {
+    /// One factor per agent, for tensors `[P, n]`: a scalar if they are all equal, else a
+    /// full-size tensor.
+    fn new(values: &[f32], n: usize, device: &B::Device) -> Self {
+        match values.split_first() {
+            Some((&first, rest)) if rest.iter().all(|&v| v.to_bits() == first.to_bits()) => {
+                Factor::Scalar(first)
+            }
+            _ => {
+                let full = values
+                    .iter()
+                    .flat_map(|&v| std::iter::repeat_n(v, n))
+                    .collect::<Vec<_>>();
+                Factor::Full(float_tensor(full, [values.len(), n], device))
+            }
+        }
+    }
+
+    /// `x · factor`, element-wise per agent.
+    fn mul(&self, x: Tensor<B, 2>) -> Tensor<B, 2> {
+        match self {
+            Factor::Scalar(f) => x.mul_scalar(*f),
+            Factor::Column(f) | Factor::Full(f) => x.mul(f.clone()),
+        }
+    }
+
+    /// `x + factor`, element-wise per agent.
+    fn add(&self, x: Tensor<B, 2>) -> Tensor<B, 2> {
+        match self {
+            Factor::Scalar(f) => x.add_scalar(*f),
+            Factor::Column(f) | Factor::Full(f) => x.add(f.clone()),
+        }
     }
 }

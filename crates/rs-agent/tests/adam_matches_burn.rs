@@ -1,4 +1,5 @@
-//! The population Adam performs Burn 0.21's `Adam` arithmetic exactly when all rates are equal.
+//! The population Adam performs Burn 0.21's `Adam` arithmetic exactly for every agent, whatever
+//! its learning rate and however many steps it sat out, and flushes subnormal moments.
 
 use burn::backend::{Autodiff, NdArray};
 use burn::optim::{AdamConfig, GradientsParams, Optimizer};
@@ -24,41 +25,53 @@ fn loss(actor: &Actor<B>, t: usize) -> Tensor<B, 1> {
     (actor.log_probs(x).narrow(2, 0, 1) * scale).sum()
 }
 
-#[test]
-fn equals_burn_adam_bit_for_bit() {
-    let device = Default::default();
-    let make = || Actor::<B> {
+fn make() -> Actor<B> {
+    Actor::<B> {
         net: MlpConfig::new().with_hidden(vec![8]).init(
             4,
             2,
             &[1, 2, 3],
             Stream::ActorInit,
-            &device,
+            &Default::default(),
         ),
-    };
+    }
+}
+
+/// Burn's Adam with rate `lr` on a fresh population, stepped at the loss indices `steps`.
+fn burn_reference(lr: f64, steps: std::ops::Range<usize>) -> Actor<B> {
+    let mut theirs = make();
+    let mut burn_adam = AdamConfig::new().with_epsilon(1e-8).init::<B, Actor<B>>();
+    for t in steps {
+        let grads = loss(&theirs, t).backward();
+        let grads = GradientsParams::from_grads(grads, &theirs);
+        theirs = burn_adam.step(lr, theirs, grads);
+    }
+    theirs
+}
+
+fn same_bits(a: &[f32], b: &[f32]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
+#[test]
+fn equals_burn_adam_bit_for_bit() {
+    let device = Default::default();
     let lr = 7e-4;
     let mut ours = make();
-    let mut theirs = make();
     let mut adam = PopulationAdamConfig::new().init::<NdArray<f32>>(
         &[lr; 3],
         &param_shapes(&ours.net),
         &device,
     );
-    let mut burn_adam = AdamConfig::new().with_epsilon(1e-8).init::<B, Actor<B>>();
     for t in 0..20 {
         let grads = loss(&ours, t).backward();
         adam.step(&mut ours.net, &grads, &[true; 3]);
-        let grads = loss(&theirs, t).backward();
-        let grads = GradientsParams::from_grads(grads, &theirs);
-        theirs = burn_adam.step(lr, theirs, grads);
     }
+    let theirs = burn_reference(lr, 0..20);
     for k in 0..3 {
         let a = ours.net.agent_parameters(k);
         let b = theirs.net.agent_parameters(k);
-        assert!(
-            a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()),
-            "agent {k}"
-        );
+        assert!(same_bits(&a, &b), "agent {k}");
         assert_ne!(a, make().net.agent_parameters(k), "parameters moved");
     }
 }
@@ -66,15 +79,7 @@ fn equals_burn_adam_bit_for_bit() {
 #[test]
 fn frozen_agents_keep_everything() {
     let device = Default::default();
-    let mut actor = Actor::<B> {
-        net: MlpConfig::new().with_hidden(vec![8]).init(
-            4,
-            2,
-            &[1, 2, 3],
-            Stream::ActorInit,
-            &device,
-        ),
-    };
+    let mut actor = make();
     let before = actor.net.agent_parameters(1);
     let mut adam = PopulationAdamConfig::new().init::<NdArray<f32>>(
         &[1e-3; 3],
@@ -97,4 +102,69 @@ fn frozen_agents_keep_everything() {
             .all(|&x| x == 0.0)
     );
     assert!(snap.m[..n].iter().any(|&x| x != 0.0));
+}
+
+#[test]
+fn each_agent_equals_burn_adam_with_its_own_rate_and_start() {
+    // Three rates (a full-size rate tensor) and agent 1 frozen for the first 5 steps (its step
+    // count lags, so the bias corrections differ per agent).
+    let lrs = [7e-4, 1e-3, 3e-4];
+    let mut ours = make();
+    let mut adam = PopulationAdamConfig::new().init::<NdArray<f32>>(
+        &lrs,
+        &param_shapes(&ours.net),
+        &Default::default(),
+    );
+    for t in 0..12 {
+        let grads = loss(&ours, t).backward();
+        adam.step(&mut ours.net, &grads, &[true, t >= 5, true]);
+    }
+    assert_eq!(adam.time(), &[12, 7, 12]);
+    for (k, &lr) in lrs.iter().enumerate() {
+        let start = if k == 1 { 5 } else { 0 };
+        let theirs = burn_reference(lr, start..12);
+        assert!(
+            same_bits(
+                &ours.net.agent_parameters(k),
+                &theirs.net.agent_parameters(k)
+            ),
+            "agent {k}"
+        );
+    }
+}
+
+#[test]
+fn subnormal_moments_are_flushed_to_zero() {
+    // One gradient, then none: m decays by 0.9 a step and would stick at the smallest
+    // subnormal (0.9 · 2^-149 rounds back to 2^-149) forever; subnormal arithmetic is ~100×
+    // slower on x86. The optimizer sets such moments to zero instead.
+    let mut actor = make();
+    let mut adam = PopulationAdamConfig::new().init::<NdArray<f32>>(
+        &[1e-3; 3],
+        &param_shapes(&actor.net),
+        &Default::default(),
+    );
+    for t in 0..1200 {
+        let grads = if t == 0 {
+            loss(&actor, t)
+        } else {
+            loss(&actor, t) * 0.0
+        }
+        .backward();
+        adam.step(&mut actor.net, &grads, &[true; 3]);
+        let snap = adam.snapshot();
+        assert!(
+            !snap.m.iter().chain(&snap.v).any(|x| x.is_subnormal()),
+            "step {t}"
+        );
+    }
+    let snap = adam.snapshot();
+    assert!(
+        snap.m.iter().all(|&m| m == 0.0),
+        "first moments reached zero"
+    );
+    assert!(
+        snap.v.iter().any(|&v| v > 0.0),
+        "second moments are still normal"
+    );
 }
