@@ -64,8 +64,8 @@ pub struct ExperimentArgs {
     /// Run only shard I of N of the job list (e.g. `--shard 2/8` in a Slurm array).
     #[arg(long)]
     pub shard: Option<crate::experiment::Shard>,
-    /// Burn backend.
-    #[arg(long, value_enum, default_value = "ndarray")]
+    /// Burn backend (flex: the fastest CPU backend for these small networks).
+    #[arg(long, value_enum, default_value = "flex")]
     pub backend: BackendKind,
     /// Override every preset's training episodes (for quick trials).
     #[arg(long)]
@@ -510,7 +510,7 @@ fn population_config(
 }
 
 fn experiment_cmd(args: &ExperimentArgs) -> anyhow::Result<()> {
-    use crate::experiment::{self, Preset};
+    use crate::experiment::{self, Manifest, Plan, PopulationEntry, Preset};
     let presets: Vec<Preset> = if args.preset == "all" {
         Preset::ALL.to_vec()
     } else {
@@ -524,43 +524,81 @@ fn experiment_cmd(args: &ExperimentArgs) -> anyhow::Result<()> {
     if args.seeds == 0 || args.lrs.is_empty() {
         return Err(CliError::Usage("--seeds and --lrs must not be empty".into()).into());
     }
-    let seeds: Vec<u64> = (0..args.seeds).collect();
-    let all = experiment::jobs(&presets, &seeds, &args.lrs);
+    if let Some(bad) = args.lrs.iter().find(|l| !(l.is_finite() && **l > 0.0)) {
+        return Err(
+            CliError::Usage(format!("--lrs: {bad} is not a positive learning rate")).into(),
+        );
+    }
+    if args.episodes == Some(0) || args.eval_episodes == 0 {
+        return Err(
+            CliError::Usage("--episodes and --eval-episodes must be at least 1".into()).into(),
+        );
+    }
+    let plan = Plan {
+        presets,
+        seeds: (0..args.seeds).collect(),
+        lrs: args.lrs.clone(),
+        episodes: args.episodes,
+        eval_episodes: args.eval_episodes,
+        backend: args.backend,
+        exptd_version: env!("CARGO_PKG_VERSION").to_string(),
+    };
+    let all = plan.training_jobs();
     let jobs = match args.shard {
         Some(sh) => sh.select(&all),
         None => all.clone(),
     };
+    let groups = experiment::populations(&jobs);
+    let manifest = Manifest {
+        plan,
+        shard: args.shard,
+        total_jobs: all.len(),
+        populations: groups
+            .iter()
+            .map(|g| PopulationEntry {
+                dir: experiment::population_name(&g[0]),
+                jobs: g.iter().map(|j| j.index).collect(),
+            })
+            .collect(),
+        jobs,
+    };
+    let manifest_path = args.out.join("jobs.json");
+    if manifest_path.exists() {
+        // A re-run (a killed shard resuming) must be the same experiment.
+        let old: Manifest = serde_json::from_slice(&std::fs::read(&manifest_path)?)
+            .with_context(|| format!("reading {}", manifest_path.display()))?;
+        if old != manifest {
+            return Err(CliError::Usage(format!(
+                "{} holds a different experiment (other preset, seeds, rates, shard or \
+                 version); use another --out",
+                args.out.display()
+            ))
+            .into());
+        }
+    }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
-    let manifest = serde_json::json!({
-        "presets": presets,
-        "seeds": seeds,
-        "lrs": args.lrs,
-        "shard": args.shard,
-        "total_jobs": all.len(),
-        "jobs": jobs,
-    });
-    checkpoint::write_atomic(
-        &args.out.join("jobs.json"),
-        &serde_json::to_vec_pretty(&manifest)?,
-    )?;
+    checkpoint::write_atomic(&manifest_path, &serde_json::to_vec_pretty(&manifest)?)?;
     install_ctrlc();
-    for group in experiment::populations(&jobs) {
-        let config = population_config(&group, args)?;
-        let s = &group[0].setup;
-        let name = format!(
-            "pop-{:05}-{}-{}",
-            group[0].index,
-            s.preset.name(),
-            config.env.name()
-        );
-        let run_dir = args.out.join(name);
+    let start = std::time::Instant::now();
+    let n = groups.len();
+    for (i, (group, entry)) in groups.iter().zip(&manifest.populations).enumerate() {
+        let config = population_config(group, args)?;
+        let run_dir = args.out.join(&entry.dir);
         let out = Output {
             quiet: args.quiet,
             json: false,
         };
         if run_dir.join("summary.json").exists() {
             continue; // finished earlier (a re-run of a killed shard skips it)
+        }
+        if !args.quiet {
+            println!(
+                "[{}/{n}] {} ({} agents)",
+                i + 1,
+                run_dir.display(),
+                group.len()
+            );
         }
         if let Ok((_, ckpt)) = checkpoint::resolve(&run_dir) {
             train_on(&run_dir, &config, Some(&ckpt), out)?;
@@ -572,6 +610,14 @@ fn experiment_cmd(args: &ExperimentArgs) -> anyhow::Result<()> {
             )?;
             train_on(&run_dir, &config, None, out)?;
         }
+    }
+    if !args.quiet {
+        println!(
+            "experiment: {} agents in {n} populations, {:.1} s; `rs-train report {}` next",
+            manifest.jobs.len(),
+            start.elapsed().as_secs_f64(),
+            args.out.display()
+        );
     }
     Ok(())
 }

@@ -1,15 +1,17 @@
 //! The paper's experiments as job lists (`../shared/spec/algorithm.md` §5): presets, the
 //! deterministic sharding of a preset's jobs, and their grouping into populations.
 //!
-//! A job is one agent: (preset, configuration, learning rate, seed). Jobs that share an
-//! architecture and training setup (environment, learner, variant, reward scale, episodes)
-//! train as one population. `--shard I/N` keeps the jobs whose index in the preset's job list
-//! is ≡ I−1 (mod N), so the N shards partition the list and each is reproducible.
-//!
-//! This module defines what each preset runs; the command that runs presets and the report
-//! that merges shards build on it.
+//! A job is one agent of a preset: (preset, configuration, learning rate, seed). Presets
+//! overlap (Fig. 1's configurations are part of Fig. 3's, the ablation's default-mathematics
+//! rows are Fig. 1's and Fig. 4's), so an experiment trains each distinct agent once: the
+//! *training jobs* are the jobs with duplicates removed (same environment, learner, variant,
+//! reward scale, episodes, β, learning rate and seed), numbered in order of first appearance.
+//! Training jobs that share an architecture and training setup (environment, learner,
+//! variant, reward scale, episodes) train as one population. `--shard I/N` keeps the training
+//! jobs whose index is ≡ I−1 (mod N), so the N shards partition the list and each is
+//! reproducible; the report maps every preset's jobs back to the agents that trained them.
 
-use crate::config::Algo;
+use crate::config::{Algo, BackendKind};
 use rs_agent::Variant;
 use serde::{Deserialize, Serialize};
 
@@ -220,6 +222,135 @@ pub fn jobs(presets: &[Preset], seeds: &[u64], lrs: &[f64]) -> Vec<Job> {
     out
 }
 
+impl Job {
+    /// What identifies the agent this job trains: two jobs with the same key train the same
+    /// agent, bit for bit.
+    pub fn agent_key(&self) -> String {
+        let s = &self.setup;
+        format!(
+            "{:?}|{:?}|{:?}|{:e}|{}|{:e}|{:e}|{}",
+            s.env, s.algo, s.variant, s.reward_scale, s.episodes, s.beta, self.lr, self.seed
+        )
+    }
+}
+
+/// The jobs with duplicate agents removed (first occurrence kept), renumbered 0, 1, ….
+pub fn training_jobs(jobs: &[Job]) -> Vec<Job> {
+    let mut seen = std::collections::HashSet::new();
+    let mut out: Vec<Job> = Vec::new();
+    for j in jobs {
+        if seen.insert(j.agent_key()) {
+            out.push(Job {
+                index: out.len(),
+                ..j.clone()
+            });
+        }
+    }
+    out
+}
+
+/// Everything an experiment directory was made with. Shards merge only when their plans are
+/// equal.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Plan {
+    /// The presets.
+    pub presets: Vec<Preset>,
+    /// The seeds.
+    pub seeds: Vec<u64>,
+    /// The learning-rate grid.
+    pub lrs: Vec<f64>,
+    /// `--episodes`: every preset's training episodes overridden (quick trials).
+    pub episodes: Option<u64>,
+    /// Test episodes per agent after training.
+    pub eval_episodes: usize,
+    /// The backend.
+    pub backend: BackendKind,
+    /// The exptd version.
+    pub exptd_version: String,
+}
+
+impl Plan {
+    /// Every preset's jobs, with their setups' episodes overridden by `--episodes`.
+    pub fn jobs(&self) -> Vec<Job> {
+        let mut all = jobs(&self.presets, &self.seeds, &self.lrs);
+        if let Some(e) = self.episodes {
+            for j in &mut all {
+                j.setup.episodes = e;
+            }
+        }
+        all
+    }
+
+    /// The distinct agents to train, numbered.
+    pub fn training_jobs(&self) -> Vec<Job> {
+        training_jobs(&self.jobs())
+    }
+}
+
+/// One population of an experiment directory.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PopulationEntry {
+    /// Its run directory, relative to the experiment directory.
+    pub dir: String,
+    /// Its agents' training-job indices, in population order.
+    pub jobs: Vec<usize>,
+}
+
+/// `jobs.json`: what one experiment directory (one shard, or the whole plan) trains.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// The plan.
+    pub plan: Plan,
+    /// The shard, if any.
+    pub shard: Option<Shard>,
+    /// Number of training jobs in the whole plan.
+    pub total_jobs: usize,
+    /// This directory's training jobs.
+    pub jobs: Vec<Job>,
+    /// Its populations.
+    pub populations: Vec<PopulationEntry>,
+}
+
+/// A short name for a population's training setup: `cartpole-default`, `acrobot-authors`,
+/// `cartpole-scale0.001`, with `-eNNNN` when the episodes differ from 2000.
+pub fn population_name(first: &Job) -> String {
+    let s = &first.setup;
+    let env = match s.env {
+        ExperimentEnv::Cartpole => "cartpole",
+        ExperimentEnv::Acrobot => "acrobot",
+    };
+    let authors = Variant::authors();
+    let variant = if s.variant == Variant::default() {
+        "default".to_string()
+    } else if s.variant == authors {
+        "authors".to_string()
+    } else {
+        let v = &s.variant;
+        let mut parts = Vec::new();
+        if v.terminal != Variant::default().terminal {
+            parts.push("terminal");
+        }
+        if v.sign != Variant::default().sign {
+            parts.push("sign");
+        }
+        if v.discount_weighting {
+            parts.push("discount");
+        }
+        if v.critic_space != Variant::default().critic_space {
+            parts.push("linear");
+        }
+        parts.join("+")
+    };
+    let mut name = format!("pop-{:05}-{env}-{variant}", first.index);
+    if s.reward_scale != 1.0 {
+        name.push_str(&format!("-scale{}", s.reward_scale));
+    }
+    if s.episodes != 2000 {
+        name.push_str(&format!("-e{}", s.episodes));
+    }
+    name
+}
+
 /// `--shard I/N`: shard I (1-based) of N.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Shard {
@@ -298,6 +429,22 @@ mod tests {
         labels.sort();
         labels.dedup();
         assert_eq!(labels.len(), 27, "labels are unique");
+    }
+
+    #[test]
+    fn overlapping_presets_train_each_agent_once() {
+        let all = jobs(&Preset::ALL, &[0], &[7e-4]);
+        let unique = training_jobs(&all);
+        // Fig. 1 ⊂ Fig. 3; the ablation's four default-mathematics rows are in Figs 1 and 4.
+        assert_eq!(unique.len(), 7 + 1 + 7 + (27 - 4));
+        assert!(unique.iter().enumerate().all(|(i, j)| j.index == i));
+        let keys: std::collections::HashSet<String> = unique.iter().map(Job::agent_key).collect();
+        assert_eq!(keys.len(), unique.len());
+        assert!(all.iter().all(|j| keys.contains(&j.agent_key())));
+        // Fig. 2 (5000 episodes) is not Fig. 1's neutral agent.
+        let fig2 = &jobs(&[Preset::Fig2], &[0], &[7e-4])[0];
+        let fig1 = &jobs(&[Preset::Fig1], &[0], &[7e-4])[0];
+        assert_ne!(fig2.agent_key(), fig1.agent_key());
     }
 
     #[test]

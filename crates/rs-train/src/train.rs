@@ -37,6 +37,8 @@ pub struct TrainSummary {
     pub env_steps: u64,
     /// Wall-clock seconds of this invocation's training.
     pub train_seconds: f64,
+    /// Wall-clock seconds of the final evaluation.
+    pub eval_seconds: f64,
     /// Evaluation of the final policies.
     pub evaluation: eval::EvalReport,
 }
@@ -194,6 +196,7 @@ pub fn run<B: AutodiffBackend>(
     let env_steps: u64 = driver.progress().iter().map(|q| q.total_steps).sum();
 
     // Evaluate the final stochastic policies on fresh test episodes.
+    let eval_start = Instant::now();
     let returns = rs_agent::evaluation::evaluate(
         &PopulationLearner::actor(&driver.learner).valid(),
         &config.env,
@@ -208,14 +211,15 @@ pub fn run<B: AutodiffBackend>(
         config.eval_seed,
         &ckpt,
     );
-    std::fs::write(
-        run_dir.join("eval.json"),
-        serde_json::to_vec_pretty(&evaluation)?,
+    checkpoint::write_atomic(
+        &run_dir.join("eval.json"),
+        &serde_json::to_vec_pretty(&evaluation)?,
     )?;
     let summary = TrainSummary {
         run_dir: run_dir.display().to_string(),
         env_steps,
         train_seconds,
+        eval_seconds: eval_start.elapsed().as_secs_f64(),
         evaluation,
     };
     checkpoint::write_atomic(
