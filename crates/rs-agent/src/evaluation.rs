@@ -20,11 +20,34 @@ pub fn evaluate<B: Backend>(
     episodes: usize,
     seed: u64,
 ) -> Result<Vec<Vec<f64>>, EnvError> {
+    let envs = vec![env.clone(); agent_seeds.len()];
+    evaluate_each(actor, &envs, agent_seeds, episodes, seed)
+}
+
+/// [`evaluate`] with one environment per agent (`envs[k]` for agent k), e.g. one copy of an
+/// actor per perturbed physical constant, all played as one batch. Agent k's returns depend
+/// only on its parameters, `envs[k]`, `agent_seeds[k]` and `seed`.
+pub fn evaluate_each<B: Backend>(
+    actor: &Actor<B>,
+    envs: &[EnvSpec],
+    agent_seeds: &[u64],
+    episodes: usize,
+    seed: u64,
+) -> Result<Vec<Vec<f64>>, EnvError> {
     let p = agent_seeds.len();
-    let d = env.observation_size();
-    let n_act = env.num_actions();
+    assert_eq!(envs.len(), p, "one environment per agent");
+    let Some(first) = envs.first() else {
+        return Ok(Vec::new());
+    };
+    let d = first.observation_size();
+    let n_act = first.num_actions();
+    assert!(
+        envs.iter()
+            .all(|e| e.observation_size() == d && e.num_actions() == n_act),
+        "the agents' environments must have the same spaces"
+    );
     let device = actor.net.layers[0].weight.device();
-    let mut envs: Vec<_> = (0..p).map(|_| env.make()).collect();
+    let mut envs: Vec<_> = envs.iter().map(EnvSpec::make).collect();
     let mut rngs: Vec<_> = agent_seeds
         .iter()
         .map(|&s| stream(s ^ seed.rotate_left(32), Stream::Evaluation))

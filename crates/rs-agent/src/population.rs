@@ -10,9 +10,9 @@ use crate::float_tensor;
 use crate::seeding::{Stream, stream};
 use burn::config::Config;
 use burn::module::{Module, Param};
-use burn::tensor::Tensor;
 use burn::tensor::activation::{log_softmax, relu};
 use burn::tensor::backend::Backend;
+use burn::tensor::{Int, Tensor, TensorData};
 
 /// Shape of one network (actor or critic): hidden layers with ReLU between them.
 #[derive(Config, Debug, PartialEq)]
@@ -147,6 +147,27 @@ impl<B: Backend> PopulationMlp<B> {
             .collect()
     }
 
+    /// A population of the agents `agents` (indices into this one; repeats allowed), in that
+    /// order: agent i of the result has exactly the parameters of agent `agents[i]`.
+    pub fn select(&self, agents: &[usize]) -> Self {
+        let device = self.layers[0].weight.device();
+        let idx = Tensor::<B, 1, Int>::from_data(
+            TensorData::new(agents.iter().map(|&k| k as i64).collect(), [agents.len()]),
+            &device,
+        );
+        let pick = |p: &Param<Tensor<B, 3>>| Param::from_tensor(p.val().select(0, idx.clone()));
+        PopulationMlp {
+            layers: self
+                .layers
+                .iter()
+                .map(|l| PopulationLinear {
+                    weight: pick(&l.weight),
+                    bias: pick(&l.bias),
+                })
+                .collect(),
+        }
+    }
+
     /// Agent k's parameters flattened (in the order of [`Self::params`]), for tests and
     /// inspection.
     pub fn agent_parameters(&self, k: usize) -> Vec<f32> {
@@ -177,6 +198,13 @@ impl<B: Backend> Actor<B> {
     /// log π(·|s): `[P, N, obs] → [P, N, actions]`.
     pub fn log_probs(&self, obs: Tensor<B, 3>) -> Tensor<B, 3> {
         log_softmax(self.net.forward(obs), 2)
+    }
+
+    /// The actors of `agents` (see [`PopulationMlp::select`]).
+    pub fn select(&self, agents: &[usize]) -> Self {
+        Actor {
+            net: self.net.select(agents),
+        }
     }
 }
 

@@ -64,3 +64,44 @@ fn population_agents_match_agents_trained_alone() {
     }
     assert!(together[0].0.len() == steps && together[5].0.len() < steps);
 }
+
+/// Evaluation is per agent too: a selection of agents, each under its own physics, plays
+/// exactly the episodes it plays in its own population.
+#[test]
+fn evaluation_of_selected_agents_under_their_own_physics() {
+    use burn::module::AutodiffModule;
+    use rs_agent::evaluation::{evaluate, evaluate_each};
+    let agents: Vec<AgentSpec> = (0..3).map(|s| AgentSpec::new(s, 0.001, 1e-3)).collect();
+    let learner = config().init::<B>(&agents, 4, 2, false, &Default::default());
+    let envs = agents
+        .iter()
+        .map(|_| EnvSpec::paper_cartpole().make())
+        .collect();
+    let mut driver = PopulationDriver::new(learner, envs, 0);
+    driver.set_episode_budgets(&[5, 5, 5]);
+    for _ in 0..400 {
+        driver.step().unwrap();
+    }
+    let actor = driver.learner.actor.valid();
+    let nominal = EnvSpec::paper_cartpole();
+    let mut long = nominal.clone();
+    long.set_param("length", 0.8).unwrap();
+    let seeds = [0, 1, 2];
+    let base = evaluate(&actor, &nominal, &seeds, 20, 7).unwrap();
+    let base_long = evaluate(&actor, &long, &seeds, 20, 7).unwrap();
+    let picked = evaluate_each(
+        &actor.select(&[2, 0, 2]),
+        &[nominal.clone(), long.clone(), long],
+        &[2, 0, 2],
+        20,
+        7,
+    )
+    .unwrap();
+    assert_eq!(picked[0], base[2]);
+    assert_eq!(picked[1], base_long[0]);
+    assert_eq!(picked[2], base_long[2]);
+    assert_ne!(
+        base[2], base_long[2],
+        "the perturbation changes the episodes"
+    );
+}

@@ -41,6 +41,25 @@ pub enum Command {
     Info(InfoArgs),
     /// Train a preset of the paper's experiments (§IV), or one shard of it.
     Experiment(ExperimentArgs),
+    /// Merge an experiment's shards and write report.md, report.json and the plots.
+    Report(ReportArgs),
+}
+
+/// Flags of `report`.
+#[derive(Args, Debug, Clone)]
+pub struct ReportArgs {
+    /// Experiment directories: one, or every shard of one experiment.
+    #[arg(required = true)]
+    pub dirs: Vec<PathBuf>,
+    /// Output directory (default: `report` inside the first directory).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Test episodes per agent under each perturbed physical constant.
+    #[arg(long, default_value_t = 1000)]
+    pub perturb_episodes: usize,
+    /// No progress output.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// Flags of `experiment`.
@@ -471,6 +490,15 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Resume(args)) => resume_cmd(&args),
         Some(Command::Info(args)) => info_cmd(&args),
         Some(Command::Experiment(args)) => experiment_cmd(&args),
+        Some(Command::Report(args)) => crate::report::run(&crate::report::ReportOptions {
+            out: args
+                .out
+                .clone()
+                .unwrap_or_else(|| args.dirs[0].join("report")),
+            dirs: args.dirs,
+            perturb_episodes: args.perturb_episodes,
+            quiet: args.quiet,
+        }),
     }
 }
 

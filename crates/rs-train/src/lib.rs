@@ -3,7 +3,8 @@
 //! `rs-train` trains the paper's learners with its settings (`train`, the default command),
 //! evaluates checkpoints (`eval`, with changed physics via `--set` and sweeps via
 //! `--perturb`), continues runs bit-identically (`resume`) and describes checkpoints
-//! (`info`). The binary in `src/main.rs` parses flags into these modules' calls.
+//! (`info`), runs the paper's experiments as presets and shards (`experiment`) and reports on
+//! them with tables, claims and plots (`report`). The binary in `src/main.rs` parses flags into these modules' calls.
 
 pub mod checkpoint;
 pub mod cli;
@@ -11,6 +12,8 @@ pub mod config;
 pub mod error;
 pub mod eval;
 pub mod experiment;
+pub mod plots;
+pub mod report;
 pub mod stats;
 pub mod train;
 

@@ -8,7 +8,10 @@
 //!   worst p·n returns with a fractional weight on the boundary sample (the exact
 //!   Rockafellar–Uryasev estimator); p·n < 1 gives the minimum;
 //! - the 90% confidence interval of the mean uses the normal approximation,
-//!   mean ± 1.6449·s/√n with the sample standard deviation s (n − 1 in the denominator).
+//!   mean ± 1.6449·s/√n with the sample standard deviation s (n − 1 in the denominator);
+//! - across seeds (few values), [`bootstrap_ci`] gives the percentile bootstrap interval and
+//!   [`iqm`] the interquartile mean (the mean of the middle 50%, fractional weights at the
+//!   cuts).
 
 use serde::{Deserialize, Serialize};
 
@@ -89,6 +92,70 @@ pub fn summarize(x: &[f64]) -> Summary {
     }
 }
 
+/// The interquartile mean: the mean of the sorted values between the 25% and 75% quantile
+/// positions, value i (0-based) weighted by the overlap of [i, i+1) with [n/4, 3n/4].
+/// `x` must not be empty.
+pub fn iqm(x: &[f64]) -> f64 {
+    let s = sorted(x);
+    let n = s.len() as f64;
+    let (lo, hi) = (0.25 * n, 0.75 * n);
+    let total: f64 = s
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            let w = (hi.min(i as f64 + 1.0) - lo.max(i as f64)).max(0.0);
+            w * v
+        })
+        .sum();
+    total / (hi - lo)
+}
+
+/// SplitMix64: a small, fixed generator for resampling (its bits never change with a crate
+/// version, so reports are reproducible).
+fn splitmix(state: &mut u64) -> u64 {
+    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = *state;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Resamples of the bootstrap intervals.
+pub const BOOTSTRAP_RESAMPLES: usize = 10_000;
+
+/// The 90% percentile-bootstrap interval of `stat` over `x` ([`BOOTSTRAP_RESAMPLES`]
+/// resamples with replacement, SplitMix64 from `seed`; the 5% and 95% quantiles of the
+/// resampled statistics, linearly interpolated). One value gives a zero-width interval.
+/// `x` must not be empty.
+pub fn bootstrap_ci(x: &[f64], stat: impl Fn(&[f64]) -> f64, seed: u64) -> (f64, f64) {
+    assert!(!x.is_empty(), "statistics of an empty sample");
+    let n = x.len();
+    let mut state = seed;
+    let mut resample = vec![0.0; n];
+    let mut stats: Vec<f64> = (0..BOOTSTRAP_RESAMPLES)
+        .map(|_| {
+            for r in resample.iter_mut() {
+                *r = x[(splitmix(&mut state) % n as u64) as usize];
+            }
+            stat(&resample)
+        })
+        .collect();
+    stats.sort_by(f64::total_cmp);
+    let q = |p: f64| {
+        let pos = p * (stats.len() - 1) as f64;
+        let (i, f) = (pos.floor() as usize, pos - pos.floor());
+        let next = stats[(i + 1).min(stats.len() - 1)];
+        stats[i] + f * (next - stats[i])
+    };
+    (q(0.05), q(0.95))
+}
+
+/// The mean of `x`. `x` must not be empty.
+pub fn mean(x: &[f64]) -> f64 {
+    assert!(!x.is_empty(), "statistics of an empty sample");
+    x.iter().sum::<f64>() / x.len() as f64
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -119,5 +186,36 @@ mod tests {
         assert!((s.ci90_high - (2.5 + Z90 * sd / 2.0)).abs() < 1e-12);
         assert_eq!((s.min, s.max), (1.0, 4.0));
         assert_eq!(s.cvar10, 1.0);
+    }
+
+    #[test]
+    fn iqm_by_hand() {
+        // n = 4: the middle two.
+        assert_eq!(iqm(&[10.0, 1.0, 3.0, 2.0]), 2.5);
+        // n = 10: cuts at 2.5 and 7.5, so x3 and x8 get weight 1/2.
+        let ten: Vec<f64> = (1..=10).map(f64::from).collect();
+        assert_eq!(
+            iqm(&ten),
+            (0.5 * 3.0 + 4.0 + 5.0 + 6.0 + 7.0 + 0.5 * 8.0) / 5.0
+        );
+        // an outlier does not move it
+        assert_eq!(iqm(&[1.0, 2.0, 3.0, 1000.0]), 2.5);
+        assert_eq!(iqm(&[7.0]), 7.0);
+    }
+
+    #[test]
+    fn bootstrap_interval_properties() {
+        let x: Vec<f64> = (0..10).map(f64::from).collect();
+        let (lo, hi) = bootstrap_ci(&x, mean, 1);
+        // contains the mean, lies inside the range, reproducible, narrower than the range
+        assert!(lo < 4.5 && 4.5 < hi && lo > 0.0 && hi < 9.0);
+        assert_eq!((lo, hi), bootstrap_ci(&x, mean, 1));
+        // close to the normal interval for this sample: 4.5 ± 1.645·3.03/√10 ≈ [2.92, 6.08]
+        assert!(
+            (lo - 2.92).abs() < 0.3 && (hi - 6.08).abs() < 0.3,
+            "{lo} {hi}"
+        );
+        assert_eq!(bootstrap_ci(&[3.0], mean, 1), (3.0, 3.0));
+        assert_eq!(bootstrap_ci(&[2.0, 2.0, 2.0], mean, 9), (2.0, 2.0));
     }
 }

@@ -1,0 +1,290 @@
+//! The report's plots, drawn with plotters as PNG and SVG: line charts with 90% bands (one
+//! series — one line — per configuration) and grouped bar charts with interval whiskers.
+//!
+//! Text uses DejaVu Sans embedded in the binary (the `dejavu` crate, through plotters'
+//! `ab_glyph` feature), so plots look the same on every machine and need no system fonts.
+//! Files are written whole to a temporary name and renamed.
+
+use crate::checkpoint::write_atomic;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+use std::path::Path;
+use std::sync::Once;
+
+/// Pixel size of every plot.
+const SIZE: (u32, u32) = (900, 520);
+
+/// One line with its band: points (x, y, band low, band high).
+#[derive(Debug, Clone)]
+pub struct Series {
+    /// Legend text.
+    pub label: String,
+    /// The points, in x order.
+    pub points: Vec<(f64, f64, f64, f64)>,
+}
+
+/// A line chart.
+#[derive(Debug, Clone)]
+pub struct LineChart {
+    /// Caption.
+    pub title: String,
+    /// x axis.
+    pub x_label: String,
+    /// y axis.
+    pub y_label: String,
+    /// One series per configuration.
+    pub series: Vec<Series>,
+}
+
+/// One group of bars: per bar (name, value, (low, high)).
+#[derive(Debug, Clone)]
+pub struct Bar {
+    /// The group's label (a configuration).
+    pub label: String,
+    /// Its bars.
+    pub values: Vec<(String, f64, (f64, f64))>,
+}
+
+fn register_font() {
+    static FONT: Once = Once::new();
+    FONT.call_once(|| {
+        // DejaVu Sans is a valid TrueType font: registration cannot fail.
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            dejavu::sans::regular(),
+        );
+    });
+}
+
+fn color(i: usize) -> RGBColor {
+    const COLORS: [RGBColor; 10] = [
+        RGBColor(31, 119, 180),
+        RGBColor(255, 127, 14),
+        RGBColor(44, 160, 44),
+        RGBColor(214, 39, 40),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(127, 127, 127),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
+    ];
+    COLORS[i % COLORS.len()]
+}
+
+fn err<E: std::fmt::Debug>(e: E) -> String {
+    format!("{e:?}")
+}
+
+/// Render with both backends and write `stem.svg` and `stem.png`.
+fn save(
+    out: &Path,
+    stem: &str,
+    svg: impl FnOnce(DrawingArea<SVGBackend<'_>, Shift>) -> Result<(), String>,
+    png: impl FnOnce(DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(), String>,
+) -> anyhow::Result<()> {
+    register_font();
+    let mut text = String::new();
+    svg(SVGBackend::with_string(&mut text, SIZE).into_drawing_area())
+        .map_err(|e| anyhow::anyhow!("drawing {stem}.svg: {e}"))?;
+    write_atomic(&out.join(format!("{stem}.svg")), text.as_bytes())?;
+    let mut rgb = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
+    png(BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area())
+        .map_err(|e| anyhow::anyhow!("drawing {stem}.png: {e}"))?;
+    let mut bytes = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut bytes, SIZE.0, SIZE.1);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut writer = enc.write_header()?;
+        writer.write_image_data(&rgb)?;
+        writer.finish()?;
+    }
+    write_atomic(&out.join(format!("{stem}.png")), &bytes)?;
+    Ok(())
+}
+
+fn padded(lo: f64, hi: f64) -> (f64, f64) {
+    let (lo, hi) = if lo.is_finite() && hi.is_finite() {
+        (lo, hi)
+    } else {
+        (0.0, 1.0)
+    };
+    let pad = ((hi - lo) * 0.05).max(1e-9);
+    (lo - pad, hi + pad)
+}
+
+fn draw_lines<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    c: &LineChart,
+) -> Result<(), String> {
+    root.fill(&WHITE).map_err(err)?;
+    let pts = c.series.iter().flat_map(|s| s.points.iter());
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for &(x, y, lo, hi) in pts {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(lo.min(y));
+        y1 = y1.max(hi.max(y));
+    }
+    let (x0, x1) = padded(x0, x1);
+    let (y0, y1) = padded(y0, y1);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(&c.title, ("sans-serif", 16))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(56)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(&c.x_label)
+        .y_desc(&c.y_label)
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(err)?;
+    for (i, s) in c.series.iter().enumerate() {
+        let col = color(i);
+        // the band: upper edge forward, lower edge back
+        let band: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .map(|p| (p.0, p.3))
+            .chain(s.points.iter().rev().map(|p| (p.0, p.2)))
+            .collect();
+        chart
+            .draw_series(std::iter::once(Polygon::new(band, col.mix(0.18).filled())))
+            .map_err(err)?;
+        chart
+            .draw_series(LineSeries::new(
+                s.points.iter().map(|p| (p.0, p.1)),
+                col.stroke_width(2),
+            ))
+            .map_err(err)?
+            .label(&s.label)
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 18, y + 5)], col.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .position(SeriesLabelPosition::LowerRight)
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)
+}
+
+fn draw_bars<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    value_label: &str,
+    groups: &[Bar],
+) -> Result<(), String> {
+    // Horizontal bars: one row per configuration, its label on the left.
+    root.fill(&WHITE).map_err(err)?;
+    let (mut v0, mut v1) = (0.0f64, 0.0f64);
+    for g in groups {
+        for (_, v, (lo, hi)) in &g.values {
+            v0 = v0.min(lo.min(*v));
+            v1 = v1.max(hi.max(*v));
+        }
+    }
+    let (v0, v1) = padded(v0, v1);
+    let n = groups.len();
+    let labels: Vec<String> = groups.iter().map(|g| g.label.clone()).collect();
+    let longest = labels.iter().map(|l| l.chars().count()).max().unwrap_or(4);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 16))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size((longest as u32 * 7 + 16).min(260))
+        .build_cartesian_2d(v0..v1, (n as f64 - 0.5)..-0.5)
+        .map_err(err)?;
+    let fmt = |y: &f64| {
+        let i = y.round();
+        if (y - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < labels.len() {
+            labels[i as usize].clone()
+        } else {
+            String::new()
+        }
+    };
+    chart
+        .configure_mesh()
+        .disable_y_mesh()
+        .y_labels(n.max(1) * 2 + 1)
+        .y_label_formatter(&fmt)
+        .label_style(("sans-serif", 12))
+        .x_desc(value_label)
+        .draw()
+        .map_err(err)?;
+    let height = 0.8;
+    let k_max = groups.iter().map(|g| g.values.len()).max().unwrap_or(1);
+    let bar_h = height / k_max as f64;
+    for k in 0..k_max {
+        let col = color(k);
+        let name = groups
+            .iter()
+            .find_map(|g| g.values.get(k).map(|v| v.0.clone()))
+            .unwrap_or_default();
+        let top = |i: usize| i as f64 - height / 2.0 + k as f64 * bar_h;
+        chart
+            .draw_series(groups.iter().enumerate().filter_map(|(i, g)| {
+                g.values.get(k).map(|(_, v, _)| {
+                    Rectangle::new(
+                        [(0.0, top(i)), (*v, top(i) + bar_h * 0.9)],
+                        col.mix(0.85).filled(),
+                    )
+                })
+            }))
+            .map_err(err)?
+            .label(name)
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 18, y + 5)], col.filled()));
+        // the interval as a thin black bar across the middle of the bar
+        chart
+            .draw_series(groups.iter().enumerate().filter_map(|(i, g)| {
+                g.values.get(k).map(|(_, _, (lo, hi))| {
+                    let y = top(i) + bar_h * 0.45;
+                    Rectangle::new([(*lo, y - 0.015), (*hi, y + 0.015)], BLACK.filled())
+                })
+            }))
+            .map_err(err)?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .position(SeriesLabelPosition::LowerRight)
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)
+}
+
+/// A line chart as `stem.svg` and `stem.png` in `out`.
+pub fn line_chart(out: &Path, stem: &str, chart: &LineChart) -> anyhow::Result<()> {
+    save(
+        out,
+        stem,
+        |r| draw_lines(r, chart),
+        |r| draw_lines(r, chart),
+    )
+}
+
+/// A grouped bar chart with interval whiskers as `stem.svg` and `stem.png` in `out`.
+pub fn bar_chart(
+    out: &Path,
+    stem: &str,
+    title: &str,
+    y_label: &str,
+    groups: &[Bar],
+) -> anyhow::Result<()> {
+    save(
+        out,
+        stem,
+        |r| draw_bars(r, title, y_label, groups),
+        |r| draw_bars(r, title, y_label, groups),
+    )
+}

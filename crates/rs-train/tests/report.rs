@@ -1,0 +1,174 @@
+//! The experiment → report pipeline on a tiny plan (every preset, 2 seeds, 2 rates, 20
+//! episodes): shards merge to the unsharded run's report, the plots are real PNG and SVG files
+//! with one series per configuration, `report.md` lists every configuration, and broken
+//! inputs are refused with exit code 2.
+
+use assert_cmd::Command;
+use predicates::prelude::*;
+use std::path::Path;
+
+fn rs_train() -> Command {
+    let mut c = Command::cargo_bin("rs-train").unwrap();
+    c.env("NO_COLOR", "1");
+    c
+}
+
+fn experiment(out: &Path, shard: Option<&str>, seeds: &str) {
+    let mut c = rs_train();
+    c.args(["experiment", "all", "--seeds", seeds, "--lrs", "3e-4,1e-3"])
+        .args([
+            "--episodes",
+            "20",
+            "--eval-episodes",
+            "20",
+            "--quiet",
+            "--out",
+        ])
+        .arg(out);
+    if let Some(s) = shard {
+        c.args(["--shard", s]);
+    }
+    c.assert().success();
+}
+
+fn report(dirs: &[&Path], out: &Path) -> assert_cmd::assert::Assert {
+    rs_train()
+        .arg("report")
+        .args(dirs)
+        .args(["--perturb-episodes", "5", "--quiet", "--out"])
+        .arg(out)
+        .assert()
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+#[test]
+fn shards_merge_into_the_unsharded_report() {
+    let tmp = tempfile::tempdir().unwrap();
+    let t = tmp.path();
+    let (whole, s1, s2) = (t.join("whole"), t.join("s1"), t.join("s2"));
+    experiment(&whole, None, "2");
+    experiment(&s1, Some("1/2"), "2");
+    experiment(&s2, Some("2/2"), "2");
+    report(&[&whole], &t.join("r-whole")).success();
+    report(&[&s1, &s2], &t.join("r-shards")).success();
+
+    // The same numbers, tables and plots (report.md differs only in its timing line).
+    let (a, b) = (t.join("r-whole"), t.join("r-shards"));
+    assert_eq!(read(&a.join("report.json")), read(&b.join("report.json")));
+    let strip = |s: String| -> String {
+        s.lines()
+            .filter(|l| !l.contains("trained in") && !l.starts_with("Presets:"))
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    assert_eq!(
+        strip(read(&a.join("report.md"))),
+        strip(read(&b.join("report.md")))
+    );
+    let mut svgs = 0;
+    for entry in std::fs::read_dir(&a).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_owned();
+        match path.extension().and_then(|e| e.to_str()) {
+            Some("svg") => {
+                svgs += 1;
+                assert_eq!(read(&path), read(&b.join(&name)), "{}", path.display());
+            }
+            Some("png") => {
+                // decodes as a 900 × 520 RGB image that is not blank
+                let decoder =
+                    png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&path).unwrap()));
+                let mut r = decoder.read_info().unwrap();
+                let mut buf = vec![0; r.output_buffer_size().unwrap()];
+                let info = r.next_frame(&mut buf).unwrap();
+                assert_eq!((info.width, info.height), (900, 520));
+                let px = &buf[..info.buffer_size()];
+                assert!(px.iter().any(|&v| v < 128), "{} is blank", path.display());
+            }
+            _ => {}
+        }
+    }
+    assert!(svgs >= 15, "{svgs} SVG plots");
+
+    // One series (a 2-px line and its band) per configuration.
+    let md = read(&a.join("report.md"));
+    for (stem, configs) in [
+        ("fig1-learning", 3),
+        ("fig3-learning", 7),
+        ("fig4-learning", 7),
+    ] {
+        let svg = read(&a.join(format!("{stem}.svg")));
+        let lines = svg
+            .lines()
+            .filter(|l| l.starts_with("<polyline") && l.contains("stroke-width=\"2\""))
+            .count();
+        assert_eq!(lines, configs, "{stem}");
+        assert_eq!(svg.matches("<polygon").count(), configs, "{stem}");
+    }
+    // report.md lists every configuration of every preset and a verdict per claim.
+    let json: serde_json::Value = serde_json::from_str(&read(&a.join("report.json"))).unwrap();
+    let configs = json["configurations"].as_array().unwrap();
+    assert_eq!(configs.len(), 3 + 1 + 7 + 7 + 27);
+    for c in configs {
+        let row = format!(
+            "| {} | {} |",
+            c["preset"].as_str().unwrap(),
+            c["label"].as_str().unwrap()
+        );
+        assert!(md.contains(&row), "report.md lacks {row}");
+    }
+    assert!(md.contains("**Every preset's training episodes were overridden to 20"));
+    let claims = json["claims"].as_array().unwrap();
+    assert!(claims.len() >= 15);
+    for c in claims {
+        let v = c["verdict"].as_str().unwrap();
+        assert!(
+            ["supported", "not shown", "contradicted"].contains(&v),
+            "{v}"
+        );
+    }
+
+    // A shard alone is incomplete.
+    report(&[&s1], &t.join("r-bad"))
+        .code(2)
+        .stderr(predicate::str::contains("incomplete experiment"));
+    // The same shard twice.
+    report(&[&s1, &s1], &t.join("r-bad"))
+        .code(2)
+        .stderr(predicate::str::contains("the same shard given twice"));
+    // A directory of another plan.
+    let other = t.join("other");
+    experiment(&other, Some("2/2"), "3");
+    report(&[&s1, &other], &t.join("r-bad")).code(2).stderr(
+        predicate::str::contains("different plan").and(predicate::str::contains("2 seeds vs 3")),
+    );
+    // A shard whose population directory is gone (a job missing), and one left unfinished.
+    let pop = std::fs::read_dir(&s2)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.is_dir())
+        .unwrap();
+    std::fs::rename(&pop, t.join("moved")).unwrap();
+    report(&[&s1, &s2], &t.join("r-bad"))
+        .code(2)
+        .stderr(predicate::str::contains("missing: the jobs"));
+    std::fs::rename(t.join("moved"), &pop).unwrap();
+    std::fs::remove_file(pop.join("summary.json")).unwrap();
+    report(&[&s1, &s2], &t.join("r-bad"))
+        .code(2)
+        .stderr(predicate::str::contains("unfinished (no summary.json)"));
+    // Re-running the shard's command finishes it, and the report is whole again.
+    experiment(&s2, Some("2/2"), "2");
+    report(&[&s1, &s2], &t.join("r-again")).success();
+    assert_eq!(
+        read(&a.join("report.json")),
+        read(&t.join("r-again").join("report.json"))
+    );
+    // Not an experiment directory at all.
+    report(&[t], &t.join("r-bad"))
+        .code(2)
+        .stderr(predicate::str::contains("not an experiment directory"));
+}
