@@ -1362,15 +1362,16 @@ mod tests {
         let cp = perturbations(ExperimentEnv::Cartpole);
         assert_eq!(cp[0].1, vec![0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8]);
         let base = EnvSpec::paper_cartpole();
+        let pml = |e: EnvSpec| match e {
+            EnvSpec::Cartpole(c) => (c.length, c.polemass_length()),
+            EnvSpec::Acrobot(_) => unreachable!(),
+        };
         // at the nominal length both kinds are the training physics
-        assert_eq!(
-            perturbed(&base, "length", 0.5),
-            perturbed(&base, "length-only", 0.5)
-        );
-        assert_ne!(
-            perturbed(&base, "length", 0.8),
-            perturbed(&base, "length-only", 0.8)
-        );
+        assert_eq!(pml(perturbed(&base, "length", 0.5)), (0.5, 0.05));
+        assert_eq!(pml(perturbed(&base, "length-only", 0.5)), (0.5, 0.05));
+        // a consistent longer pole is heavier at its centre of mass; the authors' is not
+        assert_eq!(pml(perturbed(&base, "length", 0.8)), (0.8, 0.1 * 0.8));
+        assert_eq!(pml(perturbed(&base, "length-only", 0.8)), (0.8, 0.05));
         let ac = perturbations(ExperimentEnv::Acrobot);
         assert_eq!(ac[0].1, vec![0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3]);
     }
