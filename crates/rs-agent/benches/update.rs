@@ -34,6 +34,22 @@ fn bench_backend<B: AutodiffBackend>(c: &mut Criterion, name: &str) {
             });
         }
     }
+    // Late in a run most agents have spent their budgets: P = 100 with half of them frozen
+    // (throughput counts the 50 active agents).
+    let agents: Vec<AgentSpec> = (0..100).map(|s| AgentSpec::new(s, 0.001, 7e-4)).collect();
+    let learner = ActorCriticConfig::new()
+        .with_actor(MlpConfig::new().with_hidden(vec![16]))
+        .with_critic(MlpConfig::new().with_hidden(vec![16]))
+        .init::<B>(&agents, 4, 2, false, &Default::default());
+    let env = EnvSpec::paper_cartpole();
+    let envs = agents.iter().map(|_| env.make()).collect();
+    let mut driver = PopulationDriver::new(learner, envs, u64::MAX);
+    let budgets: Vec<u64> = (0..100)
+        .map(|k| if k % 2 == 0 { u64::MAX } else { 0 })
+        .collect();
+    driver.set_episode_budgets(&budgets);
+    g.throughput(Throughput::Elements(50));
+    g.bench_function("h16-half-frozen/100", |b| b.iter(|| driver.step().unwrap()));
     g.finish();
 }
 

@@ -38,7 +38,7 @@ use crate::{float_options, float_tensor};
 use burn::config::Config;
 use burn::module::Param;
 use burn::tensor::backend::{AutodiffBackend, Backend};
-use burn::tensor::{Bool, FloatDType, Tensor, TensorData};
+use burn::tensor::{FloatDType, Tensor};
 use serde::{Deserialize, Serialize};
 
 /// Adam's hyper-parameters (learning rates are per agent, given to [`PopulationAdam::new`]).
@@ -70,6 +70,7 @@ impl PopulationAdamConfig {
         PopulationAdam {
             config: self.clone(),
             lr_factor: Factor::new(&lr, n, device),
+            frozen: None,
             lr,
             time: vec![0; p],
             shapes: net_shapes.to_vec(),
@@ -86,6 +87,8 @@ pub struct PopulationAdam<B: Backend> {
     lr: Vec<f32>,
     /// The learning rates as a multiplier of `[P, n]` tensors (built once).
     lr_factor: Factor<B>,
+    /// Row masks for the current set of frozen agents (rebuilt when it changes).
+    frozen: Option<FrozenRows<B>>,
     time: Vec<u32>,
     /// Shapes of the network's parameters, in the order of [`PopulationMlp::params`].
     shapes: Vec<[usize; 3]>,
@@ -217,20 +220,35 @@ impl<B: Backend> PopulationAdam<B> {
         let update = combined
             .mul(m_new.clone())
             .div(eps.add(v_new.clone().sqrt()));
-        let mut theta_new = theta.clone() - self.lr_factor.mul(update);
-        if active.iter().all(|&a| a) {
+        let theta_new = if active.iter().all(|&a| a) {
             self.m = m_new;
             self.v = v_new;
+            theta - self.lr_factor.mul(update)
         } else {
-            let frozen: Tensor<B, 2, Bool> = Tensor::from_data(
-                TensorData::new(active.iter().map(|a| !a).collect::<Vec<_>>(), [p, 1]),
-                &device,
-            );
-            let mask = frozen.expand(theta.dims());
-            theta_new = theta_new.mask_where(mask.clone(), theta);
-            self.m = m_new.mask_where(mask.clone(), self.m.clone());
-            self.v = v_new.mask_where(mask, self.v.clone());
-        }
+            // Frozen agents keep θ, m and v: their rows get rate 0 (θ − 0·update = θ) and
+            // the moments are blended with 0/1 rows (x·1 + y·0 = x), cheaper than
+            // `mask_where` on both backends. The masks change only when an agent freezes.
+            let n = theta.dims()[1];
+            if self.frozen.as_ref().is_none_or(|f| f.active != active) {
+                let keep: Vec<f32> = active.iter().map(|&a| if a { 1.0 } else { 0.0 }).collect();
+                let full = |v: &[f32]| {
+                    let data: Vec<f32> =
+                        v.iter().flat_map(|&x| std::iter::repeat_n(x, n)).collect();
+                    float_tensor(data, [p, n], &device)
+                };
+                let rates: Vec<f32> = self.lr.iter().zip(&keep).map(|(l, k)| l * k).collect();
+                self.frozen = Some(FrozenRows {
+                    active: active.to_vec(),
+                    new: full(&keep),
+                    old: full(&keep.iter().map(|k| 1.0 - k).collect::<Vec<_>>()),
+                    rate: Factor::Full(full(&rates)),
+                });
+            }
+            let f = self.frozen.as_ref().expect("built above");
+            self.m = m_new * f.new.clone() + self.m.clone() * f.old.clone();
+            self.v = v_new * f.new.clone() + self.v.clone() * f.old.clone();
+            theta - f.rate.mul(update)
+        };
 
         // Split back into the parameters.
         let mut offset = 0;
@@ -268,6 +286,18 @@ impl<B: Backend> PopulationAdam<B> {
         self.time.clone_from(&snap.time);
         Ok(())
     }
+}
+
+/// `[P, n]` row masks of one set of active agents.
+#[derive(Debug, Clone)]
+struct FrozenRows<B: Backend> {
+    active: Vec<bool>,
+    /// 1 on active rows, 0 on frozen ones.
+    new: Tensor<B, 2>,
+    /// 1 − `new`.
+    old: Tensor<B, 2>,
+    /// The learning rates with 0 on frozen rows.
+    rate: Factor<B>,
 }
 
 /// A per-agent factor applied to `[P, n]` tensors: one scalar when all agents share it, else

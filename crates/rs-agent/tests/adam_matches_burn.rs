@@ -102,6 +102,18 @@ fn frozen_agents_keep_everything() {
             .all(|&x| x == 0.0)
     );
     assert!(snap.m[..n].iter().any(|&x| x != 0.0));
+    // Agent 0 freezes with non-zero moments: its parameters and moments keep their bits.
+    let (params0, row) = (actor.net.agent_parameters(0), |x: &[f32]| x[..n].to_vec());
+    for t in 5..10 {
+        let grads = loss(&actor, t).backward();
+        adam.step(&mut actor.net, &grads, &[false, false, true]);
+    }
+    let after = adam.snapshot();
+    assert_eq!(adam.time(), &[5, 0, 10]);
+    assert!(same_bits(&actor.net.agent_parameters(0), &params0));
+    assert!(same_bits(&row(&after.m), &row(&snap.m)));
+    assert!(same_bits(&row(&after.v), &row(&snap.v)));
+    assert_ne!(after.m[2 * n..], snap.m[2 * n..], "agent 2 went on");
 }
 
 #[test]
