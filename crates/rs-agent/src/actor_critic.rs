@@ -313,6 +313,37 @@ impl<B: AutodiffBackend> PopulationLearner<B> for ActorCritic<B> {
     /// log π(·|s) with its autodiff graph: the update reuses the acting forward pass.
     type Pending = Tensor<B, 3>;
 
+    fn select_agents(&self, keep: &[usize]) -> Option<Self> {
+        let idx = Tensor::<B, 1, Int>::from_data(
+            TensorData::new(keep.iter().map(|&k| k as i64).collect(), [keep.len()]),
+            &self.device,
+        );
+        let agents: Vec<AgentSpec> = keep.iter().map(|&k| self.agents[k]).collect();
+        Some(ActorCritic {
+            actor: self.actor.select(keep),
+            critic: Critic {
+                net: self.critic.net.select(keep),
+            },
+            actor_opt: self.actor_opt.select(keep),
+            critic_opt: self.critic_opt.select(keep),
+            config: self.config.clone(),
+            any_neutral: agents.iter().any(|a| a.beta == 0.0),
+            any_exponential: agents.iter().any(|a| a.beta != 0.0),
+            agents,
+            beta: self.beta.clone().select(0, idx.clone()),
+            actor_scale: self.actor_scale.clone().select(0, idx.clone()),
+            neutral: self.neutral.clone().select(0, idx),
+            device: self.device.clone(),
+        })
+    }
+
+    fn absorb(&mut self, part: Self, keep: &[usize]) {
+        self.actor.net.absorb(&part.actor.net, keep);
+        self.critic.net.absorb(&part.critic.net, keep);
+        self.actor_opt.absorb(&part.actor_opt, keep);
+        self.critic_opt.absorb(&part.critic_opt, keep);
+    }
+
     fn agents(&self) -> &[AgentSpec] {
         &self.agents
     }

@@ -38,7 +38,7 @@ use crate::{float_options, float_tensor};
 use burn::config::Config;
 use burn::module::Param;
 use burn::tensor::backend::{AutodiffBackend, Backend};
-use burn::tensor::{FloatDType, Tensor};
+use burn::tensor::{FloatDType, Int, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
 /// Adam's hyper-parameters (learning rates are per agent, given to [`PopulationAdam::new`]).
@@ -260,6 +260,42 @@ impl<B: Backend> PopulationAdam<B> {
         }
     }
 
+    /// The optimizer of the agents at `rows` (distinct), in that order.
+    pub fn select(&self, rows: &[usize]) -> Self {
+        let device = self.m.device();
+        let idx = row_index::<B>(rows.iter().map(|&k| k as i64).collect(), &device);
+        let lr: Vec<f32> = rows.iter().map(|&k| self.lr[k]).collect();
+        let n = self.m.dims()[1];
+        PopulationAdam {
+            config: self.config.clone(),
+            lr_factor: Factor::new(&lr, n, &device),
+            lr,
+            frozen: None,
+            time: rows.iter().map(|&k| self.time[k]).collect(),
+            shapes: self
+                .shapes
+                .iter()
+                .map(|s| [rows.len(), s[1], s[2]])
+                .collect(),
+            m: self.m.clone().select(0, idx.clone()),
+            v: self.v.clone().select(0, idx),
+        }
+    }
+
+    /// Write `part` (made by `self.select(rows)`) back into rows `rows`.
+    pub fn absorb(&mut self, part: &Self, rows: &[usize]) {
+        let p = self.lr.len();
+        let mut gather: Vec<i64> = (0..p as i64).collect();
+        for (i, &k) in rows.iter().enumerate() {
+            gather[k] = (p + i) as i64;
+            self.time[k] = part.time[i];
+        }
+        let idx = row_index::<B>(gather, &self.m.device());
+        self.m = Tensor::cat(vec![self.m.clone(), part.m.clone()], 0).select(0, idx.clone());
+        self.v = Tensor::cat(vec![self.v.clone(), part.v.clone()], 0).select(0, idx);
+        self.frozen = None;
+    }
+
     /// The state as plain numbers.
     pub fn snapshot(&self) -> AdamSnapshot {
         AdamSnapshot {
@@ -286,6 +322,11 @@ impl<B: Backend> PopulationAdam<B> {
         self.time.clone_from(&snap.time);
         Ok(())
     }
+}
+
+fn row_index<B: Backend>(rows: Vec<i64>, device: &B::Device) -> Tensor<B, 1, Int> {
+    let n = rows.len();
+    Tensor::from_data(TensorData::new(rows, [n]), device)
 }
 
 /// `[P, n]` row masks of one set of active agents.

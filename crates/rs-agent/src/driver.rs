@@ -84,6 +84,22 @@ pub trait PopulationLearner<B: AutodiffBackend> {
     fn device(&self) -> &B::Device;
     /// π(·|s) for every agent, `P × num_actions` probabilities, for observations `[P, 1, obs]`.
     fn act(&mut self, obs: Tensor<B, 3>) -> (Vec<f32>, Self::Pending);
+    /// The learner of the agents at `keep` (distinct positions, ascending), or `None` when
+    /// this learner cannot be split (the default). While most agents are frozen the driver
+    /// trains such a part alone and writes it back with [`Self::absorb`]; every agent's
+    /// arithmetic is the same either way.
+    fn select_agents(&self, _keep: &[usize]) -> Option<Self>
+    where
+        Self: Sized,
+    {
+        None
+    }
+    /// Write `part`, made by `select_agents(keep)`, back into the agents `keep`.
+    fn absorb(&mut self, _part: Self, _keep: &[usize])
+    where
+        Self: Sized,
+    {
+    }
     /// Learn from one step; per agent the numbers of the update it made (`None`: no update).
     fn learn(
         &mut self,
@@ -106,8 +122,12 @@ pub struct DriverState {
 
 /// P environments and a population learner, stepped together.
 pub struct PopulationDriver<B: AutodiffBackend, L: PopulationLearner<B>> {
-    /// The learner.
-    pub learner: L,
+    learner: L,
+    /// While at most half of the agents in training are active: a learner of the active
+    /// agents alone and their indices (see [`PopulationDriver::step`]).
+    part: Option<(L, Vec<usize>)>,
+    /// False once the learner refused to be split.
+    splittable: bool,
     envs: Vec<Box<dyn Env + Send>>,
     obs: Vec<f32>,
     progress: Vec<AgentProgress>,
@@ -143,6 +163,8 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
             .collect();
         PopulationDriver {
             learner,
+            part: None,
+            splittable: true,
             envs,
             obs,
             progress,
@@ -179,12 +201,74 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
             obs_size: envs[0].observation_size(),
             num_actions: envs[0].num_actions(),
             learner,
+            part: None,
+            splittable: true,
             envs,
             obs: state.obs,
             progress: state.progress,
             _backend: std::marker::PhantomData,
         }
     }
+
+    /// The learner of the whole population (up to date: a part trained alone is written
+    /// back first).
+    pub fn learner(&mut self) -> &L {
+        self.merge_part();
+        &self.learner
+    }
+
+    /// The learner, mutably (see [`Self::learner`]).
+    pub fn learner_mut(&mut self) -> &mut L {
+        self.merge_part();
+        &mut self.learner
+    }
+
+    /// The learner, by value.
+    pub fn into_learner(mut self) -> L {
+        self.merge_part();
+        self.learner
+    }
+
+    fn merge_part(&mut self) {
+        if let Some((part, keep)) = self.part.take() {
+            self.learner.absorb(part, &keep);
+        }
+    }
+
+    /// When at most half of the agents in training are still active (and there are at least
+    /// [`Self::MIN_SPLIT`]), train a learner of the active agents alone: a population step
+    /// costs in proportion to its size, and late in a run most agents have spent their
+    /// budgets while a few slow ones go on.
+    fn maybe_split(&mut self) {
+        if !self.splittable {
+            return;
+        }
+        let in_training = self
+            .part
+            .as_ref()
+            .map_or(self.progress.len(), |(_, k)| k.len());
+        let active: Vec<usize> = (0..self.progress.len())
+            .filter(|&k| self.progress[k].active())
+            .collect();
+        if active.is_empty() || in_training < Self::MIN_SPLIT || active.len() * 2 > in_training {
+            return;
+        }
+        self.merge_part();
+        match self.learner.select_agents(&active) {
+            Some(part) => self.part = Some((part, active)),
+            None => self.splittable = false,
+        }
+    }
+
+    /// How many agents the learner currently trains (all, or the active part).
+    pub fn agents_in_training(&self) -> usize {
+        self.part
+            .as_ref()
+            .map_or(self.progress.len(), |(_, k)| k.len())
+    }
+
+    /// The smallest population worth splitting.
+    pub const MIN_SPLIT: usize = 4;
 
     /// Per-agent progress.
     pub fn progress(&self) -> &[AgentProgress] {
@@ -201,6 +285,7 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
         for p in &mut self.progress {
             p.episode_budget = episodes;
         }
+        self.merge_part(); // frozen agents may be active again
     }
 
     /// Give each agent its own episode budget.
@@ -209,49 +294,64 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
         for (p, &b) in self.progress.iter_mut().zip(budgets) {
             p.episode_budget = b;
         }
+        self.merge_part(); // frozen agents may be active again
     }
 
     /// One environment step and the learner's updates for every active agent. Returns the
     /// episodes that ended in this step, and the actions taken (inactive agents: `None`).
+    ///
+    /// The learner sees the agents in training: all of them, or, once at most half are
+    /// active, a part made of the active ones (see [`PopulationLearner::select_agents`]).
     pub fn step(&mut self) -> Result<(Vec<EpisodeRecord>, Vec<Option<usize>>), AgentError> {
+        self.maybe_split();
         let p = self.progress.len();
         let d = self.obs_size;
-        let device = self.learner.device().clone();
-        let active: Vec<bool> = self.progress.iter().map(AgentProgress::active).collect();
-        let obs: Tensor<B, 3> = float_tensor(self.obs.clone(), [p, 1, d], &device);
-        let scale = self.learner.reward_scale();
+        let n_act = self.num_actions;
+        let (learner, rows): (&mut L, Vec<usize>) = match &mut self.part {
+            Some((part, keep)) => (part, keep.clone()),
+            None => (&mut self.learner, (0..p).collect()),
+        };
+        let q = rows.len();
+        let device = learner.device().clone();
+        let active: Vec<bool> = rows.iter().map(|&k| self.progress[k].active()).collect();
+        let obs_rows: Vec<f32> = rows
+            .iter()
+            .flat_map(|&k| self.obs[k * d..(k + 1) * d].iter().copied())
+            .collect();
+        let obs: Tensor<B, 3> = float_tensor(obs_rows.clone(), [q, 1, d], &device);
+        let scale = learner.reward_scale();
 
         // Act: each agent samples from its own π(·|s) with its own stream.
-        let (probs, pending) = self.learner.act(obs.clone());
+        let (probs, pending) = learner.act(obs.clone());
         let mut actions = vec![None; p];
-        let mut action_ids = vec![0usize; p];
-        let mut rewards = vec![0f32; p];
-        let mut terminated = vec![false; p];
-        let mut next_obs = self.obs.clone();
-        let mut done = vec![false; p];
-        let steps_in_episode: Vec<u64> = self.progress.iter().map(|q| q.step_in_episode).collect();
-        for k in 0..p {
-            if !active[k] {
+        let mut action_ids = vec![0usize; q];
+        let mut rewards = vec![0f32; q];
+        let mut terminated = vec![false; q];
+        let mut next_obs = obs_rows.clone();
+        let mut done = vec![false; q];
+        let steps_in_episode: Vec<u64> = rows
+            .iter()
+            .map(|&k| self.progress[k].step_in_episode)
+            .collect();
+        for (i, &k) in rows.iter().enumerate() {
+            if !active[i] {
                 continue;
             }
             let prog = &mut self.progress[k];
-            let a = sample_categorical(
-                &probs[k * self.num_actions..(k + 1) * self.num_actions],
-                &mut prog.action_rng,
-            );
+            let a = sample_categorical(&probs[i * n_act..(i + 1) * n_act], &mut prog.action_rng);
             let step = self.envs[k].step(a)?;
             actions[k] = Some(a);
-            action_ids[k] = a;
-            rewards[k] = (step.reward * scale) as f32;
-            terminated[k] = step.terminated;
-            next_obs[k * d..(k + 1) * d].copy_from_slice(&step.observation);
-            done[k] = step.terminated || step.truncated;
+            action_ids[i] = a;
+            rewards[i] = (step.reward * scale) as f32;
+            terminated[i] = step.terminated;
+            next_obs[i * d..(i + 1) * d].copy_from_slice(&step.observation);
+            done[i] = step.terminated || step.truncated;
             prog.episode_return += step.reward;
         }
 
         // Learn.
         let transitions = Transitions {
-            obs: &self.obs,
+            obs: &obs_rows,
             next_obs: &next_obs,
             actions: &action_ids,
             rewards: &rewards,
@@ -261,15 +361,15 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
             active: &active,
             obs_size: d,
         };
-        let stats = self.learner.learn(pending, obs, &transitions)?;
+        let stats = learner.learn(pending, obs, &transitions)?;
 
         let mut finished = Vec::new();
-        for k in 0..p {
-            if !active[k] {
+        for (i, &k) in rows.iter().enumerate() {
+            if !active[i] {
                 continue;
             }
             let prog = &mut self.progress[k];
-            if let Some(s) = stats[k] {
+            if let Some(s) = stats[i] {
                 if !(s.critic_loss.is_finite() && s.actor_loss.is_finite()) {
                     return Err(AgentError::NonFinite {
                         agent: k,
@@ -286,7 +386,8 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
             }
             prog.step_in_episode += 1;
             prog.total_steps += 1;
-            if done[k] {
+            let obs_k = &mut self.obs[k * d..(k + 1) * d];
+            if done[i] {
                 let n = prog.updates.max(1) as f64;
                 finished.push(EpisodeRecord {
                     agent: k,
@@ -302,11 +403,11 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
                 prog.episode_return = 0.0;
                 prog.sums = [0.0; 3];
                 prog.updates = 0;
-                let o = self.envs[k].reset(None);
-                next_obs[k * d..(k + 1) * d].copy_from_slice(&o);
+                obs_k.copy_from_slice(&self.envs[k].reset(None));
+            } else {
+                obs_k.copy_from_slice(&next_obs[i * d..(i + 1) * d]);
             }
         }
-        self.obs = next_obs;
         Ok((finished, actions))
     }
 

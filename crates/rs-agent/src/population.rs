@@ -155,7 +155,10 @@ impl<B: Backend> PopulationMlp<B> {
             TensorData::new(agents.iter().map(|&k| k as i64).collect(), [agents.len()]),
             &device,
         );
-        let pick = |p: &Param<Tensor<B, 3>>| Param::from_tensor(p.val().select(0, idx.clone()));
+        // New leaves (detached from the source's graph) so they receive gradients.
+        let pick = |p: &Param<Tensor<B, 3>>| {
+            Param::from_tensor(p.val().select(0, idx.clone()).detach().require_grad())
+        };
         PopulationMlp {
             layers: self
                 .layers
@@ -165,6 +168,30 @@ impl<B: Backend> PopulationMlp<B> {
                     bias: pick(&l.bias),
                 })
                 .collect(),
+        }
+    }
+
+    /// Write the agents of `part` (made by `self.select(rows)`, rows distinct) back into
+    /// rows `rows`; every other row keeps its bits.
+    pub fn absorb(&mut self, part: &Self, rows: &[usize]) {
+        let p = self.population();
+        let device = self.layers[0].weight.device();
+        // row k of [self; part]: k itself, or p + i where rows[i] = k
+        let mut gather: Vec<i64> = (0..p as i64).collect();
+        for (i, &k) in rows.iter().enumerate() {
+            gather[k] = (p + i) as i64;
+        }
+        let idx = Tensor::<B, 1, Int>::from_data(TensorData::new(gather, [p]), &device);
+        let merge = |full: &mut Param<Tensor<B, 3>>, sub: &Param<Tensor<B, 3>>| {
+            let value = Tensor::cat(vec![full.val(), sub.val()], 0)
+                .select(0, idx.clone())
+                .detach()
+                .require_grad();
+            *full = Param::initialized(full.id, value);
+        };
+        for (l, s) in self.layers.iter_mut().zip(&part.layers) {
+            merge(&mut l.weight, &s.weight);
+            merge(&mut l.bias, &s.bias);
         }
     }
 

@@ -22,7 +22,15 @@ fn train(agents: &[AgentSpec], budgets: &[u64], steps: usize) -> Vec<(Vec<usize>
     // Per-agent budgets: an agent freezes once it has completed its own episodes.
     driver.set_episode_budgets(budgets);
     let mut actions = vec![Vec::new(); agents.len()];
-    for _ in 0..steps {
+    for step in 0..steps {
+        if step == steps - 1 && agents.len() == 8 {
+            // split when four had frozen (4 of 8 active); agent 7 froze later, inside the part
+            assert_eq!(
+                driver.agents_in_training(),
+                4,
+                "the active agents train alone"
+            );
+        }
         let (_, acts) = driver.step().unwrap();
         for (k, a) in acts.into_iter().enumerate() {
             if let Some(a) = a {
@@ -32,8 +40,8 @@ fn train(agents: &[AgentSpec], budgets: &[u64], steps: usize) -> Vec<(Vec<usize>
     }
     (0..agents.len())
         .map(|k| {
-            let mut params = driver.learner.actor.net.agent_parameters(k);
-            params.extend(driver.learner.critic.net.agent_parameters(k));
+            let mut params = driver.learner().actor.net.agent_parameters(k);
+            params.extend(driver.learner().critic.net.agent_parameters(k));
             (actions[k].clone(), params)
         })
         .collect()
@@ -46,9 +54,13 @@ fn population_agents_match_agents_trained_alone() {
     let agents: Vec<AgentSpec> = (0..8)
         .map(|k| AgentSpec::new(100 + k as u64, betas[k], lrs[k]))
         .collect();
-    // Agent 5 spends its budget early and must stay frozen exactly as it would alone.
+    // Agents 1, 2, 4, 5 and 7 spend their budgets early and must stay frozen exactly as they
+    // would alone; once four of them have, the driver trains the other agents as a part of their own,
+    // which must not change their bits either.
     let mut budgets = vec![u64::MAX; 8];
-    budgets[5] = 10;
+    for (k, b) in [(1, 5), (2, 12), (4, 20), (5, 10), (7, 30)] {
+        budgets[k] = b;
+    }
     let steps = 2_500;
     let together = train(&agents, &budgets, steps);
     for (k, agent) in agents.iter().enumerate() {
@@ -63,6 +75,7 @@ fn population_agents_match_agents_trained_alone() {
         assert!(same_bits, "agent {k}: parameters differ");
     }
     assert!(together[0].0.len() == steps && together[5].0.len() < steps);
+    assert!(together[7].0.len() < steps && together[3].0.len() == steps);
 }
 
 /// Evaluation is per agent too: a selection of agents, each under its own physics, plays
@@ -82,7 +95,7 @@ fn evaluation_of_selected_agents_under_their_own_physics() {
     for _ in 0..400 {
         driver.step().unwrap();
     }
-    let actor = driver.learner.actor.valid();
+    let actor = driver.learner().actor.valid();
     let nominal = EnvSpec::paper_cartpole();
     let mut long = nominal.clone();
     long.set_param("length", 0.8).unwrap();

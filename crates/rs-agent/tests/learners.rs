@@ -33,7 +33,7 @@ fn train_on_bandit<L: PopulationLearner<B>>(learner: L, shift: f64, episodes: u6
     let device = Default::default();
     let x = Tensor::<B, 3>::ones([p, 1, 1], float_options::<B>(&device));
     driver
-        .learner
+        .learner()
         .actor()
         .log_probs(x)
         .exp()
@@ -165,7 +165,7 @@ fn critic_learns_the_certainty_equivalent() {
     for t in 0..steps {
         driver.step().unwrap();
         if t >= steps / 2 && t % 30 == 0 {
-            let v = driver.learner.critic.forward(eye.clone()).into_data();
+            let v = driver.learner().critic.forward(eye.clone()).into_data();
             values
                 .iter_mut()
                 .zip(v.iter::<f64>())
@@ -215,7 +215,7 @@ fn truncation_is_bootstrapped_not_terminal() {
     let mut driver = PopulationDriver::new(learner, envs, 4000);
     driver.run(|_| {}).unwrap();
     let v: Vec<f64> = driver
-        .learner
+        .learner()
         .critic
         .forward(Tensor::ones([2, 1, 1], float_options::<B>(&device)))
         .into_data()
@@ -243,8 +243,8 @@ fn acrobot_run(agents: &[AgentSpec], form: CriticLoss, steps: usize) {
         driver.step().unwrap_or_else(|e| panic!("{form:?}: {e}"));
     }
     for k in 0..agents.len() {
-        let mut all = driver.learner.actor.net.agent_parameters(k);
-        all.extend(driver.learner.critic.net.agent_parameters(k));
+        let mut all = driver.learner().actor.net.agent_parameters(k);
+        all.extend(driver.learner().critic.net.agent_parameters(k));
         assert!(
             all.iter().all(|x| x.is_finite()),
             "{form:?} agent {k}: non-finite parameter"

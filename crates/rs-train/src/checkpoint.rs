@@ -70,6 +70,19 @@ impl<B: AutodiffBackend> Learner<B> {
 impl<B: AutodiffBackend> PopulationLearner<B> for Learner<B> {
     type Pending = Pending<B>;
 
+    fn select_agents(&self, keep: &[usize]) -> Option<Self> {
+        match self {
+            Learner::Ac(l) => l.select_agents(keep).map(Learner::Ac),
+            Learner::Reinforce(_) => None,
+        }
+    }
+
+    fn absorb(&mut self, part: Self, keep: &[usize]) {
+        if let (Learner::Ac(l), Learner::Ac(p)) = (self, part) {
+            l.absorb(p, keep);
+        }
+    }
+
     fn agents(&self) -> &[AgentSpec] {
         match self {
             Learner::Ac(l) => l.agents(),

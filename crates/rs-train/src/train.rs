@@ -137,7 +137,7 @@ pub fn run<B: AutodiffBackend>(
         if INTERRUPTED.load(Ordering::SeqCst) {
             metrics.flush()?;
             let bytes = metrics.get_ref().metadata()?.len();
-            save(run_dir, config, &driver, bytes)?;
+            save(run_dir, config, &mut driver, bytes)?;
             bar.abandon();
             return Err(CliError::Interrupted {
                 resume: format!("rs-train resume {}", run_dir.display()),
@@ -178,7 +178,7 @@ pub fn run<B: AutodiffBackend>(
             save(
                 run_dir,
                 config,
-                &driver,
+                &mut driver,
                 metrics.get_ref().metadata()?.len(),
             )?;
             next_checkpoint = next_multiple(min_episodes(&driver), config.checkpoint_every);
@@ -188,7 +188,7 @@ pub fn run<B: AutodiffBackend>(
     let ckpt = save(
         run_dir,
         config,
-        &driver,
+        &mut driver,
         metrics.get_ref().metadata()?.len(),
     )?;
     bar.finish_and_clear();
@@ -198,7 +198,7 @@ pub fn run<B: AutodiffBackend>(
     // Evaluate the final stochastic policies on fresh test episodes.
     let eval_start = Instant::now();
     let returns = rs_agent::evaluation::evaluate(
-        &PopulationLearner::actor(&driver.learner).valid(),
+        &PopulationLearner::actor(driver.learner()).valid(),
         &config.env,
         &config.agents.iter().map(|a| a.seed).collect::<Vec<_>>(),
         config.eval_episodes,
@@ -256,11 +256,11 @@ fn next_multiple(x: u64, every: u64) -> u64 {
 fn save<B: AutodiffBackend>(
     run_dir: &Path,
     config: &RunConfig,
-    driver: &PopulationDriver<B, Learner<B>>,
+    driver: &mut PopulationDriver<B, Learner<B>>,
     metrics_bytes: u64,
 ) -> anyhow::Result<std::path::PathBuf> {
     let state = driver
         .snapshot()
         .expect("the built-in environments can always be saved");
-    checkpoint::save(run_dir, config, &driver.learner, state, metrics_bytes)
+    checkpoint::save(run_dir, config, driver.learner(), state, metrics_bytes)
 }
