@@ -17,5 +17,8 @@ shards="${SLURM_ARRAY_TASK_COUNT:?submit with --array=1-N}"
 shard="${SLURM_ARRAY_TASK_ID:?submit with --array=1-N}"
 mkdir -p runs/slurm
 cargo build --release -p rs-train
-exec target/release/rs-train experiment "$preset" --seeds 10 \
+target/release/rs-train experiment "$preset" --seeds 10 \
     --shard "${shard}/${shards}" --out "runs/${preset}/shard-${shard}-of-${shards}" --quiet
+# When every task has finished, merge the shards (a missing or unfinished one is refused):
+#
+#   target/release/rs-train report runs/all/shard-*-of-8 --out runs/all/report

@@ -65,6 +65,17 @@ struct Merged {
     eval_seconds: f64,
     env_steps: u64,
     shards: Vec<String>,
+    populations: Vec<PopulationTiming>,
+}
+
+/// One population's size and time, as its `summary.json` has them.
+#[derive(Debug, Clone)]
+struct PopulationTiming {
+    dir: String,
+    jobs: Vec<usize>,
+    env_steps: u64,
+    train_seconds: f64,
+    eval_seconds: f64,
 }
 
 fn bad(path: &Path, reason: impl Into<String>) -> CliError {
@@ -200,6 +211,7 @@ fn merge(dirs: &[PathBuf]) -> Result<Merged, CliError> {
 
     let mut agents: Vec<Option<Agent>> = vec![None; expected.len()];
     let (mut train_seconds, mut eval_seconds, mut env_steps) = (0.0, 0.0, 0u64);
+    let mut populations = Vec::new();
     for (d, m) in &manifests {
         for pop in &m.populations {
             let dir = d.join(&pop.dir);
@@ -224,9 +236,17 @@ fn merge(dirs: &[PathBuf]) -> Result<Merged, CliError> {
                 .ok()
                 .and_then(|b| serde_json::from_slice(&b).ok())
                 .ok_or_else(|| bad(&dir, format!("unfinished (no summary.json); {rerun}")))?;
-            train_seconds += summary["train_seconds"].as_f64().unwrap_or(0.0);
-            eval_seconds += summary["eval_seconds"].as_f64().unwrap_or(0.0);
-            env_steps += summary["env_steps"].as_u64().unwrap_or(0);
+            let timing = PopulationTiming {
+                dir: pop.dir.clone(),
+                jobs: pop.jobs.clone(),
+                env_steps: summary["env_steps"].as_u64().unwrap_or(0),
+                train_seconds: summary["train_seconds"].as_f64().unwrap_or(0.0),
+                eval_seconds: summary["eval_seconds"].as_f64().unwrap_or(0.0),
+            };
+            train_seconds += timing.train_seconds;
+            eval_seconds += timing.eval_seconds;
+            env_steps += timing.env_steps;
+            populations.push(timing);
             let config = RunConfig::load(&dir)?;
             if config.agents.len() != pop.jobs.len() {
                 return Err(bad(
@@ -268,6 +288,7 @@ fn merge(dirs: &[PathBuf]) -> Result<Merged, CliError> {
         eval_seconds,
         env_steps,
         shards,
+        populations,
     })
 }
 
@@ -1156,6 +1177,41 @@ fn markdown(
         report_seconds,
         machine()
     );
+    // Which presets each population serves (a population trains every preset's copy of its
+    // agents once).
+    let index_of: HashMap<String, usize> = m
+        .agents
+        .iter()
+        .enumerate()
+        .map(|(i, a)| (a.job.agent_key(), i))
+        .collect();
+    let mut served: Vec<Vec<&str>> = vec![Vec::new(); m.agents.len()];
+    for j in p.jobs() {
+        let list = &mut served[index_of[&j.agent_key()]];
+        if !list.contains(&j.setup.preset.name()) {
+            list.push(j.setup.preset.name());
+        }
+    }
+    let _ = writeln!(
+        s,
+        "| population | agents | presets served | env steps | train s | test s |\n|---|---|---|---|---|---|"
+    );
+    for pop in &m.populations {
+        let mut presets: Vec<&str> = pop.jobs.iter().flat_map(|&j| served[j].clone()).collect();
+        presets.sort_unstable();
+        presets.dedup();
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {:.0} | {:.0} |",
+            pop.dir,
+            pop.jobs.len(),
+            presets.join(", "),
+            pop.env_steps,
+            pop.train_seconds,
+            pop.eval_seconds
+        );
+    }
+    let _ = writeln!(s);
     let _ = writeln!(s, "## Rules\n");
     let _ = writeln!(s, "- Learning rate: {LR_RULE}.");
     let _ = writeln!(

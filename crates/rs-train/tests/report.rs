@@ -58,9 +58,16 @@ fn shards_merge_into_the_unsharded_report() {
     // The same numbers, tables and plots (report.md differs only in its timing line).
     let (a, b) = (t.join("r-whole"), t.join("r-shards"));
     assert_eq!(read(&a.join("report.json")), read(&b.join("report.json")));
+    // (the time section and the list of shards differ)
     let strip = |s: String| -> String {
+        let mut timing = false;
         s.lines()
-            .filter(|l| !l.contains("trained in") && !l.starts_with("Presets:"))
+            .filter(|l| {
+                if l.starts_with("## ") {
+                    timing = l.starts_with("## Time and machine");
+                }
+                !timing && !l.starts_with("Presets:")
+            })
             .collect::<Vec<_>>()
             .join("\n")
     };
