@@ -1334,6 +1334,45 @@ fn markdown(
             cells.join("; ")
         );
     }
+    let _ = writeln!(s, "\n### Learning curves\n");
+    let _ = writeln!(
+        s,
+        "Mean over seeds of the 10-episode average training return at every tenth of training \
+         (the plots have every block).\n"
+    );
+    let mut presets: Vec<Preset> = configs.iter().map(|c| c.preset).collect();
+    presets.dedup();
+    for preset in presets {
+        let of: Vec<&ConfigResult> = configs.iter().filter(|c| c.preset == preset).collect();
+        let mut marks: Vec<usize> = (1..=10)
+            .map(|t| (of[0].curve.len() * t).div_ceil(10).max(1) - 1)
+            .collect();
+        marks.dedup();
+        let _ = writeln!(
+            s,
+            "| {} | {} |",
+            preset.name(),
+            marks
+                .iter()
+                .map(|&i| format!("ep {}", of[0].curve[i].0))
+                .collect::<Vec<_>>()
+                .join(" | ")
+        );
+        let _ = writeln!(s, "|---|{}", "---|".repeat(marks.len()));
+        for c in of {
+            let _ = writeln!(
+                s,
+                "| {} | {} |",
+                c.label,
+                marks
+                    .iter()
+                    .map(|&i| format!("{:.1}", c.curve[i.min(c.curve.len() - 1)].1))
+                    .collect::<Vec<_>>()
+                    .join(" | ")
+            );
+        }
+        let _ = writeln!(s);
+    }
     if !perturbs.is_empty() {
         let _ = writeln!(s, "\n## Perturbed physics\n");
         let _ = writeln!(
