@@ -18,8 +18,9 @@
 //! One departure from Burn's arithmetic: moments that fall below `f32::MIN_POSITIVE`
 //! (subnormal) are set to zero, as flush-to-zero hardware would. A parameter whose gradient
 //! stays zero (a dead ReLU unit) has m decaying by β1 a step until it sticks at the smallest
-//! subnormal (β1 · 2^-149 rounds back to 2^-149); subnormal arithmetic is ~100× slower on x86,
-//! and such moments made a long run's optimizer steps a third slower. Values above 1.2e-38 are
+//! subnormal (β1 · 2^-149 rounds back to 2^-149), and subnormal arithmetic is much slower on
+//! x86, so such moments made the optimizer slower and slower as a run went on (the test
+//! `subnormal_moments_are_flushed_to_zero` shows the sticking). Values above 1.2e-38 are
 //! untouched, so the bit-for-bit equality with Burn holds wherever Burn's moments are normal.
 //!
 //! An agent that is not active in a step (its episode budget is spent) keeps its parameters,

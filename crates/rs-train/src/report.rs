@@ -78,6 +78,17 @@ struct PopulationTiming {
     eval_seconds: f64,
 }
 
+impl Merged {
+    /// The index in `agents` of each agent key.
+    fn index_by_key(&self) -> HashMap<String, usize> {
+        self.agents
+            .iter()
+            .enumerate()
+            .map(|(i, a)| (a.job.agent_key(), i))
+            .collect()
+    }
+}
+
 fn bad(path: &Path, reason: impl Into<String>) -> CliError {
     CliError::BadRun {
         path: path.to_path_buf(),
@@ -447,12 +458,7 @@ fn curve(agents: &[&Agent]) -> Vec<(f64, f64, f64, f64)> {
 }
 
 fn analyse(m: &Merged) -> Vec<ConfigResult> {
-    let by_key: HashMap<String, usize> = m
-        .agents
-        .iter()
-        .enumerate()
-        .map(|(i, a)| (a.job.agent_key(), i))
-        .collect();
+    let by_key = m.index_by_key();
     let all = m.plan.jobs();
     let mut out = Vec::new();
     for &preset in &m.plan.presets {
@@ -1179,12 +1185,7 @@ fn markdown(
     );
     // Which presets each population serves (a population trains every preset's copy of its
     // agents once).
-    let index_of: HashMap<String, usize> = m
-        .agents
-        .iter()
-        .enumerate()
-        .map(|(i, a)| (a.job.agent_key(), i))
-        .collect();
+    let index_of = m.index_by_key();
     let mut served: Vec<Vec<&str>> = vec![Vec::new(); m.agents.len()];
     for j in p.jobs() {
         let list = &mut served[index_of[&j.agent_key()]];
