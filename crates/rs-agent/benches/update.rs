@@ -11,6 +11,10 @@ use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_m
 use rs_agent::{ActorCriticConfig, AgentSpec, EnvSpec, MlpConfig, PopulationDriver};
 use std::time::Duration;
 
+// As in the `rs-train` binary.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn bench_backend<B: AutodiffBackend>(c: &mut Criterion, name: &str) {
     let mut g = c.benchmark_group(format!("update_{name}"));
     g.sample_size(20)

@@ -21,6 +21,7 @@ use crate::neutral_td::neutral_td;
 use crate::population::{Actor, Critic, MlpConfig, init_actor_critic};
 use crate::{AgentError, AgentSpec, TdTerms, float_tensor};
 use burn::config::Config;
+use burn::module::AutodiffModule;
 use burn::tensor::backend::AutodiffBackend;
 use burn::tensor::{Bool, Int, Tensor, TensorData};
 
@@ -265,12 +266,10 @@ impl<B: AutodiffBackend> ActorCritic<B> {
     /// One update of every active agent on one transition each; returns each agent's numbers.
     pub fn update(&mut self, batch: TdBatch<B>, active: &[bool]) -> Vec<UpdateStats> {
         let p = self.agents.len();
-        // V(s) and V(s') in one critic pass: [P, 2, obs] → [P, 2, 1].
-        let values = self
-            .critic
-            .forward(Tensor::cat(vec![batch.obs, batch.next_obs], 1));
-        let value = values.clone().narrow(1, 0, 1);
-        let next_value = values.narrow(1, 1, 1);
+        // V(s) with its graph, [P, 1, obs] → [P, 1, 1]; V(s') is only a (detached) target,
+        // so it is computed on the inner backend, without a graph.
+        let value = self.critic.forward(batch.obs);
+        let next_value = Tensor::from_inner(self.critic.valid().forward(batch.next_obs.inner()));
         let (critic_loss, actor_loss, ce) = self.losses(
             batch.log_probs,
             batch.actions,
@@ -289,10 +288,11 @@ impl<B: AutodiffBackend> ActorCritic<B> {
         }
         let loss = per_agent.sum();
         // backward: gradients of every agent's parameters at once.
-        let grads = loss.backward();
+        let mut grads = loss.backward();
         // optimizer steps: element-wise Adam, each agent with its own rates.
-        self.actor_opt.step(&mut self.actor.net, &grads, active);
-        self.critic_opt.step(&mut self.critic.net, &grads, active);
+        self.actor_opt.step(&mut self.actor.net, &mut grads, active);
+        self.critic_opt
+            .step(&mut self.critic.net, &mut grads, active);
 
         let stats = Tensor::cat(vec![critic_loss.inner(), actor_loss.inner(), ce.inner()], 2)
             .into_data()

@@ -26,20 +26,20 @@
 //! An agent that is not active in a step (its episode budget is spent) keeps its parameters,
 //! moments and step count exactly.
 //!
-//! Every parameter of the network is updated in one pass: the gradients are flattened into
-//! one `[P, n]` tensor (n = parameters per agent), updated element-wise, and split back. The
-//! arithmetic per element is the same as per parameter tensor; the number of tensor operations
-//! per step no longer grows with the number of layers. Per-agent factors are applied as scalars
-//! when the agents share them (bias corrections while every active agent is at the same step,
-//! the learning rate when all rates are equal) and as full `[P, n]` tensors otherwise: the same
-//! f32 operation per element, without the backends' slow broadcasting of `[P, 1]` columns.
+//! The update runs on the host, fused: one pass over each parameter's values, gradients and
+//! moments, agent by agent, with the f32 operations above in the tensor formulation's order
+//! (so the bits are those of Burn's optimizer). Element-wise tensor operations would each make
+//! a pass over all P·n values — an Adam step was about fifteen of them — and the step is
+//! bound by memory traffic, not arithmetic. The moments live on the host; the parameters
+//! and gradients cross once each way per step (without a copy on flex, whose tensors are
+//! plain host buffers). Frozen agents are skipped.
 
+use crate::float_options;
 use crate::population::PopulationMlp;
-use crate::{float_options, float_tensor};
 use burn::config::Config;
 use burn::module::Param;
 use burn::tensor::backend::{AutodiffBackend, Backend};
-use burn::tensor::{FloatDType, Int, Tensor, TensorData};
+use burn::tensor::{Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
 /// Adam's hyper-parameters (learning rates are per agent, given to [`PopulationAdam::new`]).
@@ -67,16 +67,15 @@ impl PopulationAdamConfig {
     ) -> PopulationAdam<B> {
         let p = lrs.len();
         let n = net_shapes.iter().map(|s| s[1] * s[2]).sum();
-        let lr: Vec<f32> = lrs.iter().map(|&l| l as f32).collect();
         PopulationAdam {
             config: self.clone(),
-            lr_factor: Factor::new(&lr, n, device),
-            frozen: None,
-            lr,
+            lr: lrs.iter().map(|&l| l as f32).collect(),
             time: vec![0; p],
             shapes: net_shapes.to_vec(),
-            m: Tensor::zeros([p, n], float_options::<B>(device)),
-            v: Tensor::zeros([p, n], float_options::<B>(device)),
+            n,
+            m: vec![0.0; p * n],
+            v: vec![0.0; p * n],
+            device: device.clone(),
         }
     }
 }
@@ -86,17 +85,16 @@ impl PopulationAdamConfig {
 pub struct PopulationAdam<B: Backend> {
     config: PopulationAdamConfig,
     lr: Vec<f32>,
-    /// The learning rates as a multiplier of `[P, n]` tensors (built once).
-    lr_factor: Factor<B>,
-    /// Row masks for the current set of frozen agents (rebuilt when it changes).
-    frozen: Option<FrozenRows<B>>,
     time: Vec<u32>,
     /// Shapes of the network's parameters, in the order of [`PopulationMlp::params`].
     shapes: Vec<[usize; 3]>,
-    /// First moments of every parameter, flattened per agent: `[P, n]`.
-    m: Tensor<B, 2>,
-    /// Second moments, `[P, n]`.
-    v: Tensor<B, 2>,
+    /// Parameters per agent.
+    n: usize,
+    /// First moments of every parameter, flattened per agent: `[P, n]` row-major.
+    m: Vec<f32>,
+    /// Second moments, like `m`.
+    v: Vec<f32>,
+    device: B::Device,
 }
 
 /// Adam's state as plain numbers, for checkpoints.
@@ -147,154 +145,114 @@ impl<B: Backend> PopulationAdam<B> {
         &self.lr
     }
 
-    /// One Adam step on `net` with the gradients of `grads`, for the agents with `active[k]`.
-    pub fn step<AB>(&mut self, net: &mut PopulationMlp<AB>, grads: &AB::Gradients, active: &[bool])
-    where
+    /// One Adam step on `net` with the gradients of `grads` (taken out of it), for the agents
+    /// with `active[k]`.
+    pub fn step<AB>(
+        &mut self,
+        net: &mut PopulationMlp<AB>,
+        grads: &mut AB::Gradients,
+        active: &[bool],
+    ) where
         AB: AutodiffBackend<InnerBackend = B>,
     {
         let p = self.lr.len();
         assert_eq!(active.len(), p, "one active flag per agent");
         let c = &self.config;
-        for (t, &a) in self.time.iter_mut().zip(active) {
-            if a {
-                *t += 1;
-            }
-        }
-        // Per-agent factors in f32, exactly as Burn's AdaptiveMomentum computes its scalars.
-        // Frozen agents' values are discarded below, so when every active agent is at the same
-        // step (the usual case) the factors are scalars.
-        let factors = |t: u32| {
-            let t = t.max(1) as i32;
-            let bc2_sqrt = (1.0 - c.beta_2.powi(t)).sqrt();
-            (bc2_sqrt / (1.0 - c.beta_1.powi(t)), c.epsilon * bc2_sqrt)
-        };
-        let device = self.m.device();
-        let mut active_times = self.time.iter().zip(active).filter(|(_, a)| **a);
-        let shared_time = active_times
-            .next()
-            .map(|(&t0, _)| t0)
-            .filter(|&t0| active_times.all(|(&t, _)| t == t0));
-        let (combined, eps) = match shared_time {
-            Some(t) => {
-                let (combined, eps) = factors(t);
-                (Factor::Scalar(combined), Factor::Scalar(eps))
-            }
-            None => {
-                let (combined, eps): (Vec<f32>, Vec<f32>) =
-                    self.time.iter().map(|&t| factors(t)).unzip();
-                let column = |v: Vec<f32>| Factor::Column(float_tensor(v, [p, 1], &device));
-                (column(combined), column(eps))
-            }
-        };
-
-        // θ and g of every parameter, flattened per agent into [P, n].
-        let mut params = net.params_mut();
-        let (thetas, grads): (Vec<_>, Vec<_>) = params
-            .iter()
-            .map(|param| {
-                let value = param.val();
-                let [_, a, b] = value.dims();
-                let theta = value.clone().inner();
-                let grad = value.grad(grads).unwrap_or_else(|| theta.zeros_like());
-                (theta.reshape([p, a * b]), grad.reshape([p, a * b]))
+        // Per-agent factors in f32, exactly as Burn's AdaptiveMomentum computes its scalars:
+        // (√(1−β2^t) / (1−β1^t), ε·√(1−β2^t)).
+        let (b1, b2) = (c.beta_1, c.beta_2);
+        let n = self.n;
+        let rates: Vec<Option<Rates>> = self
+            .time
+            .iter_mut()
+            .zip(active)
+            .zip(&self.lr)
+            .map(|((t, &a), &lr)| {
+                a.then(|| {
+                    *t += 1;
+                    let t = *t as i32;
+                    let bc2_sqrt = (1.0 - b2.powi(t)).sqrt();
+                    let combined = bc2_sqrt / (1.0 - b1.powi(t));
+                    Rates {
+                        b1,
+                        b2,
+                        combined,
+                        eps: c.epsilon * bc2_sqrt,
+                        lr,
+                    }
+                })
             })
-            .unzip();
-        let theta = Tensor::cat(thetas, 1);
-        let grad = Tensor::cat(grads, 1);
-
-        let m_new = self
-            .m
-            .clone()
-            .mul_scalar(c.beta_1)
-            .add(grad.clone().mul_scalar(1.0 - c.beta_1));
-        let v_new = self
-            .v
-            .clone()
-            .mul_scalar(c.beta_2)
-            .add(grad.square().mul_scalar(1.0 - c.beta_2));
-        // Flush subnormal moments to zero (see the module documentation).
-        // (x · 1 for normal x, x · 0 otherwise: cheaper than `mask_fill` on both backends.)
-        let dtype = FloatDType::from(m_new.dtype());
-        let normal = |x: Tensor<B, 2>| x.greater_equal_elem(f32::MIN_POSITIVE).cast(dtype);
-        let m_new = m_new.clone() * normal(m_new.abs());
-        let v_new = v_new.clone() * normal(v_new);
-        let update = combined
-            .mul(m_new.clone())
-            .div(eps.add(v_new.clone().sqrt()));
-        let theta_new = if active.iter().all(|&a| a) {
-            self.m = m_new;
-            self.v = v_new;
-            theta - self.lr_factor.mul(update)
-        } else {
-            // Frozen agents keep θ, m and v: their rows get rate 0 (θ − 0·update = θ) and
-            // the moments are blended with 0/1 rows (x·1 + y·0 = x), cheaper than
-            // `mask_where` on both backends. The masks change only when an agent freezes.
-            let n = theta.dims()[1];
-            if self.frozen.as_ref().is_none_or(|f| f.active != active) {
-                let keep: Vec<f32> = active.iter().map(|&a| if a { 1.0 } else { 0.0 }).collect();
-                let full = |v: &[f32]| {
-                    let data: Vec<f32> =
-                        v.iter().flat_map(|&x| std::iter::repeat_n(x, n)).collect();
-                    float_tensor(data, [p, n], &device)
-                };
-                let rates: Vec<f32> = self.lr.iter().zip(&keep).map(|(l, k)| l * k).collect();
-                self.frozen = Some(FrozenRows {
-                    active: active.to_vec(),
-                    new: full(&keep),
-                    old: full(&keep.iter().map(|k| 1.0 - k).collect::<Vec<_>>()),
-                    rate: Factor::Full(full(&rates)),
-                });
-            }
-            let f = self.frozen.as_ref().expect("built above");
-            self.m = m_new * f.new.clone() + self.m.clone() * f.old.clone();
-            self.v = v_new * f.new.clone() + self.v.clone() * f.old.clone();
-            theta - f.rate.mul(update)
-        };
-
-        // Split back into the parameters.
+            .collect();
         let mut offset = 0;
-        for (param, shape) in params.iter_mut().zip(&self.shapes) {
+        for (param, &shape) in net.params_mut().into_iter().zip(&self.shapes) {
             let len = shape[1] * shape[2];
-            let value = theta_new.clone().narrow(1, offset, len).reshape(*shape);
+            // Take the value out of the parameter, so that (after the backward pass has
+            // released the graph) nothing else holds its buffer and it is updated in place.
+            let id = param.id;
+            let empty = Tensor::empty([0, 0, 0], &param.device());
+            let value = std::mem::replace(param, Param::initialized(id, empty)).into_value();
+            let grad = value.grad_remove(grads).map(host_data);
+            let mut theta = host_data(value.inner());
+            let zeros;
+            let grad: &[f32] = match &grad {
+                Some(g) => g.as_slice().expect("f32 data"),
+                None => {
+                    zeros = vec![0.0; p * len];
+                    &zeros
+                }
+            };
+            let theta_values: &mut [f32] = theta.as_mut_slice().expect("f32 data");
+            // Vectorised for the machine's widest SIMD (detected at run time); the same f32
+            // operations per element, so the same bits.
+            pulp::Arch::new().dispatch(ParameterPass {
+                theta: theta_values,
+                grad,
+                m: &mut self.m,
+                v: &mut self.v,
+                len,
+                stride: n,
+                offset,
+                rates: &rates,
+            });
             offset += len;
-            **param = Param::initialized(param.id, Tensor::from_inner(value).require_grad());
+            let theta = theta.convert::<B::FloatElem>();
+            let value = Tensor::<B, 3>::from_data(theta, float_options::<B>(&self.device));
+            *param = Param::initialized(id, Tensor::from_inner(value).require_grad());
         }
     }
 
     /// The optimizer of the agents at `rows` (distinct), in that order.
     pub fn select(&self, rows: &[usize]) -> Self {
-        let device = self.m.device();
-        let idx = row_index::<B>(rows.iter().map(|&k| k as i64).collect(), &device);
-        let lr: Vec<f32> = rows.iter().map(|&k| self.lr[k]).collect();
-        let n = self.m.dims()[1];
+        let n = self.n;
+        let pick = |x: &[f32]| -> Vec<f32> {
+            rows.iter()
+                .flat_map(|&k| x[k * n..(k + 1) * n].iter().copied())
+                .collect()
+        };
         PopulationAdam {
             config: self.config.clone(),
-            lr_factor: Factor::new(&lr, n, &device),
-            lr,
-            frozen: None,
+            lr: rows.iter().map(|&k| self.lr[k]).collect(),
             time: rows.iter().map(|&k| self.time[k]).collect(),
             shapes: self
                 .shapes
                 .iter()
                 .map(|s| [rows.len(), s[1], s[2]])
                 .collect(),
-            m: self.m.clone().select(0, idx.clone()),
-            v: self.v.clone().select(0, idx),
+            n,
+            m: pick(&self.m),
+            v: pick(&self.v),
+            device: self.device.clone(),
         }
     }
 
     /// Write `part` (made by `self.select(rows)`) back into rows `rows`.
     pub fn absorb(&mut self, part: &Self, rows: &[usize]) {
-        let p = self.lr.len();
-        let mut gather: Vec<i64> = (0..p as i64).collect();
+        let n = self.n;
         for (i, &k) in rows.iter().enumerate() {
-            gather[k] = (p + i) as i64;
             self.time[k] = part.time[i];
+            self.m[k * n..(k + 1) * n].copy_from_slice(&part.m[i * n..(i + 1) * n]);
+            self.v[k * n..(k + 1) * n].copy_from_slice(&part.v[i * n..(i + 1) * n]);
         }
-        let idx = row_index::<B>(gather, &self.m.device());
-        self.m = Tensor::cat(vec![self.m.clone(), part.m.clone()], 0).select(0, idx.clone());
-        self.v = Tensor::cat(vec![self.v.clone(), part.v.clone()], 0).select(0, idx);
-        self.frozen = None;
     }
 
     /// The state as plain numbers.
@@ -302,87 +260,114 @@ impl<B: Backend> PopulationAdam<B> {
         AdamSnapshot {
             time: self.time.clone(),
             shapes: self.shapes.clone(),
-            m: self.m.to_data().iter::<f32>().collect(),
-            v: self.v.to_data().iter::<f32>().collect(),
+            m: self.m.clone(),
+            v: self.v.clone(),
         }
     }
 
     /// Restore a state taken by [`Self::snapshot`] (shapes must match).
     pub fn restore(&mut self, snap: &AdamSnapshot) -> Result<(), String> {
-        let dims = self.m.dims();
         if snap.time.len() != self.time.len()
             || snap.shapes != self.shapes
-            || snap.m.len() != dims[0] * dims[1]
+            || snap.m.len() != self.m.len()
             || snap.v.len() != snap.m.len()
         {
             return Err("optimizer state does not match the network".into());
         }
-        let device = self.m.device();
-        self.m = float_tensor(snap.m.clone(), dims, &device);
-        self.v = float_tensor(snap.v.clone(), dims, &device);
+        self.m.clone_from(&snap.m);
+        self.v.clone_from(&snap.v);
         self.time.clone_from(&snap.time);
         Ok(())
     }
 }
 
-fn row_index<B: Backend>(rows: Vec<i64>, device: &B::Device) -> Tensor<B, 1, Int> {
-    let n = rows.len();
-    Tensor::from_data(TensorData::new(rows, [n]), device)
+/// One parameter's update for every active agent: agent k's `len` values are at
+/// `k·len` in `theta` and `grad` and at `k·stride + offset` in the moments.
+struct ParameterPass<'a> {
+    theta: &'a mut [f32],
+    grad: &'a [f32],
+    m: &'a mut [f32],
+    v: &'a mut [f32],
+    len: usize,
+    stride: usize,
+    offset: usize,
+    /// Per agent; `None` for a frozen one.
+    rates: &'a [Option<Rates>],
 }
 
-/// `[P, n]` row masks of one set of active agents.
-#[derive(Debug, Clone)]
-struct FrozenRows<B: Backend> {
-    active: Vec<bool>,
-    /// 1 on active rows, 0 on frozen ones.
-    new: Tensor<B, 2>,
-    /// 1 − `new`.
-    old: Tensor<B, 2>,
-    /// The learning rates with 0 on frozen rows.
-    rate: Factor<B>,
-}
+impl pulp::WithSimd for ParameterPass<'_> {
+    type Output = ();
 
-/// A per-agent factor applied to `[P, n]` tensors: one scalar when all agents share it, else
-/// a `[P, 1]` column (broadcast) or a full `[P, n]` tensor. Each form performs the same f32
-/// operation on every element; the scalar and full forms avoid flex's slow broadcasting.
-#[derive(Debug, Clone)]
-enum Factor<B: Backend> {
-    Scalar(f32),
-    Column(Tensor<B, 2>),
-    Full(Tensor<B, 2>),
-}
-
-impl<B: Backend> Factor<B> {
-    /// One factor per agent, for tensors `[P, n]`: a scalar if they are all equal, else a
-    /// full-size tensor.
-    fn new(values: &[f32], n: usize, device: &B::Device) -> Self {
-        match values.split_first() {
-            Some((&first, rest)) if rest.iter().all(|&v| v.to_bits() == first.to_bits()) => {
-                Factor::Scalar(first)
-            }
-            _ => {
-                let full = values
-                    .iter()
-                    .flat_map(|&v| std::iter::repeat_n(v, n))
-                    .collect::<Vec<_>>();
-                Factor::Full(float_tensor(full, [values.len(), n], device))
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let len = self.len;
+        for (k, rates) in self.rates.iter().enumerate() {
+            if let Some(rates) = rates {
+                let row = k * self.stride + self.offset;
+                rates.apply(
+                    &mut self.theta[k * len..(k + 1) * len],
+                    &self.grad[k * len..(k + 1) * len],
+                    &mut self.m[row..row + len],
+                    &mut self.v[row..row + len],
+                );
             }
         }
     }
+}
 
-    /// `x · factor`, element-wise per agent.
-    fn mul(&self, x: Tensor<B, 2>) -> Tensor<B, 2> {
-        match self {
-            Factor::Scalar(f) => x.mul_scalar(*f),
-            Factor::Column(f) | Factor::Full(f) => x.mul(f.clone()),
+/// One agent's factors for one Adam step.
+#[derive(Debug, Clone, Copy)]
+struct Rates {
+    b1: f32,
+    b2: f32,
+    /// √(1−β2^t) / (1−β1^t)
+    combined: f32,
+    /// ε·√(1−β2^t)
+    eps: f32,
+    lr: f32,
+}
+
+impl Rates {
+    /// The step on one agent's slice of one parameter (equal lengths).
+    #[inline(always)]
+    fn apply(&self, theta: &mut [f32], grad: &[f32], m: &mut [f32], v: &mut [f32]) {
+        let Rates {
+            b1,
+            b2,
+            combined,
+            eps,
+            lr,
+        } = *self;
+        let values = theta
+            .iter_mut()
+            .zip(grad)
+            .zip(m.iter_mut().zip(v.iter_mut()));
+        for ((theta, &g), (m, v)) in values {
+            // m ← β1·m + (1−β1)·g,  v ← β2·v + (1−β2)·g², subnormals flushed (x·0)
+            let m_new = *m * b1 + g * (1.0 - b1);
+            let v_new = *v * b2 + (g * g) * (1.0 - b2);
+            let m_new = m_new * normal(m_new.abs());
+            let v_new = v_new * normal(v_new);
+            *m = m_new;
+            *v = v_new;
+            // θ ← θ − lr · (c·m) / (√v + ε')
+            *theta -= (combined * m_new / (v_new.sqrt() + eps)) * lr;
         }
     }
+}
 
-    /// `x + factor`, element-wise per agent.
-    fn add(&self, x: Tensor<B, 2>) -> Tensor<B, 2> {
-        match self {
-            Factor::Scalar(f) => x.add_scalar(*f),
-            Factor::Column(f) | Factor::Full(f) => x.add(f.clone()),
-        }
+/// 1 for a normal (or infinite) magnitude, 0 below `f32::MIN_POSITIVE`: x · normal(|x|)
+/// flushes subnormal x to (signed) zero.
+#[inline(always)]
+fn normal(magnitude: f32) -> f32 {
+    if magnitude >= f32::MIN_POSITIVE {
+        1.0
+    } else {
+        0.0
     }
+}
+
+/// A tensor's values as f32 on the host (no copy for a flex f32 tensor nobody else holds).
+fn host_data<B: Backend, const D: usize>(t: Tensor<B, D>) -> TensorData {
+    t.into_data().convert::<f32>()
 }

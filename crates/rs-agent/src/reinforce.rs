@@ -259,12 +259,14 @@ impl<B: AutodiffBackend> Reinforce<B> {
             loss = loss + c.clone().sum();
         }
         // backward, then Adam for the agents that finished an episode
-        let grads = loss.backward();
+        let mut grads = loss.backward();
         let mut active = vec![false; p];
         finished.iter().for_each(|&k| active[k] = true);
-        self.actor_opt.step(&mut self.actor.net, &grads, &active);
+        self.actor_opt
+            .step(&mut self.actor.net, &mut grads, &active);
         if critic_loss.is_some() {
-            self.critic_opt.step(&mut self.critic.net, &grads, &active);
+            self.critic_opt
+                .step(&mut self.critic.net, &mut grads, &active);
         }
 
         // Per-agent means over the episode.

@@ -64,8 +64,8 @@ fn equals_burn_adam_bit_for_bit() {
         &device,
     );
     for t in 0..20 {
-        let grads = loss(&ours, t).backward();
-        adam.step(&mut ours.net, &grads, &[true; 3]);
+        let mut grads = loss(&ours, t).backward();
+        adam.step(&mut ours.net, &mut grads, &[true; 3]);
     }
     let theirs = burn_reference(lr, 0..20);
     for k in 0..3 {
@@ -87,8 +87,8 @@ fn frozen_agents_keep_everything() {
         &device,
     );
     for t in 0..5 {
-        let grads = loss(&actor, t).backward();
-        adam.step(&mut actor.net, &grads, &[true, false, true]);
+        let mut grads = loss(&actor, t).backward();
+        adam.step(&mut actor.net, &mut grads, &[true, false, true]);
     }
     assert_eq!(adam.time(), &[5, 0, 5]);
     assert_eq!(actor.net.agent_parameters(1), before);
@@ -105,8 +105,8 @@ fn frozen_agents_keep_everything() {
     // Agent 0 freezes with non-zero moments: its parameters and moments keep their bits.
     let (params0, row) = (actor.net.agent_parameters(0), |x: &[f32]| x[..n].to_vec());
     for t in 5..10 {
-        let grads = loss(&actor, t).backward();
-        adam.step(&mut actor.net, &grads, &[false, false, true]);
+        let mut grads = loss(&actor, t).backward();
+        adam.step(&mut actor.net, &mut grads, &[false, false, true]);
     }
     let after = adam.snapshot();
     assert_eq!(adam.time(), &[5, 0, 10]);
@@ -128,8 +128,8 @@ fn each_agent_equals_burn_adam_with_its_own_rate_and_start() {
         &Default::default(),
     );
     for t in 0..12 {
-        let grads = loss(&ours, t).backward();
-        adam.step(&mut ours.net, &grads, &[true, t >= 5, true]);
+        let mut grads = loss(&ours, t).backward();
+        adam.step(&mut ours.net, &mut grads, &[true, t >= 5, true]);
     }
     assert_eq!(adam.time(), &[12, 7, 12]);
     for (k, &lr) in lrs.iter().enumerate() {
@@ -157,13 +157,13 @@ fn subnormal_moments_are_flushed_to_zero() {
         &Default::default(),
     );
     for t in 0..1200 {
-        let grads = if t == 0 {
+        let mut grads = if t == 0 {
             loss(&actor, t)
         } else {
             loss(&actor, t) * 0.0
         }
         .backward();
-        adam.step(&mut actor.net, &grads, &[true; 3]);
+        adam.step(&mut actor.net, &mut grads, &[true; 3]);
         let snap = adam.snapshot();
         assert!(
             !snap.m.iter().chain(&snap.v).any(|x| x.is_subnormal()),

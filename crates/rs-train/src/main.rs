@@ -4,6 +4,12 @@ use clap::Parser;
 use rs_train::CliError;
 use rs_train::cli::Cli;
 
+// A training step allocates and frees many tensor buffers of the same few sizes; mimalloc
+// reuses them where the system allocator kept returning pages to the kernel and faulting
+// them back in.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() {
     let cli = Cli::parse();
     if let Err(err) = rs_train::cli::dispatch(cli) {
