@@ -12,6 +12,11 @@
 //! then one backward pass on the summed loss and one element-wise Adam step for the actors
 //! and one for the critics, each agent with its own learning rates. Agents are independent:
 //! the gradient of the sum restricted to agent k's parameters is agent k's own gradient.
+//!
+//! Agents may differ in their variant and reward scale ([`AgentSpec::variant`],
+//! [`AgentSpec::reward_scale`]): the neutral, log-space and linear-space critic terms are each
+//! computed for the agents that use them and merged per agent, so agents of several variants
+//! share one network architecture's tensor program.
 
 use crate::adam::{self, PopulationAdam, PopulationAdamConfig};
 use crate::authors::{CriticSpace, Variant, linear_exponential_td};
@@ -19,7 +24,7 @@ use crate::driver::{PopulationLearner, Transitions};
 use crate::exponential_td::{CriticLoss, exponential_td};
 use crate::neutral_td::neutral_td;
 use crate::population::{Actor, Critic, MlpConfig, init_actor_critic};
-use crate::{AgentError, AgentSpec, TdTerms, float_tensor};
+use crate::{AgentError, AgentSpec, PerAgent, TdTerms, float_tensor};
 use burn::config::Config;
 use burn::module::AutodiffModule;
 use burn::tensor::backend::AutodiffBackend;
@@ -73,29 +78,115 @@ impl ActorCriticConfig {
         );
         let (actor_opt, critic_opt) =
             adam::init_pair(&self.adam, agents, &actor.net, &critic.net, device);
-        let p = agents.len();
-        let column = |v: Vec<f32>| float_tensor(v, [p, 1, 1], device);
-        let beta = column(agents.iter().map(|a| a.beta as f32).collect());
-        let actor_scale = column(
-            agents
-                .iter()
-                .map(|a| self.variant.sign.actor_scale(a.beta, negative_rewards) as f32)
-                .collect(),
-        );
-        let neutral: Vec<bool> = agents.iter().map(|a| a.beta == 0.0).collect();
         ActorCritic {
             actor_opt,
             critic_opt,
             actor,
             critic,
+            settings: AgentSettings::new(self, agents, negative_rewards, device),
             config: self.clone(),
             agents: agents.to_vec(),
-            beta,
-            actor_scale,
-            any_neutral: neutral.iter().any(|&n| n),
-            any_exponential: neutral.iter().any(|&n| !n),
-            neutral: Tensor::from_data(TensorData::new(neutral, [p, 1, 1]), device),
+            negative_rewards,
             device: device.clone(),
+        }
+    }
+}
+
+/// The per-agent settings of a population, as tensors `[P, 1, 1]` where the update needs them.
+#[derive(Debug, Clone)]
+struct AgentSettings<B: AutodiffBackend> {
+    beta: Tensor<B, 3>,
+    /// The factor of the advantage (β, or the `authors` sign rule).
+    actor_scale: Tensor<B, 3>,
+    /// β = 0 (the neutral learner).
+    neutral: Tensor<B, 3, Bool>,
+    /// β ≠ 0 with the critic in linear space (the `authors` critic).
+    linear: Tensor<B, 3, Bool>,
+    /// Agents outside the log-space exponential branch (neutral or linear).
+    not_log: Tensor<B, 3, Bool>,
+    /// Agents outside the linear-space branch (neutral or log).
+    not_linear: Tensor<B, 3, Bool>,
+    any_neutral: bool,
+    any_log: bool,
+    any_linear: bool,
+    /// u' on termination of the log-space agents (ln V̄(terminal)).
+    terminal_log: PerAgent<B>,
+    /// V̄' on termination of the linear-space agents.
+    terminal_linear: PerAgent<B>,
+    /// γ^t weighting of the losses, per agent.
+    discount_weighting: Vec<bool>,
+    /// Reward scale, per agent.
+    reward_scale: Vec<f64>,
+}
+
+impl<B: AutodiffBackend> AgentSettings<B> {
+    fn new(
+        config: &ActorCriticConfig,
+        agents: &[AgentSpec],
+        negative_rewards: bool,
+        device: &B::Device,
+    ) -> Self {
+        let p = agents.len();
+        let variants: Vec<Variant> = agents
+            .iter()
+            .map(|a| a.variant.unwrap_or(config.variant))
+            .collect();
+        let column = |v: Vec<f32>| float_tensor(v, [p, 1, 1], device);
+        let flags = |f: &dyn Fn(usize) -> bool| -> (Tensor<B, 3, Bool>, bool) {
+            let v: Vec<bool> = (0..p).map(f).collect();
+            let any = v.iter().any(|&x| x);
+            (
+                Tensor::from_data(TensorData::new(v, [p, 1, 1]), device),
+                any,
+            )
+        };
+        let neutral_k = |k: usize| agents[k].beta == 0.0;
+        let linear_k = |k: usize| !neutral_k(k) && variants[k].critic_space == CriticSpace::Linear;
+        let log_k = |k: usize| !neutral_k(k) && !linear_k(k);
+        let (neutral, any_neutral) = flags(&neutral_k);
+        let (linear, any_linear) = flags(&linear_k);
+        let (not_log, _) = flags(&|k| !log_k(k));
+        let (not_linear, _) = flags(&|k| !linear_k(k));
+        // Terminal values of the agents outside a branch do not matter; give them the
+        // branch's first agent's so that a branch of one variant stays a scalar.
+        let terminal = |in_branch: &dyn Fn(usize) -> bool, value: &dyn Fn(Variant) -> f64| {
+            let first = (0..p)
+                .find(|&k| in_branch(k))
+                .map_or(0.0, |k| value(variants[k]));
+            let values: Vec<f64> = (0..p)
+                .map(|k| {
+                    if in_branch(k) {
+                        value(variants[k])
+                    } else {
+                        first
+                    }
+                })
+                .collect();
+            PerAgent::from_values(&values, device)
+        };
+        AgentSettings {
+            beta: column(agents.iter().map(|a| a.beta as f32).collect()),
+            actor_scale: column(
+                agents
+                    .iter()
+                    .zip(&variants)
+                    .map(|(a, v)| v.sign.actor_scale(a.beta, negative_rewards) as f32)
+                    .collect(),
+            ),
+            neutral,
+            linear,
+            not_log,
+            not_linear,
+            any_neutral,
+            any_log: (0..p).any(log_k),
+            any_linear,
+            terminal_log: terminal(&log_k, &|v| v.terminal.log()),
+            terminal_linear: terminal(&linear_k, &|v| v.terminal.linear()),
+            discount_weighting: variants.iter().map(|v| v.discount_weighting).collect(),
+            reward_scale: agents
+                .iter()
+                .map(|a| a.reward_scale.unwrap_or(config.reward_scale))
+                .collect(),
         }
     }
 }
@@ -144,11 +235,8 @@ pub struct ActorCritic<B: AutodiffBackend> {
     pub critic_opt: PopulationAdam<B::InnerBackend>,
     config: ActorCriticConfig,
     agents: Vec<AgentSpec>,
-    beta: Tensor<B, 3>,
-    actor_scale: Tensor<B, 3>,
-    neutral: Tensor<B, 3, Bool>,
-    any_neutral: bool,
-    any_exponential: bool,
+    settings: AgentSettings<B>,
+    negative_rewards: bool,
     device: B::Device,
 }
 
@@ -178,8 +266,22 @@ impl<B: AutodiffBackend> ActorCritic<B> {
         terminated: Tensor<B, 3, Bool>,
     ) -> TdTerms<B> {
         let gamma = self.config.gamma;
-        let variant = self.config.variant;
-        let neutral_terms = self.any_neutral.then(|| {
+        let st = &self.settings;
+        let shape = value.dims();
+        let mask = |m: &Tensor<B, 3, Bool>| m.clone().expand(shape);
+        let branches = [st.any_neutral, st.any_log, st.any_linear];
+        let mixed = branches.iter().filter(|&&b| b).count() > 1;
+        // Each branch sees only its own agents' values: the others' are replaced by a
+        // harmless constant (no neutral value V ≈ 50 reaches an exponential, forward or
+        // backward), and its per-agent results are merged below.
+        let only = |x: &Tensor<B, 3>, outside: &Tensor<B, 3, Bool>, fill: f64| {
+            if mixed {
+                x.clone().mask_fill(mask(outside), fill)
+            } else {
+                x.clone()
+            }
+        };
+        let neutral_terms = st.any_neutral.then(|| {
             neutral_td(
                 value.clone(),
                 next_value.clone(),
@@ -188,62 +290,62 @@ impl<B: AutodiffBackend> ActorCritic<B> {
                 gamma,
             )
         });
-        if !self.any_exponential {
-            return neutral_terms.expect("a population has at least one agent");
-        }
-        let shape = value.dims();
-        let neutral = self.neutral.clone().expand(shape);
-        // Neutral agents' values are not log-values: keep them out of the exponentials, so no
-        // overflow reaches the (masked) exponential branch, forward or backward.
-        let (value_x, next_x) = if self.any_neutral {
-            let fill = match variant.critic_space {
-                CriticSpace::Log => 0.0,
-                CriticSpace::Linear => 1.0,
-            };
-            (
-                value.mask_fill(neutral.clone(), fill),
-                next_value.mask_fill(neutral.clone(), fill),
-            )
-        } else {
-            (value, next_value)
+        // β and the actor scale of neutral agents are 0; give the exponential branches 1.
+        let beta = || {
+            if st.any_neutral {
+                st.beta.clone().mask_fill(st.neutral.clone(), 1.0)
+            } else {
+                st.beta.clone()
+            }
         };
-        // β and the actor scale of neutral agents are 0; give the exponential branch 1 there.
-        let beta = self.beta.clone().mask_fill(self.neutral.clone(), 1.0);
-        let exp_terms = match variant.critic_space {
-            CriticSpace::Log => exponential_td(
-                value_x,
-                next_x,
-                reward,
-                terminated,
-                beta,
-                self.actor_scale.clone(),
+        let log_terms = st.any_log.then(|| {
+            exponential_td(
+                only(&value, &st.not_log, 0.0),
+                only(&next_value, &st.not_log, 0.0),
+                reward.clone(),
+                terminated.clone(),
+                beta(),
+                st.actor_scale.clone(),
                 gamma,
-                variant.terminal.log(),
+                st.terminal_log.clone(),
                 self.config.critic_loss,
-            ),
-            CriticSpace::Linear => linear_exponential_td(
-                value_x,
-                next_x,
-                reward,
-                terminated,
-                beta,
-                self.actor_scale.clone(),
+            )
+        });
+        let linear_terms = st.any_linear.then(|| {
+            linear_exponential_td(
+                only(&value, &st.not_linear, 1.0),
+                only(&next_value, &st.not_linear, 1.0),
+                reward.clone(),
+                terminated.clone(),
+                beta(),
+                st.actor_scale.clone(),
                 gamma,
-                variant.terminal.linear(),
-            ),
-        };
-        match neutral_terms {
-            None => exp_terms,
-            Some(n) => TdTerms {
-                critic_loss: exp_terms
-                    .critic_loss
-                    .mask_where(neutral.clone(), n.critic_loss),
-                advantage: exp_terms.advantage.mask_where(neutral.clone(), n.advantage),
-                certainty_equivalent: exp_terms
+                st.terminal_linear.clone(),
+            )
+        });
+        // Merge: the log-space terms, overwritten by the linear ones on linear agents and by
+        // the neutral ones on neutral agents.
+        let merge = |base: Option<TdTerms<B>>, over: TdTerms<B>, on: &Tensor<B, 3, Bool>| match base
+        {
+            None => over,
+            Some(b) => TdTerms {
+                critic_loss: b.critic_loss.mask_where(mask(on), over.critic_loss),
+                advantage: b.advantage.mask_where(mask(on), over.advantage),
+                certainty_equivalent: b
                     .certainty_equivalent
-                    .mask_where(neutral, n.certainty_equivalent),
+                    .mask_where(mask(on), over.certainty_equivalent),
             },
-        }
+        };
+        let terms = log_terms;
+        let terms = match linear_terms {
+            Some(l) => Some(merge(terms, l, &st.linear)),
+            None => terms,
+        };
+        let terms = match neutral_terms {
+            Some(n) => Some(merge(terms, n, &st.neutral)),
+            None => terms,
+        };
+        terms.expect("a population has at least one agent")
     }
 
     /// Per-agent losses `[P, N, 1]` (critic, actor) for a batch of transitions.
@@ -314,10 +416,6 @@ impl<B: AutodiffBackend> PopulationLearner<B> for ActorCritic<B> {
     type Pending = Tensor<B, 3>;
 
     fn select_agents(&self, keep: &[usize]) -> Option<Self> {
-        let idx = Tensor::<B, 1, Int>::from_data(
-            TensorData::new(keep.iter().map(|&k| k as i64).collect(), [keep.len()]),
-            &self.device,
-        );
         let agents: Vec<AgentSpec> = keep.iter().map(|&k| self.agents[k]).collect();
         Some(ActorCritic {
             actor: self.actor.select(keep),
@@ -326,13 +424,15 @@ impl<B: AutodiffBackend> PopulationLearner<B> for ActorCritic<B> {
             },
             actor_opt: self.actor_opt.select(keep),
             critic_opt: self.critic_opt.select(keep),
+            settings: AgentSettings::new(
+                &self.config,
+                &agents,
+                self.negative_rewards,
+                &self.device,
+            ),
             config: self.config.clone(),
-            any_neutral: agents.iter().any(|a| a.beta == 0.0),
-            any_exponential: agents.iter().any(|a| a.beta != 0.0),
             agents,
-            beta: self.beta.clone().select(0, idx.clone()),
-            actor_scale: self.actor_scale.clone().select(0, idx.clone()),
-            neutral: self.neutral.clone().select(0, idx),
+            negative_rewards: self.negative_rewards,
             device: self.device.clone(),
         })
     }
@@ -352,8 +452,8 @@ impl<B: AutodiffBackend> PopulationLearner<B> for ActorCritic<B> {
         &self.actor
     }
 
-    fn reward_scale(&self) -> f64 {
-        self.config.reward_scale
+    fn reward_scale(&self, agent: usize) -> f64 {
+        self.settings.reward_scale[agent]
     }
 
     fn device(&self) -> &B::Device {
@@ -381,14 +481,12 @@ impl<B: AutodiffBackend> PopulationLearner<B> for ActorCritic<B> {
         let p = self.agents.len();
         let device = self.device.clone();
         let gamma = self.config.gamma;
-        let weights: Vec<f32> = if self.config.variant.discount_weighting {
-            t.step_in_episode
-                .iter()
-                .map(|&s| gamma.powi(s as i32) as f32)
-                .collect()
-        } else {
-            vec![1.0; p]
-        };
+        let weights: Vec<f32> = t
+            .step_in_episode
+            .iter()
+            .zip(&self.settings.discount_weighting)
+            .map(|(&s, &w)| if w { gamma.powi(s as i32) as f32 } else { 1.0 })
+            .collect();
         let column = |v: Vec<f32>| float_tensor::<B, 3>(v, [p, 1, 1], &device);
         let actions: Vec<i64> = t.actions.iter().map(|&a| a as i64).collect();
         let batch = TdBatch {

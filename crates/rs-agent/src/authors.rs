@@ -21,7 +21,7 @@
 //! 3. γ^t weighting of both losses;
 //! 4. [`CriticSpace`]: the critic in linear rather than log space.
 
-use crate::TdTerms;
+use crate::{PerAgent, TdTerms};
 use burn::tensor::activation::relu;
 use burn::tensor::backend::Backend;
 use burn::tensor::{Bool, Tensor};
@@ -125,7 +125,7 @@ impl Variant {
 /// The authors' linear-space exponential TD terms, every tensor `[P, N, 1]`.
 ///
 /// `value` is V̄_w(s) (with gradient), `next_value` V̄_w(s') (detached here), `beta` and
-/// `actor_scale` per agent (`[P, 1, 1]`), `terminal_value` the V̄' used on termination.
+/// `actor_scale` per agent (`[P, 1, 1]`), `terminal_value` the V̄' used on termination (per agent).
 #[allow(clippy::too_many_arguments)]
 pub fn linear_exponential_td<B: Backend>(
     value: Tensor<B, 3>,
@@ -135,10 +135,10 @@ pub fn linear_exponential_td<B: Backend>(
     beta: Tensor<B, 3>,
     actor_scale: Tensor<B, 3>,
     gamma: f64,
-    terminal_value: f64,
+    terminal_value: PerAgent<B>,
 ) -> TdTerms<B> {
     // V̄' := terminal value on termination, sg(V̄(s')) otherwise.
-    let next_value = next_value.detach().mask_fill(terminated, terminal_value);
+    let next_value = terminal_value.fill(next_value.detach(), terminated);
     // target = exp(βr + γ·ln(1e-15 + relu(V̄')))
     let target = (beta.clone() * reward + (relu(next_value) + 1e-15).log().mul_scalar(gamma)).exp();
     let diff = target - value.clone();

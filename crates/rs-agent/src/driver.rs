@@ -78,8 +78,8 @@ pub trait PopulationLearner<B: AutodiffBackend> {
     fn agents(&self) -> &[AgentSpec];
     /// The actors (for evaluation and inspection).
     fn actor(&self) -> &Actor<B>;
-    /// The factor applied to rewards before learning.
-    fn reward_scale(&self) -> f64;
+    /// The factor applied to agent `agent`'s rewards before learning.
+    fn reward_scale(&self, agent: usize) -> f64;
     /// The device.
     fn device(&self) -> &B::Device;
     /// π(·|s) for every agent, `P × num_actions` probabilities, for observations `[P, 1, obs]`.
@@ -319,7 +319,7 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
             .flat_map(|&k| self.obs[k * d..(k + 1) * d].iter().copied())
             .collect();
         let obs: Tensor<B, 3> = float_tensor(obs_rows.clone(), [q, 1, d], &device);
-        let scale = learner.reward_scale();
+        let scales: Vec<f64> = (0..q).map(|i| learner.reward_scale(i)).collect();
 
         // Act: each agent samples from its own π(·|s) with its own stream.
         let (probs, pending) = learner.act(obs.clone());
@@ -342,7 +342,7 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
             let step = self.envs[k].step(a)?;
             actions[k] = Some(a);
             action_ids[i] = a;
-            rewards[i] = (step.reward * scale) as f32;
+            rewards[i] = (step.reward * scales[i]) as f32;
             terminated[i] = step.terminated;
             next_obs[i * d..(i + 1) * d].copy_from_slice(&step.observation);
             done[i] = step.terminated || step.truncated;
@@ -379,7 +379,7 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
                         actor_loss: s.actor_loss,
                     });
                 }
-                prog.sums[0] += f64::from(s.certainty_equivalent) / scale;
+                prog.sums[0] += f64::from(s.certainty_equivalent) / scales[i];
                 prog.sums[1] += f64::from(s.critic_loss);
                 prog.sums[2] += f64::from(s.actor_loss);
                 prog.updates += 1;

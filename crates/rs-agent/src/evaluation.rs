@@ -58,14 +58,37 @@ pub fn evaluate_each<B: Backend>(
     }
     let mut returns = vec![Vec::with_capacity(episodes); p];
     let mut current = vec![0.0f64; p];
-    while returns.iter().any(|r| r.len() < episodes) {
-        let x: Tensor<B, 3> = float_tensor(obs.clone(), [p, 1, d], &device);
-        let probs: Vec<f32> = actor.log_probs(x).exp().into_data().iter::<f32>().collect();
-        for k in 0..p {
+    // The agents in the batch: all, then, once at most half of them are still playing, the
+    // actors of those alone (a batch costs in proportion to its size; agents whose episodes
+    // are long finish last). Each agent's forward pass is its own, whatever the batch.
+    let mut live: Vec<usize> = (0..p).collect();
+    let mut part: Option<Actor<B>> = None;
+    loop {
+        let playing: Vec<usize> = live
+            .iter()
+            .copied()
+            .filter(|&k| returns[k].len() < episodes)
+            .collect();
+        if playing.is_empty() {
+            break;
+        }
+        if playing.len() >= 4 && playing.len() * 2 <= live.len() {
+            part = Some(actor.select(&playing));
+            live = playing;
+        }
+        let q = live.len();
+        let x: Vec<f32> = live
+            .iter()
+            .flat_map(|&k| obs[k * d..(k + 1) * d].iter().copied())
+            .collect();
+        let x: Tensor<B, 3> = float_tensor(x, [q, 1, d], &device);
+        let batch = part.as_ref().unwrap_or(actor);
+        let probs: Vec<f32> = batch.log_probs(x).exp().into_data().iter::<f32>().collect();
+        for (i, &k) in live.iter().enumerate() {
             if returns[k].len() >= episodes {
                 continue;
             }
-            let a = sample_categorical(&probs[k * n_act..(k + 1) * n_act], &mut rngs[k]);
+            let a = sample_categorical(&probs[i * n_act..(i + 1) * n_act], &mut rngs[k]);
             let step = envs[k].step(a)?;
             current[k] += step.reward;
             if step.terminated || step.truncated {

@@ -25,7 +25,7 @@
 //! it tends to the neutral V(s) as β → 0. With u_w = β·V_w the advantage is
 //! β(e^τ − e^u) ≈ β²·δ, so the actor's update direction tends to the neutral one.
 
-use crate::TdTerms;
+use crate::{PerAgent, TdTerms};
 use burn::tensor::backend::Backend;
 use burn::tensor::{Bool, Tensor};
 use serde::{Deserialize, Serialize};
@@ -47,7 +47,7 @@ pub enum CriticLoss {
 /// `log_value` is u_w(s) (with gradient), `next_log_value` u_w(s') (detached here), `reward`
 /// the (scaled) reward, `beta` each agent's β (broadcast `[P, 1, 1]`), `actor_scale` the factor
 /// of the advantage (β by default; see [`crate::authors`] for the published code's rule), and
-/// `terminal_log_value` the u' used on termination (0 = ln 1 by default).
+/// `terminal_log_value` the u' used on termination, per agent (0 = ln 1 by default).
 #[allow(clippy::too_many_arguments)]
 pub fn exponential_td<B: Backend>(
     log_value: Tensor<B, 3>,
@@ -57,13 +57,11 @@ pub fn exponential_td<B: Backend>(
     beta: Tensor<B, 3>,
     actor_scale: Tensor<B, 3>,
     gamma: f64,
-    terminal_log_value: f64,
+    terminal_log_value: PerAgent<B>,
     form: CriticLoss,
 ) -> TdTerms<B> {
     // u' = ln V̄(terminal) on termination, sg(u(s')) otherwise (truncation bootstraps).
-    let next_log_value = next_log_value
-        .detach()
-        .mask_fill(terminated, terminal_log_value);
+    let next_log_value = terminal_log_value.fill(next_log_value.detach(), terminated);
     // τ = βr + γu'
     let tau = beta.clone() * reward + next_log_value.mul_scalar(gamma);
     let certainty_equivalent = log_value.clone().detach() / beta;

@@ -38,7 +38,7 @@ pub use population::{Actor, Critic, MlpConfig, PopulationMlp};
 pub use reinforce::{Reinforce, ReinforceConfig};
 
 use burn::tensor::backend::Backend;
-use burn::tensor::{Element, Tensor, TensorCreationOptions, TensorData};
+use burn::tensor::{Bool, Element, Tensor, TensorCreationOptions, TensorData};
 use serde::{Deserialize, Serialize};
 
 /// Creation options for a float tensor of the backend's own float type.
@@ -73,6 +73,18 @@ pub struct AgentSpec {
     pub lr_actor: f64,
     /// The critic's learning rate.
     pub lr_critic: f64,
+    /// This agent's departures from the mathematics where they differ from its learner's
+    /// (`ActorCriticConfig::variant`), so that agents of several variants train as one
+    /// population. Default: none (the learner's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variant: Option<Variant>,
+    /// This agent's reward scale where it differs from its learner's. Default: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reward_scale: Option<f64>,
+    /// This agent's training episodes where they differ from its run's (read by the
+    /// command line, not by the learners). Default: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub episodes: Option<u64>,
 }
 
 impl AgentSpec {
@@ -83,7 +95,15 @@ impl AgentSpec {
             beta,
             lr_actor: lr,
             lr_critic: lr,
+            variant: None,
+            reward_scale: None,
+            episodes: None,
         }
+    }
+
+    /// Whether the agent overrides its learner's variant or reward scale.
+    pub fn has_overrides(&self) -> bool {
+        self.variant.is_some() || self.reward_scale.is_some()
     }
 }
 
@@ -96,6 +116,47 @@ pub struct TdTerms<B: Backend> {
     pub advantage: Tensor<B, 3>,
     /// The certainty-equivalent value of s in (scaled) reward units (detached).
     pub certainty_equivalent: Tensor<B, 3>,
+}
+
+/// A number per agent: one shared by every agent, or a `[P, 1, 1]` column.
+#[derive(Debug, Clone)]
+pub enum PerAgent<B: Backend> {
+    /// The same value for every agent.
+    All(f64),
+    /// Agent k's value in row k, `[P, 1, 1]`.
+    Each(Tensor<B, 3>),
+}
+
+impl<B: Backend> PerAgent<B> {
+    /// `x` with each agent's value where `mask` is true (`x` and `mask` `[P, N, 1]`).
+    pub fn fill(&self, x: Tensor<B, 3>, mask: Tensor<B, 3, Bool>) -> Tensor<B, 3> {
+        match self {
+            PerAgent::All(v) => x.mask_fill(mask, *v),
+            PerAgent::Each(column) => {
+                let shape = x.dims();
+                x.mask_where(mask, column.clone().expand(shape))
+            }
+        }
+    }
+
+    /// One value per agent: [`PerAgent::All`] when they are all equal.
+    pub fn from_values(values: &[f64], device: &B::Device) -> Self {
+        match values.split_first() {
+            Some((&first, rest)) if rest.iter().all(|&v| v.to_bits() == first.to_bits()) => {
+                PerAgent::All(first)
+            }
+            _ => {
+                let column = values.iter().map(|&v| v as f32).collect();
+                PerAgent::Each(float_tensor(column, [values.len(), 1, 1], device))
+            }
+        }
+    }
+}
+
+impl<B: Backend> From<f64> for PerAgent<B> {
+    fn from(value: f64) -> Self {
+        PerAgent::All(value)
+    }
 }
 
 /// One finished training episode of one agent.

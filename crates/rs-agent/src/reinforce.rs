@@ -314,8 +314,12 @@ impl<B: AutodiffBackend> PopulationLearner<B> for Reinforce<B> {
         &self.actor
     }
 
-    fn reward_scale(&self) -> f64 {
-        self.config.reward_scale
+    /// The agent's own reward scale, else the learner's (REINFORCE has no variants: an
+    /// agent's `variant` is not read).
+    fn reward_scale(&self, agent: usize) -> f64 {
+        self.agents[agent]
+            .reward_scale
+            .unwrap_or(self.config.reward_scale)
     }
 
     fn device(&self) -> &B::Device {

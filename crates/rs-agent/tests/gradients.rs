@@ -88,7 +88,7 @@ fn critic_objective(
         beta.clone(),
         beta,
         0.9,
-        0.0,
+        0.0.into(),
         form,
     );
     let loss = terms.critic_loss.sum();
@@ -233,7 +233,7 @@ fn targets_by_hand_terminal_and_bootstrap() {
         col(vec![0.1, 0.1], 1),
         col(vec![0.1, 0.1], 1),
         0.9,
-        0.0,
+        0.0.into(),
         CriticLoss::Paper,
     );
     let loss = scalars(terms.critic_loss);
@@ -263,7 +263,7 @@ fn authors_terminal_target_is_about_zero() {
         col(vec![0.1], 1),
         col(vec![0.1], 1),
         0.99,
-        0.0,
+        0.0.into(),
     );
     let target = (0.1 + 0.99 * 1e-15f64.ln()).exp();
     assert!(target < 1e-13);
@@ -279,7 +279,7 @@ fn authors_terminal_target_is_about_zero() {
         col(vec![0.1], 1),
         col(vec![0.1], 1),
         0.99,
-        1.0,
+        1.0.into(),
     );
     let diff = 0.1f64.exp() - 0.8;
     assert!((scalars(math.advantage)[0] - 0.1 * diff).abs() < 1e-7);

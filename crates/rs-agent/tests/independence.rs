@@ -12,25 +12,27 @@ fn config() -> ActorCriticConfig {
         .with_critic(MlpConfig::new().with_hidden(vec![16]))
 }
 
-/// Train `agents` together for `steps` environment steps; per agent: actions and final
-/// parameters (actor then critic).
-fn train(agents: &[AgentSpec], budgets: &[u64], steps: usize) -> Vec<(Vec<usize>, Vec<f32>)> {
+/// What [`train`] returns: per agent, its actions and final parameters (actor then critic),
+/// and how many agents the driver trained at the last step.
+type Trained = (Vec<(Vec<usize>, Vec<f32>)>, usize);
+
+/// Train `agents` together for `steps` environment steps.
+fn train(
+    config: &ActorCriticConfig,
+    agents: &[AgentSpec],
+    budgets: &[u64],
+    steps: usize,
+) -> Trained {
     let env = EnvSpec::paper_cartpole();
-    let learner = config().init::<B>(agents, 4, 2, false, &Default::default());
+    let learner = config.init::<B>(agents, 4, 2, false, &Default::default());
     let envs = agents.iter().map(|_| env.make()).collect();
     let mut driver = PopulationDriver::new(learner, envs, 0);
     // Per-agent budgets: an agent freezes once it has completed its own episodes.
     driver.set_episode_budgets(budgets);
     let mut actions = vec![Vec::new(); agents.len()];
-    for step in 0..steps {
-        if step == steps - 1 && agents.len() == 8 {
-            // split when four had frozen (4 of 8 active); agent 7 froze later, inside the part
-            assert_eq!(
-                driver.agents_in_training(),
-                4,
-                "the active agents train alone"
-            );
-        }
+    let mut in_training = agents.len();
+    for _ in 0..steps {
+        in_training = driver.agents_in_training();
         let (_, acts) = driver.step().unwrap();
         for (k, a) in acts.into_iter().enumerate() {
             if let Some(a) = a {
@@ -38,13 +40,25 @@ fn train(agents: &[AgentSpec], budgets: &[u64], steps: usize) -> Vec<(Vec<usize>
             }
         }
     }
-    (0..agents.len())
+    let agents = (0..agents.len())
         .map(|k| {
             let mut params = driver.learner().actor.net.agent_parameters(k);
             params.extend(driver.learner().critic.net.agent_parameters(k));
             (actions[k].clone(), params)
         })
-        .collect()
+        .collect();
+    (agents, in_training)
+}
+
+fn assert_same(together: &(Vec<usize>, Vec<f32>), alone: &(Vec<usize>, Vec<f32>), k: usize) {
+    assert!(together.0.len() >= 100, "agent {k} took too few steps");
+    assert_eq!(together.0, alone.0, "agent {k}: actions differ");
+    let same_bits = together
+        .1
+        .iter()
+        .zip(&alone.1)
+        .all(|(a, b)| a.to_bits() == b.to_bits());
+    assert!(same_bits, "agent {k}: parameters differ");
 }
 
 #[test]
@@ -62,20 +76,84 @@ fn population_agents_match_agents_trained_alone() {
         budgets[k] = b;
     }
     let steps = 2_500;
-    let together = train(&agents, &budgets, steps);
+    let (together, in_training) = train(&config(), &agents, &budgets, steps);
+    // split when four had frozen (4 of 8 active); agent 7 froze later, inside the part
+    assert_eq!(in_training, 4, "the active agents train alone");
     for (k, agent) in agents.iter().enumerate() {
-        let alone = train(&[*agent], &budgets[k..=k], steps);
-        assert!(together[k].0.len() >= 100, "agent {k} took too few steps");
-        assert_eq!(together[k].0, alone[0].0, "agent {k}: actions differ");
-        let same_bits = together[k]
-            .1
-            .iter()
-            .zip(&alone[0].1)
-            .all(|(a, b)| a.to_bits() == b.to_bits());
-        assert!(same_bits, "agent {k}: parameters differ");
+        let (alone, _) = train(&config(), &[*agent], &budgets[k..=k], steps);
+        assert_same(&together[k], &alone[0], k);
     }
     assert!(together[0].0.len() == steps && together[5].0.len() < steps);
     assert!(together[7].0.len() < steps && together[3].0.len() == steps);
+}
+
+/// Agents of different variants and reward scales in one population (each set on the agent)
+/// match agents trained alone by a learner configured with that variant and scale.
+#[test]
+fn agents_of_every_variant_match_their_own_learners() {
+    use rs_agent::{CriticSpace, SignRule, TerminalValue, Variant};
+    let d = Variant::default();
+    let setups = [
+        (0.001, d, 1.0),
+        (-0.001, Variant::authors(), 1.0),
+        (
+            0.01,
+            Variant {
+                terminal: TerminalValue::Zero,
+                ..d
+            },
+            1.0,
+        ),
+        (
+            -0.01,
+            Variant {
+                sign: SignRule::AbsBeta,
+                ..d
+            },
+            1.0,
+        ),
+        (
+            0.005,
+            Variant {
+                discount_weighting: true,
+                ..d
+            },
+            1.0,
+        ),
+        (
+            0.001,
+            Variant {
+                critic_space: CriticSpace::Linear,
+                ..d
+            },
+            1.0,
+        ),
+        (0.0, d, 0.001), // the value-scale control
+        (0.0, Variant::authors(), 1.0),
+    ];
+    let agents: Vec<AgentSpec> = setups
+        .iter()
+        .enumerate()
+        .map(|(k, &(beta, variant, scale))| AgentSpec {
+            variant: Some(variant),
+            reward_scale: Some(scale),
+            ..AgentSpec::new(200 + k as u64, beta, 1e-3)
+        })
+        .collect();
+    // Four agents freeze early, so the other four (of four variants) train as a part.
+    let mut budgets = vec![u64::MAX; 8];
+    for k in [0, 2, 5, 6] {
+        budgets[k] = 8;
+    }
+    let steps = 1_500;
+    let (together, in_training) = train(&config(), &agents, &budgets, steps);
+    assert_eq!(in_training, 4, "the active agents train alone");
+    for (k, &(beta, variant, scale)) in setups.iter().enumerate() {
+        let own = config().with_variant(variant).with_reward_scale(scale);
+        let agent = AgentSpec::new(200 + k as u64, beta, 1e-3);
+        let (alone, _) = train(&own, &[agent], &budgets[k..=k], steps);
+        assert_same(&together[k], &alone[0], k);
+    }
 }
 
 /// Evaluation is per agent too: a selection of agents, each under its own physics, plays
@@ -117,4 +195,35 @@ fn evaluation_of_selected_agents_under_their_own_physics() {
         base[2], base_long[2],
         "the perturbation changes the episodes"
     );
+}
+
+/// Evaluation drops the agents that have played all their episodes from the batch (here the
+/// four whose episodes are truncated after 3 steps finish first): every agent still plays
+/// exactly the episodes it plays alone.
+#[test]
+fn evaluation_batch_shrinks_without_changing_any_agent() {
+    use burn::module::AutodiffModule;
+    use rs_agent::evaluation::evaluate_each;
+    let agents: Vec<AgentSpec> = (0..8).map(|s| AgentSpec::new(s, 0.001, 1e-3)).collect();
+    let learner = config().init::<B>(&agents, 4, 2, false, &Default::default());
+    let actor = learner.actor.valid();
+    let mut short = EnvSpec::paper_cartpole();
+    short.set_param("max_episode_steps", 3.0).unwrap();
+    let envs: Vec<EnvSpec> = (0..8)
+        .map(|k| {
+            if k % 2 == 0 {
+                short.clone()
+            } else {
+                EnvSpec::paper_cartpole()
+            }
+        })
+        .collect();
+    let seeds: Vec<u64> = (0..8).collect();
+    let together = evaluate_each(&actor, &envs, &seeds, 40, 3).unwrap();
+    for k in 0..8 {
+        let alone = evaluate_each(&actor.select(&[k]), &envs[k..=k], &[k as u64], 40, 3).unwrap();
+        assert_eq!(together[k], alone[0], "agent {k}");
+    }
+    assert!(together[0].iter().all(|&r| r <= 3.0));
+    assert!(together[1].iter().sum::<f64>() > 40.0 * 3.0);
 }

@@ -94,10 +94,10 @@ impl<B: AutodiffBackend> PopulationLearner<B> for Learner<B> {
         self.parts().0
     }
 
-    fn reward_scale(&self) -> f64 {
+    fn reward_scale(&self, agent: usize) -> f64 {
         match self {
-            Learner::Ac(l) => PopulationLearner::reward_scale(l),
-            Learner::Reinforce(l) => PopulationLearner::reward_scale(l),
+            Learner::Ac(l) => PopulationLearner::reward_scale(l, agent),
+            Learner::Reinforce(l) => PopulationLearner::reward_scale(l, agent),
         }
     }
 

@@ -359,10 +359,9 @@ impl TrainArgs {
             for &beta in &self.beta {
                 for &lr in &self.lr {
                     agents.push(AgentSpec {
-                        seed,
-                        beta,
                         lr_actor: self.lr_actor.unwrap_or(lr),
                         lr_critic: self.lr_critic.unwrap_or(lr),
+                        ..AgentSpec::new(seed, beta, lr)
                     });
                 }
             }
@@ -517,9 +516,19 @@ fn population_config(
         exptd_version: env!("CARGO_PKG_VERSION").to_string(),
         env,
         algo: s.algo,
+        // The first job's settings are the run's; an agent whose job differs carries its own.
         agents: jobs
             .iter()
-            .map(|j| AgentSpec::new(j.seed, j.setup.beta, j.lr))
+            .map(|j| {
+                let t = &j.setup;
+                AgentSpec {
+                    variant: (t.variant != s.variant).then_some(t.variant),
+                    reward_scale: (t.reward_scale != s.reward_scale).then_some(t.reward_scale),
+                    episodes: (args.episodes.is_none() && t.episodes != s.episodes)
+                        .then_some(t.episodes),
+                    ..AgentSpec::new(j.seed, t.beta, j.lr)
+                }
+            })
             .collect(),
         hidden: vec![hidden],
         gamma: 0.99,
@@ -584,7 +593,7 @@ fn experiment_cmd(args: &ExperimentArgs) -> anyhow::Result<()> {
         populations: groups
             .iter()
             .map(|g| PopulationEntry {
-                dir: experiment::population_name(&g[0]),
+                dir: experiment::population_name(g),
                 jobs: g.iter().map(|j| j.index).collect(),
             })
             .collect(),

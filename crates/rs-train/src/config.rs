@@ -47,13 +47,14 @@ pub struct RunConfig {
     pub hidden: Vec<usize>,
     /// Discount factor.
     pub gamma: f64,
-    /// Training episodes per agent.
+    /// Training episodes per agent (an agent's own `episodes` overrides it).
     pub episodes: u64,
-    /// Reward scale applied before learning.
+    /// Reward scale applied before learning (an agent's own overrides it).
     pub reward_scale: f64,
     /// Exponential critic loss form.
     pub critic_loss: CriticLoss,
-    /// Departures from the mathematics (the `authors` variant and its single switches).
+    /// Departures from the mathematics (the `authors` variant and its single switches; an
+    /// agent's own overrides it).
     pub variant: Variant,
     /// REINFORCE baseline.
     pub baseline: bool,
@@ -118,6 +119,13 @@ impl RunConfig {
             if !a.beta.is_finite() {
                 return usage(format!("--beta must be finite, got {}", a.beta));
             }
+            if a.reward_scale.is_some_and(|s| !(s.is_finite() && s != 0.0)) || a.episodes == Some(0)
+            {
+                return usage(format!(
+                    "agent {a:?}: its reward scale must be finite and non-zero and its episodes \
+                     at least 1"
+                ));
+            }
             for (flag, lr) in [("--lr-actor", a.lr_actor), ("--lr-critic", a.lr_critic)] {
                 if !(lr.is_finite() && lr > 0.0) {
                     return usage(format!(
@@ -130,6 +138,24 @@ impl RunConfig {
             return usage("--eval-episodes must be at least 1".into());
         }
         Ok(())
+    }
+
+    /// Each agent's training episodes: its own, else the run's.
+    pub fn budgets(&self) -> Vec<u64> {
+        self.agents
+            .iter()
+            .map(|a| a.episodes.unwrap_or(self.episodes))
+            .collect()
+    }
+
+    /// Agent k's variant: its own, else the run's.
+    pub fn variant_of(&self, k: usize) -> Variant {
+        self.agents[k].variant.unwrap_or(self.variant)
+    }
+
+    /// Agent k's reward scale: its own, else the run's.
+    pub fn reward_scale_of(&self, k: usize) -> f64 {
+        self.agents[k].reward_scale.unwrap_or(self.reward_scale)
     }
 
     /// Read `config.json` from a run directory.

@@ -6,8 +6,8 @@
 //! rows are Fig. 1's and Fig. 4's), so an experiment trains each distinct agent once: the
 //! *training jobs* are the jobs with duplicates removed (same environment, learner, variant,
 //! reward scale, episodes, β, learning rate and seed), numbered in order of first appearance.
-//! Training jobs that share an architecture and training setup (environment, learner,
-//! variant, reward scale, episodes) train as one population. `--shard I/N` keeps the training
+//! Training jobs that share an environment and learner (so a network architecture) train as
+//! one population, whatever their variant, reward scale and episodes. `--shard I/N` keeps the training
 //! jobs whose index is ≡ I−1 (mod N), so the N shards partition the list and each is
 //! reproducible; the report maps every preset's jobs back to the agents that trained them.
 
@@ -311,14 +311,24 @@ pub struct Manifest {
     pub populations: Vec<PopulationEntry>,
 }
 
-/// A short name for a population's training setup: `cartpole-default`, `acrobot-authors`,
-/// `cartpole-scale0.001`, with `-eNNNN` when the episodes differ from 2000.
-pub fn population_name(first: &Job) -> String {
+/// A short name for a population (its directory): `pop-<first job>-<env>`, followed, when
+/// all its agents share one training setup, by that setup: `cartpole-default`,
+/// `acrobot-authors`, `cartpole-default-scale0.001`, with `-eNNNN` when the episodes differ
+/// from 2000.
+pub fn population_name(jobs: &[Job]) -> String {
+    let first = &jobs[0];
     let s = &first.setup;
     let env = match s.env {
         ExperimentEnv::Cartpole => "cartpole",
         ExperimentEnv::Acrobot => "acrobot",
     };
+    let one_setup = jobs.iter().all(|j| {
+        let t = &j.setup;
+        t.variant == s.variant && t.reward_scale == s.reward_scale && t.episodes == s.episodes
+    });
+    if !one_setup {
+        return format!("pop-{:05}-{env}", first.index);
+    }
     let authors = Variant::authors();
     let variant = if s.variant == Variant::default() {
         "default".to_string()
@@ -385,20 +395,18 @@ impl Shard {
     }
 }
 
-/// Jobs grouped into populations: one per distinct training setup (environment, learner,
-/// variant, reward scale, episodes), β, learning rate and seed varying within it. Groups
-/// keep the order of their first job.
+/// Jobs grouped into populations: one per environment and learner (one network
+/// architecture), variant, reward scale, episodes, β, learning rate and seed varying within
+/// it (each agent carries its own). Every population step costs a fixed overhead besides its
+/// per-agent work, and a population runs as long as its slowest agent, so few large
+/// populations beat many small ones. Groups keep the order of their first job.
 pub fn populations(jobs: &[Job]) -> Vec<Vec<Job>> {
     let mut groups: Vec<Vec<Job>> = Vec::new();
     for j in jobs {
         let s = &j.setup;
         let same = |g: &Vec<Job>| {
             let t = &g[0].setup;
-            t.env == s.env
-                && t.algo == s.algo
-                && t.variant == s.variant
-                && t.reward_scale == s.reward_scale
-                && t.episodes == s.episodes
+            t.env == s.env && t.algo == s.algo
         };
         match groups.iter_mut().find(|g| same(g)) {
             Some(g) => g.push(j.clone()),
@@ -463,20 +471,29 @@ mod tests {
     }
 
     #[test]
-    fn populations_group_by_training_setup() {
+    fn populations_group_by_architecture() {
         let all = jobs(
             &[Preset::Fig1, Preset::Fig2, Preset::Fig4],
             &[0, 1],
             &[7e-4],
         );
         let groups = populations(&all);
-        // Cart-Pole 2000 episodes (fig1), Cart-Pole 5000 episodes (fig2), Acrobot (fig4)
-        assert_eq!(groups.len(), 3);
-        assert_eq!(groups[0].len(), 3 * 2);
-        assert_eq!(groups[1].len(), 2);
-        assert_eq!(groups[2].len(), 7 * 2);
+        // Cart-Pole (Fig. 1's 2000 episodes and Fig. 2's 5000 together), Acrobot (Fig. 4)
+        assert_eq!(groups.len(), 2);
+        assert_eq!(groups[0].len(), 3 * 2 + 2);
+        assert_eq!(groups[1].len(), 7 * 2);
+        assert_eq!(population_name(&groups[0]), "pop-00000-cartpole");
+        // One setup keeps its setup in the name.
+        let acrobot = format!("pop-{:05}-acrobot-default", groups[1][0].index);
+        assert_eq!(population_name(&groups[1]), acrobot);
+        assert_eq!(
+            population_name(&groups[0][..3]),
+            "pop-00000-cartpole-default"
+        );
         let ablation = populations(&jobs(&[Preset::Ablation], &[0], &[7e-4]));
-        // per env: 6 variants (the default and the scale control differ by reward scale)
+        // every variant and the scale controls of an environment in one population
+        assert_eq!(ablation.len(), 2);
+        assert_eq!(ablation[0].len() + ablation[1].len(), 27);
         assert!(
             ablation
                 .iter()

@@ -265,16 +265,21 @@ fn merge(dirs: &[PathBuf]) -> Result<Merged, CliError> {
                     "config.json does not hold this population's agents",
                 ));
             }
-            for (a, &ji) in config.agents.iter().zip(&pop.jobs) {
+            for (k, (a, &ji)) in config.agents.iter().zip(&pop.jobs).enumerate() {
                 let j = &expected[ji];
-                if a.seed != j.seed || a.beta != j.setup.beta || a.lr_actor != j.lr {
+                if a.seed != j.seed
+                    || a.beta != j.setup.beta
+                    || a.lr_actor != j.lr
+                    || config.variant_of(k) != j.setup.variant
+                    || config.reward_scale_of(k) != j.setup.reward_scale
+                {
                     return Err(bad(
                         &dir,
                         format!("agent for job {ji} ({}) differs from the plan", describe(j)),
                     ));
                 }
             }
-            let train = read_training_returns(&dir, pop.jobs.len(), config.episodes)?;
+            let train = read_training_returns(&dir, &config.budgets())?;
             let test = read_test_summaries(&dir, pop.jobs.len(), m.plan.eval_episodes)?;
             for (pos, ((&ji, train), test)) in pop.jobs.iter().zip(train).zip(test).enumerate() {
                 agents[ji] = Some(Agent {
@@ -304,11 +309,8 @@ fn merge(dirs: &[PathBuf]) -> Result<Merged, CliError> {
 }
 
 /// Training returns per agent from `metrics.csv` (every episode, in order).
-fn read_training_returns(
-    dir: &Path,
-    agents: usize,
-    episodes: u64,
-) -> Result<Vec<Vec<f64>>, CliError> {
+fn read_training_returns(dir: &Path, episodes: &[u64]) -> Result<Vec<Vec<f64>>, CliError> {
+    let agents = episodes.len();
     let path = dir.join("metrics.csv");
     let mut reader = csv::Reader::from_path(&path).map_err(|e| bad(&path, e.to_string()))?;
     let headers = reader
@@ -322,7 +324,10 @@ fn read_training_returns(
             .ok_or_else(|| bad(&path, format!("no column '{name}'")))
     };
     let (c_agent, c_episode, c_return) = (col("agent")?, col("episode")?, col("return")?);
-    let mut out = vec![Vec::with_capacity(episodes as usize); agents];
+    let mut out: Vec<Vec<f64>> = episodes
+        .iter()
+        .map(|&e| Vec::with_capacity(e as usize))
+        .collect();
     for row in reader.records() {
         let row = row.map_err(|e| bad(&path, e.to_string()))?;
         let field = |c: usize| row.get(c).unwrap_or("");
@@ -335,10 +340,13 @@ fn read_training_returns(
         }
         out[k].push(r);
     }
-    if out.iter().any(|r| r.len() as u64 != episodes) {
+    if let Some(k) = (0..agents).find(|&k| out[k].len() as u64 != episodes[k]) {
         return Err(bad(
             &path,
-            format!("incomplete: not every agent has {episodes} episodes"),
+            format!(
+                "incomplete: agent {k} has not all its {} episodes",
+                episodes[k]
+            ),
         ));
     }
     Ok(out)

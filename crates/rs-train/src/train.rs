@@ -72,6 +72,7 @@ pub fn run<B: AutodiffBackend>(
 ) -> anyhow::Result<TrainSummary> {
     let device = B::Device::default();
     let metrics_path = run_dir.join("metrics.csv");
+    let budgets = config.budgets();
     let (mut driver, metrics) = match resume_from {
         None => {
             let learner = Learner::<B>::new(config, &device);
@@ -79,13 +80,15 @@ pub fn run<B: AutodiffBackend>(
             let mut f = std::fs::File::create(&metrics_path)
                 .with_context(|| format!("creating {}", metrics_path.display()))?;
             f.write_all(HEADER.as_bytes())?;
-            (PopulationDriver::new(learner, envs, config.episodes), f)
+            let mut driver = PopulationDriver::new(learner, envs, config.episodes);
+            driver.set_episode_budgets(&budgets);
+            (driver, f)
         }
         Some(ckpt) => {
             let state = checkpoint::read_state(ckpt)?;
             let learner = checkpoint::load_learner::<B>(ckpt, &state, &device)?;
             let mut driver = PopulationDriver::from_state(learner, state.driver);
-            driver.set_episode_budget(config.episodes);
+            driver.set_episode_budgets(&budgets);
             // Rows written after the checkpoint are replayed by the resumed run.
             let f = std::fs::OpenOptions::new()
                 .write(true)
@@ -105,12 +108,12 @@ pub fn run<B: AutodiffBackend>(
     let mut metrics = std::io::BufWriter::new(metrics);
     let mut last_flush = Instant::now();
 
-    let p = config.agents.len() as u64;
-    let total = config.episodes * p;
+    let total: u64 = budgets.iter().sum();
     let done_now = |d: &PopulationDriver<B, Learner<B>>| -> u64 {
         d.progress()
             .iter()
-            .map(|q| q.episodes_done.min(config.episodes))
+            .zip(&budgets)
+            .map(|(q, &b)| q.episodes_done.min(b))
             .sum()
     };
     let tty = std::io::stderr().is_terminal();
@@ -231,8 +234,8 @@ pub fn run<B: AutodiffBackend>(
     } else if !out.quiet {
         println!(
             "trained {} agents for {} episodes ({env_steps} env steps, {train_seconds:.1} s) in {}",
-            p,
-            config.episodes,
+            config.agents.len(),
+            describe_budgets(&budgets),
             run_dir.display()
         );
         eval::print_table(&summary.evaluation.agents, &summary.evaluation.pooled);
@@ -240,12 +243,26 @@ pub fn run<B: AutodiffBackend>(
     Ok(summary)
 }
 
+/// Episodes done by the slowest agent still in training (checkpoints follow it).
 fn min_episodes<B: AutodiffBackend>(d: &PopulationDriver<B, Learner<B>>) -> u64 {
-    d.progress()
-        .iter()
+    let p = d.progress();
+    p.iter()
+        .filter(|q| q.active())
         .map(|q| q.episodes_done)
         .min()
+        .or_else(|| p.iter().map(|q| q.episodes_done).max())
         .unwrap_or(0)
+}
+
+/// "2000", or "2000 to 5000" when the agents' budgets differ.
+fn describe_budgets(budgets: &[u64]) -> String {
+    let lo = budgets.iter().min().copied().unwrap_or(0);
+    let hi = budgets.iter().max().copied().unwrap_or(0);
+    if lo == hi {
+        lo.to_string()
+    } else {
+        format!("{lo} to {hi}")
+    }
 }
 
 fn next_multiple(x: u64, every: u64) -> u64 {
