@@ -1,5 +1,6 @@
 //! One population update — act, environment step, learn — of the exponential TD actor-critic
-//! on Cart-Pole, for P agents with h hidden units, on the ndarray and flex backends.
+//! on Cart-Pole, for P agents with h hidden units, and of the experiment's mixed Acrobot
+//! population, on the ndarray and flex backends.
 //! Throughput is in agent-updates per second (elements = P).
 //!
 //! `cargo bench -p rs-agent --bench update`
@@ -8,7 +9,7 @@
 use burn::backend::{Autodiff, Flex, NdArray};
 use burn::tensor::backend::AutodiffBackend;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use rs_agent::{ActorCriticConfig, AgentSpec, EnvSpec, MlpConfig, PopulationDriver};
+use rs_agent::{ActorCriticConfig, AgentSpec, EnvSpec, MlpConfig, PopulationDriver, Variant};
 use std::time::Duration;
 
 // As in the `rs-train` binary.
@@ -54,6 +55,26 @@ fn bench_backend<B: AutodiffBackend>(c: &mut Criterion, name: &str) {
     driver.set_episode_budgets(&budgets);
     g.throughput(Throughput::Elements(50));
     g.bench_function("h16-half-frozen/100", |b| b.iter(|| driver.step().unwrap()));
+    // The experiment's Acrobot population: h = 64, β ∈ {0, ±0.01} mixed (all three branches of
+    // the critic terms' merge: neutral, log space, and the `authors` linear space).
+    let env = EnvSpec::paper_acrobot();
+    let variants = [None, None, Some(Variant::authors())];
+    let agents: Vec<AgentSpec> = (0..350u64)
+        .map(|s| AgentSpec {
+            variant: variants[s as usize % 3],
+            ..AgentSpec::new(s, [0.0, 0.01, -0.01][s as usize % 3], 7e-4)
+        })
+        .collect();
+    let learner = ActorCriticConfig::new()
+        .with_actor(MlpConfig::new().with_hidden(vec![64]))
+        .with_critic(MlpConfig::new().with_hidden(vec![64]))
+        .init::<B>(&agents, 6, 3, true, &Default::default());
+    let envs = agents.iter().map(|_| env.make()).collect();
+    let mut driver = PopulationDriver::new(learner, envs, u64::MAX);
+    g.throughput(Throughput::Elements(350));
+    g.bench_function("acrobot-h64-mixed/350", |b| {
+        b.iter(|| driver.step().unwrap())
+    });
     g.finish();
 }
 

@@ -123,7 +123,7 @@ pub struct DriverState {
 /// P environments and a population learner, stepped together.
 pub struct PopulationDriver<B: AutodiffBackend, L: PopulationLearner<B>> {
     learner: L,
-    /// While at most half of the agents in training are active: a learner of the active
+    /// While at most three quarters of the agents in training are active: a learner of the active
     /// agents alone and their indices (see [`PopulationDriver::step`]).
     part: Option<(L, Vec<usize>)>,
     /// False once the learner refused to be split.
@@ -235,10 +235,11 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
         }
     }
 
-    /// When at most half of the agents in training are still active (and there are at least
-    /// [`Self::MIN_SPLIT`]), train a learner of the active agents alone: a population step
-    /// costs in proportion to its size, and late in a run most agents have spent their
-    /// budgets while a few slow ones go on.
+    /// When at most three quarters of the agents in training are still active (and there are
+    /// at least [`Self::MIN_SPLIT`]), train a learner of the active agents alone: a population
+    /// step costs in proportion to its size, and late in a run most agents have spent their
+    /// budgets while a few slow ones go on. (A split copies the active agents' parameters and
+    /// optimizer state once; a population of 700 splits about 18 times on its way down to 4.)
     fn maybe_split(&mut self) {
         if !self.splittable {
             return;
@@ -250,7 +251,8 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
         let active: Vec<usize> = (0..self.progress.len())
             .filter(|&k| self.progress[k].active())
             .collect();
-        if active.is_empty() || in_training < Self::MIN_SPLIT || active.len() * 2 > in_training {
+        if active.is_empty() || in_training < Self::MIN_SPLIT || active.len() * 4 > in_training * 3
+        {
             return;
         }
         self.merge_part();
@@ -300,8 +302,8 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
     /// One environment step and the learner's updates for every active agent. Returns the
     /// episodes that ended in this step, and the actions taken (inactive agents: `None`).
     ///
-    /// The learner sees the agents in training: all of them, or, once at most half are
-    /// active, a part made of the active ones (see [`PopulationLearner::select_agents`]).
+    /// The learner sees the agents in training: all of them, or, once at most three quarters
+    /// are active, a part made of the active ones (see [`PopulationLearner::select_agents`]).
     pub fn step(&mut self) -> Result<(Vec<EpisodeRecord>, Vec<Option<usize>>), AgentError> {
         self.maybe_split();
         let p = self.progress.len();

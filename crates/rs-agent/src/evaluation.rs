@@ -58,9 +58,10 @@ pub fn evaluate_each<B: Backend>(
     }
     let mut returns = vec![Vec::with_capacity(episodes); p];
     let mut current = vec![0.0f64; p];
-    // The agents in the batch: all, then, once at most half of them are still playing, the
-    // actors of those alone (a batch costs in proportion to its size; agents whose episodes
-    // are long finish last). Each agent's forward pass is its own, whatever the batch.
+    // The agents in the batch: all, then, once at most three quarters of them are still
+    // playing, the actors of those alone (a batch costs in proportion to its size; agents
+    // whose episodes are long finish last). Each agent's forward pass is its own, whatever
+    // the batch.
     let mut live: Vec<usize> = (0..p).collect();
     let mut part: Option<Actor<B>> = None;
     loop {
@@ -72,7 +73,7 @@ pub fn evaluate_each<B: Backend>(
         if playing.is_empty() {
             break;
         }
-        if playing.len() >= 4 && playing.len() * 2 <= live.len() {
+        if playing.len() >= 4 && playing.len() * 4 <= live.len() * 3 {
             part = Some(actor.select(&playing));
             live = playing;
         }

@@ -69,7 +69,7 @@ fn population_agents_match_agents_trained_alone() {
         .map(|k| AgentSpec::new(100 + k as u64, betas[k], lrs[k]))
         .collect();
     // Agents 1, 2, 4, 5 and 7 spend their budgets early and must stay frozen exactly as they
-    // would alone; once four of them have, the driver trains the other agents as a part of their own,
+    // would alone; as they do, the driver trains the other agents as parts of their own,
     // which must not change their bits either.
     let mut budgets = vec![u64::MAX; 8];
     for (k, b) in [(1, 5), (2, 12), (4, 20), (5, 10), (7, 30)] {
@@ -77,8 +77,8 @@ fn population_agents_match_agents_trained_alone() {
     }
     let steps = 2_500;
     let (together, in_training) = train(&config(), &agents, &budgets, steps);
-    // split when four had frozen (4 of 8 active); agent 7 froze later, inside the part
-    assert_eq!(in_training, 4, "the active agents train alone");
+    // split at 6 of 8 active, again at 4 of 6, and once agent 7 froze inside that part, at 3
+    assert_eq!(in_training, 3, "the active agents train alone");
     for (k, agent) in agents.iter().enumerate() {
         let (alone, _) = train(&config(), &[*agent], &budgets[k..=k], steps);
         assert_same(&together[k], &alone[0], k);

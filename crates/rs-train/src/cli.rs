@@ -92,6 +92,10 @@ pub struct ExperimentArgs {
     /// Test episodes per agent.
     #[arg(long, default_value_t = 1000)]
     pub eval_episodes: usize,
+    /// Populations trained at once, one thread each (default: the machine's CPUs). Results
+    /// do not depend on it: every population is its own computation.
+    #[arg(long)]
+    pub workers: Option<usize>,
     /// No progress output.
     #[arg(long)]
     pub quiet: bool,
@@ -566,6 +570,9 @@ fn experiment_cmd(args: &ExperimentArgs) -> anyhow::Result<()> {
             CliError::Usage(format!("--lrs: {bad} is not a positive learning rate")).into(),
         );
     }
+    if args.workers == Some(0) {
+        return Err(CliError::Usage("--workers must be at least 1".into()).into());
+    }
     if args.episodes == Some(0) || args.eval_episodes == 0 {
         return Err(
             CliError::Usage("--episodes and --eval-episodes must be at least 1".into()).into(),
@@ -619,34 +626,63 @@ fn experiment_cmd(args: &ExperimentArgs) -> anyhow::Result<()> {
     install_ctrlc();
     let start = std::time::Instant::now();
     let n = groups.len();
-    for (i, (group, entry)) in groups.iter().zip(&manifest.populations).enumerate() {
-        let config = population_config(group, args)?;
-        let run_dir = args.out.join(&entry.dir);
-        let out = Output {
-            quiet: args.quiet,
-            json: false,
-        };
-        if run_dir.join("summary.json").exists() {
-            continue; // finished earlier (a re-run of a killed shard skips it)
-        }
-        if !args.quiet {
-            println!(
-                "[{}/{n}] {} ({} agents)",
-                i + 1,
-                run_dir.display(),
-                group.len()
-            );
-        }
-        if let Ok((_, ckpt)) = checkpoint::resolve(&run_dir) {
-            train_on(&run_dir, &config, Some(&ckpt), out)?;
-        } else {
-            std::fs::create_dir_all(&run_dir)?;
-            checkpoint::write_atomic(
-                &run_dir.join("config.json"),
-                &serde_json::to_vec_pretty(&config)?,
-            )?;
-            train_on(&run_dir, &config, None, out)?;
-        }
+    let todo: Vec<usize> = (0..n)
+        .filter(|&i| {
+            // finished earlier (a re-run of a killed shard skips it)
+            !args
+                .out
+                .join(&manifest.populations[i].dir)
+                .join("summary.json")
+                .exists()
+        })
+        .collect();
+    let workers = args
+        .workers
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |c| c.get()))
+        .clamp(1, todo.len().max(1));
+    // Each worker takes the next population; the first error stops the others from taking
+    // more (an interrupt stops them all, each leaving a checkpoint).
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let failed = std::sync::atomic::AtomicBool::new(false);
+    let errors: Vec<anyhow::Error> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..workers)
+            .map(|_| {
+                scope.spawn(|| -> anyhow::Result<()> {
+                    use std::sync::atomic::Ordering::SeqCst;
+                    while !failed.load(SeqCst) {
+                        let Some(&i) = todo.get(next.fetch_add(1, SeqCst)) else {
+                            return Ok(());
+                        };
+                        let run_dir = args.out.join(&manifest.populations[i].dir);
+                        if !args.quiet {
+                            println!(
+                                "[{}/{n}] {} ({} agents)",
+                                i + 1,
+                                run_dir.display(),
+                                groups[i].len()
+                            );
+                        }
+                        let result = population_config(&groups[i], args)
+                            .map_err(anyhow::Error::from)
+                            .and_then(|config| {
+                                train_population(&run_dir, &config, args.quiet, workers)
+                            });
+                        if let Err(e) = result {
+                            failed.store(true, SeqCst);
+                            return Err(e);
+                        }
+                    }
+                    Ok(())
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .filter_map(|h| h.join().expect("a worker panicked").err())
+            .collect()
+    });
+    if let Some(e) = errors.into_iter().next() {
+        return Err(e);
     }
     if !args.quiet {
         println!(
@@ -657,6 +693,31 @@ fn experiment_cmd(args: &ExperimentArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// Train one population of an experiment: from its checkpoint if it has one, else afresh.
+/// With several workers the populations' own progress output would interleave, so only the
+/// experiment's lines are printed.
+fn train_population(
+    run_dir: &Path,
+    config: &RunConfig,
+    quiet: bool,
+    workers: usize,
+) -> anyhow::Result<()> {
+    let out = Output {
+        quiet: quiet || workers > 1,
+        json: false,
+    };
+    if let Ok((_, ckpt)) = checkpoint::resolve(run_dir) {
+        train_on(run_dir, config, Some(&ckpt), out)
+    } else {
+        std::fs::create_dir_all(run_dir)?;
+        checkpoint::write_atomic(
+            &run_dir.join("config.json"),
+            &serde_json::to_vec_pretty(config)?,
+        )?;
+        train_on(run_dir, config, None, out)
+    }
 }
 
 fn train_cmd(args: &TrainArgs) -> anyhow::Result<()> {

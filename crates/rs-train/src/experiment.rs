@@ -395,12 +395,31 @@ impl Shard {
     }
 }
 
-/// Jobs grouped into populations: one per environment and learner (one network
-/// architecture), variant, reward scale, episodes, β, learning rate and seed varying within
-/// it (each agent carries its own). Every population step costs a fixed overhead besides its
-/// per-agent work, and a population runs as long as its slowest agent, so few large
-/// populations beat many small ones. Groups keep the order of their first job.
+/// How many populations an environment's agents are dealt into (alternately, in job order),
+/// so that two workers (`experiment --workers 2`, this machine's two vCPUs) each train one
+/// half of the long Acrobot run. A fixed number, not the worker count: the populations, and so
+/// a run directory's layout, do not depend on the machine.
+pub const POPULATIONS_PER_ENV: usize = 2;
+
+/// Jobs grouped into populations: [`POPULATIONS_PER_ENV`] per environment and learner (one
+/// network architecture), variant, reward scale, episodes, β, learning rate and seed varying
+/// within them (each agent carries its own). Every population step costs a fixed overhead
+/// besides its per-agent work, and a population runs as long as its slowest agent, so few
+/// large populations beat many small ones. Groups keep the order of their first job.
 pub fn populations(jobs: &[Job]) -> Vec<Vec<Job>> {
+    architectures(jobs)
+        .into_iter()
+        .flat_map(|g| {
+            let parts = POPULATIONS_PER_ENV.min(g.len());
+            (0..parts)
+                .map(|i| g.iter().skip(i).step_by(parts).cloned().collect::<Vec<_>>())
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+/// Jobs grouped by environment and learner, in the order of their first job.
+fn architectures(jobs: &[Job]) -> Vec<Vec<Job>> {
     let mut groups: Vec<Vec<Job>> = Vec::new();
     for j in jobs {
         let s = &j.setup;
@@ -478,22 +497,24 @@ mod tests {
             &[7e-4],
         );
         let groups = populations(&all);
-        // Cart-Pole (Fig. 1's 2000 episodes and Fig. 2's 5000 together), Acrobot (Fig. 4)
-        assert_eq!(groups.len(), 2);
-        assert_eq!(groups[0].len(), 3 * 2 + 2);
-        assert_eq!(groups[1].len(), 7 * 2);
+        // Cart-Pole (Fig. 1's 2000 episodes and Fig. 2's 5000 together), Acrobot (Fig. 4),
+        // each dealt into two populations alternately
+        assert_eq!(groups.len(), 4);
+        assert_eq!(groups[0].len() + groups[1].len(), 3 * 2 + 2);
+        assert_eq!(groups[1][0].index, 1);
+        assert_eq!(groups[2].len() + groups[3].len(), 7 * 2);
         assert_eq!(population_name(&groups[0]), "pop-00000-cartpole");
         // One setup keeps its setup in the name.
-        let acrobot = format!("pop-{:05}-acrobot-default", groups[1][0].index);
-        assert_eq!(population_name(&groups[1]), acrobot);
+        let acrobot = format!("pop-{:05}-acrobot-default", groups[2][0].index);
+        assert_eq!(population_name(&groups[2]), acrobot);
         assert_eq!(
-            population_name(&groups[0][..3]),
+            population_name(&groups[0][..2]),
             "pop-00000-cartpole-default"
         );
         let ablation = populations(&jobs(&[Preset::Ablation], &[0], &[7e-4]));
-        // every variant and the scale controls of an environment in one population
-        assert_eq!(ablation.len(), 2);
-        assert_eq!(ablation[0].len() + ablation[1].len(), 27);
+        // every variant and the scale controls of an environment in two populations
+        assert_eq!(ablation.len(), 4);
+        assert_eq!(ablation.iter().map(Vec::len).sum::<usize>(), 27);
         assert!(
             ablation
                 .iter()

@@ -1,7 +1,7 @@
 //! The experiment → report pipeline on a tiny plan (every preset, 2 seeds, 2 rates, 20
-//! episodes): shards merge to the unsharded run's report, the plots are real PNG and SVG files
-//! with one series per configuration, `report.md` lists every configuration, and broken
-//! inputs are refused with exit code 2.
+//! episodes): shards (trained by two workers) merge to the unsharded (one worker) run's
+//! report, the plots are real PNG and SVG files with one series per configuration,
+//! `report.md` lists every configuration, and broken inputs are refused with exit code 2.
 
 use assert_cmd::Command;
 use predicates::prelude::*;
@@ -25,9 +25,12 @@ fn experiment(out: &Path, shard: Option<&str>, seeds: &str) {
             "--out",
         ])
         .arg(out);
-    if let Some(s) = shard {
-        c.args(["--shard", s]);
-    }
+    match shard {
+        // The shards train their populations two at a time, the whole run one at a time:
+        // the report must not tell.
+        Some(s) => c.args(["--shard", s, "--workers", "2"]),
+        None => c.args(["--workers", "1"]),
+    };
     c.assert().success();
 }
 
