@@ -617,8 +617,8 @@ fn perturb<B: Backend>(
         .iter()
         .filter(|c| matches!(c.preset, Preset::Fig1 | Preset::Fig4))
         .collect();
-    // (config, kind, value) -> per-seed (mean, CVaR10)
-    let mut results: HashMap<(usize, String, u64), Vec<(f64, f64)>> = HashMap::new();
+    // (config, kind, value) -> per seed: (seed, mean, CVaR10)
+    let mut results: HashMap<(usize, String, u64), Vec<(u64, f64, f64)>> = HashMap::new();
     let mut pops: Vec<PathBuf> = chosen
         .iter()
         .flat_map(|c| c.agents.iter().map(|&i| m.agents[i].pop_dir.clone()))
@@ -639,7 +639,7 @@ fn perturb<B: Backend>(
                             sel.push(a.pop_index);
                             envs.push(perturbed(&state.config.env, kind, v));
                             seeds.push(a.job.seed);
-                            tags.push((ci, kind.to_string(), v.to_bits()));
+                            tags.push(((ci, kind.to_string(), v.to_bits()), a.job.seed));
                         }
                     }
                 }
@@ -656,9 +656,9 @@ fn perturb<B: Backend>(
             state.config.eval_seed,
         )
         .with_context(|| format!("testing {} under perturbations", pop.display()))?;
-        for (tag, r) in tags.into_iter().zip(returns) {
+        for ((tag, seed), r) in tags.into_iter().zip(returns) {
             let s = stats::summarize(&r);
-            results.entry(tag).or_default().push((s.mean, s.cvar10));
+            results.entry(tag).or_default().push((seed, s.mean, s.cvar10));
         }
     }
     let mut out = Vec::new();
@@ -667,9 +667,12 @@ fn perturb<B: Backend>(
             let points = values
                 .iter()
                 .map(|&v| {
-                    let r = &results[&(ci, kind.to_string(), v.to_bits())];
-                    let means: Vec<f64> = r.iter().map(|x| x.0).collect();
-                    let cvars: Vec<f64> = r.iter().map(|x| x.1).collect();
+                    // In seed order, whichever populations the seeds trained in (the
+                    // bootstrap resamples by position).
+                    let mut r = results[&(ci, kind.to_string(), v.to_bits())].clone();
+                    r.sort_by_key(|x| x.0);
+                    let means: Vec<f64> = r.iter().map(|x| x.1).collect();
+                    let cvars: Vec<f64> = r.iter().map(|x| x.2).collect();
                     PerturbPoint {
                         value: v,
                         mean: across(&means, 0xBEEF ^ ci as u64),
@@ -1182,8 +1185,9 @@ fn markdown(
     let _ = writeln!(
         s,
         "{} distinct agents ({} environment steps) trained in {:.0} s and tested in {:.0} s \
-         (sum over populations of the last invocation of each; shards on different machines \
-         add up), this report in {:.0} s. Machine: {}.\n",
+         (sum over populations of the last invocation of each: populations trained side by \
+         side, by `--workers` threads or shards on other machines, add up), this report in \
+         {:.0} s. Machine: {}.\n",
         m.agents.len(),
         m.env_steps,
         m.train_seconds,
