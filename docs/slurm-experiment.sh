@@ -17,7 +17,7 @@ shards="${SLURM_ARRAY_TASK_COUNT:?submit with --array=1-N}"
 shard="${SLURM_ARRAY_TASK_ID:?submit with --array=1-N}"
 mkdir -p runs/slurm
 cargo build --release -p rs-train
-target/release/rs-train experiment "$preset" --seeds 10 \
+"${CARGO_TARGET_DIR:-target}/release/rs-train" experiment "$preset" --seeds 10 --workers "${SLURM_CPUS_PER_TASK:-1}" \
     --shard "${shard}/${shards}" --out "runs/${preset}/shard-${shard}-of-${shards}" --quiet
 # When every task has finished, merge the shards (a missing or unfinished one is refused):
 #

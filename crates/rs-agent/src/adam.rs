@@ -28,9 +28,9 @@
 //!
 //! The update runs on the host, fused: one pass over each parameter's values, gradients and
 //! moments, agent by agent, with the f32 operations above in the tensor formulation's order
-//! (so the bits are those of Burn's optimizer). Element-wise tensor operations would each make
-//! a pass over all P·n values — an Adam step was about fifteen of them — and the step is
-//! bound by memory traffic, not arithmetic. The moments live on the host; the parameters
+//! (so the bits are those of Burn's optimizer), vectorised for the machine's SIMD (`pulp`
+//! picks it at run time). Element-wise tensor operations would each make a pass over all P·n
+//! values — an Adam step was about fifteen of them. The moments live on the host; the parameters
 //! and gradients cross once each way per step (without a copy on flex, whose tensors are
 //! plain host buffers). Frozen agents are skipped.
 

@@ -658,7 +658,10 @@ fn perturb<B: Backend>(
         .with_context(|| format!("testing {} under perturbations", pop.display()))?;
         for ((tag, seed), r) in tags.into_iter().zip(returns) {
             let s = stats::summarize(&r);
-            results.entry(tag).or_default().push((seed, s.mean, s.cvar10));
+            results
+                .entry(tag)
+                .or_default()
+                .push((seed, s.mean, s.cvar10));
         }
     }
     let mut out = Vec::new();
