@@ -617,8 +617,9 @@ fn perturb<B: Backend>(
         .iter()
         .filter(|c| matches!(c.preset, Preset::Fig1 | Preset::Fig4))
         .collect();
-    // (config, kind, value) -> per seed: (seed, mean, CVaR10)
-    let mut results: HashMap<(usize, String, u64), Vec<(u64, f64, f64)>> = HashMap::new();
+    // (config, kind, value bits) -> per seed: (seed, mean, CVaR10)
+    type Point = (usize, String, u64);
+    let mut results: HashMap<Point, Vec<(u64, f64, f64)>> = HashMap::new();
     let mut pops: Vec<PathBuf> = chosen
         .iter()
         .flat_map(|c| c.agents.iter().map(|&i| m.agents[i].pop_dir.clone()))
