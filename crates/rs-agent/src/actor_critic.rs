@@ -291,12 +291,10 @@ impl<B: AutodiffBackend> ActorCritic<B> {
             )
         });
         // β and the actor scale of neutral agents are 0; give the exponential branches 1.
-        let beta = || {
-            if st.any_neutral {
-                st.beta.clone().mask_fill(st.neutral.clone(), 1.0)
-            } else {
-                st.beta.clone()
-            }
+        let beta = if st.any_neutral && (st.any_log || st.any_linear) {
+            st.beta.clone().mask_fill(st.neutral.clone(), 1.0)
+        } else {
+            st.beta.clone()
         };
         let log_terms = st.any_log.then(|| {
             exponential_td(
@@ -304,7 +302,7 @@ impl<B: AutodiffBackend> ActorCritic<B> {
                 only(&next_value, &st.not_log, 0.0),
                 reward.clone(),
                 terminated.clone(),
-                beta(),
+                beta.clone(),
                 st.actor_scale.clone(),
                 gamma,
                 st.terminal_log.clone(),
@@ -317,7 +315,7 @@ impl<B: AutodiffBackend> ActorCritic<B> {
                 only(&next_value, &st.not_linear, 1.0),
                 reward.clone(),
                 terminated.clone(),
-                beta(),
+                beta.clone(),
                 st.actor_scale.clone(),
                 gamma,
                 st.terminal_linear.clone(),
