@@ -192,6 +192,14 @@ pub enum EnvSnapshot {
 }
 
 impl EnvSnapshot {
+    /// The environment's name: `cartpole` or `acrobot`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            EnvSnapshot::Cartpole(_) => "cartpole",
+            EnvSnapshot::Acrobot(_) => "acrobot",
+        }
+    }
+
     /// The environment again, exactly as it was saved.
     pub fn restore(self) -> Box<dyn Env + Send> {
         match self {
@@ -248,11 +256,22 @@ fn check_state_len(state: &[f64], expected: usize) -> Result<(), EnvError> {
 }
 
 /// Checks shared by every `set_param`: the value is finite, and positive where `positive`.
+/// The largest magnitude a physical constant may be set to. The built-in constants are all
+/// between 0.001 and 10 in SI units; past 1e6 the dynamics' products (mass × length × angular
+/// velocity², force / mass) leave the range of f64 within a few steps.
+pub const MAX_PARAM: f64 = 1e6;
+/// The smallest value a positive constant may be set to (masses, lengths, time steps).
+pub const MIN_POSITIVE_PARAM: f64 = 1e-6;
+
 fn check_param(name: &str, value: f64, positive: bool) -> Result<(), EnvError> {
     let reason = if !value.is_finite() {
         "must be finite"
     } else if positive && value <= 0.0 {
         "must be positive"
+    } else if value.abs() > MAX_PARAM {
+        "is not physical: at most 1e6 in magnitude (larger constants overflow the dynamics)"
+    } else if positive && value < MIN_POSITIVE_PARAM {
+        "is not physical: a positive constant must be at least 1e-6 (smaller ones overflow the dynamics)"
     } else {
         return Ok(());
     };

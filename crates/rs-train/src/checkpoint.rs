@@ -132,9 +132,21 @@ impl<B: AutodiffBackend> PopulationLearner<B> for Learner<B> {
     }
 }
 
+/// The version of the checkpoint layout (`state.json` and the network files) this build writes
+/// and reads. A checkpoint of another version is refused with a message, never misread.
+pub const FORMAT_VERSION: u32 = 1;
+
+fn format_v1() -> u32 {
+    1
+}
+
 /// `state.json` of a checkpoint.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct CheckpointState {
+    /// Checkpoint layout version ([`FORMAT_VERSION`]; absent in the first checkpoints, which
+    /// are version 1).
+    #[serde(default = "format_v1")]
+    pub format: u32,
     /// The run's config.
     pub config: RunConfig,
     /// Episodes completed by the slowest agent.
@@ -161,14 +173,169 @@ fn shapes<B: Backend>(net: &PopulationMlp<B>) -> Vec<[usize; 3]> {
     net.params().iter().map(|p| p.dims()).collect()
 }
 
-/// Write `value` to `path` atomically: a temporary file beside it, then a rename.
+/// The parameter shapes a population network `input → hidden… → output` of `agents` agents
+/// has: per layer the weight `[P, in, out]` and the bias `[P, 1, out]`.
+pub fn expected_shapes(
+    agents: usize,
+    input: usize,
+    hidden: &[usize],
+    output: usize,
+) -> Vec<[usize; 3]> {
+    let mut widths = vec![input];
+    widths.extend_from_slice(hidden);
+    widths.push(output);
+    widths
+        .windows(2)
+        .flat_map(|w| [[agents, w[0], w[1]], [agents, 1, w[1]]])
+        .collect()
+}
+
+/// The files of a checkpoint directory, all written by [`save`]. Nothing else in it is ever
+/// deleted or overwritten.
+pub const CHECKPOINT_FILES: [&str; 4] = ["actor.mpk", "critic.mpk", "state.json", "config.json"];
+
+/// Flush a file's data to the disk.
+fn sync_file(path: &Path) -> anyhow::Result<()> {
+    std::fs::File::open(path)
+        .and_then(|f| f.sync_all())
+        .with_context(|| format!("syncing {}", path.display()))
+}
+
+/// Flush a directory's entries (a rename inside it) to the disk.
+fn sync_dir(dir: &Path) -> anyhow::Result<()> {
+    std::fs::File::open(dir)
+        .and_then(|f| f.sync_all())
+        .with_context(|| format!("syncing the directory {}", dir.display()))
+}
+
+/// Write `bytes` to `path` atomically and durably: a temporary file beside it, synced, renamed
+/// over `path`, and the directory synced. A crash at any moment leaves either the old file or
+/// the new one, never a part; every error names the file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming into {}", path.display()))
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let name = path
+        .file_name()
+        .map_or_else(|| "file".into(), |n| n.to_string_lossy().into_owned());
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    let write = || -> std::io::Result<()> {
+        use std::io::Write;
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()
+    };
+    if let Err(e) = write() {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e).with_context(|| format!("writing {}", path.display()));
+    }
+    std::fs::rename(&tmp, path).with_context(|| format!("renaming into {}", path.display()))?;
+    sync_dir(dir)
+}
+
+/// The name a new checkpoint of `episodes` gets in `root`: `ep-NNNNNN`, or `ep-NNNNNN.K` with
+/// the smallest free K when a checkpoint of that many episodes exists already (a run stopped
+/// and resumed before its slowest agent finished another episode). Names are never reused, so
+/// saving never touches an existing checkpoint.
+fn fresh_name(root: &Path, episodes: u64) -> String {
+    let base = format!("ep-{episodes:06}");
+    if !root.join(&base).exists() {
+        return base;
+    }
+    (1u64..)
+        .map(|k| format!("{base}.{k}"))
+        .find(|n| !root.join(n).exists())
+        .expect("some suffix is free")
+}
+
+/// (episodes, suffix) of a checkpoint directory name, for ordering; `None` for other names.
+pub fn checkpoint_order(name: &str) -> Option<(u64, u64)> {
+    let rest = name.strip_prefix("ep-")?;
+    let (n, k) = match rest.split_once('.') {
+        Some((n, k)) => (n, k.parse().ok()?),
+        None => (rest, 0),
+    };
+    (n.len() >= 6 && n.bytes().all(|b| b.is_ascii_digit())).then_some((n.parse().ok()?, k))
+}
+
+/// A checkpoint directory with all of its files (the last one written is `config.json`, and a
+/// directory only gets its `ep-` name once every file is synced, so this holds by construction
+/// for every checkpoint this program moved into place).
+pub fn is_complete(ckpt: &Path) -> bool {
+    CHECKPOINT_FILES.iter().all(|f| ckpt.join(f).is_file())
+}
+
+/// The complete checkpoints under `run_dir/checkpoints`, oldest first.
+pub fn complete_checkpoints(run_dir: &Path) -> Vec<PathBuf> {
+    let root = run_dir.join("checkpoints");
+    let mut found: Vec<((u64, u64), PathBuf)> = std::fs::read_dir(&root)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let order = checkpoint_order(&name)?;
+            let path = e.path();
+            is_complete(&path).then_some((order, path))
+        })
+        .collect();
+    found.sort();
+    found.into_iter().map(|(_, p)| p).collect()
+}
+
+/// Which checkpoints a run keeps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Retention {
+    /// Keep the newest this many (0: keep every checkpoint).
+    pub keep_last: usize,
+    /// Also keep every checkpoint whose episode count is a multiple of this.
+    pub keep_every: Option<u64>,
+}
+
+/// Delete the checkpoints `retention` does not keep. A checkpoint directory holding anything
+/// besides its own files (an `eval` sweep written there, a user's notes) is kept whole: this
+/// program deletes only what it wrote.
+fn prune(run_dir: &Path, retention: Retention) -> anyhow::Result<()> {
+    if retention.keep_last == 0 {
+        return Ok(());
+    }
+    let all = complete_checkpoints(run_dir);
+    let Some(cut) = all.len().checked_sub(retention.keep_last) else {
+        return Ok(());
+    };
+    for ckpt in &all[..cut] {
+        let name = ckpt.file_name().map(|n| n.to_string_lossy().into_owned());
+        let episodes = name.as_deref().and_then(checkpoint_order).map(|o| o.0);
+        if let (Some(every), Some(ep)) = (retention.keep_every, episodes)
+            && every > 0
+            && ep % every == 0
+        {
+            continue;
+        }
+        let foreign = std::fs::read_dir(ckpt)
+            .with_context(|| format!("reading {}", ckpt.display()))?
+            .flatten()
+            .any(|e| !CHECKPOINT_FILES.contains(&e.file_name().to_string_lossy().as_ref()));
+        if foreign {
+            continue;
+        }
+        // config.json last: a directory left half-pruned by a crash is incomplete, never used.
+        for f in ["state.json", "actor.mpk", "critic.mpk", "config.json"] {
+            std::fs::remove_file(ckpt.join(f))
+                .with_context(|| format!("removing {}", ckpt.join(f).display()))?;
+        }
+        std::fs::remove_dir(ckpt).with_context(|| format!("removing {}", ckpt.display()))?;
+    }
+    Ok(())
 }
 
 /// Save a checkpoint of `learner` and `driver` state under `run_dir/checkpoints/`.
+///
+/// The files are written into `checkpoints/.tmp-NAME`, each synced, the directory renamed to
+/// its own new name (an existing checkpoint is never replaced) and synced, then
+/// `checkpoints/latest` switched to it by an atomic rename, and finally checkpoints beyond
+/// `retention` pruned. A crash at any point leaves `latest` naming a complete checkpoint.
 pub fn save<B: AutodiffBackend>(
     run_dir: &Path,
     config: &RunConfig,
@@ -184,12 +351,13 @@ pub fn save<B: AutodiffBackend>(
         .unwrap_or(0);
     let root = run_dir.join("checkpoints");
     std::fs::create_dir_all(&root).with_context(|| format!("creating {}", root.display()))?;
-    let name = format!("ep-{min_episodes:06}");
+    let name = fresh_name(&root, min_episodes);
+    // A `.tmp-` directory is this program's own unfinished save (of a crashed run).
     let tmp = root.join(format!(".tmp-{name}"));
     if tmp.exists() {
-        std::fs::remove_dir_all(&tmp)?;
+        std::fs::remove_dir_all(&tmp).with_context(|| format!("removing {}", tmp.display()))?;
     }
-    std::fs::create_dir_all(&tmp)?;
+    std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
     let (actor, critic) = learner.parts();
     let (actor_opt, critic_opt) = match learner {
         Learner::Ac(l) => (&l.actor_opt, &l.critic_opt),
@@ -198,12 +366,13 @@ pub fn save<B: AutodiffBackend>(
     actor
         .clone()
         .save_file(tmp.join("actor"), &recorder())
-        .context("saving the actor")?;
+        .with_context(|| format!("writing {}", tmp.join("actor.mpk").display()))?;
     critic
         .clone()
         .save_file(tmp.join("critic"), &recorder())
-        .context("saving the critic")?;
+        .with_context(|| format!("writing {}", tmp.join("critic.mpk").display()))?;
     let state = CheckpointState {
+        format: FORMAT_VERSION,
         config: config.clone(),
         min_episodes,
         driver,
@@ -216,62 +385,247 @@ pub fn save<B: AutodiffBackend>(
         metrics_bytes,
         shapes: (shapes(&actor.net), shapes(&critic.net)),
     };
-    std::fs::write(tmp.join("state.json"), serde_json::to_vec(&state)?)?;
-    std::fs::write(tmp.join("config.json"), serde_json::to_vec_pretty(config)?)?;
+    for (file, bytes) in [
+        ("state.json", serde_json::to_vec(&state)?),
+        ("config.json", serde_json::to_vec_pretty(config)?),
+    ] {
+        let path = tmp.join(file);
+        std::fs::write(&path, bytes).with_context(|| format!("writing {}", path.display()))?;
+    }
+    for file in CHECKPOINT_FILES {
+        sync_file(&tmp.join(file))?;
+    }
+    sync_dir(&tmp)?;
+    crate::fault::point("checkpoint-files");
     let dest = root.join(&name);
-    let old = root.join(format!(".old-{name}"));
-    if dest.exists() {
-        std::fs::rename(&dest, &old)?;
-    }
     std::fs::rename(&tmp, &dest).with_context(|| format!("renaming into {}", dest.display()))?;
+    sync_dir(&root)?;
+    crate::fault::point("checkpoint-renamed");
     write_atomic(&root.join("latest"), name.as_bytes())?;
-    if old.exists() {
-        std::fs::remove_dir_all(&old)?;
-    }
+    crate::fault::point("checkpoint-latest");
+    prune(run_dir, config.retention())?;
     Ok(dest)
 }
 
-/// The checkpoint a path names: a checkpoint directory itself, or a run directory (its
-/// latest checkpoint).
-pub fn resolve(path: &Path) -> Result<(PathBuf, PathBuf), CliError> {
-    let bad = |p: &Path, r: &str| CliError::BadRun {
-        path: p.to_path_buf(),
-        reason: r.to_string(),
+/// Make `checkpoints/latest` name `ckpt` (a run resumed from the newest complete checkpoint
+/// after `latest` was lost repairs it before anything else).
+pub fn mark_latest(run_dir: &Path, ckpt: &Path) -> anyhow::Result<()> {
+    let root = run_dir.join("checkpoints");
+    let Some(name) = ckpt.file_name() else {
+        return Ok(());
     };
+    let name = name.to_string_lossy();
+    let current = std::fs::read_to_string(root.join("latest")).unwrap_or_default();
+    if current.trim() != name {
+        write_atomic(&root.join("latest"), name.as_bytes())?;
+    }
+    Ok(())
+}
+
+/// What a path given to `eval`, `resume` or `info` names.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Resolved {
+    /// A checkpoint (`run_dir`, `checkpoint`).
+    Checkpoint(PathBuf, PathBuf),
+    /// A run directory whose run has not written its first checkpoint yet (it was stopped
+    /// before its first save): `resume` starts it from its `config.json`.
+    NotStarted(PathBuf),
+}
+
+/// The checkpoint a path names: a checkpoint directory itself, or a run directory (its
+/// latest checkpoint). When `checkpoints/latest` names a checkpoint that is missing or
+/// incomplete, the newest complete one is used, with a warning on stderr.
+pub fn resolve(path: &Path) -> Result<(PathBuf, PathBuf), CliError> {
+    match resolve_run(path)? {
+        Resolved::Checkpoint(run, ckpt) => Ok((run, ckpt)),
+        Resolved::NotStarted(run) => Err(CliError::bad_run(
+            run.clone(),
+            format!(
+                "no checkpoint yet (the run stopped before its first one); start it with \
+                 `rs-train resume {}`",
+                run.display()
+            ),
+        )),
+    }
+}
+
+/// Like [`resolve`], but a run directory without any checkpoint is [`Resolved::NotStarted`].
+pub fn resolve_run(path: &Path) -> Result<Resolved, CliError> {
     if !path.exists() {
-        return Err(bad(path, "no such run directory or checkpoint"));
+        return Err(CliError::bad_run(
+            path,
+            "no such run directory or checkpoint",
+        ));
     }
     if path.join("state.json").exists() {
         let run_dir = path
             .parent()
             .and_then(Path::parent)
-            .ok_or_else(|| bad(path, "a checkpoint must lie in RUN_DIR/checkpoints/"))?;
-        return Ok((run_dir.to_path_buf(), path.to_path_buf()));
+            .filter(|r| r.join("config.json").exists())
+            .ok_or_else(|| {
+                CliError::bad_run(path, "a checkpoint must lie in RUN_DIR/checkpoints/")
+            })?;
+        if !is_complete(path) {
+            return Err(CliError::bad_run(
+                path,
+                format!(
+                    "incomplete checkpoint (it needs {})",
+                    CHECKPOINT_FILES.join(", ")
+                ),
+            ));
+        }
+        return Ok(Resolved::Checkpoint(
+            run_dir.to_path_buf(),
+            path.to_path_buf(),
+        ));
     }
-    let latest = path.join("checkpoints").join("latest");
-    let name = std::fs::read_to_string(&latest)
-        .map_err(|_| bad(path, "not a run directory (no checkpoints/latest)"))?;
-    let ckpt = path.join("checkpoints").join(name.trim());
-    if !ckpt.join("state.json").exists() {
-        return Err(bad(&ckpt, "the latest checkpoint is missing"));
+    let root = path.join("checkpoints");
+    let named = std::fs::read_to_string(root.join("latest"))
+        .ok()
+        .map(|n| root.join(n.trim()));
+    if let Some(ckpt) = named.as_ref().filter(|c| is_complete(c)) {
+        return Ok(Resolved::Checkpoint(path.to_path_buf(), ckpt.clone()));
     }
-    Ok((path.to_path_buf(), ckpt))
+    if let Some(newest) = complete_checkpoints(path).pop() {
+        crate::errln!(
+            "warning: {} names {}, which is missing or incomplete; using the newest complete \
+             checkpoint, {}",
+            root.join("latest").display(),
+            named.map_or_else(|| "nothing".into(), |n| n.display().to_string()),
+            newest.display()
+        );
+        return Ok(Resolved::Checkpoint(path.to_path_buf(), newest));
+    }
+    if path.join("config.json").is_file() {
+        return Ok(Resolved::NotStarted(path.to_path_buf()));
+    }
+    Err(CliError::bad_run(
+        path,
+        "not a run directory (no config.json, no checkpoints)",
+    ))
 }
 
-/// Read a checkpoint's `state.json`, checking it against the architecture its config implies.
+/// Read a checkpoint's `state.json` and check all of it: its format version, the run's
+/// configuration, and that every part (environments, counters, optimizer moments, parameter
+/// shapes) has the size the configuration implies. A state that passes can be restored
+/// without any assertion or panic further on.
 pub fn read_state(ckpt: &Path) -> Result<CheckpointState, CliError> {
     let path = ckpt.join("state.json");
-    let bad = |r: String| CliError::BadRun {
-        path: path.clone(),
-        reason: r,
-    };
+    let bad = |r: String| CliError::bad_run(path.clone(), r);
     let text = std::fs::read_to_string(&path).map_err(|e| bad(e.to_string()))?;
     let state: CheckpointState =
         serde_json::from_str(&text).map_err(|e| bad(format!("truncated or corrupt: {e}")))?;
+    validate_state(&state).map_err(bad)?;
     Ok(state)
 }
 
-/// Load a saved network into `net`'s architecture, refusing a file of another shape.
+fn validate_state(s: &CheckpointState) -> Result<(), String> {
+    if s.format != FORMAT_VERSION {
+        return Err(format!(
+            "checkpoint format version {} (this rs-train reads version {FORMAT_VERSION})",
+            s.format
+        ));
+    }
+    let c = &s.config;
+    crate::config::check_version(&c.exptd_version)?;
+    c.validate()
+        .map_err(|e| format!("its config is invalid: {e}"))?;
+    let p = c.agents.len();
+    let (obs, actions) = (c.env.observation_size(), c.env.num_actions());
+    let sized = |what: &str, got: usize, want: usize| {
+        if got == want {
+            Ok(())
+        } else {
+            Err(format!(
+                "{what} has {got} entries, the run's {p} agents need {want}"
+            ))
+        }
+    };
+    sized("driver.progress", s.driver.progress.len(), p)?;
+    sized("driver.envs", s.driver.envs.len(), p)?;
+    sized("driver.obs", s.driver.obs.len(), p * obs)?;
+    if let Some(e) = s.driver.envs.iter().find(|e| e.name() != c.env.name()) {
+        return Err(format!(
+            "driver.envs holds a {} environment in a {} run",
+            e.name(),
+            c.env.name()
+        ));
+    }
+    let actor = expected_shapes(p, obs, &c.hidden, actions);
+    let critic = expected_shapes(p, obs, &c.hidden, 1);
+    if s.shapes.0 != actor || s.shapes.1 != critic {
+        return Err(format!(
+            "parameter shapes {:?} / {:?} are not those of the config's networks {:?} / {:?}",
+            s.shapes.0, s.shapes.1, actor, critic
+        ));
+    }
+    for (what, adam, net) in [
+        ("actor_adam", &s.actor_adam, &actor),
+        ("critic_adam", &s.critic_adam, &critic),
+    ] {
+        let n: usize = net.iter().map(|d| d[1] * d[2]).sum();
+        if adam.shapes != *net
+            || adam.time.len() != p
+            || adam.m.len() != p * n
+            || adam.v.len() != p * n
+        {
+            return Err(format!("{what} does not match the networks"));
+        }
+    }
+    match (&s.reinforce, c.algo) {
+        (None, Algo::Ac) => {}
+        (Some((eps, idx)), Algo::Reinforce) => {
+            sized("reinforce episodes", eps.len(), p)?;
+            sized("reinforce counters", idx.len(), p)?;
+        }
+        (_, algo) => {
+            return Err(format!(
+                "the state is not that of the config's algorithm ({algo:?})"
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Check a checkpoint against its run's `config.json`: same algorithm, environment,
+/// architecture and agents (a resumed run may have changed only its episode budget and its
+/// checkpoint retention).
+pub fn check_belongs(
+    ckpt: &Path,
+    state: &CheckpointState,
+    run: &RunConfig,
+) -> Result<(), CliError> {
+    let c = &state.config;
+    let what = if c.algo != run.algo {
+        Some("algorithm")
+    } else if c.env != run.env {
+        Some("environment")
+    } else if c.hidden != run.hidden {
+        Some("network architecture")
+    } else if c.agents != run.agents {
+        Some("agents")
+    } else if c.variant != run.variant
+        || c.gamma != run.gamma
+        || c.reward_scale != run.reward_scale
+        || c.critic_loss != run.critic_loss
+        || c.baseline != run.baseline
+    {
+        Some("learner settings")
+    } else {
+        None
+    };
+    match what {
+        None => Ok(()),
+        Some(w) => Err(CliError::bad_run(
+            ckpt.join("state.json"),
+            format!("checkpoint does not belong to this run's config.json (its {w} differs)"),
+        )),
+    }
+}
+
+/// Load a saved network into `net`'s architecture, refusing a file of another shape. The file
+/// is checked (structure, every tensor's shape) before Burn reads it, so a truncated or
+/// corrupt file, or one of another depth, is an error rather than a panic inside Burn.
 fn load_net<B: Backend, M: Module<B>>(
     module: M,
     file: PathBuf,
@@ -279,14 +633,21 @@ fn load_net<B: Backend, M: Module<B>>(
     expected: &[[usize; 3]],
     device: &B::Device,
 ) -> Result<M, CliError> {
-    let bad = |r: String| CliError::BadRun {
-        path: file.with_extension("mpk"),
-        reason: r,
-    };
+    let mpk = file.with_extension("mpk");
+    let bad = |r: String| CliError::bad_run(mpk.clone(), r);
     let got = shapes(nets(&module));
     if got != expected {
         return Err(bad(format!(
             "checkpoint is for another architecture: parameters {expected:?}, config gives {got:?}"
+        )));
+    }
+    let bytes = std::fs::read(&mpk).map_err(|e| bad(format!("cannot read: {e}")))?;
+    let in_file = crate::mpk::tensor_shapes(&bytes)
+        .map_err(|e| bad(format!("cannot read: not a complete network record ({e})")))?;
+    let want: Vec<Vec<usize>> = expected.iter().map(|d| d.to_vec()).collect();
+    if in_file != want {
+        return Err(bad(format!(
+            "holds parameters {in_file:?}, expected {want:?} (another env or architecture)"
         )));
     }
     let loaded = module

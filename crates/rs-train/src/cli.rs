@@ -74,6 +74,7 @@ pub struct ExperimentArgs {
     #[arg(
         long,
         value_delimiter = ',',
+        allow_hyphen_values = true,
         default_value = "1e-4,3e-4,5e-4,7e-4,1e-3"
     )]
     pub lrs: Vec<f64>,
@@ -132,7 +133,7 @@ pub struct TrainArgs {
     #[arg(
         long,
         value_delimiter = ',',
-        allow_negative_numbers = true,
+        allow_hyphen_values = true,
         default_value = "0"
     )]
     pub beta: Vec<f64>,
@@ -143,18 +144,18 @@ pub struct TrainArgs {
     #[arg(
         long,
         value_delimiter = ',',
-        allow_negative_numbers = true,
+        allow_hyphen_values = true,
         default_value = "7e-4"
     )]
     pub lr: Vec<f64>,
     /// Actor learning rate (overrides --lr).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub lr_actor: Option<f64>,
     /// Critic learning rate (overrides --lr).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_hyphen_values = true)]
     pub lr_critic: Option<f64>,
     /// Discount factor γ, in (0, 1].
-    #[arg(long, default_value_t = 0.99, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.99, allow_hyphen_values = true)]
     pub gamma: f64,
     /// Hidden layer sizes, e.g. `64` or `64,64` [default: 16 for Cart-Pole, 64 for Acrobot].
     #[arg(long, value_delimiter = ',')]
@@ -184,7 +185,7 @@ pub struct TrainArgs {
     #[arg(long, value_enum, default_value = "paper")]
     pub critic_loss: LossArg,
     /// Multiply rewards by this before learning (reported returns are unscaled).
-    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
     pub reward_scale: f64,
     /// REINFORCE: subtract a learned critic baseline.
     #[arg(long)]
@@ -205,8 +206,21 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = 12_345)]
     pub eval_seed: u64,
     /// Change an environment constant for training, e.g. `--set length=0.8` (repeatable).
+    ///
+    /// Cart-Pole: gravity, masscart, masspole, length, polemass_length, force_mag, tau,
+    /// theta_threshold_radians, x_threshold, max_episode_steps. Acrobot: dt, link_length_1,
+    /// link_length_2, link_mass_1, link_mass_2, link_com_pos_1, link_com_pos_2, link_moi,
+    /// max_vel_1, max_vel_2, torque_noise_max, gravity, max_episode_steps. Values must be
+    /// physical: finite, at most 1e6 in magnitude, positive ones at least 1e-6.
     #[arg(long = "set", value_parser = eval::parse_set)]
     pub sets: Vec<(String, f64)>,
+    /// Keep the newest N checkpoints, deleting older ones as new ones are written (0: keep
+    /// all). A checkpoint directory holding other files (an `eval` sweep) is always kept.
+    #[arg(long, default_value_t = crate::config::DEFAULT_KEEP_CHECKPOINTS)]
+    pub keep_checkpoints: usize,
+    /// Also keep every checkpoint whose episode count is a multiple of K (e.g. 1000).
+    #[arg(long, value_name = "K")]
+    pub keep_every: Option<u64>,
     /// No progress output.
     #[arg(long)]
     pub quiet: bool,
@@ -262,7 +276,8 @@ pub struct EvalArgs {
     /// Seed of the test episodes [default: the run's --eval-seed].
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Change an environment constant, e.g. `--set length=0.8` (repeatable).
+    /// Change an environment constant, e.g. `--set length=0.8` (repeatable; the names are
+    /// listed in `rs-train train --help`).
     #[arg(long = "set", value_parser = eval::parse_set)]
     pub sets: Vec<(String, f64)>,
     /// Sweep one constant, e.g. `--perturb length=0.2:0.8:0.1`; one row per value.
@@ -281,9 +296,15 @@ pub struct EvalArgs {
 pub struct ResumeArgs {
     /// The run directory.
     pub run_dir: PathBuf,
-    /// Train to this many episodes per agent [default: the run's].
+    /// Train to this many episodes per agent [default: the run's]; not fewer than trained.
     #[arg(long)]
     pub episodes: Option<u64>,
+    /// Keep the newest N checkpoints from now on [default: the run's setting].
+    #[arg(long)]
+    pub keep_checkpoints: Option<usize>,
+    /// Also keep every checkpoint whose episode count is a multiple of K [default: the run's].
+    #[arg(long, value_name = "K")]
+    pub keep_every: Option<u64>,
     /// No progress output.
     #[arg(long)]
     pub quiet: bool,
@@ -312,11 +333,27 @@ pub fn parse_seeds(s: &str) -> Result<Vec<u64>, CliError> {
         if a >= b {
             return Err(bad());
         }
+        if b - a > crate::limits::MAX_AGENTS as u64 {
+            return Err(CliError::usage(format!(
+                "--seeds {s} is {} seeds; at most {} agents in one run",
+                b - a,
+                crate::limits::MAX_AGENTS
+            )));
+        }
         return Ok((a..b).collect());
     }
-    s.split(',')
+    let seeds: Vec<u64> = s
+        .split(',')
         .map(|x| x.trim().parse().map_err(|_| bad()))
-        .collect()
+        .collect::<Result<_, _>>()?;
+    if seeds.len() > crate::limits::MAX_AGENTS {
+        return Err(CliError::usage(format!(
+            "--seeds lists {} seeds; at most {} agents in one run",
+            seeds.len(),
+            crate::limits::MAX_AGENTS
+        )));
+    }
+    Ok(seeds)
 }
 
 impl TrainArgs {
@@ -358,6 +395,13 @@ impl TrainArgs {
             };
         }
         let seeds = parse_seeds(&self.seeds)?;
+        let count = (seeds.len() as u128) * (self.beta.len() as u128) * (self.lr.len() as u128);
+        if count > crate::limits::MAX_AGENTS as u128 {
+            return Err(CliError::usage(format!(
+                "--seeds × --beta × --lr gives {count} agents; at most {} in one run",
+                crate::limits::MAX_AGENTS
+            )));
+        }
         let mut agents = Vec::new();
         for &seed in &seeds {
             for &beta in &self.beta {
@@ -389,6 +433,8 @@ impl TrainArgs {
             checkpoint_every: self.checkpoint_every,
             eval_episodes: self.eval_episodes,
             eval_seed: self.eval_seed,
+            keep_checkpoints: self.keep_checkpoints,
+            keep_every: self.keep_every,
         };
         config.validate()?;
         Ok(config)
@@ -419,52 +465,87 @@ fn timestamp() -> String {
     )
 }
 
-/// Prepare a fresh run directory, refusing to overwrite anything.
+/// Prepare a fresh run directory, refusing to overwrite anything. A default name that is
+/// taken (two runs started in the same second) gets a suffix `-2`, `-3`, …: the directory is
+/// created with `create_dir`, which fails if it exists, so no two runs ever share one.
 fn new_run_dir(args: &TrainArgs, config: &RunConfig) -> Result<PathBuf, CliError> {
-    let dir = match &args.out {
-        Some(d) => d.clone(),
-        None => {
-            let betas: Vec<String> = args.beta.iter().map(|b| b.to_string()).collect();
-            let algo = match config.algo {
-                Algo::Ac => "ac",
-                Algo::Reinforce => "reinforce",
-            };
-            PathBuf::from("runs").join(format!(
-                "{}-{algo}-b{}-{}",
-                config.env.name(),
-                betas.join("_"),
-                timestamp()
-            ))
-        }
+    let cannot = |d: &Path, e: std::io::Error| {
+        CliError::usage(format!(
+            "cannot create the run directory {}: {e}",
+            d.display()
+        ))
     };
-    if dir.exists() {
-        let is_run = dir.join("config.json").exists();
-        let empty = std::fs::read_dir(&dir)
-            .map(|mut d| d.next().is_none())
-            .unwrap_or(false);
-        if is_run {
-            return Err(CliError::Usage(format!(
-                "{} is already a run directory; continue it with `rs-train resume {}` or choose another --out",
-                dir.display(),
-                dir.display()
-            )));
+    let Some(dir) = &args.out else {
+        let betas: Vec<String> = args.beta.iter().map(|b| b.to_string()).collect();
+        let algo = match config.algo {
+            Algo::Ac => "ac",
+            Algo::Reinforce => "reinforce",
+        };
+        let base = format!(
+            "{}-{algo}-b{}-{}",
+            config.env.name(),
+            betas.join("_"),
+            timestamp()
+        );
+        let parent = PathBuf::from("runs");
+        std::fs::create_dir_all(&parent).map_err(|e| cannot(&parent, e))?;
+        for k in 1u32.. {
+            let dir = parent.join(if k == 1 {
+                base.clone()
+            } else {
+                format!("{base}-{k}")
+            });
+            match std::fs::create_dir(&dir) {
+                Ok(()) => return Ok(dir),
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+                Err(e) => return Err(cannot(&dir, e)),
+            }
         }
-        if !empty {
-            return Err(CliError::Usage(format!(
-                "--out {} exists and is not a run directory; refusing to overwrite it",
-                dir.display()
-            )));
-        }
-    }
-    std::fs::create_dir_all(&dir)
-        .map_err(|e| CliError::Usage(format!("cannot create {}: {e}", dir.display())))?;
-    Ok(dir)
+        unreachable!("some suffix is free");
+    };
+    check_fresh_dir(dir)?;
+    std::fs::create_dir_all(dir).map_err(|e| cannot(dir, e))?;
+    Ok(dir.clone())
 }
 
-fn install_ctrlc() {
-    // A second installation (tests calling dispatch twice) is harmless to ignore.
-    let _ =
-        ctrlc::set_handler(|| train::INTERRUPTED.store(true, std::sync::atomic::Ordering::SeqCst));
+/// Refuse a `--out` that is a run already, or a file, or a directory with anything in it.
+fn check_fresh_dir(dir: &Path) -> Result<(), CliError> {
+    if dir.join("config.json").exists() {
+        return Err(CliError::usage(format!(
+            "{} is already a run directory; continue it with `rs-train resume {}` or choose another --out",
+            dir.display(),
+            dir.display()
+        )));
+    }
+    if dir.exists() && !dir.is_dir() {
+        return Err(CliError::usage(format!(
+            "--out {} is a file, not a directory",
+            dir.display()
+        )));
+    }
+    let empty = std::fs::read_dir(dir).map_or(true, |mut d| {
+        d.all(|e| e.is_ok_and(|e| e.file_name() == crate::lock::LOCK_FILE))
+    });
+    if !empty {
+        return Err(CliError::usage(format!(
+            "--out {} exists and is not a run directory; refusing to overwrite it",
+            dir.display()
+        )));
+    }
+    Ok(())
+}
+
+/// Make an output directory (`experiment --out`, `report --out`), as a usage error when it
+/// cannot be: a path that is a file, or one that cannot be created.
+pub(crate) fn prepare_out_dir(dir: &Path, flag: &str) -> Result<(), CliError> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(CliError::usage(format!(
+            "{flag} {} is a file, not a directory",
+            dir.display()
+        )));
+    }
+    std::fs::create_dir_all(dir)
+        .map_err(|e| CliError::usage(format!("cannot create {flag} {}: {e}", dir.display())))
 }
 
 fn train_on(
@@ -493,16 +574,20 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Resume(args)) => resume_cmd(&args),
         Some(Command::Info(args)) => info_cmd(&args),
         Some(Command::Experiment(args)) => experiment_cmd(&args),
-        Some(Command::Report(args)) => crate::report::run(&crate::report::ReportOptions {
-            out: args
-                .out
-                .clone()
-                .unwrap_or_else(|| args.dirs[0].join("report")),
-            dirs: args.dirs,
-            perturb_episodes: args.perturb_episodes,
-            quiet: args.quiet,
-        }),
+        Some(Command::Report(args)) => report_cmd(args),
     }
+}
+
+fn report_cmd(args: ReportArgs) -> anyhow::Result<()> {
+    crate::report::run(&crate::report::ReportOptions {
+        out: args
+            .out
+            .clone()
+            .unwrap_or_else(|| args.dirs[0].join("report")),
+        dirs: args.dirs,
+        perturb_episodes: args.perturb_episodes,
+        quiet: args.quiet,
+    })
 }
 
 /// The run configuration of one population of experiment jobs.
@@ -545,9 +630,28 @@ fn population_config(
         checkpoint_every: 500,
         eval_episodes: args.eval_episodes,
         eval_seed: 12_345,
+        keep_checkpoints: crate::config::DEFAULT_KEEP_CHECKPOINTS,
+        keep_every: None,
     };
     config.validate()?;
     Ok(config)
+}
+
+/// The command line as typed, quoted for a POSIX shell: what re-runs an interrupted experiment.
+fn command_line() -> String {
+    std::env::args()
+        .map(|a| {
+            if !a.is_empty()
+                && a.bytes()
+                    .all(|b| b.is_ascii_alphanumeric() || b"-_./=:,+@%".contains(&b))
+            {
+                a
+            } else {
+                format!("'{}'", a.replace('\'', r"'\''"))
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
 fn experiment_cmd(args: &ExperimentArgs) -> anyhow::Result<()> {
@@ -578,6 +682,26 @@ fn experiment_cmd(args: &ExperimentArgs) -> anyhow::Result<()> {
             CliError::Usage("--episodes and --eval-episodes must be at least 1".into()).into(),
         );
     }
+    if let Some(e) = args.episodes {
+        crate::limits::check_episodes("--episodes", e)?;
+    }
+    // Count the jobs before making them: a mistyped --seeds must not build a huge list.
+    let setups: u128 = presets
+        .iter()
+        .map(|&p| experiment::setups(p).len() as u128)
+        .sum();
+    let jobs_wanted = u128::from(args.seeds) * args.lrs.len() as u128 * setups;
+    if jobs_wanted > crate::limits::MAX_AGENTS as u128 {
+        return Err(CliError::usage(format!(
+            "--seeds {} × {} rates × {setups} configurations is {jobs_wanted} agents; at most {} \
+             in one experiment (split it with --shard, or fewer seeds)",
+            args.seeds,
+            args.lrs.len(),
+            crate::limits::MAX_AGENTS
+        ))
+        .into());
+    }
+    crate::limits::check_eval("--eval-episodes", 1, args.eval_episodes)?;
     let plan = Plan {
         presets,
         seeds: (0..args.seeds).collect(),
@@ -606,11 +730,24 @@ fn experiment_cmd(args: &ExperimentArgs) -> anyhow::Result<()> {
             .collect(),
         jobs,
     };
+    // Every population's config is checked before anything is written.
+    let configs: Vec<RunConfig> = groups
+        .iter()
+        .map(|g| population_config(g, args))
+        .collect::<Result<_, _>>()?;
     let manifest_path = args.out.join("jobs.json");
     if manifest_path.exists() {
         // A re-run (a killed shard resuming) must be the same experiment.
-        let old: Manifest = serde_json::from_slice(&std::fs::read(&manifest_path)?)
-            .with_context(|| format!("reading {}", manifest_path.display()))?;
+        let old: Manifest = serde_json::from_slice(
+            &std::fs::read(&manifest_path)
+                .with_context(|| format!("reading {}", manifest_path.display()))?,
+        )
+        .map_err(|e| {
+            CliError::bad_run(
+                &manifest_path,
+                format!("not the jobs.json of an rs-train experiment ({e}); use another --out"),
+            )
+        })?;
         if old != manifest {
             return Err(CliError::Usage(format!(
                 "{} holds a different experiment (other preset, seeds, rates, shard or \
@@ -619,11 +756,22 @@ fn experiment_cmd(args: &ExperimentArgs) -> anyhow::Result<()> {
             ))
             .into());
         }
+    } else if args.out.is_dir()
+        && std::fs::read_dir(&args.out)
+            .map(|mut d| d.any(|e| e.is_ok_and(|e| e.file_name() != crate::lock::LOCK_FILE)))
+            .unwrap_or(false)
+    {
+        return Err(CliError::usage(format!(
+            "--out {} exists and is not an experiment directory (no jobs.json); refusing to \
+             write into it",
+            args.out.display()
+        ))
+        .into());
     }
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
+    prepare_out_dir(&args.out, "--out")?;
+    let _lock = crate::lock::DirLock::acquire(&args.out)?;
     checkpoint::write_atomic(&manifest_path, &serde_json::to_vec_pretty(&manifest)?)?;
-    install_ctrlc();
+    crate::signals::install();
     let start = std::time::Instant::now();
     let n = groups.len();
     let todo: Vec<usize> = (0..n)
@@ -640,52 +788,84 @@ fn experiment_cmd(args: &ExperimentArgs) -> anyhow::Result<()> {
         .workers
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |c| c.get()))
         .clamp(1, todo.len().max(1));
+    let shared = std::sync::Arc::new(train::SharedProgress::default());
+    let total_episodes: u64 = todo
+        .iter()
+        .map(|&i| configs[i].budgets().iter().sum::<u64>())
+        .sum();
+    let total_agents: usize = todo.iter().map(|&i| configs[i].agents.len()).sum();
     // Each worker takes the next population; the first error stops the others from taking
-    // more (an interrupt stops them all, each leaving a checkpoint).
+    // more (a signal stops them all, each leaving a checkpoint).
     let next = std::sync::atomic::AtomicUsize::new(0);
     let failed = std::sync::atomic::AtomicBool::new(false);
+    let running = std::sync::atomic::AtomicUsize::new(workers);
     let errors: Vec<anyhow::Error> = std::thread::scope(|scope| {
         let handles: Vec<_> = (0..workers)
             .map(|_| {
                 scope.spawn(|| -> anyhow::Result<()> {
                     use std::sync::atomic::Ordering::SeqCst;
-                    while !failed.load(SeqCst) {
-                        let Some(&i) = todo.get(next.fetch_add(1, SeqCst)) else {
-                            return Ok(());
-                        };
-                        let run_dir = args.out.join(&manifest.populations[i].dir);
-                        if !args.quiet {
-                            println!(
-                                "[{}/{n}] {} ({} agents)",
-                                i + 1,
-                                run_dir.display(),
-                                groups[i].len()
-                            );
+                    let result = (|| {
+                        while !failed.load(SeqCst) {
+                            let Some(&i) = todo.get(next.fetch_add(1, SeqCst)) else {
+                                return Ok(());
+                            };
+                            let run_dir = args.out.join(&manifest.populations[i].dir);
+                            if !args.quiet {
+                                crate::errln!(
+                                    "[{}/{n}] {} ({} agents)",
+                                    i + 1,
+                                    run_dir.display(),
+                                    groups[i].len()
+                                );
+                            }
+                            let out = Output {
+                                quiet: args.quiet || workers > 1,
+                                json: false,
+                                shared: Some(shared.clone()),
+                            };
+                            if let Err(e) = train_population(&run_dir, &configs[i], out) {
+                                failed.store(true, SeqCst);
+                                return Err(e);
+                            }
                         }
-                        let result = population_config(&groups[i], args)
-                            .map_err(anyhow::Error::from)
-                            .and_then(|config| {
-                                train_population(&run_dir, &config, args.quiet, workers)
-                            });
-                        if let Err(e) = result {
-                            failed.store(true, SeqCst);
-                            return Err(e);
-                        }
-                    }
-                    Ok(())
+                        Ok(())
+                    })();
+                    running.fetch_sub(1, SeqCst);
+                    result
                 })
             })
             .collect();
+        if !args.quiet {
+            experiment_progress(&shared, &running, total_episodes, total_agents);
+        }
         handles
             .into_iter()
-            .filter_map(|h| h.join().expect("a worker panicked").err())
+            .filter_map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err(anyhow::anyhow!("a worker thread panicked")))
+                    .err()
+            })
             .collect()
     });
+    // A signal stops every worker; what continues is the experiment, not one population.
+    if let Some(signal) = errors
+        .iter()
+        .find_map(|e| match e.downcast_ref::<CliError>() {
+            Some(CliError::Interrupted { signal, .. }) => Some(*signal),
+            _ => None,
+        })
+    {
+        return Err(CliError::Interrupted {
+            signal,
+            resume: command_line(),
+        }
+        .into());
+    }
     if let Some(e) = errors.into_iter().next() {
         return Err(e);
     }
     if !args.quiet {
-        println!(
+        crate::outln!(
             "experiment: {} agents in {n} populations, {:.1} s; `rs-train report {}` next",
             manifest.jobs.len(),
             start.elapsed().as_secs_f64(),
@@ -695,40 +875,93 @@ fn experiment_cmd(args: &ExperimentArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// One progress display for the whole experiment (every population's episodes, the agents,
+/// the populations in their final test, an ETA from the recent rate), until the workers end.
+fn experiment_progress(
+    shared: &train::SharedProgress,
+    running: &std::sync::atomic::AtomicUsize,
+    total_episodes: u64,
+    total_agents: usize,
+) {
+    use std::io::IsTerminal;
+    use std::sync::atomic::Ordering::Relaxed;
+    let tty = std::io::stderr().is_terminal();
+    let bar = if tty {
+        let b = indicatif::ProgressBar::new(total_episodes);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:30} {pos}/{len} episodes  {msg}  [{elapsed_precise}]",
+            )
+            .expect("valid template"),
+        );
+        b
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let mut eta = train::Eta::default();
+    let started = std::time::Instant::now();
+    let mut last_line = std::time::Instant::now();
+    while running.load(Relaxed) > 0 {
+        std::thread::sleep(std::time::Duration::from_millis(250));
+        let done = shared.episodes.load(Relaxed);
+        let left = eta
+            .update(done, total_episodes)
+            .map_or_else(|| "?".into(), train::format_duration);
+        let testing = shared.testing.load(Relaxed);
+        let steps = shared.steps.load(Relaxed);
+        let rate = steps as f64 / started.elapsed().as_secs_f64().max(1e-9);
+        let msg = format!(
+            "{total_agents} agents  {rate:9.0} steps/s  ETA {left}{}",
+            if testing > 0 {
+                format!("  ({testing} populations testing)")
+            } else {
+                String::new()
+            }
+        );
+        bar.set_position(done);
+        bar.set_message(msg.clone());
+        if !tty && last_line.elapsed().as_secs() >= 30 {
+            crate::errln!("episodes {done}/{total_episodes}  {msg}");
+            last_line = std::time::Instant::now();
+        }
+    }
+    bar.finish_and_clear();
+}
+
 /// Train one population of an experiment: from its checkpoint if it has one, else afresh.
 /// With several workers the populations' own progress output would interleave, so only the
-/// experiment's lines are printed.
-fn train_population(
-    run_dir: &Path,
-    config: &RunConfig,
-    quiet: bool,
-    workers: usize,
-) -> anyhow::Result<()> {
-    let out = Output {
-        quiet: quiet || workers > 1,
-        json: false,
-    };
-    if let Ok((_, ckpt)) = checkpoint::resolve(run_dir) {
-        train_on(run_dir, config, Some(&ckpt), out)
-    } else {
-        std::fs::create_dir_all(run_dir)?;
-        checkpoint::write_atomic(
-            &run_dir.join("config.json"),
-            &serde_json::to_vec_pretty(config)?,
-        )?;
-        train_on(run_dir, config, None, out)
+/// experiment's display is shown.
+fn train_population(run_dir: &Path, config: &RunConfig, out: Output) -> anyhow::Result<()> {
+    std::fs::create_dir_all(run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
+    let _lock = crate::lock::DirLock::acquire(run_dir)?;
+    match checkpoint::resolve_run(run_dir) {
+        Ok(checkpoint::Resolved::Checkpoint(_, ckpt)) => {
+            let state = checkpoint::read_state(&ckpt)?;
+            checkpoint::check_belongs(&ckpt, &state, config)?;
+            train_on(run_dir, config, Some(&ckpt), out)
+        }
+        _ => {
+            checkpoint::write_atomic(
+                &run_dir.join("config.json"),
+                &serde_json::to_vec_pretty(config)?,
+            )?;
+            train_on(run_dir, config, None, out)
+        }
     }
 }
 
 fn train_cmd(args: &TrainArgs) -> anyhow::Result<()> {
     let config = args.config()?;
     let run_dir = new_run_dir(args, &config)?;
+    let _lock = crate::lock::DirLock::acquire(&run_dir)?;
+    // Another `train --out` of the same directory may have claimed it in between.
+    check_fresh_dir(&run_dir)?;
     checkpoint::write_atomic(
         &run_dir.join("config.json"),
         &serde_json::to_vec_pretty(&config)?,
     )
     .context("writing config.json")?;
-    install_ctrlc();
+    crate::signals::install();
     train_on(
         &run_dir,
         &config,
@@ -736,121 +969,240 @@ fn train_cmd(args: &TrainArgs) -> anyhow::Result<()> {
         Output {
             quiet: args.quiet,
             json: args.json,
+            shared: None,
         },
     )
 }
 
 fn resume_cmd(args: &ResumeArgs) -> anyhow::Result<()> {
-    let (run_dir, ckpt) = checkpoint::resolve(&args.run_dir)?;
-    let mut config = RunConfig::load(&run_dir)?;
-    let state = checkpoint::read_state(&ckpt)?;
-    if state.config.agents != config.agents || state.config.env != config.env {
-        return Err(CliError::BadRun {
-            path: ckpt,
-            reason: "checkpoint does not belong to this run's config.json".into(),
+    let resolved = checkpoint::resolve_run(&args.run_dir)?;
+    let run_dir = match &resolved {
+        checkpoint::Resolved::Checkpoint(run, _) | checkpoint::Resolved::NotStarted(run) => {
+            run.clone()
         }
-        .into());
-    }
+    };
+    let _lock = crate::lock::DirLock::acquire(&run_dir)?;
+    let mut config = RunConfig::load(&run_dir)?;
+    crate::config::check_version(&config.exptd_version)
+        .map_err(|r| CliError::bad_run(run_dir.join("config.json"), r))?;
+    let state = match &resolved {
+        checkpoint::Resolved::Checkpoint(_, ckpt) => {
+            let state = checkpoint::read_state(ckpt)?;
+            checkpoint::check_belongs(ckpt, &state, &config)?;
+            Some((ckpt.clone(), state))
+        }
+        checkpoint::Resolved::NotStarted(_) => None,
+    };
+    let mut changed = false;
     if let Some(e) = args.episodes {
         if e == 0 {
             return Err(CliError::Usage("--episodes must be at least 1".into()).into());
         }
+        crate::limits::check_episodes("--episodes", e)?;
+        if let Some((_, state)) = &state {
+            // Agents with their own budget keep it; the others must not lose episodes.
+            let trained = config
+                .agents
+                .iter()
+                .zip(&state.driver.progress)
+                .filter(|(a, _)| a.episodes.is_none())
+                .map(|(_, p)| p.episodes_done)
+                .max()
+                .unwrap_or(0);
+            if e < trained {
+                return Err(CliError::usage(format!(
+                    "--episodes {e} is below what the run has trained ({trained} episodes); a \
+                     run can only be extended"
+                ))
+                .into());
+            }
+        }
+        changed |= config.episodes != e;
         config.episodes = e;
+    }
+    if let Some(k) = args.keep_checkpoints {
+        changed |= config.keep_checkpoints != k;
+        config.keep_checkpoints = k;
+    }
+    if let Some(k) = args.keep_every {
+        if k == 0 {
+            return Err(CliError::usage("--keep-every must be at least 1").into());
+        }
+        changed |= config.keep_every != Some(k);
+        config.keep_every = Some(k);
+    }
+    if changed {
         checkpoint::write_atomic(
             &run_dir.join("config.json"),
             &serde_json::to_vec_pretty(&config)?,
         )?;
     }
-    install_ctrlc();
-    train_on(
-        &run_dir,
-        &config,
-        Some(&ckpt),
-        Output {
-            quiet: args.quiet,
-            json: args.json,
-        },
-    )
+    crate::signals::install();
+    let out = Output {
+        quiet: args.quiet,
+        json: args.json,
+        shared: None,
+    };
+    match &state {
+        Some((ckpt, _)) => train_on(&run_dir, &config, Some(ckpt), out),
+        None => {
+            if !args.quiet {
+                crate::errln!(
+                    "{}: no checkpoint yet; starting the run from its config.json",
+                    run_dir.display()
+                );
+            }
+            train_on(&run_dir, &config, None, out)
+        }
+    }
+}
+
+/// A checkpoint's state, checked against its run's `config.json` when the run has one.
+fn checked_state(path: &Path) -> anyhow::Result<(PathBuf, PathBuf, checkpoint::CheckpointState)> {
+    let (run_dir, ckpt) = checkpoint::resolve(path)?;
+    let state = checkpoint::read_state(&ckpt)?;
+    let run = RunConfig::load(&run_dir)?;
+    checkpoint::check_belongs(&ckpt, &state, &run)?;
+    Ok((run_dir, ckpt, state))
 }
 
 fn eval_cmd(args: &EvalArgs) -> anyhow::Result<()> {
     if args.episodes == 0 {
         return Err(CliError::Usage("--episodes must be at least 1".into()).into());
     }
-    let (run_dir, _) = checkpoint::resolve(&args.path)?;
+    let (run_dir, _, state) = checked_state(&args.path)?;
+    crate::limits::check_eval("--episodes", state.config.agents.len(), args.episodes)?;
     let backend = match args.backend {
         Some(b) => b,
         None => RunConfig::load(&run_dir).map_or(BackendKind::Ndarray, |c| c.backend),
     };
     let sweep = args.perturb.as_ref();
+    let opts = eval::EvalOptions {
+        episodes: args.episodes,
+        seed: args.seed,
+        sets: &args.sets,
+        sweep,
+        json: args.json,
+        backend,
+    };
     match backend {
-        BackendKind::Ndarray => eval::run::<NdArray<f32>>(
-            &args.path,
-            args.episodes,
-            args.seed,
-            &args.sets,
-            sweep,
-            args.json,
-        ),
+        BackendKind::Ndarray => eval::run::<NdArray<f32>>(&args.path, &opts),
         #[cfg(feature = "wgpu")]
-        BackendKind::Wgpu => eval::run::<burn::backend::Wgpu>(
-            &args.path,
-            args.episodes,
-            args.seed,
-            &args.sets,
-            sweep,
-            args.json,
-        ),
-        BackendKind::Flex => eval::run::<Flex>(
-            &args.path,
-            args.episodes,
-            args.seed,
-            &args.sets,
-            sweep,
-            args.json,
-        ),
+        BackendKind::Wgpu => eval::run::<burn::backend::Wgpu>(&args.path, &opts),
+        BackendKind::Flex => eval::run::<Flex>(&args.path, &opts),
     }
 }
 
 fn info_cmd(args: &InfoArgs) -> anyhow::Result<()> {
-    let (run_dir, ckpt) = checkpoint::resolve(&args.path)?;
-    let state = checkpoint::read_state(&ckpt)?;
+    let (run_dir, ckpt, state) = checked_state(&args.path)?;
     let c = &state.config;
-    println!("run         {}", run_dir.display());
-    println!("checkpoint  {}", ckpt.display());
-    println!("exptd       {}", c.exptd_version);
-    println!(
-        "env         {} (time limit {:?})",
+    let v = &c.variant;
+    crate::outln!("run         {}", run_dir.display());
+    crate::outln!("checkpoint  {} (format {})", ckpt.display(), state.format);
+    crate::outln!("exptd       {}", c.exptd_version);
+    crate::outln!(
+        "env         {} (time limit {})",
         c.env.name(),
-        c.env.max_episode_steps()
+        c.env
+            .max_episode_steps()
+            .map_or_else(|| "none".to_string(), |m| format!("{m} steps"))
     );
-    println!(
-        "algo        {:?}   backend {:?}   variant {:?}",
-        c.algo, c.backend, c.variant
+    crate::outln!(
+        "algo        {}   backend {}",
+        match c.algo {
+            Algo::Ac => "TD actor-critic",
+            Algo::Reinforce => "REINFORCE",
+        },
+        c.backend
+            .to_possible_value()
+            .map_or("?".into(), |p| p.get_name().to_string())
     );
-    println!(
-        "network     hidden {:?}; actor params {:?}; critic params {:?}",
-        c.hidden, state.shapes.0, state.shapes.1
+    crate::outln!(
+        "variant     terminal value {}, actor sign {}, gamma^t weights {}, critic {}",
+        match v.terminal {
+            TerminalValue::One => "1 (mathematics)",
+            TerminalValue::Zero => "0 (authors)",
+        },
+        match v.sign {
+            SignRule::Beta => "beta (mathematics)",
+            SignRule::AbsBeta => "|beta| (authors)",
+        },
+        if v.discount_weighting {
+            "on (authors)"
+        } else {
+            "off"
+        },
+        match v.critic_space {
+            CriticSpace::Log => "log-space",
+            CriticSpace::Linear => "linear (authors)",
+        }
     );
-    println!(
+    let hidden: Vec<String> = c.hidden.iter().map(|h| h.to_string()).collect();
+    let per_agent = |shapes: &[[usize; 3]]| -> usize { shapes.iter().map(|d| d[1] * d[2]).sum() };
+    crate::outln!(
+        "network     hidden {}; {} actor and {} critic parameters per agent",
+        hidden.join(","),
+        per_agent(&state.shapes.0),
+        per_agent(&state.shapes.1)
+    );
+    crate::outln!(
         "training    {} episodes per agent, gamma {}, reward scale {}",
-        c.episodes, c.gamma, c.reward_scale
+        c.episodes,
+        c.gamma,
+        c.reward_scale
     );
-    println!(
-        "{:>5} {:>6} {:>8} {:>9} {:>9} {:>9} {:>10} {:>10}",
-        "agent", "seed", "beta", "lr_actor", "lr_critic", "episodes", "env steps", "adam steps"
+    crate::outln!(
+        "checkpoints every {} episodes, keeping {}",
+        c.checkpoint_every,
+        match (c.keep_checkpoints, c.keep_every) {
+            (0, _) => "all".to_string(),
+            (n, None) => format!("the newest {n}"),
+            (n, Some(k)) => format!("the newest {n} and every multiple of {k} episodes"),
+        }
+    );
+    crate::outln!(
+        "{:>5} {:>6} {:>8} {:>9} {:>9} {:>9} {:>10} {:>10}  {}",
+        "agent",
+        "seed",
+        "beta",
+        "lr_actor",
+        "lr_critic",
+        "episodes",
+        "env steps",
+        "adam steps",
+        "own settings"
     );
     for (k, a) in c.agents.iter().enumerate() {
         let p = &state.driver.progress[k];
-        println!(
-            "{k:>5} {:>6} {:>8} {:>9.1e} {:>9.1e} {:>9} {:>10} {:>10}",
+        let mut own = Vec::new();
+        if let Some(e) = a.episodes {
+            own.push(format!("{e} episodes"));
+        }
+        if let Some(s) = a.reward_scale {
+            own.push(format!("reward scale {s}"));
+        }
+        if let Some(av) = a.variant
+            && av != c.variant
+        {
+            own.push(format!(
+                "variant: terminal {:?}, sign {:?}, gamma^t {}, critic {:?}",
+                av.terminal, av.sign, av.discount_weighting, av.critic_space
+            ));
+        }
+        crate::outln!(
+            "{k:>5} {:>6} {:>8} {:>9.1e} {:>9.1e} {:>9} {:>10} {:>10}  {}",
             a.seed,
             a.beta,
             a.lr_actor,
             a.lr_critic,
             p.episodes_done,
             p.total_steps,
-            state.actor_adam.time[k]
+            state.actor_adam.time[k],
+            if own.is_empty() {
+                "-".to_string()
+            } else {
+                own.join("; ")
+            }
         );
     }
     Ok(())

@@ -2,6 +2,7 @@
 //! reloaded from there by `eval`, `resume` and `info`.
 
 use crate::error::CliError;
+use crate::limits;
 use rs_agent::{
     ActorCriticConfig, AgentSpec, CriticLoss, EnvSpec, MlpConfig, PopulationAdamConfig,
     ReinforceConfig, Variant,
@@ -66,9 +67,49 @@ pub struct RunConfig {
     pub eval_episodes: usize,
     /// Seed of the test episodes.
     pub eval_seed: u64,
+    /// Keep the newest this many checkpoints (0: keep all); `resume --keep-checkpoints`
+    /// changes it. Absent in the first runs' configs, which kept all.
+    #[serde(default = "default_keep")]
+    pub keep_checkpoints: usize,
+    /// Also keep every checkpoint whose episode count is a multiple of this.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub keep_every: Option<u64>,
+}
+
+/// The default of `--keep-checkpoints`: the newest three checkpoints of a run.
+pub const DEFAULT_KEEP_CHECKPOINTS: usize = 3;
+
+fn default_keep() -> usize {
+    0
+}
+
+/// Refuse a run or checkpoint written by an exptd of another minor version (its files may
+/// mean something else); `0.1.x` are all read by this build.
+pub fn check_version(version: &str) -> Result<(), String> {
+    let ours = env!("CARGO_PKG_VERSION");
+    let minor = |v: &str| -> Option<(u64, u64)> {
+        let mut it = v.split('.');
+        Some((it.next()?.parse().ok()?, it.next()?.parse().ok()?))
+    };
+    match (minor(version), minor(ours)) {
+        (Some(a), Some(b)) if a == b => Ok(()),
+        _ => Err(format!(
+            "written by exptd {version:?}; this rs-train is exptd {ours} and reads {}.{}.x",
+            minor(ours).map_or(0, |m| m.0),
+            minor(ours).map_or(0, |m| m.1)
+        )),
+    }
 }
 
 impl RunConfig {
+    /// Which checkpoints the run keeps.
+    pub fn retention(&self) -> crate::checkpoint::Retention {
+        crate::checkpoint::Retention {
+            keep_last: self.keep_checkpoints,
+            keep_every: self.keep_every,
+        }
+    }
+
     /// The TD learner's configuration.
     pub fn actor_critic(&self) -> ActorCriticConfig {
         ActorCriticConfig::new()
@@ -137,6 +178,22 @@ impl RunConfig {
         if self.eval_episodes == 0 {
             return usage("--eval-episodes must be at least 1".into());
         }
+        if self.keep_every == Some(0) {
+            return usage("--keep-every must be at least 1".into());
+        }
+        limits::check_episodes("--episodes", self.episodes)?;
+        for a in &self.agents {
+            if let Some(e) = a.episodes {
+                limits::check_episodes("an agent's episodes", e)?;
+            }
+        }
+        limits::check_population(
+            self.agents.len(),
+            self.env.observation_size(),
+            &self.hidden,
+            self.env.num_actions(),
+        )?;
+        limits::check_eval("--eval-episodes", self.agents.len(), self.eval_episodes)?;
         Ok(())
     }
 

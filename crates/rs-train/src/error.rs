@@ -1,5 +1,6 @@
 //! The command line's typed errors and their exit codes.
 
+use crate::signals::StopSignal;
 use std::path::PathBuf;
 
 /// Errors with a meaning for the exit code: usage errors and unusable inputs exit with 2.
@@ -16,10 +17,20 @@ pub enum CliError {
         /// What is wrong with it.
         reason: String,
     },
-    /// Training was interrupted (Ctrl-C) after writing a checkpoint.
-    #[error("interrupted; checkpoint written. Resume with: {resume}")]
+    /// Another process is writing to the same run or experiment directory.
+    #[error("{} is in use by another rs-train (pid {pid}); wait for it to finish or stop it", path.display())]
+    Busy {
+        /// The directory.
+        path: PathBuf,
+        /// The process that holds it, as it wrote in the lock file.
+        pid: String,
+    },
+    /// Training was stopped by a signal after writing a checkpoint.
+    #[error("stopped by {}; checkpoint written. Continue with: {resume}", signal.name())]
     Interrupted {
-        /// The command that resumes the run.
+        /// The signal.
+        signal: StopSignal,
+        /// The command that continues the run.
         resume: String,
     },
 }
@@ -28,8 +39,21 @@ impl CliError {
     /// The process exit code for this error.
     pub fn exit_code(&self) -> i32 {
         match self {
-            CliError::Usage(_) | CliError::BadRun { .. } => 2,
-            CliError::Interrupted { .. } => 130,
+            CliError::Usage(_) | CliError::BadRun { .. } | CliError::Busy { .. } => 2,
+            CliError::Interrupted { signal, .. } => signal.exit_code(),
+        }
+    }
+
+    /// A usage error from anything printable.
+    pub fn usage(message: impl Into<String>) -> Self {
+        CliError::Usage(message.into())
+    }
+
+    /// A bad-run error for `path`.
+    pub fn bad_run(path: impl Into<PathBuf>, reason: impl Into<String>) -> Self {
+        CliError::BadRun {
+            path: path.into(),
+            reason: reason.into(),
         }
     }
 }

@@ -100,7 +100,7 @@ fn report_env(
 
 /// Print the per-agent table and the pooled row.
 pub fn print_table(agents: &[AgentEval], pooled: &Summary) {
-    println!(
+    crate::outln!(
         "{:>5} {:>6} {:>8} {:>9} {:>9} {:>9} {:>21} {:>9} {:>9} {:>9} {:>9}",
         "agent",
         "seed",
@@ -115,7 +115,7 @@ pub fn print_table(agents: &[AgentEval], pooled: &Summary) {
         "max"
     );
     let row = |label: String, seed: String, beta: String, lr: String, s: &Summary| {
-        println!(
+        crate::outln!(
             "{label:>5} {seed:>6} {beta:>8} {lr:>9} {:>9.2} {:>9.2} {:>21} {:>9.2} {:>9.2} {:>9.2} {:>9.2}",
             s.mean,
             s.std,
@@ -145,9 +145,12 @@ pub struct Sweep {
     pub name: String,
     /// The values, start to stop inclusive.
     pub values: Vec<f64>,
+    /// The text as given (`length=0.2:0.8:0.1`), for the output file's name.
+    pub spec: String,
 }
 
-/// Parse `name=start:stop:step`.
+/// Parse `name=start:stop:step`, refusing sweeps of more than
+/// [`MAX_SWEEP_POINTS`](crate::limits::MAX_SWEEP_POINTS) values.
 pub fn parse_sweep(s: &str) -> Result<Sweep, String> {
     let (name, range) = s
         .split_once('=')
@@ -166,10 +169,15 @@ pub fn parse_sweep(s: &str) -> Result<Sweep, String> {
     if !(step > 0.0 && step.is_finite() && start.is_finite() && stop.is_finite() && start <= stop) {
         return Err(format!("need START <= STOP and STEP > 0 in '{s}'"));
     }
-    let n = ((stop - start) / step + 1e-9).floor() as usize + 1;
-    if n > 10_000 {
-        return Err(format!("'{s}' gives {n} values; at most 10000"));
+    // Counted in f64 first: (stop − start) / step may be far beyond any integer type.
+    let count = ((stop - start) / step + 1e-9).floor() + 1.0;
+    let max = crate::limits::MAX_SWEEP_POINTS;
+    if count.is_nan() || count > max as f64 {
+        return Err(format!(
+            "'{s}' gives {count:.3e} values; at most {max} (use a larger STEP)"
+        ));
     }
+    let n = count as usize;
     // Values rounded to 12 significant decimals so 0.2 + 3·0.1 prints as 0.5.
     let values = (0..n)
         .map(|i| {
@@ -180,6 +188,7 @@ pub fn parse_sweep(s: &str) -> Result<Sweep, String> {
     Ok(Sweep {
         name: name.trim().to_string(),
         values,
+        spec: s.trim().to_string(),
     })
 }
 
@@ -204,19 +213,60 @@ pub fn apply_sets(env: &mut EnvSpec, sets: &[(String, f64)]) -> Result<(), CliEr
     Ok(())
 }
 
-/// The `eval` command on backend B.
-pub fn run<B: Backend>(
-    path: &Path,
-    episodes: usize,
-    seed: Option<u64>,
-    sets: &[(String, f64)],
-    sweep: Option<&Sweep>,
-    json: bool,
-) -> anyhow::Result<()> {
+/// What `eval` was asked for.
+#[derive(Debug, Clone)]
+pub struct EvalOptions<'a> {
+    /// Test episodes per agent.
+    pub episodes: usize,
+    /// Seed of the test episodes (default: the run's).
+    pub seed: Option<u64>,
+    /// `--set` changes.
+    pub sets: &'a [(String, f64)],
+    /// `--perturb` sweep.
+    pub sweep: Option<&'a Sweep>,
+    /// Print JSON.
+    pub json: bool,
+    /// The backend evaluated on.
+    pub backend: crate::config::BackendKind,
+}
+
+/// The stem of an evaluation's output files, named by everything that determines its
+/// numbers, so that evaluations with other settings never overwrite each other:
+/// `eval-ep-000030-n1000-s12345-ndarray[-length=0.8…][-perturb-length=0.2:0.8:0.1]`.
+pub fn output_stem(ckpt: &Path, opts: &EvalOptions<'_>, seed: u64) -> String {
+    let ckpt_name = ckpt
+        .file_name()
+        .map_or_else(|| "checkpoint".into(), |n| n.to_string_lossy().into_owned());
+    let backend = clap::ValueEnum::to_possible_value(&opts.backend)
+        .map_or_else(|| "backend".to_string(), |v| v.get_name().to_string());
+    let mut stem = format!("eval-{ckpt_name}-n{}-s{seed}-{backend}", opts.episodes);
+    for (name, value) in opts.sets {
+        stem.push_str(&format!("-{name}={value}"));
+    }
+    if let Some(sw) = opts.sweep {
+        stem.push_str(&format!("-perturb-{}", sw.spec));
+    }
+    // Only characters that are safe in a file name on every system.
+    stem.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "-_.=:,+".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+/// The `eval` command on backend B. Results go to their own files in the run directory (or
+/// the checkpoint directory, when a checkpoint was named), named by [`output_stem`]; the
+/// `eval.json` that training wrote is never overwritten.
+pub fn run<B: Backend>(path: &Path, opts: &EvalOptions<'_>) -> anyhow::Result<()> {
+    let (episodes, json, sets) = (opts.episodes, opts.json, opts.sets);
     let (run_dir, ckpt) = checkpoint::resolve(path)?;
     let state = checkpoint::read_state(&ckpt)?;
     let config = &state.config;
-    let seed = seed.unwrap_or(config.eval_seed);
+    let seed = opts.seed.unwrap_or(config.eval_seed);
     let device = B::Device::default();
     let actor = checkpoint::load_actor::<B>(&ckpt, &state, &device)?;
     let seeds: Vec<u64> = config.agents.iter().map(|a| a.seed).collect();
@@ -227,26 +277,33 @@ pub fn run<B: Backend>(
     } else {
         ckpt.clone()
     };
+    let stem = output_stem(&ckpt, opts, seed);
 
-    match sweep {
+    match opts.sweep {
         None => {
             let returns = rs_agent::evaluation::evaluate(&actor, &env, &seeds, episodes, seed)?;
             let rep = report_env(config, &env, &returns, episodes, seed, &ckpt);
-            let file = out_dir.join("eval.json");
+            let file = out_dir.join(format!("{stem}.json"));
             checkpoint::write_atomic(&file, &serde_json::to_vec_pretty(&rep)?)?;
             if json {
-                println!("{}", serde_json::to_string_pretty(&rep)?);
+                crate::outln!("{}", serde_json::to_string_pretty(&rep)?);
             } else {
-                println!(
+                crate::outln!(
                     "{} test episodes per agent, seed {seed}, {}",
                     episodes,
                     ckpt.display()
                 );
                 print_table(&rep.agents, &rep.pooled);
-                println!("wrote {}", file.display());
+                crate::outln!("wrote {}", file.display());
             }
         }
         Some(sw) => {
+            // Every value is checked before any is tested.
+            for &v in &sw.values {
+                env.clone()
+                    .set_param(&sw.name, v)
+                    .map_err(|err| CliError::Usage(format!("--perturb {}={v}: {err}", sw.name)))?;
+            }
             let mut rows = Vec::new();
             for &v in &sw.values {
                 let mut e = env.clone();
@@ -255,7 +312,6 @@ pub fn run<B: Backend>(
                 let returns = rs_agent::evaluation::evaluate(&actor, &e, &seeds, episodes, seed)?;
                 rows.push((v, report_env(config, &e, &returns, episodes, seed, &ckpt)));
             }
-            let stem = format!("perturb-{}", sw.name);
             let mut csv = String::from("value,mean,ci90_low,ci90_high,cvar10,var10,min,max\n");
             for (v, r) in &rows {
                 let s = &r.pooled;
@@ -264,7 +320,8 @@ pub fn run<B: Backend>(
                     s.mean, s.ci90_low, s.ci90_high, s.cvar10, s.var10, s.min, s.max
                 ));
             }
-            checkpoint::write_atomic(&out_dir.join(format!("{stem}.csv")), csv.as_bytes())?;
+            let csv_file = out_dir.join(format!("{stem}.csv"));
+            checkpoint::write_atomic(&csv_file, csv.as_bytes())?;
             let json_rows: Vec<_> = rows
                 .iter()
                 .map(|(v, r)| serde_json::json!({ "value": v, "report": r }))
@@ -276,16 +333,18 @@ pub fn run<B: Backend>(
             )
             .context("writing the sweep")?;
             if json {
-                println!("{}", serde_json::to_string_pretty(&body)?);
+                crate::outln!("{}", serde_json::to_string_pretty(&body)?);
             } else {
-                println!(
+                crate::outln!(
                     "{:>10} {:>9} {:>9}   (all agents pooled, {episodes} episodes each)",
-                    sw.name, "mean", "CVaR10"
+                    sw.name,
+                    "mean",
+                    "CVaR10"
                 );
                 for (v, r) in &rows {
-                    println!("{v:>10} {:>9.2} {:>9.2}", r.pooled.mean, r.pooled.cvar10);
+                    crate::outln!("{v:>10} {:>9.2} {:>9.2}", r.pooled.mean, r.pooled.cvar10);
                 }
-                println!("wrote {}", out_dir.join(format!("{stem}.csv")).display());
+                crate::outln!("wrote {}", csv_file.display());
             }
         }
     }

@@ -12,8 +12,14 @@ pub mod config;
 pub mod error;
 pub mod eval;
 pub mod experiment;
+pub mod fault;
+pub mod limits;
+pub mod lock;
+pub mod mpk;
+pub mod output;
 pub mod plots;
 pub mod report;
+pub mod signals;
 pub mod stats;
 pub mod train;
 

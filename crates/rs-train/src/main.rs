@@ -16,7 +16,7 @@ fn main() {
         let code = err
             .downcast_ref::<CliError>()
             .map_or(1, CliError::exit_code);
-        eprintln!("error: {err:#}");
+        rs_train::errln!("error: {err:#}");
         std::process::exit(code);
     }
 }

@@ -923,6 +923,9 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
     if opts.perturb_episodes == 0 {
         return Err(CliError::Usage("--perturb-episodes must be at least 1".into()).into());
     }
+    crate::limits::check_eval("--perturb-episodes", 1, opts.perturb_episodes)?;
+    // The output directory first: a bad --out is refused before minutes of testing.
+    crate::cli::prepare_out_dir(&opts.out, "--out")?;
     let start = std::time::Instant::now();
     let merged = merge(&opts.dirs)?;
     let configs = analyse(&merged);
@@ -939,8 +942,6 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
         }
     };
     let claims = claims(&configs);
-    std::fs::create_dir_all(&opts.out)
-        .with_context(|| format!("creating {}", opts.out.display()))?;
     let figures = draw(&opts.out, &configs, &perturbs)?;
     let data = ReportData {
         plan: &merged.plan,
@@ -964,7 +965,7 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
     );
     checkpoint::write_atomic(&opts.out.join("report.md"), md.as_bytes())?;
     if !opts.quiet {
-        println!(
+        crate::outln!(
             "report of {} agents ({} configurations) in {}",
             merged.agents.len(),
             configs.len(),

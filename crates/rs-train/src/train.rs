@@ -13,19 +13,79 @@ use rs_agent::{EpisodeRecord, PopulationDriver, PopulationLearner};
 use std::collections::VecDeque;
 use std::io::{IsTerminal, Write};
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Instant;
-
-/// Set by the Ctrl-C handler; the loop checkpoints and stops when it sees it.
-pub static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
 
 /// How much the run prints.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Default)]
 pub struct Output {
     /// Nothing but errors (and the JSON summary with `json`).
     pub quiet: bool,
     /// Print the summary as JSON instead of a table.
     pub json: bool,
+    /// Counters of a whole experiment this run is one population of (its progress display
+    /// sums every population's).
+    pub shared: Option<Arc<SharedProgress>>,
+}
+
+/// Progress of several runs together, updated by each and read by one display.
+#[derive(Debug, Default)]
+pub struct SharedProgress {
+    /// Training episodes completed (counted up to each agent's budget).
+    pub episodes: AtomicU64,
+    /// Environment steps taken in training.
+    pub steps: AtomicU64,
+    /// Runs now in their final test.
+    pub testing: AtomicUsize,
+}
+
+/// An estimate of the time left from the rate over the last minute rather than since the
+/// start: episodes get longer as agents learn (Cart-Pole's from ~20 steps to 200), so the
+/// average since the start would promise far too early an end.
+#[derive(Debug)]
+pub struct Eta {
+    samples: VecDeque<(Instant, u64)>,
+    window: Duration,
+}
+
+impl Default for Eta {
+    fn default() -> Self {
+        Eta {
+            samples: VecDeque::new(),
+            window: Duration::from_secs(60),
+        }
+    }
+}
+
+impl Eta {
+    /// Record that `done` units are complete now; the time left for `total`, once known.
+    pub fn update(&mut self, done: u64, total: u64) -> Option<Duration> {
+        let now = Instant::now();
+        self.samples.push_back((now, done));
+        while self.samples.len() > 2 && now.duration_since(self.samples[1].0) >= self.window {
+            self.samples.pop_front();
+        }
+        let &(t0, d0) = self.samples.front()?;
+        let secs = now.duration_since(t0).as_secs_f64();
+        if done <= d0 || secs < 1.0 {
+            return None;
+        }
+        let rate = (done - d0) as f64 / secs;
+        Some(Duration::from_secs_f64(
+            (total.saturating_sub(done) as f64 / rate).min(1e9),
+        ))
+    }
+}
+
+/// `1h02m03s`, `4m05s`, `6s`.
+pub fn format_duration(d: Duration) -> String {
+    let s = d.as_secs();
+    match (s / 3600, s % 3600 / 60, s % 60) {
+        (0, 0, sec) => format!("{sec}s"),
+        (0, m, sec) => format!("{m}m{sec:02}s"),
+        (h, m, sec) => format!("{h}h{m:02}m{sec:02}s"),
+    }
 }
 
 /// What a finished training reports.
@@ -79,12 +139,14 @@ pub fn run<B: AutodiffBackend>(
             let envs = config.agents.iter().map(|_| config.env.make()).collect();
             let mut f = std::fs::File::create(&metrics_path)
                 .with_context(|| format!("creating {}", metrics_path.display()))?;
-            f.write_all(HEADER.as_bytes())?;
+            f.write_all(HEADER.as_bytes())
+                .with_context(|| format!("writing {}", metrics_path.display()))?;
             let mut driver = PopulationDriver::new(learner, envs, config.episodes);
             driver.set_episode_budgets(&budgets);
             (driver, f)
         }
         Some(ckpt) => {
+            checkpoint::mark_latest(run_dir, ckpt)?;
             let state = checkpoint::read_state(ckpt)?;
             let learner = checkpoint::load_learner::<B>(ckpt, &state, &device)?;
             let mut driver = PopulationDriver::from_state(learner, state.driver);
@@ -97,9 +159,10 @@ pub fn run<B: AutodiffBackend>(
                     path: metrics_path.clone(),
                     reason: e.to_string(),
                 })?;
-            f.set_len(state.metrics_bytes)?;
             let mut f = f;
-            std::io::Seek::seek(&mut f, std::io::SeekFrom::End(0))?;
+            f.set_len(state.metrics_bytes)
+                .and_then(|()| std::io::Seek::seek(&mut f, std::io::SeekFrom::End(0)).map(drop))
+                .with_context(|| format!("truncating {}", metrics_path.display()))?;
             (driver, f)
         }
     };
@@ -116,6 +179,7 @@ pub fn run<B: AutodiffBackend>(
             .map(|(q, &b)| q.episodes_done.min(b))
             .sum()
     };
+    let was_done = resume_from.is_some() && driver.is_done();
     let tty = std::io::stderr().is_terminal();
     let bar = if out.quiet || !tty {
         ProgressBar::hidden()
@@ -123,7 +187,7 @@ pub fn run<B: AutodiffBackend>(
         let b = ProgressBar::new(total);
         b.set_style(
             ProgressStyle::with_template(
-                "{bar:30} {pos}/{len} episodes  {msg}  [{elapsed_precise} < {eta_precise}]",
+                "{bar:30} {pos}/{len} episodes  {msg}  [{elapsed_precise}]",
             )
             .expect("valid template"),
         );
@@ -135,49 +199,65 @@ pub fn run<B: AutodiffBackend>(
     let mut recent: VecDeque<f64> = VecDeque::with_capacity(100);
     let mut next_checkpoint = next_multiple(min_episodes(&driver), config.checkpoint_every);
     let mut last_line = Instant::now();
+    let mut eta = Eta::default();
+    let (mut shared_episodes, mut shared_steps) = (done_now(&driver), steps_at_start);
+    let metrics_err = || format!("writing {}", metrics_path.display());
 
     while !driver.is_done() {
-        if INTERRUPTED.load(Ordering::SeqCst) {
-            metrics.flush()?;
+        if let Some(signal) = crate::signals::received() {
+            metrics.flush().with_context(metrics_err)?;
             let bytes = metrics.get_ref().metadata()?.len();
             save(run_dir, config, &mut driver, bytes)?;
             bar.abandon();
             return Err(CliError::Interrupted {
+                signal,
                 resume: format!("rs-train resume {}", run_dir.display()),
             }
             .into());
         }
-        let (finished, _) = driver.step()?;
+        let (finished, _) = driver.step().map_err(|e| explain(e, config))?;
         for e in &finished {
-            metrics.write_all(metrics_row(config, e).as_bytes())?;
+            metrics
+                .write_all(metrics_row(config, e).as_bytes())
+                .with_context(metrics_err)?;
             if recent.len() == 100 {
                 recent.pop_front();
             }
             recent.push_back(e.episode_return);
         }
         if !finished.is_empty() {
-            bar.set_position(done_now(&driver));
+            crate::fault::episode(min_episodes(&driver));
+            let done = done_now(&driver);
+            bar.set_position(done);
             let steps: u64 = driver.progress().iter().map(|q| q.total_steps).sum();
+            if let Some(sh) = &out.shared {
+                sh.episodes
+                    .fetch_add(done - shared_episodes, Ordering::Relaxed);
+                sh.steps.fetch_add(steps - shared_steps, Ordering::Relaxed);
+                (shared_episodes, shared_steps) = (done, steps);
+            }
             let rate = (steps - steps_at_start) as f64 / start.elapsed().as_secs_f64().max(1e-9);
             let avg = recent.iter().sum::<f64>() / recent.len().max(1) as f64;
-            bar.set_message(format!("avg100 {avg:8.2}  {rate:9.0} steps/s"));
+            let left = eta
+                .update(done, total)
+                .map_or_else(|| "?".into(), format_duration);
+            bar.set_message(format!("avg100 {avg:8.2}  {rate:9.0} steps/s  ETA {left}"));
             if !out.quiet && !tty && last_line.elapsed().as_secs_f64() >= 10.0 {
-                eprintln!(
-                    "episodes {}/{total}  avg100 {avg:.2}  {rate:.0} steps/s",
-                    done_now(&driver)
+                crate::errln!(
+                    "episodes {done}/{total}  avg100 {avg:.2}  {rate:.0} steps/s  ETA {left}"
                 );
                 last_line = Instant::now();
             }
         }
         if last_flush.elapsed().as_secs_f64() >= 1.0 {
-            metrics.flush()?;
+            metrics.flush().with_context(metrics_err)?;
             last_flush = Instant::now();
         }
         if config.checkpoint_every > 0
             && min_episodes(&driver) >= next_checkpoint
             && !driver.is_done()
         {
-            metrics.flush()?;
+            metrics.flush().with_context(metrics_err)?;
             save(
                 run_dir,
                 config,
@@ -187,26 +267,44 @@ pub fn run<B: AutodiffBackend>(
             next_checkpoint = next_multiple(min_episodes(&driver), config.checkpoint_every);
         }
     }
-    metrics.flush()?;
-    let ckpt = save(
-        run_dir,
-        config,
-        &mut driver,
-        metrics.get_ref().metadata()?.len(),
-    )?;
+    metrics.flush().with_context(metrics_err)?;
+    // A run that was finished already keeps the checkpoint it was resumed from.
+    let ckpt = match resume_from {
+        Some(c) if was_done => c.to_path_buf(),
+        _ => save(
+            run_dir,
+            config,
+            &mut driver,
+            metrics.get_ref().metadata()?.len(),
+        )?,
+    };
     bar.finish_and_clear();
     let train_seconds = start.elapsed().as_secs_f64();
     let env_steps: u64 = driver.progress().iter().map(|q| q.total_steps).sum();
 
     // Evaluate the final stochastic policies on fresh test episodes.
     let eval_start = Instant::now();
+    if !out.quiet {
+        crate::errln!(
+            "testing {} agents on {} episodes each…",
+            config.agents.len(),
+            config.eval_episodes
+        );
+    }
+    if let Some(sh) = &out.shared {
+        sh.testing.fetch_add(1, Ordering::Relaxed);
+    }
     let returns = rs_agent::evaluation::evaluate(
         &PopulationLearner::actor(driver.learner()).valid(),
         &config.env,
         &config.agents.iter().map(|a| a.seed).collect::<Vec<_>>(),
         config.eval_episodes,
         config.eval_seed,
-    )?;
+    );
+    if let Some(sh) = &out.shared {
+        sh.testing.fetch_sub(1, Ordering::Relaxed);
+    }
+    let returns = returns?;
     let evaluation = eval::report(
         config,
         &returns,
@@ -230,9 +328,9 @@ pub fn run<B: AutodiffBackend>(
         &serde_json::to_vec_pretty(&summary)?,
     )?;
     if out.json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
+        crate::outln!("{}", serde_json::to_string_pretty(&summary)?);
     } else if !out.quiet {
-        println!(
+        crate::outln!(
             "trained {} agents for {} episodes ({env_steps} env steps, {train_seconds:.1} s) in {}",
             config.agents.len(),
             describe_budgets(&budgets),
@@ -241,6 +339,64 @@ pub fn run<B: AutodiffBackend>(
         eval::print_table(&summary.evaluation.agents, &summary.evaluation.pooled);
     }
     Ok(summary)
+}
+
+/// A learner's error with the likely cause named: a non-finite loss comes from a learning
+/// rate too large, physics changed to extremes, or β × reward × return beyond what
+/// e^(β·return) can hold in f32 — whichever of those this run's settings make likely.
+fn explain(err: rs_agent::AgentError, config: &RunConfig) -> anyhow::Error {
+    if !matches!(err, rs_agent::AgentError::NonFinite { .. }) {
+        return err.into();
+    }
+    let mut causes = Vec::new();
+    let lr = config
+        .agents
+        .iter()
+        .flat_map(|a| [a.lr_actor, a.lr_critic])
+        .fold(0.0f64, f64::max);
+    if lr > 1e-2 {
+        causes.push(format!(
+            "the learning rate {lr:e} is large (the paper uses 7e-4)"
+        ));
+    }
+    let mut paper = match config.env.name() {
+        "acrobot" => rs_agent::EnvSpec::paper_acrobot(),
+        _ => rs_agent::EnvSpec::paper_cartpole(),
+    };
+    if let Some(m) = config.env.max_episode_steps() {
+        let _ = paper.set_param("max_episode_steps", f64::from(m));
+    }
+    if paper != config.env {
+        causes.push("the physics was changed with --set".into());
+    }
+    let horizon = f64::from(config.env.max_episode_steps().unwrap_or(500));
+    let exponent = (0..config.agents.len())
+        .map(|k| (config.agents[k].beta * config.reward_scale_of(k)).abs() * horizon)
+        .fold(0.0f64, f64::max);
+    if exponent > 40.0 && config.critic_loss == rs_agent::CriticLoss::Paper {
+        causes.push(format!(
+            "|beta| x reward scale x episode length reaches {exponent:.0}, so e^(beta*return)              overflows f32 in the paper's critic loss: try --critic-loss relative or a smaller              --reward-scale"
+        ));
+    }
+    let hint = if causes.is_empty() {
+        "no setting of this run stands out (learning rate, physics and beta x reward scale          are ordinary)"
+            .to_string()
+    } else {
+        format!("likely cause: {}", causes.join("; "))
+    };
+    let err = match err {
+        rs_agent::AgentError::NonFinite {
+            agent,
+            episode,
+            step,
+            critic_loss,
+            actor_loss,
+        } => format!(
+            "non-finite loss for agent {agent} in episode {episode} at step {step} (critic              loss {critic_loss}, actor loss {actor_loss})"
+        ),
+        other => other.to_string(),
+    };
+    anyhow::anyhow!("{err}; {hint}")
 }
 
 /// Episodes done by the slowest agent still in training (checkpoints follow it).

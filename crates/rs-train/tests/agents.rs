@@ -36,6 +36,8 @@ fn agents_carry_their_own_setup() {
         checkpoint_every: 0,
         eval_episodes: 2,
         eval_seed: 1,
+        keep_checkpoints: 0,
+        keep_every: None,
     };
     config.validate().unwrap();
     assert_eq!(config.budgets(), [3, 5, 3]);
@@ -47,7 +49,7 @@ fn agents_carry_their_own_setup() {
     assert_eq!(serde_json::from_str::<RunConfig>(&json).unwrap(), config);
     let quiet = Output {
         quiet: true,
-        json: false,
+        ..Output::default()
     };
     run::<Autodiff<NdArray<f32>>>(dir.path(), &config, None, quiet).unwrap();
     let metrics = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();

@@ -1,59 +1,12 @@
 //! End-to-end tests through the `rs-train` binary: the README's quick start, resume
 //! equivalence, backend swap, and every bad input (one-line message, exit code 2).
 
-use assert_cmd::Command;
+mod common;
+
 use burn::backend::{Flex, NdArray};
+use common::{actor_weights, rs_train, short_run, sorted_metrics};
 use predicates::prelude::*;
 use std::path::Path;
-
-fn rs_train() -> Command {
-    let mut c = Command::cargo_bin("rs-train").unwrap();
-    c.env("NO_COLOR", "1");
-    c
-}
-
-/// A short training run: 2 seeds, 30 episodes.
-fn short_run(dir: &Path, extra: &[&str]) {
-    rs_train()
-        .args([
-            "--env",
-            "cartpole",
-            "--beta",
-            "0.001",
-            "--seeds",
-            "0..2",
-            "--episodes",
-            "30",
-        ])
-        .args([
-            "--eval-episodes",
-            "20",
-            "--checkpoint-every",
-            "10",
-            "--quiet",
-            "--out",
-        ])
-        .arg(dir)
-        .args(extra)
-        .assert()
-        .success();
-}
-
-fn sorted_metrics(dir: &Path) -> Vec<String> {
-    let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
-    let mut rows: Vec<String> = text.lines().skip(1).map(String::from).collect();
-    rows.sort();
-    rows
-}
-
-fn actor_weights(ckpt: &Path) -> Vec<Vec<f32>> {
-    let state = rs_train::checkpoint::read_state(ckpt).unwrap();
-    let actor = rs_train::checkpoint::load_actor::<NdArray<f32>>(ckpt, &state, &Default::default())
-        .unwrap();
-    (0..state.config.agents.len())
-        .map(|k| actor.net.agent_parameters(k))
-        .collect()
-}
 
 #[test]
 fn training_writes_every_file_and_eval_and_info_read_them() {
@@ -96,10 +49,16 @@ fn training_writes_every_file_and_eval_and_info_read_them() {
         .assert()
         .success()
         .stdout(predicate::str::contains("CVaR10").and(predicate::str::contains("all")));
-    let eval: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(run.join("eval.json")).unwrap()).unwrap();
+    // Each evaluation has its own file, named by its settings; training's eval.json stays.
+    let eval: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(run.join("eval-ep-000030-n50-s12345-ndarray.json")).unwrap(),
+    )
+    .unwrap();
     assert_eq!(eval["episodes"], 50);
     assert_eq!(eval["agents"].as_array().unwrap().len(), 2);
+    let trained: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("eval.json")).unwrap()).unwrap();
+    assert_eq!(trained["episodes"], 20);
 
     rs_train()
         .args(["eval"])
@@ -107,7 +66,10 @@ fn training_writes_every_file_and_eval_and_info_read_them() {
         .args(["--episodes", "10", "--perturb", "length=0.2:0.8:0.2"])
         .assert()
         .success();
-    let sweep = std::fs::read_to_string(run.join("perturb-length.csv")).unwrap();
+    let sweep = std::fs::read_to_string(
+        run.join("eval-ep-000030-n10-s12345-ndarray-perturb-length=0.2:0.8:0.2.csv"),
+    )
+    .unwrap();
     assert_eq!(sweep.lines().count(), 1 + 4, "{sweep}");
 
     rs_train()
