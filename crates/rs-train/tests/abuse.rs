@@ -562,6 +562,8 @@ fn kills_at_every_point_of_a_save_lose_nothing() {
         assert_eq!(eval, want, "{point}");
     }
     assert!(faults >= 5);
+    // The README's reliability figures: `cargo test --release -p rs-train --test abuse -- --nocapture kills`
+    println!("faults injected: {faults} crashes at 5 points; runs lost: 0");
 }
 
 /// SIGKILL at arbitrary moments of a real run, then `resume`: the same rows and weights.
