@@ -36,8 +36,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     })?;
     let seeds: Vec<u64> = agents.iter().map(|a| a.seed).collect();
-    let returns =
-        exptd::agent::evaluation::evaluate(&driver.learner().actor.valid(), &env, &seeds, 100, 1)?;
+    let returns = exptd::agent::runner::evaluation::evaluate(
+        &driver.learner().actor.valid(),
+        &env,
+        &seeds,
+        100,
+        1,
+    )?;
     for (a, r) in agents.iter().zip(&returns) {
         let mean = r.iter().sum::<f64>() / r.len() as f64;
         println!(

@@ -19,11 +19,11 @@
 //! the agents that finished, as one padded batch `[K, T_max, ·]` over their slices of the
 //! population's parameters.
 
-use crate::actor_critic::UpdateStats;
-use crate::adam::{self, PopulationAdam, PopulationAdamConfig};
-use crate::driver::{PopulationLearner, Transitions};
-use crate::population::{Actor, Critic, MlpConfig, PopulationMlp, init_actor_critic};
-use crate::{AgentError, AgentSpec, float_tensor};
+use crate::learner::{PopulationLearner, Transitions, UpdateStats};
+use crate::nn::{Actor, Critic, MlpConfig, init_actor_critic};
+use crate::optim::{self, PopulationAdam, PopulationAdamConfig};
+use crate::spec::{AgentError, AgentSpec, float_tensor};
+use crate::td::exponential::exponential_difference;
 use burn::config::Config;
 use burn::module::AutodiffModule;
 use burn::tensor::activation::log_softmax;
@@ -72,7 +72,7 @@ impl ReinforceConfig {
             device,
         );
         let (actor_opt, critic_opt) =
-            adam::init_pair(&self.adam, agents, &actor.net, &critic.net, device);
+            optim::init_pair(&self.adam, agents, &actor.net, &critic.net, device);
         Reinforce {
             actor_opt,
             critic_opt,
@@ -114,24 +114,6 @@ pub struct Reinforce<B: AutodiffBackend> {
     episodes: Vec<Episode>,
     episode_index: Vec<u64>,
     device: B::Device,
-}
-
-/// Forward of the agents `idx` only (their slices of every parameter): `[K, T, in] → [K, T, out]`.
-fn forward_agents<B: AutodiffBackend>(
-    net: &PopulationMlp<B>,
-    idx: &Tensor<B, 1, Int>,
-    mut x: Tensor<B, 3>,
-) -> Tensor<B, 3> {
-    let last = net.layers.len() - 1;
-    for (i, layer) in net.layers.iter().enumerate() {
-        let w = layer.weight.val().select(0, idx.clone());
-        let b = layer.bias.val().select(0, idx.clone());
-        x = x.matmul(w) + b;
-        if i < last {
-            x = burn::tensor::activation::relu(x);
-        }
-    }
-    x
 }
 
 impl<B: AutodiffBackend> Reinforce<B> {
@@ -199,7 +181,7 @@ impl<B: AutodiffBackend> Reinforce<B> {
         let baseline = self
             .config
             .baseline
-            .then(|| forward_agents(&self.critic.net, &idx, x.clone()));
+            .then(|| self.critic.net.forward_agents(&idx, x.clone()));
         let base_values: Option<Vec<f64>> = baseline
             .as_ref()
             .map(|b| b.clone().inner().into_data().iter::<f64>().collect());
@@ -233,7 +215,7 @@ impl<B: AutodiffBackend> Reinforce<B> {
             }
         }
         // actor loss = −Σ_t sg(w_t) log π(a_t|s_t), per agent [K, T, 1]
-        let log_probs = log_softmax(forward_agents(&self.actor.net, &idx, x), 2);
+        let log_probs = log_softmax(self.actor.net.forward_agents(&idx, x), 2);
         let a = Tensor::<B, 3, Int>::from_data(TensorData::new(actions, [k_n, t_max, 1]), &device);
         let w: Tensor<B, 3> = float_tensor(weights, [k_n, t_max, 1], &device);
         let actor_loss = (log_probs.gather(2, a) * w).neg();
@@ -251,7 +233,7 @@ impl<B: AutodiffBackend> Reinforce<B> {
                     .expand([k_n, t_max, 1]);
             let u_x = u.clone().mask_fill(neutral.clone(), 0.0);
             let y_x = y.clone().mask_fill(neutral.clone(), 0.0);
-            let exp_loss = (u_x.clone().exp() * ((y_x - u_x).exp() - 1.0)).square();
+            let exp_loss = exponential_difference(y_x, u_x).square();
             let neutral_loss = (y - u).square();
             exp_loss.mask_where(neutral, neutral_loss) * valid_t.clone()
         });

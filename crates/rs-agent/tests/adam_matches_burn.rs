@@ -5,8 +5,8 @@ use burn::backend::{Autodiff, NdArray};
 use burn::optim::{AdamConfig, GradientsParams, Optimizer};
 use burn::tensor::{Tensor, TensorData};
 use rs_agent::PopulationAdamConfig;
-use rs_agent::adam::param_shapes;
-use rs_agent::population::{Actor, MlpConfig};
+use rs_agent::nn::{Actor, MlpConfig};
+use rs_agent::optim::param_shapes;
 use rs_agent::seeding::Stream;
 
 type B = Autodiff<NdArray<f32>>;

@@ -5,8 +5,8 @@
 use burn::backend::{Autodiff, NdArray};
 use burn::module::Param;
 use burn::tensor::{Bool, Int, Tensor, TensorData};
-use rs_agent::authors::linear_exponential_td;
-use rs_agent::exponential_td::exponential_td;
+use rs_agent::td::authors::linear_exponential_td;
+use rs_agent::td::exponential::exponential_td;
 use rs_agent::{
     ActorCritic, ActorCriticConfig, AgentSpec, CriticLoss, EnvSpec, MlpConfig, float_options,
     float_tensor,

@@ -161,7 +161,7 @@ fn agents_of_every_variant_match_their_own_learners() {
 #[test]
 fn evaluation_of_selected_agents_under_their_own_physics() {
     use burn::module::AutodiffModule;
-    use rs_agent::evaluation::{evaluate, evaluate_each};
+    use rs_agent::runner::evaluation::{evaluate, evaluate_each};
     let agents: Vec<AgentSpec> = (0..3).map(|s| AgentSpec::new(s, 0.001, 1e-3)).collect();
     let learner = config().init::<B>(&agents, 4, 2, false, &Default::default());
     let envs = agents
@@ -203,7 +203,7 @@ fn evaluation_of_selected_agents_under_their_own_physics() {
 #[test]
 fn evaluation_batch_shrinks_without_changing_any_agent() {
     use burn::module::AutodiffModule;
-    use rs_agent::evaluation::evaluate_each;
+    use rs_agent::runner::evaluation::evaluate_each;
     let agents: Vec<AgentSpec> = (0..8).map(|s| AgentSpec::new(s, 0.001, 1e-3)).collect();
     let learner = config().init::<B>(&agents, 4, 2, false, &Default::default());
     let actor = learner.actor.valid();

@@ -28,10 +28,12 @@ pub mod acrobot;
 pub mod cartpole;
 pub mod f32trig;
 pub mod rng;
+pub mod spec;
 
 pub use acrobot::{Acrobot, AcrobotConfig, AcrobotDynamics};
 pub use cartpole::{CartPole, CartPoleConfig, Integrator};
 pub use rng::NumpyRng;
+pub use spec::{EnvKind, EnvSpec};
 
 use std::fmt;
 use std::ops::Deref;

@@ -1,136 +1,25 @@
 //! Checkpoints: everything needed to continue a run bit-identically.
 //!
 //! A checkpoint is a directory `checkpoints/ep-NNNNNN/` (NNNNNN = episodes completed by the
-//! slowest agent) holding `actor.mpk` and `critic.mpk` (Burn's named MessagePack file recorder,
+//! slowest agent still training; `ep-NNNNNN.K` for a later one of the same count) holding `actor.mpk` and `critic.mpk` (Burn's named MessagePack file recorder,
 //! full precision) and `state.json` (Adam's moments and step counts, every random stream,
 //! every environment, episode and step counters, REINFORCE's episodes in progress, the length
 //! of `metrics.csv` at that moment, and the run's config). It is written into a temporary
 //! directory and renamed into place; `checkpoints/latest` (itself replaced by rename) names the
-//! newest complete one, and the previous checkpoint stays until the new one is complete.
+//! newest complete one, and older ones are pruned only after that (see [`save`]).
 
-use crate::config::{Algo, RunConfig};
+use crate::config::{Algo, Retention, RunConfig};
 use crate::error::CliError;
+use crate::files::{sync_dir, sync_file, write_atomic};
 use anyhow::Context;
 use burn::module::Module;
 use burn::record::{FullPrecisionSettings, NamedMpkFileRecorder};
-use burn::tensor::Tensor;
 use burn::tensor::backend::{AutodiffBackend, Backend};
-use rs_agent::adam::AdamSnapshot;
+use rs_agent::nn::Actor;
 use rs_agent::reinforce::Episode;
-use rs_agent::{
-    Actor, ActorCritic, AgentError, AgentSpec, Critic, DriverState, PopulationLearner,
-    PopulationMlp, Reinforce, Transitions, UpdateStats,
-};
+use rs_agent::{AdamSnapshot, DriverState, Learner, PopulationMlp};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-
-/// Either learner, so one training loop serves both.
-pub enum Learner<B: AutodiffBackend> {
-    /// TD actor-critic.
-    Ac(ActorCritic<B>),
-    /// REINFORCE.
-    Reinforce(Reinforce<B>),
-}
-
-/// What either learner's acting hands to its learning.
-pub enum Pending<B: AutodiffBackend> {
-    /// The TD learner's log-probabilities with their graph.
-    Ac(Tensor<B, 3>),
-    /// REINFORCE keeps nothing.
-    Reinforce,
-}
-
-impl<B: AutodiffBackend> Learner<B> {
-    /// A fresh learner for `config`.
-    pub fn new(config: &RunConfig, device: &B::Device) -> Self {
-        let env = &config.env;
-        let (d, a) = (env.observation_size(), env.num_actions());
-        match config.algo {
-            Algo::Ac => Learner::Ac(config.actor_critic().init(
-                &config.agents,
-                d,
-                a,
-                env.negative_rewards(),
-                device,
-            )),
-            Algo::Reinforce => {
-                Learner::Reinforce(config.reinforce().init(&config.agents, d, a, device))
-            }
-        }
-    }
-
-    fn parts(&self) -> (&Actor<B>, &Critic<B>) {
-        match self {
-            Learner::Ac(l) => (&l.actor, &l.critic),
-            Learner::Reinforce(l) => (&l.actor, &l.critic),
-        }
-    }
-}
-
-impl<B: AutodiffBackend> PopulationLearner<B> for Learner<B> {
-    type Pending = Pending<B>;
-
-    fn select_agents(&self, keep: &[usize]) -> Option<Self> {
-        match self {
-            Learner::Ac(l) => l.select_agents(keep).map(Learner::Ac),
-            Learner::Reinforce(_) => None,
-        }
-    }
-
-    fn absorb(&mut self, part: Self, keep: &[usize]) {
-        if let (Learner::Ac(l), Learner::Ac(p)) = (self, part) {
-            l.absorb(p, keep);
-        }
-    }
-
-    fn agents(&self) -> &[AgentSpec] {
-        match self {
-            Learner::Ac(l) => l.agents(),
-            Learner::Reinforce(l) => PopulationLearner::agents(l),
-        }
-    }
-
-    fn actor(&self) -> &Actor<B> {
-        self.parts().0
-    }
-
-    fn reward_scale(&self, agent: usize) -> f64 {
-        match self {
-            Learner::Ac(l) => PopulationLearner::reward_scale(l, agent),
-            Learner::Reinforce(l) => PopulationLearner::reward_scale(l, agent),
-        }
-    }
-
-    fn device(&self) -> &B::Device {
-        match self {
-            Learner::Ac(l) => PopulationLearner::device(l),
-            Learner::Reinforce(l) => PopulationLearner::device(l),
-        }
-    }
-
-    fn act(&mut self, obs: Tensor<B, 3>) -> (Vec<f32>, Pending<B>) {
-        match self {
-            Learner::Ac(l) => {
-                let (p, g) = l.act(obs);
-                (p, Pending::Ac(g))
-            }
-            Learner::Reinforce(l) => (l.act(obs).0, Pending::Reinforce),
-        }
-    }
-
-    fn learn(
-        &mut self,
-        pending: Pending<B>,
-        obs: Tensor<B, 3>,
-        t: &Transitions<'_>,
-    ) -> Result<Vec<Option<UpdateStats>>, AgentError> {
-        match (self, pending) {
-            (Learner::Ac(l), Pending::Ac(g)) => l.learn(g, obs, t),
-            (Learner::Reinforce(l), Pending::Reinforce) => l.learn((), obs, t),
-            _ => unreachable!("pending data comes from the same learner"),
-        }
-    }
-}
 
 /// The version of the checkpoint layout (`state.json` and the network files) this build writes
 /// and reads. A checkpoint of another version is refused with a message, never misread.
@@ -194,59 +83,39 @@ pub fn expected_shapes(
 /// deleted or overwritten.
 pub const CHECKPOINT_FILES: [&str; 4] = ["actor.mpk", "critic.mpk", "state.json", "config.json"];
 
-/// Flush a file's data to the disk.
-fn sync_file(path: &Path) -> anyhow::Result<()> {
-    std::fs::File::open(path)
-        .and_then(|f| f.sync_all())
-        .with_context(|| format!("syncing {}", path.display()))
-}
-
-/// Flush a directory's entries (a rename inside it) to the disk.
-fn sync_dir(dir: &Path) -> anyhow::Result<()> {
-    std::fs::File::open(dir)
-        .and_then(|f| f.sync_all())
-        .with_context(|| format!("syncing the directory {}", dir.display()))
-}
-
-/// Write `bytes` to `path` atomically and durably: a temporary file beside it, synced, renamed
-/// over `path`, and the directory synced. A crash at any moment leaves either the old file or
-/// the new one, never a part; every error names the file.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    let name = path
-        .file_name()
-        .map_or_else(|| "file".into(), |n| n.to_string_lossy().into_owned());
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
-    let write = || -> std::io::Result<()> {
-        use std::io::Write;
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()
-    };
-    if let Err(e) = write() {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e).with_context(|| format!("writing {}", path.display()));
-    }
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming into {}", path.display()))?;
-    sync_dir(dir)
-}
-
-/// The name a new checkpoint of `episodes` gets in `root`: `ep-NNNNNN`, or `ep-NNNNNN.K` with
-/// the smallest free K when a checkpoint of that many episodes exists already (a run stopped
-/// and resumed before its slowest agent finished another episode). Names are never reused, so
-/// saving never touches an existing checkpoint.
+/// The name a new checkpoint of `episodes` gets in `root`: `ep-NNNNNN`, or `ep-NNNNNN.K` when
+/// checkpoints of that many episodes exist already (a run stopped and resumed before its
+/// slowest agent finished another episode), K one above the largest there. A new checkpoint
+/// therefore always sorts after every existing one, and saving never touches an existing
+/// checkpoint — not even one whose name was freed by retention.
 fn fresh_name(root: &Path, episodes: u64) -> String {
     let base = format!("ep-{episodes:06}");
-    if !root.join(&base).exists() {
-        return base;
+    let taken: Vec<u64> = std::fs::read_dir(root)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| checkpoint_order(&e.file_name().to_string_lossy()))
+        .filter(|&(n, _)| n == episodes)
+        .map(|(_, k)| k)
+        .collect();
+    match taken.iter().max() {
+        None if !root.join(&base).exists() => base,
+        None => format!("{base}.1"),
+        Some(k) => format!("{base}.{}", k + 1),
     }
-    (1u64..)
-        .map(|k| format!("{base}.{k}"))
-        .find(|n| !root.join(n).exists())
-        .expect("some suffix is free")
+}
+
+/// The episode count a checkpoint is named by: that of the slowest agent still training
+/// (agents with smaller budgets that finished do not hold the name back), or, once all have
+/// finished, the largest.
+pub fn checkpoint_episodes(progress: &[rs_agent::AgentProgress]) -> u64 {
+    progress
+        .iter()
+        .filter(|q| q.active())
+        .map(|q| q.episodes_done)
+        .min()
+        .or_else(|| progress.iter().map(|q| q.episodes_done).max())
+        .unwrap_or(0)
 }
 
 /// (episodes, suffix) of a checkpoint directory name, for ordering; `None` for other names.
@@ -284,15 +153,6 @@ pub fn complete_checkpoints(run_dir: &Path) -> Vec<PathBuf> {
     found.into_iter().map(|(_, p)| p).collect()
 }
 
-/// Which checkpoints a run keeps.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Retention {
-    /// Keep the newest this many (0: keep every checkpoint).
-    pub keep_last: usize,
-    /// Also keep every checkpoint whose episode count is a multiple of this.
-    pub keep_every: Option<u64>,
-}
-
 /// Delete the checkpoints `retention` does not keep. A checkpoint directory holding anything
 /// besides its own files (an `eval` sweep written there, a user's notes) is kept whole: this
 /// program deletes only what it wrote.
@@ -301,7 +161,9 @@ fn prune(run_dir: &Path, retention: Retention) -> anyhow::Result<()> {
         return Ok(());
     }
     let all = complete_checkpoints(run_dir);
-    let Some(cut) = all.len().checked_sub(retention.keep_last) else {
+    // The newest checkpoint (the one `latest` names) is never pruned, whatever the setting.
+    let keep_last = retention.keep_last.max(1);
+    let Some(cut) = all.len().checked_sub(keep_last) else {
         return Ok(());
     };
     for ckpt in &all[..cut] {
@@ -351,7 +213,7 @@ pub fn save<B: AutodiffBackend>(
         .unwrap_or(0);
     let root = run_dir.join("checkpoints");
     std::fs::create_dir_all(&root).with_context(|| format!("creating {}", root.display()))?;
-    let name = fresh_name(&root, min_episodes);
+    let name = fresh_name(&root, checkpoint_episodes(&driver.progress));
     // A `.tmp-` directory is this program's own unfinished save (of a crashed run).
     let tmp = root.join(format!(".tmp-{name}"));
     if tmp.exists() {
@@ -359,10 +221,7 @@ pub fn save<B: AutodiffBackend>(
     }
     std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
     let (actor, critic) = learner.parts();
-    let (actor_opt, critic_opt) = match learner {
-        Learner::Ac(l) => (&l.actor_opt, &l.critic_opt),
-        Learner::Reinforce(l) => (&l.actor_opt, &l.critic_opt),
-    };
+    let (actor_opt, critic_opt) = learner.optimizers();
     actor
         .clone()
         .save_file(tmp.join("actor"), &recorder())
@@ -696,26 +555,13 @@ pub fn load_learner<B: AutodiffBackend>(
     state: &CheckpointState,
     device: &B::Device,
 ) -> Result<Learner<B>, CliError> {
-    let mut learner = Learner::<B>::new(&state.config, device);
+    let mut learner: Learner<B> = state.config.learner(device);
     let bad = |r: String| CliError::BadRun {
         path: ckpt.join("state.json"),
         reason: r,
     };
     {
-        let (actor, critic, actor_opt, critic_opt) = match &mut learner {
-            Learner::Ac(l) => (
-                &mut l.actor,
-                &mut l.critic,
-                &mut l.actor_opt,
-                &mut l.critic_opt,
-            ),
-            Learner::Reinforce(l) => (
-                &mut l.actor,
-                &mut l.critic,
-                &mut l.actor_opt,
-                &mut l.critic_opt,
-            ),
-        };
+        let (actor, critic, actor_opt, critic_opt) = learner.parts_mut();
         *actor = load_net(
             actor.clone(),
             ckpt.join("actor"),

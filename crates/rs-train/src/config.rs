@@ -3,9 +3,10 @@
 
 use crate::error::CliError;
 use crate::limits;
+use burn::tensor::backend::AutodiffBackend;
 use rs_agent::{
-    ActorCriticConfig, AgentSpec, CriticLoss, EnvSpec, MlpConfig, PopulationAdamConfig,
-    ReinforceConfig, Variant,
+    ActorCriticConfig, AgentSpec, CriticLoss, EnvKind, EnvSpec, Learner, MlpConfig,
+    PopulationAdamConfig, ReinforceConfig, Variant,
 };
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -31,6 +32,28 @@ pub enum BackendKind {
     /// burn-wgpu (GPU; build with `--features wgpu`).
     #[cfg(feature = "wgpu")]
     Wgpu,
+}
+
+/// Run `$body` with `$B` the Burn backend (without autodiff) that `$kind` names.
+#[macro_export]
+macro_rules! on_backend {
+    ($kind:expr, $B:ident => $body:expr) => {
+        match $kind {
+            $crate::config::BackendKind::Ndarray => {
+                type $B = burn::backend::NdArray<f32>;
+                $body
+            }
+            $crate::config::BackendKind::Flex => {
+                type $B = burn::backend::Flex;
+                $body
+            }
+            #[cfg(feature = "wgpu")]
+            $crate::config::BackendKind::Wgpu => {
+                type $B = burn::backend::Wgpu;
+                $body
+            }
+        }
+    };
 }
 
 /// Everything that defines a run.
@@ -76,8 +99,51 @@ pub struct RunConfig {
     pub keep_every: Option<u64>,
 }
 
+/// Which checkpoints a run keeps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Retention {
+    /// Keep the newest this many (0: keep every checkpoint).
+    pub keep_last: usize,
+    /// Also keep every checkpoint whose episode count is a multiple of this.
+    pub keep_every: Option<u64>,
+}
+
 /// The default of `--keep-checkpoints`: the newest three checkpoints of a run.
 pub const DEFAULT_KEEP_CHECKPOINTS: usize = 3;
+
+/// The paper's settings (§IV) and this program's defaults: the one place every default of a
+/// run is written. The command line's defaults and the experiment presets both come from here
+/// (through [`RunConfig::paper`]).
+pub mod paper {
+    use rs_agent::EnvKind;
+
+    /// Discount factor γ.
+    pub const GAMMA: f64 = 0.99;
+    /// Training episodes per agent.
+    pub const EPISODES: u64 = 2000;
+    /// Episode time limit in steps.
+    pub const MAX_STEPS: u32 = 200;
+    /// Learning rate of actor and critic.
+    pub const LR: f64 = 7e-4;
+    /// Test episodes per agent after training.
+    pub const EVAL_EPISODES: usize = 1000;
+    /// Seed of the test episodes.
+    pub const EVAL_SEED: u64 = 12_345;
+    /// A checkpoint every this many episodes.
+    pub const CHECKPOINT_EVERY: u64 = 500;
+    /// The learning-rate grid of the experiments (each configuration's rate is chosen on it).
+    pub const LR_GRID: [f64; 5] = [1e-4, 3e-4, 5e-4, 7e-4, 1e-3];
+    /// Seeds per configuration in the experiments.
+    pub const SEEDS: u64 = 10;
+
+    /// The hidden layer of actor and critic: 16 units for Cart-Pole, 64 for Acrobot.
+    pub fn hidden(env: EnvKind) -> Vec<usize> {
+        match env {
+            EnvKind::Cartpole => vec![16],
+            EnvKind::Acrobot => vec![64],
+        }
+    }
+}
 
 fn default_keep() -> usize {
     0
@@ -102,9 +168,50 @@ pub fn check_version(version: &str) -> Result<(), String> {
 }
 
 impl RunConfig {
+    /// The paper's run of `agents` on `env` (every setting from [`paper`]), on ndarray.
+    pub fn paper(env: EnvKind, agents: Vec<AgentSpec>) -> Self {
+        RunConfig {
+            exptd_version: env!("CARGO_PKG_VERSION").to_string(),
+            env: EnvSpec::paper(env),
+            algo: Algo::Ac,
+            agents,
+            hidden: paper::hidden(env),
+            gamma: paper::GAMMA,
+            episodes: paper::EPISODES,
+            reward_scale: 1.0,
+            critic_loss: CriticLoss::Paper,
+            variant: Variant::default(),
+            baseline: false,
+            backend: BackendKind::Ndarray,
+            checkpoint_every: paper::CHECKPOINT_EVERY,
+            eval_episodes: paper::EVAL_EPISODES,
+            eval_seed: paper::EVAL_SEED,
+            keep_checkpoints: DEFAULT_KEEP_CHECKPOINTS,
+            keep_every: None,
+        }
+    }
+
+    /// A fresh learner for this run.
+    pub fn learner<B: AutodiffBackend>(&self, device: &B::Device) -> Learner<B> {
+        let env = &self.env;
+        let (d, a) = (env.observation_size(), env.num_actions());
+        match self.algo {
+            Algo::Ac => Learner::Ac(self.actor_critic().init(
+                &self.agents,
+                d,
+                a,
+                env.negative_rewards(),
+                device,
+            )),
+            Algo::Reinforce => {
+                Learner::Reinforce(self.reinforce().init(&self.agents, d, a, device))
+            }
+        }
+    }
+
     /// Which checkpoints the run keeps.
-    pub fn retention(&self) -> crate::checkpoint::Retention {
-        crate::checkpoint::Retention {
+    pub fn retention(&self) -> Retention {
+        Retention {
             keep_last: self.keep_checkpoints,
             keep_every: self.keep_every,
         }

@@ -281,10 +281,11 @@ pub fn run<B: Backend>(path: &Path, opts: &EvalOptions<'_>) -> anyhow::Result<()
 
     match opts.sweep {
         None => {
-            let returns = rs_agent::evaluation::evaluate(&actor, &env, &seeds, episodes, seed)?;
+            let returns =
+                rs_agent::runner::evaluation::evaluate(&actor, &env, &seeds, episodes, seed)?;
             let rep = report_env(config, &env, &returns, episodes, seed, &ckpt);
             let file = out_dir.join(format!("{stem}.json"));
-            checkpoint::write_atomic(&file, &serde_json::to_vec_pretty(&rep)?)?;
+            crate::files::write_atomic(&file, &serde_json::to_vec_pretty(&rep)?)?;
             if json {
                 crate::outln!("{}", serde_json::to_string_pretty(&rep)?);
             } else {
@@ -309,7 +310,8 @@ pub fn run<B: Backend>(path: &Path, opts: &EvalOptions<'_>) -> anyhow::Result<()
                 let mut e = env.clone();
                 e.set_param(&sw.name, v)
                     .map_err(|err| CliError::Usage(format!("--perturb {}={v}: {err}", sw.name)))?;
-                let returns = rs_agent::evaluation::evaluate(&actor, &e, &seeds, episodes, seed)?;
+                let returns =
+                    rs_agent::runner::evaluation::evaluate(&actor, &e, &seeds, episodes, seed)?;
                 rows.push((v, report_env(config, &e, &returns, episodes, seed, &ckpt)));
             }
             let mut csv = String::from("value,mean,ci90_low,ci90_high,cvar10,var10,min,max\n");
@@ -321,13 +323,13 @@ pub fn run<B: Backend>(path: &Path, opts: &EvalOptions<'_>) -> anyhow::Result<()
                 ));
             }
             let csv_file = out_dir.join(format!("{stem}.csv"));
-            checkpoint::write_atomic(&csv_file, csv.as_bytes())?;
+            crate::files::write_atomic(&csv_file, csv.as_bytes())?;
             let json_rows: Vec<_> = rows
                 .iter()
                 .map(|(v, r)| serde_json::json!({ "value": v, "report": r }))
                 .collect();
             let body = serde_json::json!({ "parameter": sw.name, "rows": json_rows });
-            checkpoint::write_atomic(
+            crate::files::write_atomic(
                 &out_dir.join(format!("{stem}.json")),
                 &serde_json::to_vec_pretty(&body)?,
             )

@@ -12,7 +12,7 @@
 //! reproducible; the report maps every preset's jobs back to the agents that trained them.
 
 use crate::config::{Algo, BackendKind};
-use rs_agent::Variant;
+use rs_agent::{EnvKind, Variant};
 use serde::{Deserialize, Serialize};
 
 /// The presets.
@@ -54,16 +54,6 @@ impl Preset {
     }
 }
 
-/// The environments of the experiments.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ExperimentEnv {
-    /// Cart-Pole, h = 16.
-    Cartpole,
-    /// Acrobot, h = 64.
-    Acrobot,
-}
-
 /// One configuration of a preset (everything but learning rate and seed).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Setup {
@@ -72,7 +62,7 @@ pub struct Setup {
     /// Short label, unique within the preset (e.g. `b-0.001`, `authors-b0.1`).
     pub label: String,
     /// Environment.
-    pub env: ExperimentEnv,
+    pub env: EnvKind,
     /// Learner.
     pub algo: Algo,
     /// Risk parameter.
@@ -98,7 +88,7 @@ pub struct Job {
     pub seed: u64,
 }
 
-fn setup(preset: Preset, label: String, env: ExperimentEnv, beta: f64) -> Setup {
+fn setup(preset: Preset, label: String, env: EnvKind, beta: f64) -> Setup {
     Setup {
         preset,
         label,
@@ -111,7 +101,7 @@ fn setup(preset: Preset, label: String, env: ExperimentEnv, beta: f64) -> Setup 
     }
 }
 
-fn beta_setups(preset: Preset, env: ExperimentEnv, betas: &[f64], episodes: u64) -> Vec<Setup> {
+fn beta_setups(preset: Preset, env: EnvKind, betas: &[f64], episodes: u64) -> Vec<Setup> {
     betas
         .iter()
         .map(|&b| Setup {
@@ -123,7 +113,7 @@ fn beta_setups(preset: Preset, env: ExperimentEnv, betas: &[f64], episodes: u64)
 
 /// The configurations of a preset.
 pub fn setups(preset: Preset) -> Vec<Setup> {
-    use ExperimentEnv::{Acrobot, Cartpole};
+    use EnvKind::{Acrobot, Cartpole};
     match preset {
         Preset::Fig1 => beta_setups(preset, Cartpole, &[0.0, 0.001, -0.001], 2000),
         Preset::Fig2 => beta_setups(preset, Cartpole, &[0.0], 5000),
@@ -319,8 +309,8 @@ pub fn population_name(jobs: &[Job]) -> String {
     let first = &jobs[0];
     let s = &first.setup;
     let env = match s.env {
-        ExperimentEnv::Cartpole => "cartpole",
-        ExperimentEnv::Acrobot => "acrobot",
+        EnvKind::Cartpole => "cartpole",
+        EnvKind::Acrobot => "acrobot",
     };
     let one_setup = jobs.iter().all(|j| {
         let t = &j.setup;

@@ -6,18 +6,19 @@
 //! (`info`), runs the paper's experiments as presets and shards (`experiment`) and reports on
 //! them with tables, claims and plots (`report`). The binary in `src/main.rs` parses flags into these modules' calls.
 
+pub mod args;
 pub mod checkpoint;
-pub mod cli;
+pub mod commands;
 pub mod config;
 pub mod error;
 pub mod eval;
 pub mod experiment;
 pub mod fault;
+pub mod files;
 pub mod limits;
 pub mod lock;
 pub mod mpk;
 pub mod output;
-pub mod plots;
 pub mod report;
 pub mod signals;
 pub mod stats;

@@ -2,7 +2,7 @@
 
 use clap::Parser;
 use rs_train::CliError;
-use rs_train::cli::Cli;
+use rs_train::args::Cli;
 
 // A training step allocates and frees many tensor buffers of the same few sizes; mimalloc
 // reuses them where the system allocator kept returning pages to the kernel and faulting
@@ -12,7 +12,7 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() {
     let cli = Cli::parse();
-    if let Err(err) = rs_train::cli::dispatch(cli) {
+    if let Err(err) = rs_train::commands::dispatch(cli) {
         let code = err
             .downcast_ref::<CliError>()
             .map_or(1, CliError::exit_code);

@@ -110,16 +110,6 @@ pub fn iqm(x: &[f64]) -> f64 {
     total / (hi - lo)
 }
 
-/// SplitMix64: a small, fixed generator for resampling (its bits never change with a crate
-/// version, so reports are reproducible).
-fn splitmix(state: &mut u64) -> u64 {
-    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
 /// Resamples of the bootstrap intervals.
 pub const BOOTSTRAP_RESAMPLES: usize = 10_000;
 
@@ -130,12 +120,12 @@ pub const BOOTSTRAP_RESAMPLES: usize = 10_000;
 pub fn bootstrap_ci(x: &[f64], stat: impl Fn(&[f64]) -> f64, seed: u64) -> (f64, f64) {
     assert!(!x.is_empty(), "statistics of an empty sample");
     let n = x.len();
-    let mut state = seed;
+    let mut rng = rs_agent::seeding::SplitMix64::new(seed);
     let mut resample = vec![0.0; n];
     let mut stats: Vec<f64> = (0..BOOTSTRAP_RESAMPLES)
         .map(|_| {
             for r in resample.iter_mut() {
-                *r = x[(splitmix(&mut state) % n as u64) as usize];
+                *r = x[(rng.next_u64() % n as u64) as usize];
             }
             stat(&resample)
         })

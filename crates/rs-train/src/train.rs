@@ -1,7 +1,7 @@
 //! Training (fresh or resumed): the population loop, `metrics.csv`, progress, checkpoints,
 //! Ctrl-C handling, and the final evaluation.
 
-use crate::checkpoint::{self, Learner};
+use crate::checkpoint;
 use crate::config::RunConfig;
 use crate::error::CliError;
 use crate::eval;
@@ -9,7 +9,7 @@ use anyhow::Context;
 use burn::module::AutodiffModule;
 use burn::tensor::backend::AutodiffBackend;
 use indicatif::{ProgressBar, ProgressStyle};
-use rs_agent::{EpisodeRecord, PopulationDriver, PopulationLearner};
+use rs_agent::{EpisodeRecord, Learner, PopulationDriver, PopulationLearner};
 use std::collections::VecDeque;
 use std::io::{IsTerminal, Write};
 use std::path::Path;
@@ -135,7 +135,7 @@ pub fn run<B: AutodiffBackend>(
     let budgets = config.budgets();
     let (mut driver, metrics) = match resume_from {
         None => {
-            let learner = Learner::<B>::new(config, &device);
+            let learner: Learner<B> = config.learner(&device);
             let envs = config.agents.iter().map(|_| config.env.make()).collect();
             let mut f = std::fs::File::create(&metrics_path)
                 .with_context(|| format!("creating {}", metrics_path.display()))?;
@@ -294,7 +294,7 @@ pub fn run<B: AutodiffBackend>(
     if let Some(sh) = &out.shared {
         sh.testing.fetch_add(1, Ordering::Relaxed);
     }
-    let returns = rs_agent::evaluation::evaluate(
+    let returns = rs_agent::runner::evaluation::evaluate(
         &PopulationLearner::actor(driver.learner()).valid(),
         &config.env,
         &config.agents.iter().map(|a| a.seed).collect::<Vec<_>>(),
@@ -312,7 +312,7 @@ pub fn run<B: AutodiffBackend>(
         config.eval_seed,
         &ckpt,
     );
-    checkpoint::write_atomic(
+    crate::files::write_atomic(
         &run_dir.join("eval.json"),
         &serde_json::to_vec_pretty(&evaluation)?,
     )?;
@@ -323,7 +323,7 @@ pub fn run<B: AutodiffBackend>(
         eval_seconds: eval_start.elapsed().as_secs_f64(),
         evaluation,
     };
-    checkpoint::write_atomic(
+    crate::files::write_atomic(
         &run_dir.join("summary.json"),
         &serde_json::to_vec_pretty(&summary)?,
     )?;
@@ -401,13 +401,7 @@ fn explain(err: rs_agent::AgentError, config: &RunConfig) -> anyhow::Error {
 
 /// Episodes done by the slowest agent still in training (checkpoints follow it).
 fn min_episodes<B: AutodiffBackend>(d: &PopulationDriver<B, Learner<B>>) -> u64 {
-    let p = d.progress();
-    p.iter()
-        .filter(|q| q.active())
-        .map(|q| q.episodes_done)
-        .min()
-        .or_else(|| p.iter().map(|q| q.episodes_done).max())
-        .unwrap_or(0)
+    checkpoint::checkpoint_episodes(d.progress())
 }
 
 /// "2000", or "2000 to 5000" when the agents' budgets differ.

@@ -943,3 +943,54 @@ fn people_read_info_and_help() {
         assert!(help.contains(name), "--set help lacks {name}");
     }
 }
+
+/// Found by `experiment all`: in a population of mixed budgets the agents that finished early
+/// held every later checkpoint's name at their episode count (`ep-002000`, `.1`, `.2`, …);
+/// retention then freed `ep-002000`, the next save took the freed name, sorted oldest, and was
+/// pruned at once, so `latest` named a deleted checkpoint. Names now follow the slowest agent
+/// still training, a suffix is always one above the largest, and the newest checkpoint is
+/// never pruned.
+#[test]
+fn mixed_budgets_keep_their_newest_checkpoint() {
+    use burn::backend::{Autodiff, NdArray};
+    use rs_agent::{AgentSpec, EnvKind};
+    use rs_train::RunConfig;
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    std::fs::create_dir(&run).unwrap();
+    let short = AgentSpec {
+        episodes: Some(2),
+        ..AgentSpec::new(0, 0.001, 1e-3)
+    };
+    let config = RunConfig {
+        hidden: vec![8],
+        episodes: 6,
+        checkpoint_every: 1,
+        keep_checkpoints: 2,
+        eval_episodes: 2,
+        ..RunConfig::paper(
+            EnvKind::Cartpole,
+            vec![short, AgentSpec::new(1, 0.001, 1e-3)],
+        )
+    };
+    std::fs::write(
+        run.join("config.json"),
+        serde_json::to_vec_pretty(&config).unwrap(),
+    )
+    .unwrap();
+    let quiet = rs_train::train::Output {
+        quiet: true,
+        ..Default::default()
+    };
+    rs_train::train::run::<Autodiff<NdArray<f32>>>(&run, &config, None, quiet).unwrap();
+    let mut names: Vec<String> = std::fs::read_dir(run.join("checkpoints"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("ep-"))
+        .collect();
+    names.sort();
+    assert_eq!(names, ["ep-000005", "ep-000006"]);
+    assert_eq!(latest(&run), run.join("checkpoints/ep-000006"));
+    let a = rs_train().arg("info").arg(&run).assert().success();
+    assert!(a.get_output().stderr.is_empty(), "no fallback warning");
+}

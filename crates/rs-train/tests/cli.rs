@@ -149,8 +149,8 @@ fn a_checkpoint_evaluates_the_same_on_either_backend() {
         .unwrap();
     let fx = rs_train::checkpoint::load_actor::<Flex>(&ckpt, &state, &Default::default()).unwrap();
     let env = &state.config.env;
-    let r_nd = rs_agent::evaluation::evaluate(&nd, env, &seeds, 200, 7).unwrap();
-    let r_fx = rs_agent::evaluation::evaluate(&fx, env, &seeds, 200, 7).unwrap();
+    let r_nd = rs_agent::runner::evaluation::evaluate(&nd, env, &seeds, 200, 7).unwrap();
+    let r_fx = rs_agent::runner::evaluation::evaluate(&fx, env, &seeds, 200, 7).unwrap();
     // Same weights; the two backends' f32 kernels agreed on every sampled action here.
     assert_eq!(r_nd, r_fx);
 

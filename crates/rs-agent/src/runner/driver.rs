@@ -8,10 +8,9 @@
 //! `terminated = false`). An agent whose budget is spent is frozen: its environment no longer
 //! steps and its parameters, optimizer moments and step count stay as they were.
 
-use crate::actor_critic::UpdateStats;
-use crate::population::Actor;
+use crate::learner::{PopulationLearner, Transitions};
 use crate::seeding::{Stream, sample_categorical, stream};
-use crate::{AgentError, AgentSpec, EpisodeRecord, float_tensor};
+use crate::spec::{AgentError, EpisodeRecord, float_tensor};
 use burn::tensor::Tensor;
 use burn::tensor::backend::AutodiffBackend;
 use rs_envs::{Env, EnvSnapshot, NumpyRng};
@@ -44,69 +43,6 @@ impl AgentProgress {
     pub fn active(&self) -> bool {
         self.episodes_done < self.episode_budget
     }
-}
-
-/// One environment step of the whole population, on the CPU (agent-major vectors).
-#[derive(Debug, Clone, Copy)]
-pub struct Transitions<'a> {
-    /// s, `P × obs_size`.
-    pub obs: &'a [f32],
-    /// s' (the episode's last observation when it ended), `P × obs_size`.
-    pub next_obs: &'a [f32],
-    /// Actions taken (0 for inactive agents).
-    pub actions: &'a [usize],
-    /// Rewards multiplied by the reward scale (0 for inactive agents).
-    pub rewards: &'a [f32],
-    /// s' is terminal.
-    pub terminated: &'a [bool],
-    /// The episode ended (terminated or truncated).
-    pub done: &'a [bool],
-    /// 0-based index of this step within its episode.
-    pub step_in_episode: &'a [u64],
-    /// The agent took part in this step (its budget is not spent).
-    pub active: &'a [bool],
-    /// Observation size.
-    pub obs_size: usize,
-}
-
-/// A population learner the driver can step: it chooses the action distribution and learns
-/// from each step's transitions.
-pub trait PopulationLearner<B: AutodiffBackend> {
-    /// What acting hands to learning (the TD learner: the forward pass's graph).
-    type Pending;
-    /// The agents.
-    fn agents(&self) -> &[AgentSpec];
-    /// The actors (for evaluation and inspection).
-    fn actor(&self) -> &Actor<B>;
-    /// The factor applied to agent `agent`'s rewards before learning.
-    fn reward_scale(&self, agent: usize) -> f64;
-    /// The device.
-    fn device(&self) -> &B::Device;
-    /// π(·|s) for every agent, `P × num_actions` probabilities, for observations `[P, 1, obs]`.
-    fn act(&mut self, obs: Tensor<B, 3>) -> (Vec<f32>, Self::Pending);
-    /// The learner of the agents at `keep` (distinct positions, ascending), or `None` when
-    /// this learner cannot be split (the default). While most agents are frozen the driver
-    /// trains such a part alone and writes it back with [`Self::absorb`]; every agent's
-    /// arithmetic is the same either way.
-    fn select_agents(&self, _keep: &[usize]) -> Option<Self>
-    where
-        Self: Sized,
-    {
-        None
-    }
-    /// Write `part`, made by `select_agents(keep)`, back into the agents `keep`.
-    fn absorb(&mut self, _part: Self, _keep: &[usize])
-    where
-        Self: Sized,
-    {
-    }
-    /// Learn from one step; per agent the numbers of the update it made (`None`: no update).
-    fn learn(
-        &mut self,
-        pending: Self::Pending,
-        obs: Tensor<B, 3>,
-        transitions: &Transitions<'_>,
-    ) -> Result<Vec<Option<UpdateStats>>, AgentError>;
 }
 
 /// Everything of a driver but its learner, for checkpoints: restoring it continues bit for bit.
@@ -251,8 +187,7 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
         let active: Vec<usize> = (0..self.progress.len())
             .filter(|&k| self.progress[k].active())
             .collect();
-        if active.is_empty() || in_training < Self::MIN_SPLIT || active.len() * 4 > in_training * 3
-        {
+        if !super::should_shrink(active.len(), in_training) {
             return;
         }
         self.merge_part();
@@ -270,7 +205,7 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
     }
 
     /// The smallest population worth splitting.
-    pub const MIN_SPLIT: usize = 4;
+    pub const MIN_SPLIT: usize = super::MIN_SHRINK;
 
     /// Per-agent progress.
     pub fn progress(&self) -> &[AgentProgress] {
@@ -388,7 +323,6 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
             }
             prog.step_in_episode += 1;
             prog.total_steps += 1;
-            let obs_k = &mut self.obs[k * d..(k + 1) * d];
             if done[i] {
                 let n = prog.updates.max(1) as f64;
                 finished.push(EpisodeRecord {
@@ -405,10 +339,13 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
                 prog.episode_return = 0.0;
                 prog.sums = [0.0; 3];
                 prog.updates = 0;
-                obs_k.copy_from_slice(&self.envs[k].reset(None));
-            } else {
-                obs_k.copy_from_slice(&next_obs[i * d..(i + 1) * d]);
             }
+            super::next_observation(
+                self.envs[k].as_mut(),
+                &next_obs[i * d..(i + 1) * d],
+                done[i],
+                &mut self.obs[k * d..(k + 1) * d],
+            );
         }
         Ok((finished, actions))
     }

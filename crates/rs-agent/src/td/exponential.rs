@@ -25,13 +25,14 @@
 //! it tends to the neutral V(s) as β → 0. With u_w = β·V_w the advantage is
 //! β(e^τ − e^u) ≈ β²·δ, so the actor's update direction tends to the neutral one.
 
-use crate::{PerAgent, TdTerms};
+use crate::td::terms::{PerAgent, TdTerms};
 use burn::tensor::backend::Backend;
 use burn::tensor::{Bool, Tensor};
 use serde::{Deserialize, Serialize};
 
 /// Which form of the exponential critic's loss to differentiate.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum CriticLoss {
     /// The paper's J_r = (e^τ − e^u)², with the difference formed in log space. Default.
@@ -42,11 +43,20 @@ pub enum CriticLoss {
     Relative,
 }
 
+/// e^τ − e^u, formed as e^u · (e^{τ−u} − 1) so that it stays finite wherever its value does
+/// (the exponential critic's J_r is its square; REINFORCE's baseline loss uses it too).
+pub fn exponential_difference<B: Backend>(
+    tau: Tensor<B, 3>,
+    log_value: Tensor<B, 3>,
+) -> Tensor<B, 3> {
+    log_value.clone().exp() * ((tau - log_value).exp() - 1.0)
+}
+
 /// The exponential TD terms for a batch of transitions, every tensor `[P, N, 1]`.
 ///
 /// `log_value` is u_w(s) (with gradient), `next_log_value` u_w(s') (detached here), `reward`
 /// the (scaled) reward, `beta` each agent's β (broadcast `[P, 1, 1]`), `actor_scale` the factor
-/// of the advantage (β by default; see [`crate::authors`] for the published code's rule), and
+/// of the advantage (β by default; see [`crate::td::authors`] for the published code's rule), and
 /// `terminal_log_value` the u' used on termination, per agent (0 = ln 1 by default).
 #[allow(clippy::too_many_arguments)]
 pub fn exponential_td<B: Backend>(
@@ -67,8 +77,7 @@ pub fn exponential_td<B: Backend>(
     let certainty_equivalent = log_value.clone().detach() / beta;
     match form {
         CriticLoss::Paper => {
-            // e^τ − e^u = e^u · (e^{τ−u} − 1)
-            let diff = log_value.clone().exp() * ((tau - log_value).exp() - 1.0);
+            let diff = exponential_difference(tau, log_value);
             TdTerms {
                 critic_loss: diff.clone().square(),
                 advantage: (actor_scale * diff).detach(),

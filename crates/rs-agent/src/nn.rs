@@ -6,8 +6,8 @@
 //! agents are independent: the gradient of a loss summed over agents, restricted to slice k, is
 //! the gradient of agent k's own loss.
 
-use crate::float_tensor;
 use crate::seeding::{Stream, stream};
+use crate::spec::float_tensor;
 use burn::config::Config;
 use burn::module::{Module, Param};
 use burn::tensor::activation::{log_softmax, relu};
@@ -74,7 +74,7 @@ impl MlpConfig {
 pub fn init_actor_critic<B: Backend>(
     actor: &MlpConfig,
     critic: &MlpConfig,
-    agents: &[crate::AgentSpec],
+    agents: &[crate::spec::AgentSpec],
     obs_size: usize,
     num_actions: usize,
     device: &B::Device,
@@ -115,10 +115,25 @@ pub struct PopulationMlp<B: Backend> {
 
 impl<B: Backend> PopulationMlp<B> {
     /// `[P, N, in] → [P, N, out]`.
-    pub fn forward(&self, mut x: Tensor<B, 3>) -> Tensor<B, 3> {
+    pub fn forward(&self, x: Tensor<B, 3>) -> Tensor<B, 3> {
+        self.forward_with(x, |p| p.val())
+    }
+
+    /// The forward pass of the agents `idx` only, through their slices of every parameter
+    /// (so gradients reach this population's parameters): `[K, N, in] → [K, N, out]`.
+    pub fn forward_agents(&self, idx: &Tensor<B, 1, Int>, x: Tensor<B, 3>) -> Tensor<B, 3> {
+        self.forward_with(x, |p| p.val().select(0, idx.clone()))
+    }
+
+    /// x ↦ relu(x·W₁ + b₁) … ·W_L + b_L with each W, b taken by `param`.
+    fn forward_with(
+        &self,
+        mut x: Tensor<B, 3>,
+        param: impl Fn(&Param<Tensor<B, 3>>) -> Tensor<B, 3>,
+    ) -> Tensor<B, 3> {
         let last = self.layers.len() - 1;
         for (i, layer) in self.layers.iter().enumerate() {
-            x = layer.forward(x);
+            x = x.matmul(param(&layer.weight)) + param(&layer.bias);
             if i < last {
                 x = relu(x);
             }

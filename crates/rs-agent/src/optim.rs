@@ -34,8 +34,8 @@
 //! and gradients cross once each way per step (without a copy on flex, whose tensors are
 //! plain host buffers). Frozen agents are skipped.
 
-use crate::float_options;
-use crate::population::PopulationMlp;
+use crate::nn::PopulationMlp;
+use crate::spec::float_options;
 use burn::config::Config;
 use burn::module::Param;
 use burn::tensor::backend::{AutodiffBackend, Backend};
@@ -113,7 +113,7 @@ pub struct AdamSnapshot {
 /// Adam for an actor and for a critic, with the agents' actor and critic learning rates.
 pub fn init_pair<B: AutodiffBackend>(
     config: &PopulationAdamConfig,
-    agents: &[crate::AgentSpec],
+    agents: &[crate::spec::AgentSpec],
     actor: &PopulationMlp<B>,
     critic: &PopulationMlp<B>,
     device: &B::Device,

@@ -1,7 +1,37 @@
-//! Which environment a run uses, with all its constants: serialisable into `config.json`.
+//! Which environment a run uses: [`EnvKind`] names it, [`EnvSpec`] holds it with all its
+//! constants (serialisable into a run's `config.json`).
 
-use rs_envs::{Acrobot, AcrobotConfig, CartPole, CartPoleConfig, Env, EnvError};
+use crate::{Acrobot, AcrobotConfig, CartPole, CartPoleConfig, Env, EnvError};
 use serde::{Deserialize, Serialize};
+
+/// The built-in environments, by name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[serde(rename_all = "kebab-case")]
+pub enum EnvKind {
+    /// Cart-Pole (Gymnasium CartPole-v1 dynamics).
+    Cartpole,
+    /// Acrobot (Gymnasium Acrobot-v1 dynamics).
+    Acrobot,
+}
+
+impl EnvKind {
+    /// Short name (`cartpole`, `acrobot`).
+    pub fn name(self) -> &'static str {
+        match self {
+            EnvKind::Cartpole => "cartpole",
+            EnvKind::Acrobot => "acrobot",
+        }
+    }
+
+    /// The name as people write it (`Cart-Pole`, `Acrobot`).
+    pub fn title(self) -> &'static str {
+        match self {
+            EnvKind::Cartpole => "Cart-Pole",
+            EnvKind::Acrobot => "Acrobot",
+        }
+    }
+}
 
 /// An environment and its configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -27,12 +57,25 @@ impl EnvSpec {
         })
     }
 
+    /// The paper's configuration of `kind` (episodes capped at 200 steps).
+    pub fn paper(kind: EnvKind) -> Self {
+        match kind {
+            EnvKind::Cartpole => Self::paper_cartpole(),
+            EnvKind::Acrobot => Self::paper_acrobot(),
+        }
+    }
+
+    /// Which environment this is.
+    pub fn kind(&self) -> EnvKind {
+        match self {
+            EnvSpec::Cartpole(_) => EnvKind::Cartpole,
+            EnvSpec::Acrobot(_) => EnvKind::Acrobot,
+        }
+    }
+
     /// Short name (`cartpole`, `acrobot`).
     pub fn name(&self) -> &'static str {
-        match self {
-            EnvSpec::Cartpole(_) => "cartpole",
-            EnvSpec::Acrobot(_) => "acrobot",
-        }
+        self.kind().name()
     }
 
     /// A fresh environment.

@@ -18,17 +18,26 @@
 //! computed for the agents that use them and merged per agent, so agents of several variants
 //! share one network architecture's tensor program.
 
-use crate::adam::{self, PopulationAdam, PopulationAdamConfig};
-use crate::authors::{CriticSpace, Variant, linear_exponential_td};
-use crate::driver::{PopulationLearner, Transitions};
-use crate::exponential_td::{CriticLoss, exponential_td};
-use crate::neutral_td::neutral_td;
-use crate::population::{Actor, Critic, MlpConfig, init_actor_critic};
-use crate::{AgentError, AgentSpec, PerAgent, TdTerms, float_tensor};
+pub mod authors;
+pub mod exponential;
+pub mod neutral;
+pub mod terms;
+
+pub use exponential::CriticLoss;
+
+use crate::learner::{PopulationLearner, Transitions, UpdateStats};
+use crate::nn::{Actor, Critic, MlpConfig, init_actor_critic};
+use crate::optim::{self, PopulationAdam, PopulationAdamConfig};
+use crate::spec::{AgentError, AgentSpec, float_tensor};
+use crate::variant::{CriticSpace, Variant};
+use authors::linear_exponential_td;
 use burn::config::Config;
 use burn::module::AutodiffModule;
 use burn::tensor::backend::AutodiffBackend;
 use burn::tensor::{Bool, Int, Tensor, TensorData};
+use exponential::exponential_td;
+use neutral::neutral_td;
+use terms::{PerAgent, TdTerms};
 
 /// Everything that defines a TD actor-critic learner except the agents.
 #[derive(Config, Debug, PartialEq)]
@@ -77,7 +86,7 @@ impl ActorCriticConfig {
             device,
         );
         let (actor_opt, critic_opt) =
-            adam::init_pair(&self.adam, agents, &actor.net, &critic.net, device);
+            optim::init_pair(&self.adam, agents, &actor.net, &critic.net, device);
         ActorCritic {
             actor_opt,
             critic_opt,
@@ -208,18 +217,6 @@ pub struct TdBatch<B: AutodiffBackend> {
     pub terminated: Tensor<B, 3, Bool>,
     /// Loss weights w_k (γ^t under the `authors` weighting, else 1), `[P, 1, 1]`.
     pub weight: Tensor<B, 3>,
-}
-
-/// Per-agent numbers from one update, on the CPU.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct UpdateStats {
-    /// The agent's critic loss.
-    pub critic_loss: f32,
-    /// The agent's actor loss.
-    pub actor_loss: f32,
-    /// The certainty-equivalent value of s in (scaled) reward units: V(s) for β = 0,
-    /// (1/β)·u(s) otherwise.
-    pub certainty_equivalent: f32,
 }
 
 /// A population of TD actor-critic agents: modules, optimizers and per-agent settings.

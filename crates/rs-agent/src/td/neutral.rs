@@ -9,7 +9,7 @@
 //!
 //! One Adam step for the critic and one for the actor after every environment step.
 
-use crate::TdTerms;
+use crate::td::terms::TdTerms;
 use burn::tensor::backend::Backend;
 use burn::tensor::{Bool, Tensor};
 

@@ -5,7 +5,7 @@
 //! `ab_glyph` feature), so plots look the same on every machine and need no system fonts.
 //! Files are written whole to a temporary name and renamed.
 
-use crate::checkpoint::write_atomic;
+use crate::files::write_atomic;
 use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;

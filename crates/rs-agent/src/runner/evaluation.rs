@@ -1,13 +1,13 @@
 //! Evaluation rollouts: the learned stochastic policies of a population played for a number
 //! of test episodes, through the actor's inner (non-autodiff) module, so no graph is built.
 
-use crate::env_spec::EnvSpec;
-use crate::float_tensor;
-use crate::population::Actor;
+use crate::nn::Actor;
 use crate::seeding::{Stream, sample_categorical, stream};
+use crate::spec::float_tensor;
 use burn::tensor::Tensor;
 use burn::tensor::backend::Backend;
 use rs_envs::EnvError;
+use rs_envs::EnvSpec;
 
 /// Play `episodes` test episodes for each agent of `actor` (a `valid()` module). Every
 /// agent's environment is first reset with `seed`, so all agents face the same sequence of
@@ -73,7 +73,7 @@ pub fn evaluate_each<B: Backend>(
         if playing.is_empty() {
             break;
         }
-        if playing.len() >= 4 && playing.len() * 4 <= live.len() * 3 {
+        if playing.len() < live.len() && super::should_shrink(playing.len(), live.len()) {
             part = Some(actor.select(&playing));
             live = playing;
         }
@@ -92,13 +92,17 @@ pub fn evaluate_each<B: Backend>(
             let a = sample_categorical(&probs[i * n_act..(i + 1) * n_act], &mut rngs[k]);
             let step = envs[k].step(a)?;
             current[k] += step.reward;
-            if step.terminated || step.truncated {
+            let done = step.terminated || step.truncated;
+            if done {
                 returns[k].push(current[k]);
                 current[k] = 0.0;
-                obs[k * d..(k + 1) * d].copy_from_slice(&envs[k].reset(None));
-            } else {
-                obs[k * d..(k + 1) * d].copy_from_slice(&step.observation);
             }
+            super::next_observation(
+                envs[k].as_mut(),
+                &step.observation,
+                done,
+                &mut obs[k * d..(k + 1) * d],
+            );
         }
     }
     Ok(returns)

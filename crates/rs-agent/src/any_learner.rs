@@ -1,0 +1,141 @@
+//! Either learner behind one type, [`Learner`], so that one training loop, one checkpoint
+//! format and one command line serve the TD actor-critic and REINFORCE alike.
+
+use crate::learner::{PopulationLearner, Transitions, UpdateStats};
+use crate::nn::{Actor, Critic};
+use crate::optim::PopulationAdam;
+use crate::reinforce::Reinforce;
+use crate::spec::{AgentError, AgentSpec};
+use crate::td::ActorCritic;
+use burn::tensor::Tensor;
+use burn::tensor::backend::AutodiffBackend;
+
+/// Either learner, so one training loop serves both.
+pub enum Learner<B: AutodiffBackend> {
+    /// TD actor-critic.
+    Ac(ActorCritic<B>),
+    /// REINFORCE.
+    Reinforce(Reinforce<B>),
+}
+
+/// What either learner's acting hands to its learning.
+pub enum Pending<B: AutodiffBackend> {
+    /// The TD learner's log-probabilities with their graph.
+    Ac(Tensor<B, 3>),
+    /// REINFORCE keeps nothing.
+    Reinforce,
+}
+
+impl<B: AutodiffBackend> Learner<B> {
+    /// The actors and the critics.
+    pub fn parts(&self) -> (&Actor<B>, &Critic<B>) {
+        match self {
+            Learner::Ac(l) => (&l.actor, &l.critic),
+            Learner::Reinforce(l) => (&l.actor, &l.critic),
+        }
+    }
+
+    /// The optimizers of the actors and of the critics.
+    pub fn optimizers(
+        &self,
+    ) -> (
+        &PopulationAdam<B::InnerBackend>,
+        &PopulationAdam<B::InnerBackend>,
+    ) {
+        match self {
+            Learner::Ac(l) => (&l.actor_opt, &l.critic_opt),
+            Learner::Reinforce(l) => (&l.actor_opt, &l.critic_opt),
+        }
+    }
+
+    /// Networks and optimizers, mutably (for restoring a checkpoint).
+    #[allow(clippy::type_complexity)]
+    pub fn parts_mut(
+        &mut self,
+    ) -> (
+        &mut Actor<B>,
+        &mut Critic<B>,
+        &mut PopulationAdam<B::InnerBackend>,
+        &mut PopulationAdam<B::InnerBackend>,
+    ) {
+        match self {
+            Learner::Ac(l) => (
+                &mut l.actor,
+                &mut l.critic,
+                &mut l.actor_opt,
+                &mut l.critic_opt,
+            ),
+            Learner::Reinforce(l) => (
+                &mut l.actor,
+                &mut l.critic,
+                &mut l.actor_opt,
+                &mut l.critic_opt,
+            ),
+        }
+    }
+}
+
+impl<B: AutodiffBackend> PopulationLearner<B> for Learner<B> {
+    type Pending = Pending<B>;
+
+    fn select_agents(&self, keep: &[usize]) -> Option<Self> {
+        match self {
+            Learner::Ac(l) => l.select_agents(keep).map(Learner::Ac),
+            Learner::Reinforce(_) => None,
+        }
+    }
+
+    fn absorb(&mut self, part: Self, keep: &[usize]) {
+        if let (Learner::Ac(l), Learner::Ac(p)) = (self, part) {
+            l.absorb(p, keep);
+        }
+    }
+
+    fn agents(&self) -> &[AgentSpec] {
+        match self {
+            Learner::Ac(l) => l.agents(),
+            Learner::Reinforce(l) => PopulationLearner::agents(l),
+        }
+    }
+
+    fn actor(&self) -> &Actor<B> {
+        self.parts().0
+    }
+
+    fn reward_scale(&self, agent: usize) -> f64 {
+        match self {
+            Learner::Ac(l) => PopulationLearner::reward_scale(l, agent),
+            Learner::Reinforce(l) => PopulationLearner::reward_scale(l, agent),
+        }
+    }
+
+    fn device(&self) -> &B::Device {
+        match self {
+            Learner::Ac(l) => PopulationLearner::device(l),
+            Learner::Reinforce(l) => PopulationLearner::device(l),
+        }
+    }
+
+    fn act(&mut self, obs: Tensor<B, 3>) -> (Vec<f32>, Pending<B>) {
+        match self {
+            Learner::Ac(l) => {
+                let (p, g) = l.act(obs);
+                (p, Pending::Ac(g))
+            }
+            Learner::Reinforce(l) => (l.act(obs).0, Pending::Reinforce),
+        }
+    }
+
+    fn learn(
+        &mut self,
+        pending: Pending<B>,
+        obs: Tensor<B, 3>,
+        t: &Transitions<'_>,
+    ) -> Result<Vec<Option<UpdateStats>>, AgentError> {
+        match (self, pending) {
+            (Learner::Ac(l), Pending::Ac(g)) => l.learn(g, obs, t),
+            (Learner::Reinforce(l), Pending::Reinforce) => l.learn((), obs, t),
+            _ => unreachable!("pending data comes from the same learner"),
+        }
+    }
+}

@@ -1,0 +1,31 @@
+//! Running a population: P environments stepped together, each with its own agent, for
+//! training ([`driver`]) and for testing ([`evaluation`]). Both share what follows: the
+//! autoreset of an environment whose episode ended, and the rule by which the batch shrinks
+//! to the agents still playing.
+
+pub mod driver;
+pub mod evaluation;
+
+use rs_envs::Env;
+
+/// The smallest batch worth shrinking.
+pub const MIN_SHRINK: usize = 4;
+
+/// Whether a batch of `in_batch` agents of which `active` still play should shrink to those
+/// `active` alone: once at most three quarters play (and the batch has at least
+/// [`MIN_SHRINK`] agents). A step costs in proportion to its batch, and late in a run most
+/// agents have finished while a few slow ones go on; each agent's arithmetic is its own
+/// whatever the batch, so shrinking changes no result.
+pub fn should_shrink(active: usize, in_batch: usize) -> bool {
+    active > 0 && in_batch >= MIN_SHRINK && active * 4 <= in_batch * 3
+}
+
+/// Gymnasium's autoreset: the observation agent k acts on next — the first of a new episode
+/// (the environment reset without a seed) when its episode ended, else s'.
+pub fn next_observation(env: &mut (dyn Env + Send), next_obs: &[f32], done: bool, obs: &mut [f32]) {
+    if done {
+        obs.copy_from_slice(&env.reset(None));
+    } else {
+        obs.copy_from_slice(next_obs);
+    }
+}

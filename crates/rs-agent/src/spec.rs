@@ -1,0 +1,119 @@
+//! What a population is made of and what it reports: each agent's settings ([`AgentSpec`]),
+//! a finished episode ([`EpisodeRecord`]), the learners' errors ([`AgentError`]), and the
+//! helpers that make float tensors of a backend's own dtype.
+
+use crate::variant::Variant;
+use burn::tensor::backend::Backend;
+use burn::tensor::{Element, Tensor, TensorCreationOptions, TensorData};
+use serde::{Deserialize, Serialize};
+
+/// Creation options for a float tensor of the backend's own float type.
+///
+/// Burn 0.21 resolves an unspecified dtype from per-device settings that backends sharing a
+/// device (NdArray<f32> and NdArray<f64> on the CPU) also share; naming the dtype keeps an
+/// f64 backend in f64.
+pub fn float_options<B: Backend>(device: &B::Device) -> TensorCreationOptions<B> {
+    (device, <B::FloatElem as Element>::dtype()).into()
+}
+
+/// A float tensor of the backend's float type from f32 values.
+pub fn float_tensor<B: Backend, const D: usize>(
+    values: Vec<f32>,
+    shape: [usize; D],
+    device: &B::Device,
+) -> Tensor<B, D> {
+    Tensor::from_data(
+        TensorData::new(values, shape).convert::<B::FloatElem>(),
+        float_options::<B>(device),
+    )
+}
+
+/// One agent of a population: its seed, risk parameter and learning rates.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct AgentSpec {
+    /// The agent's seed: its initial weights, action stream and environment resets.
+    pub seed: u64,
+    /// Risk parameter β (0 = risk-neutral learner; < 0 risk-averse; > 0 risk-seeking).
+    pub beta: f64,
+    /// The actor's learning rate.
+    pub lr_actor: f64,
+    /// The critic's learning rate.
+    pub lr_critic: f64,
+    /// This agent's departures from the mathematics where they differ from its learner's
+    /// (`ActorCriticConfig::variant`), so that agents of several variants train as one
+    /// population. Default: none (the learner's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variant: Option<Variant>,
+    /// This agent's reward scale where it differs from its learner's. Default: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reward_scale: Option<f64>,
+    /// This agent's training episodes where they differ from its run's (read by the
+    /// command line, not by the learners). Default: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub episodes: Option<u64>,
+}
+
+impl AgentSpec {
+    /// An agent with one learning rate for actor and critic (as in the paper).
+    pub fn new(seed: u64, beta: f64, lr: f64) -> Self {
+        AgentSpec {
+            seed,
+            beta,
+            lr_actor: lr,
+            lr_critic: lr,
+            variant: None,
+            reward_scale: None,
+            episodes: None,
+        }
+    }
+
+    /// Whether the agent overrides its learner's variant or reward scale.
+    pub fn has_overrides(&self) -> bool {
+        self.variant.is_some() || self.reward_scale.is_some()
+    }
+}
+
+/// One finished training episode of one agent.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeRecord {
+    /// Index of the agent in its population.
+    pub agent: usize,
+    /// 0-based episode index.
+    pub episode: u64,
+    /// Undiscounted return (unscaled rewards).
+    pub episode_return: f64,
+    /// Steps in the episode.
+    pub length: u64,
+    /// Mean over the episode's steps of the certainty-equivalent value of s, reward units.
+    pub mean_certainty_equivalent: f64,
+    /// Mean critic loss over the episode.
+    pub mean_critic_loss: f64,
+    /// Mean actor loss over the episode.
+    pub mean_actor_loss: f64,
+}
+
+/// Errors of the learners.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum AgentError {
+    /// A loss was NaN or infinite: training through it would corrupt the agent.
+    #[error(
+        "non-finite loss for agent {agent} in episode {episode} at step {step} \
+         (critic loss {critic_loss}, actor loss {actor_loss}); for large |beta|*|return| try \
+         the relative critic loss or a smaller reward scale"
+    )]
+    NonFinite {
+        /// Agent index.
+        agent: usize,
+        /// 0-based episode.
+        episode: u64,
+        /// 0-based step within the episode.
+        step: u64,
+        /// The critic loss.
+        critic_loss: f32,
+        /// The actor loss.
+        actor_loss: f32,
+    },
+    /// The environment refused a step.
+    #[error("environment error: {0}")]
+    Env(#[from] rs_envs::EnvError),
+}

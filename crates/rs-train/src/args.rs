@@ -1,0 +1,372 @@
+//! The command line's flags: every command's arguments, and how `train`'s become a
+//! [`RunConfig`].
+
+use crate::config::{Algo, BackendKind, RunConfig, paper};
+use crate::error::CliError;
+use crate::eval::{self, Sweep};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use rs_agent::{AgentSpec, CriticLoss, CriticSpace, EnvKind, SignRule, TerminalValue, Variant};
+use std::path::PathBuf;
+
+/// Risk-sensitive RL with the exponential criterion: reproduce "Exponential TD Learning"
+/// (Noorani, Mavridis, Baras).
+///
+/// Without a command, `rs-train` trains (`rs-train --env acrobot --beta 0.1`). Every
+/// combination of --seeds × --beta × --lr is one agent; all agents train together as one
+/// population on one backend.
+#[derive(Parser, Debug)]
+#[command(name = "rs-train", version, args_conflicts_with_subcommands = true)]
+pub struct Cli {
+    /// Command (default: train).
+    #[command(subcommand)]
+    pub command: Option<Command>,
+    /// Training flags (when no command is given).
+    #[command(flatten)]
+    pub train: TrainArgs,
+}
+
+/// The commands.
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Train a population (the default command).
+    Train(TrainArgs),
+    /// Evaluate a run's latest checkpoint, or a given checkpoint.
+    Eval(EvalArgs),
+    /// Continue a run from its latest checkpoint.
+    Resume(ResumeArgs),
+    /// Describe what a checkpoint holds.
+    Info(InfoArgs),
+    /// Train a preset of the paper's experiments (§IV), or one shard of it.
+    Experiment(ExperimentArgs),
+    /// Merge an experiment's shards and write report.md, report.json and the plots.
+    Report(ReportArgs),
+}
+
+/// Flags of `report`.
+#[derive(Args, Debug, Clone)]
+pub struct ReportArgs {
+    /// Experiment directories: one, or every shard of one experiment.
+    #[arg(required = true)]
+    pub dirs: Vec<PathBuf>,
+    /// Output directory (default: `report` inside the first directory).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Test episodes per agent under each perturbed physical constant.
+    #[arg(long, default_value_t = paper::EVAL_EPISODES)]
+    pub perturb_episodes: usize,
+    /// No progress output.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Flags of `experiment`.
+#[derive(Args, Debug, Clone)]
+pub struct ExperimentArgs {
+    /// Preset: fig1, fig2, fig3, fig4, ablation, or all.
+    pub preset: String,
+    /// Number of seeds (0..N).
+    #[arg(long, default_value_t = paper::SEEDS)]
+    pub seeds: u64,
+    /// Learning-rate grid.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        default_values_t = paper::LR_GRID
+    )]
+    pub lrs: Vec<f64>,
+    /// Output directory (one run directory per population inside).
+    #[arg(long, default_value = "runs/experiment")]
+    pub out: PathBuf,
+    /// Run only shard I of N of the job list (e.g. `--shard 2/8` in a Slurm array).
+    #[arg(long)]
+    pub shard: Option<crate::experiment::Shard>,
+    /// Burn backend (flex: the fastest CPU backend for these small networks).
+    #[arg(long, value_enum, default_value = "flex")]
+    pub backend: BackendKind,
+    /// Override every preset's training episodes (for quick trials).
+    #[arg(long)]
+    pub episodes: Option<u64>,
+    /// Test episodes per agent.
+    #[arg(long, default_value_t = paper::EVAL_EPISODES)]
+    pub eval_episodes: usize,
+    /// Populations trained at once, one thread each (default: the machine's CPUs). Results
+    /// do not depend on it: every population is its own computation.
+    #[arg(long)]
+    pub workers: Option<usize>,
+    /// No progress output.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Named sets of the variant switches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum VariantName {
+    /// The mathematics (spec §2).
+    Default,
+    /// The published code: V̄(terminal) = 0, |β| sign rule, γ^t weights, linear critic.
+    Authors,
+}
+
+/// Flags of `train`.
+#[derive(Args, Debug, Clone)]
+pub struct TrainArgs {
+    /// Environment (episodes capped by --max-steps, 200 in the paper).
+    #[arg(long, value_enum, default_value = "cartpole")]
+    pub env: EnvKind,
+    /// Learner: TD actor-critic (eq. 19; eq. 9 when β = 0) or risk-sensitive REINFORCE (eq. 14).
+    #[arg(long, value_enum, default_value = "ac")]
+    pub algo: Algo,
+    /// Risk parameter(s) β, comma-separated for a population (β < 0 risk-averse, 0 neutral).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        default_value = "0"
+    )]
+    pub beta: Vec<f64>,
+    /// Seeds: a range `0..10` (end exclusive) or a list `0,3,7`.
+    #[arg(long, default_value = "0")]
+    pub seeds: String,
+    /// Learning rate(s) of actor and critic, comma-separated for a grid (paper: 7e-4).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        default_values_t = [paper::LR]
+    )]
+    pub lr: Vec<f64>,
+    /// Actor learning rate (overrides --lr).
+    #[arg(long, allow_hyphen_values = true)]
+    pub lr_actor: Option<f64>,
+    /// Critic learning rate (overrides --lr).
+    #[arg(long, allow_hyphen_values = true)]
+    pub lr_critic: Option<f64>,
+    /// Discount factor γ, in (0, 1].
+    #[arg(long, default_value_t = paper::GAMMA, allow_hyphen_values = true)]
+    pub gamma: f64,
+    /// Hidden layer sizes, e.g. `64` or `64,64` [default: 16 for Cart-Pole, 64 for Acrobot].
+    #[arg(long, value_delimiter = ',')]
+    pub hidden: Option<Vec<usize>>,
+    /// Training episodes per agent (paper §IV: 2000).
+    #[arg(long, default_value_t = paper::EPISODES)]
+    pub episodes: u64,
+    /// Episode time limit in steps (paper §IV: 200).
+    #[arg(long, default_value_t = paper::MAX_STEPS)]
+    pub max_steps: u32,
+    /// Variant of the learner: the mathematics or the published code's behaviour.
+    #[arg(long, value_enum, default_value = "default")]
+    pub variant: VariantName,
+    /// Override the variant's terminal value V̄(terminal): one (mathematics) or zero (authors).
+    #[arg(long, value_enum)]
+    pub terminal: Option<TerminalValue>,
+    /// Override the variant's actor sign rule: beta (mathematics) or abs-beta (authors).
+    #[arg(long, value_enum)]
+    pub sign: Option<SignRule>,
+    /// Override the variant's γ^t loss weighting (true: authors).
+    #[arg(long)]
+    pub discount_weighting: Option<bool>,
+    /// Override the variant's critic space: log (mathematics) or linear (authors).
+    #[arg(long, value_enum)]
+    pub critic_space: Option<CriticSpace>,
+    /// Exponential critic loss: the paper's J_r or the relative form for large |β|·|R|.
+    #[arg(long, value_enum, default_value = "paper")]
+    pub critic_loss: CriticLoss,
+    /// Multiply rewards by this before learning (reported returns are unscaled).
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
+    pub reward_scale: f64,
+    /// REINFORCE: subtract a learned critic baseline.
+    #[arg(long)]
+    pub baseline: bool,
+    /// Burn backend.
+    #[arg(long, value_enum, default_value = "ndarray")]
+    pub backend: BackendKind,
+    /// Run directory [default: runs/<env>-<algo>-b<β>-<timestamp>].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Write a checkpoint every N episodes (of the slowest agent); 0 = only the final one.
+    #[arg(long, default_value_t = paper::CHECKPOINT_EVERY)]
+    pub checkpoint_every: u64,
+    /// Test episodes after training (paper §IV: 1000).
+    #[arg(long, default_value_t = paper::EVAL_EPISODES)]
+    pub eval_episodes: usize,
+    /// Seed of the test episodes.
+    #[arg(long, default_value_t = paper::EVAL_SEED)]
+    pub eval_seed: u64,
+    /// Change an environment constant for training, e.g. `--set length=0.8` (repeatable).
+    ///
+    /// Cart-Pole: gravity, masscart, masspole, length, polemass_length, force_mag, tau,
+    /// theta_threshold_radians, x_threshold, max_episode_steps. Acrobot: dt, link_length_1,
+    /// link_length_2, link_mass_1, link_mass_2, link_com_pos_1, link_com_pos_2, link_moi,
+    /// max_vel_1, max_vel_2, torque_noise_max, gravity, max_episode_steps. Values must be
+    /// physical: finite, at most 1e6 in magnitude, positive ones at least 1e-6.
+    #[arg(long = "set", value_parser = eval::parse_set)]
+    pub sets: Vec<(String, f64)>,
+    /// Keep the newest N checkpoints, deleting older ones as new ones are written (0: keep
+    /// all). A checkpoint directory holding other files (an `eval` sweep) is always kept.
+    #[arg(long, default_value_t = crate::config::DEFAULT_KEEP_CHECKPOINTS)]
+    pub keep_checkpoints: usize,
+    /// Also keep every checkpoint whose episode count is a multiple of K (e.g. 1000).
+    #[arg(long, value_name = "K")]
+    pub keep_every: Option<u64>,
+    /// No progress output.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Flags of `eval`.
+#[derive(Args, Debug, Clone)]
+pub struct EvalArgs {
+    /// A run directory (its latest checkpoint) or a checkpoint directory.
+    pub path: PathBuf,
+    /// Test episodes per agent.
+    #[arg(long, default_value_t = paper::EVAL_EPISODES)]
+    pub episodes: usize,
+    /// Seed of the test episodes [default: the run's --eval-seed].
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Change an environment constant, e.g. `--set length=0.8` (repeatable; the names are
+    /// listed in `rs-train train --help`).
+    #[arg(long = "set", value_parser = eval::parse_set)]
+    pub sets: Vec<(String, f64)>,
+    /// Sweep one constant, e.g. `--perturb length=0.2:0.8:0.1`; one row per value.
+    #[arg(long, value_parser = eval::parse_sweep)]
+    pub perturb: Option<Sweep>,
+    /// Backend to evaluate on [default: the one the run trained on].
+    #[arg(long, value_enum)]
+    pub backend: Option<BackendKind>,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Flags of `resume`.
+#[derive(Args, Debug, Clone)]
+pub struct ResumeArgs {
+    /// The run directory.
+    pub run_dir: PathBuf,
+    /// Train to this many episodes per agent [default: the run's]; not fewer than trained.
+    #[arg(long)]
+    pub episodes: Option<u64>,
+    /// Keep the newest N checkpoints from now on [default: the run's setting].
+    #[arg(long)]
+    pub keep_checkpoints: Option<usize>,
+    /// Also keep every checkpoint whose episode count is a multiple of K [default: the run's].
+    #[arg(long, value_name = "K")]
+    pub keep_every: Option<u64>,
+    /// No progress output.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Flags of `info`.
+#[derive(Args, Debug, Clone)]
+pub struct InfoArgs {
+    /// A run directory or a checkpoint directory.
+    pub path: PathBuf,
+}
+
+/// Parse `--seeds`: `a..b` (end exclusive) or a comma-separated list.
+pub fn parse_seeds(s: &str) -> Result<Vec<u64>, CliError> {
+    let bad = || {
+        CliError::Usage(format!(
+            "--seeds: expected a range like 0..10 or a list like 0,3,7, got '{s}'"
+        ))
+    };
+    if let Some((a, b)) = s.split_once("..") {
+        let a: u64 = a.trim().parse().map_err(|_| bad())?;
+        let b: u64 = b.trim().parse().map_err(|_| bad())?;
+        if a >= b {
+            return Err(bad());
+        }
+        if b - a > crate::limits::MAX_AGENTS as u64 {
+            return Err(CliError::usage(format!(
+                "--seeds {s} is {} seeds; at most {} agents in one run",
+                b - a,
+                crate::limits::MAX_AGENTS
+            )));
+        }
+        return Ok((a..b).collect());
+    }
+    let seeds: Vec<u64> = s
+        .split(',')
+        .map(|x| x.trim().parse().map_err(|_| bad()))
+        .collect::<Result<_, _>>()?;
+    if seeds.len() > crate::limits::MAX_AGENTS {
+        return Err(CliError::usage(format!(
+            "--seeds lists {} seeds; at most {} agents in one run",
+            seeds.len(),
+            crate::limits::MAX_AGENTS
+        )));
+    }
+    Ok(seeds)
+}
+
+impl TrainArgs {
+    /// The resolved run configuration: the paper's ([`RunConfig::paper`]) with these flags.
+    pub fn config(&self) -> Result<RunConfig, CliError> {
+        if self.max_steps == 0 {
+            return Err(CliError::Usage("--max-steps must be at least 1".into()));
+        }
+        let seeds = parse_seeds(&self.seeds)?;
+        let count = (seeds.len() as u128) * (self.beta.len() as u128) * (self.lr.len() as u128);
+        if count > crate::limits::MAX_AGENTS as u128 {
+            return Err(CliError::usage(format!(
+                "--seeds × --beta × --lr gives {count} agents; at most {} in one run",
+                crate::limits::MAX_AGENTS
+            )));
+        }
+        let mut agents = Vec::new();
+        for &seed in &seeds {
+            for &beta in &self.beta {
+                for &lr in &self.lr {
+                    agents.push(AgentSpec {
+                        lr_actor: self.lr_actor.unwrap_or(lr),
+                        lr_critic: self.lr_critic.unwrap_or(lr),
+                        ..AgentSpec::new(seed, beta, lr)
+                    });
+                }
+            }
+        }
+        let mut config = RunConfig::paper(self.env, agents);
+        config
+            .env
+            .set_param("max_episode_steps", f64::from(self.max_steps))
+            .map_err(|e| CliError::Usage(e.to_string()))?;
+        eval::apply_sets(&mut config.env, &self.sets)?;
+        let mut variant = match self.variant {
+            VariantName::Default => Variant::default(),
+            VariantName::Authors => Variant::authors(),
+        };
+        variant.terminal = self.terminal.unwrap_or(variant.terminal);
+        variant.sign = self.sign.unwrap_or(variant.sign);
+        variant.discount_weighting = self
+            .discount_weighting
+            .unwrap_or(variant.discount_weighting);
+        variant.critic_space = self.critic_space.unwrap_or(variant.critic_space);
+        config.algo = self.algo;
+        if let Some(h) = &self.hidden {
+            config.hidden.clone_from(h);
+        }
+        config.gamma = self.gamma;
+        config.episodes = self.episodes;
+        config.reward_scale = self.reward_scale;
+        config.critic_loss = self.critic_loss;
+        config.variant = variant;
+        config.baseline = self.baseline;
+        config.backend = self.backend;
+        config.checkpoint_every = self.checkpoint_every;
+        config.eval_episodes = self.eval_episodes;
+        config.eval_seed = self.eval_seed;
+        config.keep_checkpoints = self.keep_checkpoints;
+        config.keep_every = self.keep_every;
+        config.validate()?;
+        Ok(config)
+    }
+}

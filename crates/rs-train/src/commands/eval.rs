@@ -1,0 +1,30 @@
+//! `rs-train eval`: test a checkpoint's agents, under changed physics or a sweep.
+
+use super::shared::checked_state;
+use crate::args::EvalArgs;
+use crate::config::{BackendKind, RunConfig};
+use crate::error::CliError;
+use crate::eval;
+
+/// Run `eval`.
+pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
+    if args.episodes == 0 {
+        return Err(CliError::Usage("--episodes must be at least 1".into()).into());
+    }
+    let (run_dir, _, state) = checked_state(&args.path)?;
+    crate::limits::check_eval("--episodes", state.config.agents.len(), args.episodes)?;
+    let backend = match args.backend {
+        Some(b) => b,
+        None => RunConfig::load(&run_dir).map_or(BackendKind::Ndarray, |c| c.backend),
+    };
+    let sweep = args.perturb.as_ref();
+    let opts = eval::EvalOptions {
+        episodes: args.episodes,
+        seed: args.seed,
+        sets: &args.sets,
+        sweep,
+        json: args.json,
+        backend,
+    };
+    crate::on_backend!(backend, B => eval::run::<B>(&args.path, &opts))
+}

@@ -1,0 +1,344 @@
+//! `rs-train experiment`: the paper's presets as populations, trained on worker threads,
+//! shardable, resumable.
+
+use super::shared::{command_line, train_on};
+use crate::args::ExperimentArgs;
+use crate::checkpoint;
+use crate::config::RunConfig;
+use crate::error::CliError;
+use crate::files::prepare_out_dir;
+use crate::train::{self, Output};
+use anyhow::Context;
+use clap::ValueEnum;
+use rs_agent::AgentSpec;
+use std::path::Path;
+
+/// The run configuration of one population of experiment jobs.
+fn population_config(
+    jobs: &[crate::experiment::Job],
+    args: &ExperimentArgs,
+) -> Result<RunConfig, CliError> {
+    let s = &jobs[0].setup;
+    // The first job's settings are the run's; an agent whose job differs carries its own.
+    let agents = jobs
+        .iter()
+        .map(|j| {
+            let t = &j.setup;
+            AgentSpec {
+                variant: (t.variant != s.variant).then_some(t.variant),
+                reward_scale: (t.reward_scale != s.reward_scale).then_some(t.reward_scale),
+                episodes: (args.episodes.is_none() && t.episodes != s.episodes)
+                    .then_some(t.episodes),
+                ..AgentSpec::new(j.seed, t.beta, j.lr)
+            }
+        })
+        .collect();
+    let config = RunConfig {
+        algo: s.algo,
+        episodes: args.episodes.unwrap_or(s.episodes),
+        reward_scale: s.reward_scale,
+        variant: s.variant,
+        backend: args.backend,
+        eval_episodes: args.eval_episodes,
+        ..RunConfig::paper(s.env, agents)
+    };
+    config.validate()?;
+    Ok(config)
+}
+
+/// Run `experiment`.
+pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
+    use crate::experiment::{self, Manifest, Plan, PopulationEntry, Preset};
+    let presets: Vec<Preset> = if args.preset == "all" {
+        Preset::ALL.to_vec()
+    } else {
+        vec![Preset::from_str(&args.preset, true).map_err(|_| {
+            CliError::Usage(format!(
+                "unknown preset '{}': fig1, fig2, fig3, fig4, ablation or all",
+                args.preset
+            ))
+        })?]
+    };
+    if args.seeds == 0 || args.lrs.is_empty() {
+        return Err(CliError::Usage("--seeds and --lrs must not be empty".into()).into());
+    }
+    if let Some(bad) = args.lrs.iter().find(|l| !(l.is_finite() && **l > 0.0)) {
+        return Err(
+            CliError::Usage(format!("--lrs: {bad} is not a positive learning rate")).into(),
+        );
+    }
+    if args.workers == Some(0) {
+        return Err(CliError::Usage("--workers must be at least 1".into()).into());
+    }
+    if args.episodes == Some(0) || args.eval_episodes == 0 {
+        return Err(
+            CliError::Usage("--episodes and --eval-episodes must be at least 1".into()).into(),
+        );
+    }
+    if let Some(e) = args.episodes {
+        crate::limits::check_episodes("--episodes", e)?;
+    }
+    // Count the jobs before making them: a mistyped --seeds must not build a huge list.
+    let setups: u128 = presets
+        .iter()
+        .map(|&p| experiment::setups(p).len() as u128)
+        .sum();
+    let jobs_wanted = u128::from(args.seeds) * args.lrs.len() as u128 * setups;
+    if jobs_wanted > crate::limits::MAX_AGENTS as u128 {
+        return Err(CliError::usage(format!(
+            "--seeds {} × {} rates × {setups} configurations is {jobs_wanted} agents; at most {} \
+             in one experiment (split it with --shard, or fewer seeds)",
+            args.seeds,
+            args.lrs.len(),
+            crate::limits::MAX_AGENTS
+        ))
+        .into());
+    }
+    crate::limits::check_eval("--eval-episodes", 1, args.eval_episodes)?;
+    let plan = Plan {
+        presets,
+        seeds: (0..args.seeds).collect(),
+        lrs: args.lrs.clone(),
+        episodes: args.episodes,
+        eval_episodes: args.eval_episodes,
+        backend: args.backend,
+        exptd_version: env!("CARGO_PKG_VERSION").to_string(),
+    };
+    let all = plan.training_jobs();
+    let jobs = match args.shard {
+        Some(sh) => sh.select(&all),
+        None => all.clone(),
+    };
+    let groups = experiment::populations(&jobs);
+    let manifest = Manifest {
+        plan,
+        shard: args.shard,
+        total_jobs: all.len(),
+        populations: groups
+            .iter()
+            .map(|g| PopulationEntry {
+                dir: experiment::population_name(g),
+                jobs: g.iter().map(|j| j.index).collect(),
+            })
+            .collect(),
+        jobs,
+    };
+    // Every population's config is checked before anything is written.
+    let configs: Vec<RunConfig> = groups
+        .iter()
+        .map(|g| population_config(g, args))
+        .collect::<Result<_, _>>()?;
+    let manifest_path = args.out.join("jobs.json");
+    if manifest_path.exists() {
+        // A re-run (a killed shard resuming) must be the same experiment.
+        let old: Manifest = serde_json::from_slice(
+            &std::fs::read(&manifest_path)
+                .with_context(|| format!("reading {}", manifest_path.display()))?,
+        )
+        .map_err(|e| {
+            CliError::bad_run(
+                &manifest_path,
+                format!("not the jobs.json of an rs-train experiment ({e}); use another --out"),
+            )
+        })?;
+        if old != manifest {
+            return Err(CliError::Usage(format!(
+                "{} holds a different experiment (other preset, seeds, rates, shard or \
+                 version); use another --out",
+                args.out.display()
+            ))
+            .into());
+        }
+    } else if args.out.is_dir()
+        && std::fs::read_dir(&args.out)
+            .map(|mut d| d.any(|e| e.is_ok_and(|e| e.file_name() != crate::lock::LOCK_FILE)))
+            .unwrap_or(false)
+    {
+        return Err(CliError::usage(format!(
+            "--out {} exists and is not an experiment directory (no jobs.json); refusing to \
+             write into it",
+            args.out.display()
+        ))
+        .into());
+    }
+    prepare_out_dir(&args.out, "--out")?;
+    let _lock = crate::lock::DirLock::acquire(&args.out)?;
+    crate::files::write_atomic(&manifest_path, &serde_json::to_vec_pretty(&manifest)?)?;
+    crate::signals::install();
+    let start = std::time::Instant::now();
+    let n = groups.len();
+    let todo: Vec<usize> = (0..n)
+        .filter(|&i| {
+            // finished earlier (a re-run of a killed shard skips it)
+            !args
+                .out
+                .join(&manifest.populations[i].dir)
+                .join("summary.json")
+                .exists()
+        })
+        .collect();
+    let workers = args
+        .workers
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |c| c.get()))
+        .clamp(1, todo.len().max(1));
+    let shared = std::sync::Arc::new(train::SharedProgress::default());
+    let total_episodes: u64 = todo
+        .iter()
+        .map(|&i| configs[i].budgets().iter().sum::<u64>())
+        .sum();
+    let total_agents: usize = todo.iter().map(|&i| configs[i].agents.len()).sum();
+    // Each worker takes the next population; the first error stops the others from taking
+    // more (a signal stops them all, each leaving a checkpoint).
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let failed = std::sync::atomic::AtomicBool::new(false);
+    let running = std::sync::atomic::AtomicUsize::new(workers);
+    let errors: Vec<anyhow::Error> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..workers)
+            .map(|_| {
+                scope.spawn(|| -> anyhow::Result<()> {
+                    use std::sync::atomic::Ordering::SeqCst;
+                    let result = (|| {
+                        while !failed.load(SeqCst) {
+                            let Some(&i) = todo.get(next.fetch_add(1, SeqCst)) else {
+                                return Ok(());
+                            };
+                            let run_dir = args.out.join(&manifest.populations[i].dir);
+                            if !args.quiet {
+                                crate::errln!(
+                                    "[{}/{n}] {} ({} agents)",
+                                    i + 1,
+                                    run_dir.display(),
+                                    groups[i].len()
+                                );
+                            }
+                            let out = Output {
+                                quiet: args.quiet || workers > 1,
+                                json: false,
+                                shared: Some(shared.clone()),
+                            };
+                            if let Err(e) = train_population(&run_dir, &configs[i], out) {
+                                failed.store(true, SeqCst);
+                                return Err(e);
+                            }
+                        }
+                        Ok(())
+                    })();
+                    running.fetch_sub(1, SeqCst);
+                    result
+                })
+            })
+            .collect();
+        if !args.quiet {
+            experiment_progress(&shared, &running, total_episodes, total_agents);
+        }
+        handles
+            .into_iter()
+            .filter_map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err(anyhow::anyhow!("a worker thread panicked")))
+                    .err()
+            })
+            .collect()
+    });
+    // A signal stops every worker; what continues is the experiment, not one population.
+    if let Some(signal) = errors
+        .iter()
+        .find_map(|e| match e.downcast_ref::<CliError>() {
+            Some(CliError::Interrupted { signal, .. }) => Some(*signal),
+            _ => None,
+        })
+    {
+        return Err(CliError::Interrupted {
+            signal,
+            resume: command_line(),
+        }
+        .into());
+    }
+    if let Some(e) = errors.into_iter().next() {
+        return Err(e);
+    }
+    if !args.quiet {
+        crate::outln!(
+            "experiment: {} agents in {n} populations, {:.1} s; `rs-train report {}` next",
+            manifest.jobs.len(),
+            start.elapsed().as_secs_f64(),
+            args.out.display()
+        );
+    }
+    Ok(())
+}
+
+/// One progress display for the whole experiment (every population's episodes, the agents,
+/// the populations in their final test, an ETA from the recent rate), until the workers end.
+fn experiment_progress(
+    shared: &train::SharedProgress,
+    running: &std::sync::atomic::AtomicUsize,
+    total_episodes: u64,
+    total_agents: usize,
+) {
+    use std::io::IsTerminal;
+    use std::sync::atomic::Ordering::Relaxed;
+    let tty = std::io::stderr().is_terminal();
+    let bar = if tty {
+        let b = indicatif::ProgressBar::new(total_episodes);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:30} {pos}/{len} episodes  {msg}  [{elapsed_precise}]",
+            )
+            .expect("valid template"),
+        );
+        b
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let mut eta = train::Eta::default();
+    let started = std::time::Instant::now();
+    let mut last_line = std::time::Instant::now();
+    while running.load(Relaxed) > 0 {
+        std::thread::sleep(std::time::Duration::from_millis(250));
+        let done = shared.episodes.load(Relaxed);
+        let left = eta
+            .update(done, total_episodes)
+            .map_or_else(|| "?".into(), train::format_duration);
+        let testing = shared.testing.load(Relaxed);
+        let steps = shared.steps.load(Relaxed);
+        let rate = steps as f64 / started.elapsed().as_secs_f64().max(1e-9);
+        let msg = format!(
+            "{total_agents} agents  {rate:9.0} steps/s  ETA {left}{}",
+            if testing > 0 {
+                format!("  ({testing} populations testing)")
+            } else {
+                String::new()
+            }
+        );
+        bar.set_position(done);
+        bar.set_message(msg.clone());
+        if !tty && last_line.elapsed().as_secs() >= 30 {
+            crate::errln!("episodes {done}/{total_episodes}  {msg}");
+            last_line = std::time::Instant::now();
+        }
+    }
+    bar.finish_and_clear();
+}
+
+/// Train one population of an experiment: from its checkpoint if it has one, else afresh.
+/// With several workers the populations' own progress output would interleave, so only the
+/// experiment's display is shown.
+fn train_population(run_dir: &Path, config: &RunConfig, out: Output) -> anyhow::Result<()> {
+    std::fs::create_dir_all(run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
+    let _lock = crate::lock::DirLock::acquire(run_dir)?;
+    match checkpoint::resolve_run(run_dir) {
+        Ok(checkpoint::Resolved::Checkpoint(_, ckpt)) => {
+            let state = checkpoint::read_state(&ckpt)?;
+            checkpoint::check_belongs(&ckpt, &state, config)?;
+            train_on(run_dir, config, Some(&ckpt), out)
+        }
+        _ => {
+            crate::files::write_atomic(
+                &run_dir.join("config.json"),
+                &serde_json::to_vec_pretty(config)?,
+            )?;
+            train_on(run_dir, config, None, out)
+        }
+    }
+}

@@ -1,0 +1,16 @@
+//! `rs-train report`: merge an experiment's shards and write the report.
+
+use crate::args::ReportArgs;
+
+/// Run `report`.
+pub fn run(args: ReportArgs) -> anyhow::Result<()> {
+    crate::report::run(&crate::report::ReportOptions {
+        out: args
+            .out
+            .clone()
+            .unwrap_or_else(|| args.dirs[0].join("report")),
+        dirs: args.dirs,
+        perturb_episodes: args.perturb_episodes,
+        quiet: args.quiet,
+    })
+}

@@ -1,0 +1,93 @@
+//! `rs-train resume`: continue a run from its latest checkpoint (or start one that was stopped
+//! before its first).
+
+use super::shared::train_on;
+use crate::args::ResumeArgs;
+use crate::checkpoint;
+use crate::config::RunConfig;
+use crate::error::CliError;
+use crate::train::Output;
+
+/// Run `resume`.
+pub fn run(args: &ResumeArgs) -> anyhow::Result<()> {
+    let resolved = checkpoint::resolve_run(&args.run_dir)?;
+    let run_dir = match &resolved {
+        checkpoint::Resolved::Checkpoint(run, _) | checkpoint::Resolved::NotStarted(run) => {
+            run.clone()
+        }
+    };
+    let _lock = crate::lock::DirLock::acquire(&run_dir)?;
+    let mut config = RunConfig::load(&run_dir)?;
+    crate::config::check_version(&config.exptd_version)
+        .map_err(|r| CliError::bad_run(run_dir.join("config.json"), r))?;
+    let state = match &resolved {
+        checkpoint::Resolved::Checkpoint(_, ckpt) => {
+            let state = checkpoint::read_state(ckpt)?;
+            checkpoint::check_belongs(ckpt, &state, &config)?;
+            Some((ckpt.clone(), state))
+        }
+        checkpoint::Resolved::NotStarted(_) => None,
+    };
+    let mut changed = false;
+    if let Some(e) = args.episodes {
+        if e == 0 {
+            return Err(CliError::Usage("--episodes must be at least 1".into()).into());
+        }
+        crate::limits::check_episodes("--episodes", e)?;
+        if let Some((_, state)) = &state {
+            // Agents with their own budget keep it; the others must not lose episodes.
+            let trained = config
+                .agents
+                .iter()
+                .zip(&state.driver.progress)
+                .filter(|(a, _)| a.episodes.is_none())
+                .map(|(_, p)| p.episodes_done)
+                .max()
+                .unwrap_or(0);
+            if e < trained {
+                return Err(CliError::usage(format!(
+                    "--episodes {e} is below what the run has trained ({trained} episodes); a \
+                     run can only be extended"
+                ))
+                .into());
+            }
+        }
+        changed |= config.episodes != e;
+        config.episodes = e;
+    }
+    if let Some(k) = args.keep_checkpoints {
+        changed |= config.keep_checkpoints != k;
+        config.keep_checkpoints = k;
+    }
+    if let Some(k) = args.keep_every {
+        if k == 0 {
+            return Err(CliError::usage("--keep-every must be at least 1").into());
+        }
+        changed |= config.keep_every != Some(k);
+        config.keep_every = Some(k);
+    }
+    if changed {
+        crate::files::write_atomic(
+            &run_dir.join("config.json"),
+            &serde_json::to_vec_pretty(&config)?,
+        )?;
+    }
+    crate::signals::install();
+    let out = Output {
+        quiet: args.quiet,
+        json: args.json,
+        shared: None,
+    };
+    match &state {
+        Some((ckpt, _)) => train_on(&run_dir, &config, Some(ckpt), out),
+        None => {
+            if !args.quiet {
+                crate::errln!(
+                    "{}: no checkpoint yet; starting the run from its config.json",
+                    run_dir.display()
+                );
+            }
+            train_on(&run_dir, &config, None, out)
+        }
+    }
+}

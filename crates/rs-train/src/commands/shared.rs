@@ -1,0 +1,50 @@
+//! What the commands share: training a run on its backend (through
+//! [`on_backend!`](crate::on_backend)), a checkpoint checked against its run, the command line as
+//! typed.
+
+use crate::checkpoint;
+use crate::config::RunConfig;
+use crate::train::Output;
+use burn::backend::Autodiff;
+use std::path::{Path, PathBuf};
+
+/// The command line as typed, quoted for a POSIX shell: what re-runs an interrupted experiment.
+pub(crate) fn command_line() -> String {
+    std::env::args()
+        .map(|a| {
+            if !a.is_empty()
+                && a.bytes()
+                    .all(|b| b.is_ascii_alphanumeric() || b"-_./=:,+@%".contains(&b))
+            {
+                a
+            } else {
+                format!("'{}'", a.replace('\'', r"'\''"))
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// Train `config` in `run_dir` on its backend, afresh or from the checkpoint `resume`.
+pub(crate) fn train_on(
+    run_dir: &Path,
+    config: &RunConfig,
+    resume: Option<&Path>,
+    out: Output,
+) -> anyhow::Result<()> {
+    crate::on_backend!(config.backend, B => {
+        crate::train::run::<Autodiff<B>>(run_dir, config, resume, out)?;
+    });
+    Ok(())
+}
+
+/// A checkpoint's state, checked against its run's `config.json` when the run has one.
+pub(crate) fn checked_state(
+    path: &Path,
+) -> anyhow::Result<(PathBuf, PathBuf, checkpoint::CheckpointState)> {
+    let (run_dir, ckpt) = checkpoint::resolve(path)?;
+    let state = checkpoint::read_state(&ckpt)?;
+    let run = RunConfig::load(&run_dir)?;
+    checkpoint::check_belongs(&ckpt, &state, &run)?;
+    Ok((run_dir, ckpt, state))
+}

@@ -1,0 +1,128 @@
+//! `rs-train [train]`: a new run directory, its config.json, and the training.
+
+use super::shared::train_on;
+use crate::args::TrainArgs;
+use crate::config::{Algo, RunConfig};
+use crate::error::CliError;
+use crate::train::Output;
+use anyhow::Context;
+use std::path::{Path, PathBuf};
+
+/// Run `train`.
+pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
+    let config = args.config()?;
+    let run_dir = new_run_dir(args, &config)?;
+    let _lock = crate::lock::DirLock::acquire(&run_dir)?;
+    // Another `train --out` of the same directory may have claimed it in between.
+    check_fresh_dir(&run_dir)?;
+    crate::files::write_atomic(
+        &run_dir.join("config.json"),
+        &serde_json::to_vec_pretty(&config)?,
+    )
+    .context("writing config.json")?;
+    crate::signals::install();
+    train_on(
+        &run_dir,
+        &config,
+        None,
+        Output {
+            quiet: args.quiet,
+            json: args.json,
+            shared: None,
+        },
+    )
+}
+
+/// `YYYYMMDD-HHMMSS` in UTC, from the system clock.
+fn timestamp() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let (days, rem) = (secs / 86_400, secs % 86_400);
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}{month:02}{day:02}-{:02}{:02}{:02}",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+/// Prepare a fresh run directory, refusing to overwrite anything. A default name that is
+/// taken (two runs started in the same second) gets a suffix `-2`, `-3`, …: the directory is
+/// created with `create_dir`, which fails if it exists, so no two runs ever share one.
+fn new_run_dir(args: &TrainArgs, config: &RunConfig) -> Result<PathBuf, CliError> {
+    let cannot = |d: &Path, e: std::io::Error| {
+        CliError::usage(format!(
+            "cannot create the run directory {}: {e}",
+            d.display()
+        ))
+    };
+    let Some(dir) = &args.out else {
+        let betas: Vec<String> = args.beta.iter().map(|b| b.to_string()).collect();
+        let algo = match config.algo {
+            Algo::Ac => "ac",
+            Algo::Reinforce => "reinforce",
+        };
+        let base = format!(
+            "{}-{algo}-b{}-{}",
+            config.env.name(),
+            betas.join("_"),
+            timestamp()
+        );
+        let parent = PathBuf::from("runs");
+        std::fs::create_dir_all(&parent).map_err(|e| cannot(&parent, e))?;
+        for k in 1u32.. {
+            let dir = parent.join(if k == 1 {
+                base.clone()
+            } else {
+                format!("{base}-{k}")
+            });
+            match std::fs::create_dir(&dir) {
+                Ok(()) => return Ok(dir),
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+                Err(e) => return Err(cannot(&dir, e)),
+            }
+        }
+        unreachable!("some suffix is free");
+    };
+    check_fresh_dir(dir)?;
+    std::fs::create_dir_all(dir).map_err(|e| cannot(dir, e))?;
+    Ok(dir.clone())
+}
+
+/// Refuse a `--out` that is a run already, or a file, or a directory with anything in it.
+pub(crate) fn check_fresh_dir(dir: &Path) -> Result<(), CliError> {
+    if dir.join("config.json").exists() {
+        return Err(CliError::usage(format!(
+            "{} is already a run directory; continue it with `rs-train resume {}` or choose another --out",
+            dir.display(),
+            dir.display()
+        )));
+    }
+    if dir.exists() && !dir.is_dir() {
+        return Err(CliError::usage(format!(
+            "--out {} is a file, not a directory",
+            dir.display()
+        )));
+    }
+    let empty = std::fs::read_dir(dir).map_or(true, |mut d| {
+        d.all(|e| e.is_ok_and(|e| e.file_name() == crate::lock::LOCK_FILE))
+    });
+    if !empty {
+        return Err(CliError::usage(format!(
+            "--out {} exists and is not a run directory; refusing to overwrite it",
+            dir.display()
+        )));
+    }
+    Ok(())
+}

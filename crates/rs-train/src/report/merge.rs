@@ -1,0 +1,347 @@
+//! Merging an experiment's shards into one set of agents, refusing sets that do not make
+//! one experiment, and reading each agent's training returns and test summaries.
+
+use crate::config::RunConfig;
+use crate::error::CliError;
+use crate::experiment::{Job, Manifest, Plan};
+use crate::stats::Summary;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+/// One trained agent, as the report sees it.
+#[derive(Debug, Clone)]
+pub(crate) struct Agent {
+    pub(crate) job: Job,
+    pub(crate) pop_dir: PathBuf,
+    pub(crate) pop_index: usize,
+    pub(crate) train: Vec<f64>,
+    pub(crate) test: Summary,
+}
+
+/// Every agent of a plan, from one or more directories.
+#[derive(Debug)]
+pub(crate) struct Merged {
+    pub(crate) plan: Plan,
+    pub(crate) agents: Vec<Agent>,
+    pub(crate) train_seconds: f64,
+    pub(crate) eval_seconds: f64,
+    pub(crate) env_steps: u64,
+    pub(crate) shards: Vec<String>,
+    pub(crate) populations: Vec<PopulationTiming>,
+}
+
+/// One population's size and time, as its `summary.json` has them.
+#[derive(Debug, Clone)]
+pub(crate) struct PopulationTiming {
+    pub(crate) dir: String,
+    pub(crate) jobs: Vec<usize>,
+    pub(crate) env_steps: u64,
+    pub(crate) train_seconds: f64,
+    pub(crate) eval_seconds: f64,
+}
+
+impl Merged {
+    /// The index in `agents` of each agent key.
+    pub(crate) fn index_by_key(&self) -> HashMap<String, usize> {
+        self.agents
+            .iter()
+            .enumerate()
+            .map(|(i, a)| (a.job.agent_key(), i))
+            .collect()
+    }
+}
+
+pub(crate) fn bad(path: &Path, reason: impl Into<String>) -> CliError {
+    CliError::BadRun {
+        path: path.to_path_buf(),
+        reason: reason.into(),
+    }
+}
+
+pub(crate) fn plan_difference(a: &Plan, b: &Plan) -> String {
+    let mut d = Vec::new();
+    if a.presets != b.presets {
+        d.push(format!("presets {:?} vs {:?}", a.presets, b.presets));
+    }
+    if a.seeds != b.seeds {
+        d.push(format!("{} seeds vs {}", a.seeds.len(), b.seeds.len()));
+    }
+    if a.lrs != b.lrs {
+        d.push(format!("rates {:?} vs {:?}", a.lrs, b.lrs));
+    }
+    if a.episodes != b.episodes {
+        d.push(format!("--episodes {:?} vs {:?}", a.episodes, b.episodes));
+    }
+    if a.eval_episodes != b.eval_episodes {
+        d.push(format!(
+            "--eval-episodes {} vs {}",
+            a.eval_episodes, b.eval_episodes
+        ));
+    }
+    if a.backend != b.backend {
+        d.push(format!("backend {:?} vs {:?}", a.backend, b.backend));
+    }
+    if a.exptd_version != b.exptd_version {
+        d.push(format!("exptd {} vs {}", a.exptd_version, b.exptd_version));
+    }
+    d.join(", ")
+}
+
+pub(crate) fn describe(j: &Job) -> String {
+    format!(
+        "{} {} lr {:e} seed {}",
+        j.setup.preset.name(),
+        j.setup.label,
+        j.lr,
+        j.seed
+    )
+}
+
+/// Read and check every directory, and load every agent.
+pub(crate) fn merge(dirs: &[PathBuf]) -> Result<Merged, CliError> {
+    let mut manifests: Vec<(PathBuf, Manifest)> = Vec::new();
+    for d in dirs {
+        let path = d.join("jobs.json");
+        let bytes = std::fs::read(&path).map_err(|_| {
+            bad(
+                d,
+                "not an experiment directory (no jobs.json); make one with `rs-train experiment`",
+            )
+        })?;
+        let m: Manifest =
+            serde_json::from_slice(&bytes).map_err(|e| bad(&path, format!("unreadable: {e}")))?;
+        manifests.push((d.clone(), m));
+    }
+    let (first_dir, first) = &manifests[0];
+    for (d, m) in &manifests[1..] {
+        if m.plan != first.plan {
+            return Err(bad(
+                d,
+                format!(
+                    "made with a different plan than {} ({}); only shards of one experiment merge",
+                    first_dir.display(),
+                    plan_difference(&first.plan, &m.plan)
+                ),
+            ));
+        }
+    }
+    let plan = first.plan.clone();
+    let expected = plan.training_jobs();
+    // slot[job] = (directory, population entry, position in the population)
+    let mut slots: Vec<Option<(usize, usize, usize)>> = vec![None; expected.len()];
+    for (mi, (d, m)) in manifests.iter().enumerate() {
+        if m.total_jobs != expected.len() {
+            return Err(bad(d, "jobs.json does not match its own plan"));
+        }
+        for j in &m.jobs {
+            if expected.get(j.index) != Some(j) {
+                return Err(bad(
+                    d,
+                    format!("job {} does not match the plan's job list", j.index),
+                ));
+            }
+        }
+        for (pi, pop) in m.populations.iter().enumerate() {
+            for (pos, &ji) in pop.jobs.iter().enumerate() {
+                if ji >= expected.len() {
+                    return Err(bad(d, format!("job {ji} is not in the plan")));
+                }
+                if let Some((other, _, _)) = slots[ji] {
+                    return Err(bad(
+                        d,
+                        format!(
+                            "job {ji} ({}) is also in {}: the same shard given twice?",
+                            describe(&expected[ji]),
+                            manifests[other].0.display()
+                        ),
+                    ));
+                }
+                slots[ji] = Some((mi, pi, pos));
+            }
+        }
+    }
+    let shards: Vec<String> = manifests
+        .iter()
+        .map(|(_, m)| {
+            m.shard
+                .map_or("all".to_string(), |s| format!("{}/{}", s.index, s.count))
+        })
+        .collect();
+    let missing: Vec<usize> = (0..expected.len())
+        .filter(|&i| slots[i].is_none())
+        .collect();
+    if let Some(&m) = missing.first() {
+        return Err(CliError::Usage(format!(
+            "incomplete experiment: {} of {} jobs are in none of the given directories \
+             (first: job {m}, {}); given shards: {}. Run the missing shards with the same \
+             flags and report all their directories together",
+            missing.len(),
+            expected.len(),
+            describe(&expected[m]),
+            shards.join(", ")
+        )));
+    }
+
+    let mut agents: Vec<Option<Agent>> = vec![None; expected.len()];
+    let (mut train_seconds, mut eval_seconds, mut env_steps) = (0.0, 0.0, 0u64);
+    let mut populations = Vec::new();
+    for (d, m) in &manifests {
+        for pop in &m.populations {
+            let dir = d.join(&pop.dir);
+            let rerun = format!(
+                "re-run `rs-train experiment` for this directory (same flags{}) to finish it",
+                m.shard.map_or(String::new(), |s| format!(
+                    ", --shard {}/{}",
+                    s.index, s.count
+                ))
+            );
+            if !dir.is_dir() {
+                return Err(bad(
+                    &dir,
+                    format!(
+                        "missing: the jobs {:?} were never trained; {rerun}",
+                        pop.jobs
+                    ),
+                ));
+            }
+            let summary_path = dir.join("summary.json");
+            let summary: serde_json::Value = std::fs::read(&summary_path)
+                .ok()
+                .and_then(|b| serde_json::from_slice(&b).ok())
+                .ok_or_else(|| bad(&dir, format!("unfinished (no summary.json); {rerun}")))?;
+            let timing = PopulationTiming {
+                dir: pop.dir.clone(),
+                jobs: pop.jobs.clone(),
+                env_steps: summary["env_steps"].as_u64().unwrap_or(0),
+                train_seconds: summary["train_seconds"].as_f64().unwrap_or(0.0),
+                eval_seconds: summary["eval_seconds"].as_f64().unwrap_or(0.0),
+            };
+            train_seconds += timing.train_seconds;
+            eval_seconds += timing.eval_seconds;
+            env_steps += timing.env_steps;
+            populations.push(timing);
+            let config = RunConfig::load(&dir)?;
+            if config.agents.len() != pop.jobs.len() {
+                return Err(bad(
+                    &dir,
+                    "config.json does not hold this population's agents",
+                ));
+            }
+            for (k, (a, &ji)) in config.agents.iter().zip(&pop.jobs).enumerate() {
+                let j = &expected[ji];
+                if a.seed != j.seed
+                    || a.beta != j.setup.beta
+                    || a.lr_actor != j.lr
+                    || config.variant_of(k) != j.setup.variant
+                    || config.reward_scale_of(k) != j.setup.reward_scale
+                {
+                    return Err(bad(
+                        &dir,
+                        format!("agent for job {ji} ({}) differs from the plan", describe(j)),
+                    ));
+                }
+            }
+            let train = read_training_returns(&dir, &config.budgets())?;
+            let test = read_test_summaries(&dir, pop.jobs.len(), m.plan.eval_episodes)?;
+            for (pos, ((&ji, train), test)) in pop.jobs.iter().zip(train).zip(test).enumerate() {
+                agents[ji] = Some(Agent {
+                    job: expected[ji].clone(),
+                    pop_dir: dir.clone(),
+                    pop_index: pos,
+                    train,
+                    test,
+                });
+            }
+        }
+    }
+    let agents = agents
+        .into_iter()
+        .enumerate()
+        .map(|(i, a)| a.ok_or_else(|| CliError::Usage(format!("job {i} has no results"))))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(Merged {
+        plan,
+        agents,
+        train_seconds,
+        eval_seconds,
+        env_steps,
+        shards,
+        populations,
+    })
+}
+
+/// Training returns per agent from `metrics.csv` (every episode, in order).
+pub(crate) fn read_training_returns(
+    dir: &Path,
+    episodes: &[u64],
+) -> Result<Vec<Vec<f64>>, CliError> {
+    let agents = episodes.len();
+    let path = dir.join("metrics.csv");
+    let mut reader = csv::Reader::from_path(&path).map_err(|e| bad(&path, e.to_string()))?;
+    let headers = reader
+        .headers()
+        .map_err(|e| bad(&path, e.to_string()))?
+        .clone();
+    let col = |name: &str| {
+        headers
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| bad(&path, format!("no column '{name}'")))
+    };
+    let (c_agent, c_episode, c_return) = (col("agent")?, col("episode")?, col("return")?);
+    let mut out: Vec<Vec<f64>> = episodes
+        .iter()
+        .map(|&e| Vec::with_capacity(e as usize))
+        .collect();
+    for row in reader.records() {
+        let row = row.map_err(|e| bad(&path, e.to_string()))?;
+        let field = |c: usize| row.get(c).unwrap_or("");
+        let parse_err = || bad(&path, format!("bad row: {row:?}"));
+        let k: usize = field(c_agent).parse().map_err(|_| parse_err())?;
+        let e: usize = field(c_episode).parse().map_err(|_| parse_err())?;
+        let r: f64 = field(c_return).parse().map_err(|_| parse_err())?;
+        if k >= agents || e != out[k].len() {
+            return Err(parse_err());
+        }
+        out[k].push(r);
+    }
+    if let Some(k) = (0..agents).find(|&k| out[k].len() as u64 != episodes[k]) {
+        return Err(bad(
+            &path,
+            format!(
+                "incomplete: agent {k} has not all its {} episodes",
+                episodes[k]
+            ),
+        ));
+    }
+    Ok(out)
+}
+
+/// Per-agent test summaries from `eval.json`.
+pub(crate) fn read_test_summaries(
+    dir: &Path,
+    agents: usize,
+    episodes: usize,
+) -> Result<Vec<Summary>, CliError> {
+    let path = dir.join("eval.json");
+    let v: serde_json::Value = std::fs::read(&path)
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok())
+        .ok_or_else(|| bad(&path, "missing or unreadable"))?;
+    if v["episodes"].as_u64() != Some(episodes as u64) {
+        return Err(bad(
+            &path,
+            format!("not {episodes} test episodes per agent"),
+        ));
+    }
+    let list = v["agents"]
+        .as_array()
+        .filter(|a| a.len() == agents)
+        .ok_or_else(|| bad(&path, "not one entry per agent"))?;
+    list.iter()
+        .map(|a| {
+            serde_json::from_value(a["summary"].clone())
+                .map_err(|e| bad(&path, format!("bad summary: {e}")))
+        })
+        .collect()
+}

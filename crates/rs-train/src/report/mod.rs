@@ -1,0 +1,150 @@
+//! `rs-train report DIR…`: merge an experiment's shards, choose each configuration's learning
+//! rate, test the chosen agents under perturbed physics, and write `report.md`,
+//! `report.json` and the plots.
+//!
+//! Merging refuses directories made with different plans, a job given twice, missing jobs
+//! and unfinished populations, each with a message that says what to run. Everything the
+//! report computes depends only on the agents' results (every agent is independent of its
+//! population), so the shards of an experiment give the same report as the unsharded run.
+//!
+//! Rules, stated again in `report.md`:
+//! - the learning rate of a configuration (preset × environment × learner × β × variant ×
+//!   reward scale) is the one with the highest mean over seeds of the mean training return
+//!   over the last 10% of episodes (ties: the smaller rate);
+//! - per seed, the test statistics are those of its 1,000 test episodes (mean, CVaR10, VaR10);
+//!   across seeds the report gives the mean with a 90% percentile-bootstrap interval
+//!   ([`stats::bootstrap_ci`]) and the interquartile mean;
+//! - learning curves: 10-episode averages of the training return, mean over seeds with a
+//!   normal-approximation 90% band;
+//! - a claim is *supported* when the 90% bootstrap interval of the paired (same seed)
+//!   difference lies above zero, *contradicted* when it lies below, and *not shown* otherwise.
+
+mod analysis;
+mod claims;
+mod figures;
+mod markdown;
+mod merge;
+mod options;
+mod perturb;
+pub mod plots;
+
+pub use analysis::{AcrossSeeds, ConfigResult, LR_RULE};
+pub use claims::Claim;
+pub use options::ReportOptions;
+pub use perturb::{PerturbPoint, PerturbResult};
+
+use crate::error::CliError;
+use crate::experiment::Plan;
+use crate::files::prepare_out_dir;
+use analysis::analyse;
+use claims::claims;
+use figures::draw;
+use markdown::markdown;
+use merge::merge;
+use perturb::perturb;
+use serde::Serialize;
+
+/// Everything the report computed (without timings, so shards and the unsharded run give
+/// equal files).
+#[derive(Debug, Serialize)]
+pub(crate) struct ReportData<'a> {
+    pub(crate) plan: &'a Plan,
+    pub(crate) lr_rule: &'static str,
+    pub(crate) configurations: &'a [ConfigResult],
+    pub(crate) perturbations: &'a [PerturbResult],
+    pub(crate) claims: &'a [Claim],
+}
+
+/// The `report` command.
+pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
+    if opts.dirs.is_empty() {
+        return Err(
+            CliError::Usage("report: give at least one experiment directory".into()).into(),
+        );
+    }
+    if opts.perturb_episodes == 0 {
+        return Err(CliError::Usage("--perturb-episodes must be at least 1".into()).into());
+    }
+    crate::limits::check_eval("--perturb-episodes", 1, opts.perturb_episodes)?;
+    // The output directory first: a bad --out is refused before minutes of testing.
+    prepare_out_dir(&opts.out, "--out")?;
+    let start = std::time::Instant::now();
+    let merged = merge(&opts.dirs)?;
+    let configs = analyse(&merged);
+    let perturbs = crate::on_backend!(merged.plan.backend, B => {
+        perturb::<B>(&merged, &configs, opts.perturb_episodes)?
+    });
+    let claims = claims(&configs);
+    let figures = draw(&opts.out, &configs, &perturbs)?;
+    let data = ReportData {
+        plan: &merged.plan,
+        lr_rule: LR_RULE,
+        configurations: &configs,
+        perturbations: &perturbs,
+        claims: &claims,
+    };
+    crate::files::write_atomic(
+        &opts.out.join("report.json"),
+        &serde_json::to_vec_pretty(&data)?,
+    )?;
+    let md = markdown(
+        &merged,
+        &configs,
+        &perturbs,
+        &claims,
+        &figures,
+        start.elapsed().as_secs_f64(),
+        opts,
+    );
+    crate::files::write_atomic(&opts.out.join("report.md"), md.as_bytes())?;
+    if !opts.quiet {
+        crate::outln!(
+            "report of {} agents ({} configurations) in {}",
+            merged.agents.len(),
+            configs.len(),
+            opts.out.display()
+        );
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::analysis::*;
+    use super::claims::*;
+    use super::perturb::*;
+    use rs_agent::{EnvKind, EnvSpec};
+
+    #[test]
+    fn verdicts() {
+        let d = |lo, hi| AcrossSeeds {
+            mean: 0.0,
+            iqm: 0.0,
+            ci90: (lo, hi),
+        };
+        assert_eq!(verdict(&d(1.0, 2.0), true), "supported");
+        assert_eq!(verdict(&d(-1.0, 2.0), true), "not shown");
+        assert_eq!(verdict(&d(-2.0, -1.0), true), "contradicted");
+        assert_eq!(verdict(&d(-1.0, 2.0), false), "supported");
+        assert_eq!(verdict(&d(1.0, 2.0), false), "contradicted");
+    }
+
+    #[test]
+    fn perturbation_grids() {
+        let cp = perturbations(EnvKind::Cartpole);
+        assert_eq!(cp[0].1, vec![0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8]);
+        let base = EnvSpec::paper_cartpole();
+        let pml = |e: EnvSpec| match e {
+            EnvSpec::Cartpole(c) => (c.length, c.polemass_length()),
+            EnvSpec::Acrobot(_) => unreachable!(),
+        };
+        // at the nominal length both kinds are the training physics
+        assert_eq!(pml(perturbed(&base, "length", 0.5)), (0.5, 0.05));
+        assert_eq!(pml(perturbed(&base, "length-only", 0.5)), (0.5, 0.05));
+        // a consistent longer pole is heavier at its centre of mass; the authors' is not
+        assert_eq!(pml(perturbed(&base, "length", 0.8)), (0.8, 0.1 * 0.8));
+        assert_eq!(pml(perturbed(&base, "length-only", 0.8)), (0.8, 0.05));
+        let ac = perturbations(EnvKind::Acrobot);
+        assert_eq!(ac[0].1, vec![0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3]);
+    }
+}

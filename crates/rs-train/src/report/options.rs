@@ -1,0 +1,16 @@
+//! What `report` is asked to do.
+
+use std::path::PathBuf;
+
+/// What `report` is asked to do.
+#[derive(Debug, Clone)]
+pub struct ReportOptions {
+    /// The experiment directories (one, or every shard).
+    pub dirs: Vec<PathBuf>,
+    /// Where the report goes.
+    pub out: PathBuf,
+    /// Test episodes per agent under each perturbed constant.
+    pub perturb_episodes: usize,
+    /// No progress output.
+    pub quiet: bool,
+}
