@@ -3,13 +3,22 @@
 //! population, on the ndarray and flex backends.
 //! Throughput is in agent-updates per second (elements = P).
 //!
-//! `cargo bench -p rs-agent --bench update`
+//! Group `limit`: the learning update alone (act's forward pass and learn: forward, TD terms,
+//! backward, Adam; no environment) on fixed transitions, by Burn on flex and ndarray and by
+//! the hand-written reference (`rs_agent::reference`: plain Rust, f32, one thread, agents
+//! innermost) — how close Burn gets to what the machine can do.
+//!
+//! `cargo bench -p rs-agent --bench update` (`-- limit` for that group alone)
 #![allow(missing_docs)] // criterion_group! generates undocumented items
 
 use burn::backend::{Autodiff, Flex, NdArray};
 use burn::tensor::backend::AutodiffBackend;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use rs_agent::{ActorCriticConfig, AgentSpec, EnvSpec, MlpConfig, PopulationDriver, Variant};
+use rs_agent::reference::{ReferenceBatch, ReferencePopulation};
+use rs_agent::{
+    ActorCriticConfig, AgentSpec, EnvSpec, MlpConfig, PopulationDriver, PopulationLearner,
+    Transitions, Variant, float_tensor,
+};
 use std::time::Duration;
 
 // As in the `rs-train` binary.
@@ -78,9 +87,118 @@ fn bench_backend<B: AutodiffBackend>(c: &mut Criterion, name: &str) {
     g.finish();
 }
 
+/// Fixed transitions for P agents: states, next states, actions, rewards, terminations.
+struct Fixed {
+    obs: Vec<f32>,
+    next_obs: Vec<f32>,
+    actions: Vec<usize>,
+    rewards: Vec<f32>,
+    terminated: Vec<bool>,
+    steps: Vec<u64>,
+    active: Vec<bool>,
+}
+
+fn fixed(p: usize, d: usize, n_act: usize) -> Fixed {
+    let mut rng = rs_agent::seeding::stream(3, rs_agent::seeding::Stream::Evaluation);
+    let mut draw =
+        |n: usize| -> Vec<f32> { (0..n).map(|_| rng.uniform(-1.0, 1.0) as f32).collect() };
+    Fixed {
+        obs: draw(p * d),
+        next_obs: draw(p * d),
+        actions: (0..p).map(|k| k % n_act).collect(),
+        rewards: vec![-1.0; p],
+        terminated: (0..p).map(|k| k % 50 == 0).collect(),
+        steps: vec![0; p],
+        active: vec![true; p],
+    }
+}
+
+/// The default-mathematics population of a case: β cycling through `betas`.
+fn agents_of(p: usize, betas: &[f64]) -> Vec<AgentSpec> {
+    (0..p as u64)
+        .map(|s| AgentSpec::new(s, betas[s as usize % betas.len()], 7e-4))
+        .collect()
+}
+
+/// (name, P, observation size, actions, hidden units, β cycled over the agents)
+type LimitCase = (&'static str, usize, usize, usize, usize, &'static [f64]);
+
+const LIMIT_CASES: [LimitCase; 2] = [
+    ("cartpole-h16", 100, 4, 2, 16, &[0.001]),
+    ("acrobot-h64", 350, 6, 3, 64, &[0.0, 0.01, -0.01]),
+];
+
+fn bench_limit_burn<B: AutodiffBackend>(c: &mut Criterion, name: &str) {
+    let mut g = c.benchmark_group("limit");
+    g.sample_size(20)
+        .warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(2));
+    for (case, p, d, n_act, h, betas) in LIMIT_CASES {
+        let device = Default::default();
+        let agents = agents_of(p, betas);
+        let mut learner = ActorCriticConfig::new()
+            .with_actor(MlpConfig::new().with_hidden(vec![h]))
+            .with_critic(MlpConfig::new().with_hidden(vec![h]))
+            .init::<B>(&agents, d, n_act, true, &device);
+        let f = fixed(p, d, n_act);
+        let t = Transitions {
+            obs: &f.obs,
+            next_obs: &f.next_obs,
+            actions: &f.actions,
+            rewards: &f.rewards,
+            terminated: &f.terminated,
+            done: &f.terminated,
+            step_in_episode: &f.steps,
+            active: &f.active,
+            obs_size: d,
+        };
+        g.throughput(Throughput::Elements(p as u64));
+        g.bench_function(format!("{case}/{p}/burn-{name}"), |b| {
+            b.iter(|| {
+                let x = float_tensor::<B, 3>(f.obs.clone(), [p, 1, d], &device);
+                let (_, pending) = learner.act(x.clone());
+                learner.learn(pending, x, &t).unwrap()
+            })
+        });
+    }
+    g.finish();
+}
+
+fn bench_limit_reference(c: &mut Criterion) {
+    let mut g = c.benchmark_group("limit");
+    g.sample_size(20)
+        .warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(2));
+    for (case, p, d, n_act, h, betas) in LIMIT_CASES {
+        let agents = agents_of(p, betas);
+        let burn = ActorCriticConfig::new()
+            .with_actor(MlpConfig::new().with_hidden(vec![h]))
+            .with_critic(MlpConfig::new().with_hidden(vec![h]))
+            .init::<Autodiff<NdArray<f32>>>(&agents, d, n_act, true, &Default::default());
+        let mut reference =
+            ReferencePopulation::from_burn(&burn.actor.net, &burn.critic.net, &agents, 0.99);
+        let f = fixed(p, d, n_act);
+        let batch = ReferenceBatch {
+            obs: &f.obs,
+            next_obs: &f.next_obs,
+            actions: &f.actions,
+            rewards: &f.rewards,
+            terminated: &f.terminated,
+        };
+        g.throughput(Throughput::Elements(p as u64));
+        g.bench_function(format!("{case}/{p}/reference"), |b| {
+            b.iter(|| reference.update(&batch))
+        });
+    }
+    g.finish();
+}
+
 fn benches(c: &mut Criterion) {
     bench_backend::<Autodiff<NdArray<f32>>>(c, "ndarray");
     bench_backend::<Autodiff<Flex>>(c, "flex");
+    bench_limit_burn::<Autodiff<Flex>>(c, "flex");
+    bench_limit_burn::<Autodiff<NdArray<f32>>>(c, "ndarray");
+    bench_limit_reference(c);
 }
 
 criterion_group!(update, benches);

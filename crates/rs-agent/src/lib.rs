@@ -20,6 +20,8 @@
 //!   selectable), and the population learner that combines them;
 //! - [`reinforce`]: risk-sensitive REINFORCE (eq. 14), with or without a critic baseline;
 //! - [`any_learner`]: either learner behind one type, for programs that choose at run time;
+//! - [`reference`]: the same update written by hand without Burn (the speed limit, and a
+//!   second implementation for the tests);
 //! - [`runner`]: P environments stepped with a learner ([`runner::driver`]) and test rollouts
 //!   ([`runner::evaluation`]), sharing the vectorised stepping and the shrink-to-active rule.
 //!
@@ -29,6 +31,7 @@ pub mod any_learner;
 pub mod learner;
 pub mod nn;
 pub mod optim;
+pub mod reference;
 pub mod reinforce;
 pub mod runner;
 pub mod seeding;
