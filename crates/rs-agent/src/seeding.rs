@@ -66,6 +66,37 @@ impl SplitMix64 {
     }
 }
 
+/// `rand`'s interface for [`SplitMix64`]: `next_u64` is [`SplitMix64::next_u64`], bit for bit.
+impl rand::RngCore for SplitMix64 {
+    fn next_u32(&mut self) -> u32 {
+        (SplitMix64::next_u64(self) >> 32) as u32
+    }
+
+    fn next_u64(&mut self) -> u64 {
+        SplitMix64::next_u64(self)
+    }
+
+    fn fill_bytes(&mut self, dst: &mut [u8]) {
+        for chunk in dst.chunks_mut(8) {
+            let bytes = SplitMix64::next_u64(self).to_le_bytes();
+            chunk.copy_from_slice(&bytes[..chunk.len()]);
+        }
+    }
+}
+
+/// Seeded by its 64-bit state (little-endian bytes); `seed_from_u64(s)` is `SplitMix64::new(s)`.
+impl rand::SeedableRng for SplitMix64 {
+    type Seed = [u8; 8];
+
+    fn from_seed(seed: [u8; 8]) -> Self {
+        SplitMix64::new(u64::from_le_bytes(seed))
+    }
+
+    fn seed_from_u64(state: u64) -> Self {
+        SplitMix64::new(state)
+    }
+}
+
 /// The seed of one of an agent's streams.
 pub fn stream_seed(agent_seed: u64, stream: Stream) -> u64 {
     splitmix64(splitmix64(agent_seed) ^ stream.tag())
@@ -98,6 +129,18 @@ pub fn sample_categorical(probs: &[f32], rng: &mut NumpyRng) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn splitmix64_matches_its_reference_and_serves_rand() {
+        use rand::{RngCore, SeedableRng};
+        // The first outputs of SplitMix64 seeded with 0 (Vigna's splitmix64.c).
+        let mut g = SplitMix64::new(0);
+        assert_eq!(g.next_u64(), 0xe220_a839_7b1d_cdaf);
+        assert_eq!(g.next_u64(), 0x6e78_9e6a_a1b9_65f4);
+        let mut r = <SplitMix64 as SeedableRng>::seed_from_u64(0);
+        assert_eq!(RngCore::next_u64(&mut r), 0xe220_a839_7b1d_cdaf);
+        assert_eq!(r.next_u32(), 0x6e78_9e6a);
+    }
 
     #[test]
     fn streams_differ_by_purpose_and_seed() {

@@ -156,6 +156,41 @@ impl NumpyRng {
     }
 }
 
+/// `rand`'s interface, so that `rand`'s distributions can draw from the numpy-compatible
+/// stream: `next_u64` is exactly [`NumpyRng::next_u64`] (the same state, the same bits);
+/// `next_u32` is the high half of the next 64-bit output (numpy's own 32-bit draws buffer the
+/// other half, which this generator does not keep).
+impl rand::RngCore for NumpyRng {
+    fn next_u32(&mut self) -> u32 {
+        (NumpyRng::next_u64(self) >> 32) as u32
+    }
+
+    fn next_u64(&mut self) -> u64 {
+        NumpyRng::next_u64(self)
+    }
+
+    fn fill_bytes(&mut self, dst: &mut [u8]) {
+        for chunk in dst.chunks_mut(8) {
+            let bytes = NumpyRng::next_u64(self).to_le_bytes();
+            chunk.copy_from_slice(&bytes[..chunk.len()]);
+        }
+    }
+}
+
+/// Seeded as numpy seeds it: the seed is a 64-bit integer (little-endian bytes), and
+/// `seed_from_u64(s)` is `NumpyRng::from_seed(s)`, `PCG64(SeedSequence(s))`.
+impl rand::SeedableRng for NumpyRng {
+    type Seed = [u8; 8];
+
+    fn from_seed(seed: [u8; 8]) -> Self {
+        NumpyRng::from_seed(u64::from_le_bytes(seed))
+    }
+
+    fn seed_from_u64(state: u64) -> Self {
+        NumpyRng::from_seed(state)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -171,6 +206,42 @@ mod tests {
                 0x2c40_99de_223c_39d4
             ]
         );
+    }
+
+    #[test]
+    fn rand_draws_from_the_same_stream() {
+        use rand::{Rng, RngCore, SeedableRng};
+        // RngCore's next_u64 is numpy's raw output (the golden values below)
+        let mut r = <NumpyRng as SeedableRng>::seed_from_u64(0);
+        assert_eq!(RngCore::next_u64(&mut r), 0xa30f_ebcf_d9c2_825f);
+        assert_eq!(r, {
+            let mut n = NumpyRng::from_seed(0);
+            n.next_u64();
+            n
+        });
+        assert_eq!(
+            <NumpyRng as SeedableRng>::from_seed(7u64.to_le_bytes()),
+            NumpyRng::from_seed(7)
+        );
+        // next_u32 is the high half; fill_bytes the little-endian outputs
+        let mut a = NumpyRng::from_seed(3);
+        let mut b = NumpyRng::from_seed(3);
+        assert_eq!(a.next_u32(), (b.next_u64() >> 32) as u32);
+        let mut bytes = [0u8; 12];
+        a.fill_bytes(&mut bytes);
+        let (x, y) = (b.next_u64().to_le_bytes(), b.next_u64().to_le_bytes());
+        assert_eq!(bytes[..8], x);
+        assert_eq!(bytes[8..], y[..4]);
+        // rand's distributions work on it, reproducibly
+        let draws = |seed| {
+            let mut r = NumpyRng::from_seed(seed);
+            (0..5)
+                .map(|_| r.random_range(0..100u32))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(draws(11), draws(11));
+        assert_ne!(draws(11), draws(12));
+        assert!(draws(11).iter().all(|&d| d < 100));
     }
 
     #[test]
