@@ -71,9 +71,13 @@ for _ in $(seq 60); do
 done
 sinfo -h -o %T | grep -q idle || { echo "slurm did not come up; logs in $work/log" >&2; exit 1; }
 
-cargo build --release -p rs-train --manifest-path "$repo/Cargo.toml" -q
-bin="${CARGO_TARGET_DIR:-$repo/target}/release/rs-train"
-[ -x "$bin" ] || bin="$(cd "$repo" && cargo metadata --format-version 1 --no-deps | python3 -c 'import json,sys; print(json.load(sys.stdin)["target_directory"])')/release/rs-train"
+# A built binary (EXPTD_BIN, as .ci/run passes the one its tests built), else build one.
+if [ -n "${EXPTD_BIN:-}" ] && [ -x "$EXPTD_BIN" ]; then
+    bin="$EXPTD_BIN"
+else
+    cargo build --release -p rs-train --manifest-path "$repo/Cargo.toml" -q
+    bin="${CARGO_TARGET_DIR:-$repo/target}/release/rs-train"
+fi
 export EXPTD_BIN="$bin" EXPTD_SEEDS=2
 export EXPTD_ARGS="--lrs 3e-4,7e-4 --episodes 5 --eval-episodes 3"
 # A copy of the script's directory layout: the array writes runs/ where it is submitted.

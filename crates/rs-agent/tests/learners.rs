@@ -133,22 +133,18 @@ fn authors_sign_rule_fails_risk_aversion_on_positive_rewards() {
 
 // ---------------------------------------------------------------- critic values
 
-/// Learned certainty equivalents on a 3-state chain with coin-flip rewards (0 or 2), γ = 1,
-/// against the analytic (1/β) ln E[e^{βR}] = (3 − s)·(1/β) ln((1 + e^{2β})/2), and V(s) = E[R].
-///
-/// The critic is measured as the average of its estimates over the second half of training
-/// (every 30 steps): a constant-step learner on noisy targets jitters around its fixed point,
-/// and the fixed point is what the test is about.
-#[test]
-fn critic_learns_the_certainty_equivalent() {
+/// Train the critics of `betas` × 3 seeds on the 3-state coin-flip chain (rewards 0 or 2) with
+/// discount `gamma`; the average of each agent's estimates u(s) (or V(s)) over the second half
+/// of training (every 30 steps): a constant-step learner on noisy targets jitters around its
+/// fixed point, and the fixed point is what the tests are about.
+fn chain_values(betas: &[f64], gamma: f64) -> (Vec<AgentSpec>, Vec<f64>) {
     let device = Default::default();
-    let betas = [-0.5, 0.5, 0.0];
     let agents: Vec<AgentSpec> = betas
         .iter()
         .flat_map(|&b| (0..3).map(move |s| AgentSpec::new(s, b, 3e-4)))
         .collect();
     let learner = small(16)
-        .with_gamma(1.0)
+        .with_gamma(gamma)
         .init::<B>(&agents, 3, 1, false, &device);
     let envs = agents
         .iter()
@@ -174,6 +170,14 @@ fn critic_learns_the_certainty_equivalent() {
         }
     }
     values.iter_mut().for_each(|v| *v /= samples);
+    (agents, values)
+}
+
+/// Learned certainty equivalents on the 3-state chain with coin-flip rewards (0 or 2), γ = 1,
+/// against the analytic (1/β) ln E[e^{βR}] = (3 − s)·(1/β) ln((1 + e^{2β})/2), and V(s) = E[R].
+#[test]
+fn critic_learns_the_certainty_equivalent() {
+    let (agents, values) = chain_values(&[-0.5, 0.5, 0.0], 1.0);
     let mut worst: f64 = 0.0;
     for (k, a) in agents.iter().enumerate() {
         for s in 0..3 {
@@ -193,9 +197,40 @@ fn critic_learns_the_certainty_equivalent() {
         }
     }
     assert!(worst < 0.02, "worst relative error {worst}");
-    if false {
-        {}
+}
+
+/// With γ < 1 and random rewards the critic converges to the recursion's fixed point
+/// u(s) = ln E[e^{βr + γ u(s')}] = c·(1 + γ + … + γ^{2−s}), c = ln((1 + e^{2β})/2) — not to the
+/// static ln E[exp(β Σ_i γ^i r_i)] = Σ_i ln((1 + e^{2βγ^i})/2), which differs from it by 7%
+/// (β = 1) and 14% (β = −1) at the first state, far more than the tolerance.
+#[test]
+fn critic_learns_the_recursive_value_for_gamma_below_one() {
+    let gamma: f64 = 0.5;
+    let (agents, values) = chain_values(&[-1.0, 1.0], gamma);
+    let mut worst: f64 = 0.0;
+    for (k, a) in agents.iter().enumerate() {
+        let c = ((1.0 + (2.0 * a.beta).exp()) / 2.0).ln();
+        for s in 0..3 {
+            let n = 3 - s;
+            let recursive: f64 = (0..n).map(|i| c * gamma.powi(i as i32)).sum();
+            let fixed: f64 = (0..n)
+                .map(|i| ((1.0 + (2.0 * a.beta * gamma.powi(i as i32)).exp()) / 2.0).ln())
+                .sum();
+            let learned = values[k * 3 + s];
+            println!(
+                "beta {} seed {} state {s}: u {learned:.4}, recursion {recursive:.4}, static {fixed:.4}",
+                a.beta, a.seed
+            );
+            if s == 0 {
+                assert!((recursive - fixed).abs() / recursive.abs() > 0.06);
+            }
+            worst = worst.max((learned - recursive).abs() / recursive.abs());
+        }
     }
+    assert!(
+        worst < 0.02,
+        "worst relative error {worst} from the recursion's fixed point"
+    );
 }
 
 /// Truncation bootstraps: on a one-state chain cut by a time limit after every step (reward

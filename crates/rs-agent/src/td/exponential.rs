@@ -1,8 +1,12 @@
 //! Exponential TD actor-critic (paper eq. 19) with a log-space critic.
 //!
-//! The risk-sensitive value V̄(s) = E[exp(β Σ_i γ^i r_i) | s] > 0, with V̄(terminal) = 1,
-//! satisfies the multiplicative Bellman equation V̄(s) = E[e^{βr} · V̄(s')^γ]. The critic
-//! outputs u_w(s) ≈ ln V̄(s), so the target lives in log space:
+//! The critic learns the fixed point of the multiplicative Bellman equation
+//! V̄(s) = E[e^{βr} · V̄(s')^γ] > 0 with V̄(terminal) = 1, i.e. in log space
+//! u(s) = ln E[e^{βr + γ·u(s')}]: a nested (recursive) entropic value. For γ = 1, or when
+//! rewards are deterministic, it is the static E[exp(β Σ_i γ^i r_i) | s]; for γ < 1 and random
+//! rewards it is not (two steps, γ = 0.5, β = 1, a reward of 0 or 2 on the second: the
+//! recursion gives 2.048, the static value 1.859), since V̄(s')^γ ≠ E[·^γ]. The critic outputs
+//! u_w(s) ≈ ln V̄(s), so the target lives in log space:
 //!
 //! ```text
 //! u' = 0 if terminated else sg(u_w(s'))        ln V̄(terminal) = ln 1 = 0
