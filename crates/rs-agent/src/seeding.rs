@@ -77,10 +77,7 @@ impl rand::RngCore for SplitMix64 {
     }
 
     fn fill_bytes(&mut self, dst: &mut [u8]) {
-        for chunk in dst.chunks_mut(8) {
-            let bytes = SplitMix64::next_u64(self).to_le_bytes();
-            chunk.copy_from_slice(&bytes[..chunk.len()]);
-        }
+        rand::rand_core::impls::fill_bytes_via_next(self, dst);
     }
 }
 

@@ -159,7 +159,7 @@ impl NumpyRng {
 /// `rand`'s interface, so that `rand`'s distributions can draw from the numpy-compatible
 /// stream: `next_u64` is exactly [`NumpyRng::next_u64`] (the same state, the same bits);
 /// `next_u32` is the high half of the next 64-bit output (numpy's own 32-bit draws buffer the
-/// other half, which this generator does not keep).
+/// other half, which this generator does not keep); `fill_bytes` is rand's, from those two.
 impl rand::RngCore for NumpyRng {
     fn next_u32(&mut self) -> u32 {
         (NumpyRng::next_u64(self) >> 32) as u32
@@ -170,10 +170,7 @@ impl rand::RngCore for NumpyRng {
     }
 
     fn fill_bytes(&mut self, dst: &mut [u8]) {
-        for chunk in dst.chunks_mut(8) {
-            let bytes = NumpyRng::next_u64(self).to_le_bytes();
-            chunk.copy_from_slice(&bytes[..chunk.len()]);
-        }
+        rand::rand_core::impls::fill_bytes_via_next(self, dst);
     }
 }
 
@@ -223,15 +220,17 @@ mod tests {
             <NumpyRng as SeedableRng>::from_seed(7u64.to_le_bytes()),
             NumpyRng::from_seed(7)
         );
-        // next_u32 is the high half; fill_bytes the little-endian outputs
+        // next_u32 is the high half; fill_bytes the little-endian outputs (rand's own filling:
+        // whole 64-bit outputs, then a 32-bit one for the last four bytes)
         let mut a = NumpyRng::from_seed(3);
         let mut b = NumpyRng::from_seed(3);
         assert_eq!(a.next_u32(), (b.next_u64() >> 32) as u32);
         let mut bytes = [0u8; 12];
         a.fill_bytes(&mut bytes);
-        let (x, y) = (b.next_u64().to_le_bytes(), b.next_u64().to_le_bytes());
+        let x = b.next_u64().to_le_bytes();
+        let y = ((b.next_u64() >> 32) as u32).to_le_bytes();
         assert_eq!(bytes[..8], x);
-        assert_eq!(bytes[8..], y[..4]);
+        assert_eq!(bytes[8..], y);
         // rand's distributions work on it, reproducibly
         let draws = |seed| {
             let mut r = NumpyRng::from_seed(seed);
