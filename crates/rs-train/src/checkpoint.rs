@@ -446,6 +446,19 @@ fn validate_state(s: &CheckpointState) -> Result<(), String> {
     Ok(())
 }
 
+/// A checkpoint found, read, validated and checked against its run (see [`check_belongs`]).
+#[derive(Debug, Clone)]
+pub struct Checked {
+    /// The run directory.
+    pub run_dir: PathBuf,
+    /// The checkpoint directory.
+    pub ckpt: PathBuf,
+    /// Its state.
+    pub state: CheckpointState,
+    /// The run's `config.json`.
+    pub run: RunConfig,
+}
+
 /// Check a checkpoint against its run's `config.json`: same algorithm, environment,
 /// architecture and agents (a resumed run may have changed only its episode budget and its
 /// checkpoint retention).

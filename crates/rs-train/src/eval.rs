@@ -261,29 +261,33 @@ pub fn output_stem(ckpt: &Path, opts: &EvalOptions<'_>, seed: u64) -> String {
 /// The `eval` command on backend B. Results go to their own files in the run directory (or
 /// the checkpoint directory, when a checkpoint was named), named by [`output_stem`]; the
 /// `eval.json` that training wrote is never overwritten.
-pub fn run<B: Backend>(path: &Path, opts: &EvalOptions<'_>) -> anyhow::Result<()> {
+pub fn run<B: Backend>(
+    path: &Path,
+    checked: &checkpoint::Checked,
+    opts: &EvalOptions<'_>,
+) -> anyhow::Result<()> {
     let (episodes, json, sets) = (opts.episodes, opts.json, opts.sets);
-    let (run_dir, ckpt) = checkpoint::resolve(path)?;
-    let state = checkpoint::read_state(&ckpt)?;
+    let checkpoint::Checked {
+        run_dir,
+        ckpt,
+        state,
+        ..
+    } = checked;
     let config = &state.config;
     let seed = opts.seed.unwrap_or(config.eval_seed);
     let device = B::Device::default();
-    let actor = checkpoint::load_actor::<B>(&ckpt, &state, &device)?;
+    let actor = checkpoint::load_actor::<B>(ckpt, state, &device)?;
     let seeds: Vec<u64> = config.agents.iter().map(|a| a.seed).collect();
     let mut env = config.env.clone();
     apply_sets(&mut env, sets)?;
-    let out_dir = if path == run_dir {
-        run_dir.clone()
-    } else {
-        ckpt.clone()
-    };
-    let stem = output_stem(&ckpt, opts, seed);
+    let out_dir = if path == run_dir { run_dir } else { ckpt };
+    let stem = output_stem(ckpt, opts, seed);
 
     match opts.sweep {
         None => {
             let returns =
                 rs_agent::runner::evaluation::evaluate(&actor, &env, &seeds, episodes, seed)?;
-            let rep = report_env(config, &env, &returns, episodes, seed, &ckpt);
+            let rep = report_env(config, &env, &returns, episodes, seed, ckpt);
             let file = out_dir.join(format!("{stem}.json"));
             crate::files::write_atomic(&file, &serde_json::to_vec_pretty(&rep)?)?;
             if json {
@@ -299,20 +303,22 @@ pub fn run<B: Backend>(path: &Path, opts: &EvalOptions<'_>) -> anyhow::Result<()
             }
         }
         Some(sw) => {
-            // Every value is checked before any is tested.
-            for &v in &sw.values {
-                env.clone()
-                    .set_param(&sw.name, v)
-                    .map_err(|err| CliError::Usage(format!("--perturb {}={v}: {err}", sw.name)))?;
-            }
+            // Every value's environment is made (and checked) before any is tested.
+            let envs = sw
+                .values
+                .iter()
+                .map(|&v| {
+                    let mut e = env.clone();
+                    e.set_param(&sw.name, v)
+                        .map(|()| (v, e))
+                        .map_err(|err| CliError::Usage(format!("--perturb {}={v}: {err}", sw.name)))
+                })
+                .collect::<Result<Vec<_>, _>>()?;
             let mut rows = Vec::new();
-            for &v in &sw.values {
-                let mut e = env.clone();
-                e.set_param(&sw.name, v)
-                    .map_err(|err| CliError::Usage(format!("--perturb {}={v}: {err}", sw.name)))?;
+            for (v, e) in &envs {
                 let returns =
-                    rs_agent::runner::evaluation::evaluate(&actor, &e, &seeds, episodes, seed)?;
-                rows.push((v, report_env(config, &e, &returns, episodes, seed, &ckpt)));
+                    rs_agent::runner::evaluation::evaluate(&actor, e, &seeds, episodes, seed)?;
+                rows.push((*v, report_env(config, e, &returns, episodes, seed, ckpt)));
             }
             let mut csv = String::from("value,mean,ci90_low,ci90_high,cvar10,var10,min,max\n");
             for (v, r) in &rows {

@@ -10,7 +10,7 @@ use crate::error::CliError;
 use anyhow::Context;
 use std::fs::{File, OpenOptions, TryLockError};
 use std::io::{Read, Seek, SeekFrom, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// The lock file's name inside a locked directory.
 pub const LOCK_FILE: &str = ".rs-train.lock";
@@ -19,7 +19,6 @@ pub const LOCK_FILE: &str = ".rs-train.lock";
 #[derive(Debug)]
 pub struct DirLock {
     _file: File,
-    path: PathBuf,
 }
 
 impl DirLock {
@@ -57,11 +56,14 @@ impl DirLock {
             .and_then(|()| file.seek(SeekFrom::Start(0)).map(drop))
             .and_then(|()| write!(file, "{}", std::process::id()))
             .with_context(|| format!("writing {}", path.display()))?;
-        Ok(DirLock { _file: file, path })
+        Ok(DirLock { _file: file })
     }
+}
 
-    /// The lock file.
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
+/// True when `dir` holds nothing but (possibly) a lock file: an empty directory for a new run
+/// or experiment. A directory that cannot be read counts as empty (creating in it will tell).
+pub fn holds_only_lock(dir: &Path) -> bool {
+    std::fs::read_dir(dir).map_or(true, |mut d| {
+        d.all(|e| e.is_ok_and(|e| e.file_name() == LOCK_FILE))
+    })
 }

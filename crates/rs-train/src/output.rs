@@ -24,11 +24,6 @@ pub fn write_stderr(args: std::fmt::Arguments<'_>) {
     write_to(&mut std::io::stderr().lock(), &STDERR_CLOSED, args);
 }
 
-/// True once a write to standard output found its reader gone.
-pub fn stdout_closed() -> bool {
-    STDOUT_CLOSED.load(Ordering::Relaxed)
-}
-
 fn write_to(w: &mut impl Write, closed: &AtomicBool, args: std::fmt::Arguments<'_>) {
     if closed.load(Ordering::Relaxed) {
         return;

@@ -66,8 +66,3 @@ pub fn received() -> Option<StopSignal> {
         _ => Some(StopSignal::Interrupt),
     }
 }
-
-/// Ask the loop to stop as if `signal` had arrived (for library callers and tests).
-pub fn request_stop(signal: StopSignal) {
-    RECEIVED.store(signal.number() as usize, Ordering::SeqCst);
-}

@@ -62,7 +62,15 @@ impl Eta {
     /// Record that `done` units are complete now; the time left for `total`, once known.
     pub fn update(&mut self, done: u64, total: u64) -> Option<Duration> {
         let now = Instant::now();
-        self.samples.push_back((now, done));
+        // One sample per 100 ms is plenty for a one-minute window (and keeps it small when
+        // called every step).
+        if self
+            .samples
+            .back()
+            .is_none_or(|&(t, _)| now.duration_since(t) >= Duration::from_millis(100))
+        {
+            self.samples.push_back((now, done));
+        }
         while self.samples.len() > 2 && now.duration_since(self.samples[1].0) >= self.window {
             self.samples.pop_front();
         }

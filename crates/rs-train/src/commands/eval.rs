@@ -2,7 +2,6 @@
 
 use super::shared::checked_state;
 use crate::args::EvalArgs;
-use crate::config::{BackendKind, RunConfig};
 use crate::error::CliError;
 use crate::eval;
 
@@ -11,12 +10,13 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     if args.episodes == 0 {
         return Err(CliError::Usage("--episodes must be at least 1".into()).into());
     }
-    let (run_dir, _, state) = checked_state(&args.path)?;
-    crate::limits::check_eval("--episodes", state.config.agents.len(), args.episodes)?;
-    let backend = match args.backend {
-        Some(b) => b,
-        None => RunConfig::load(&run_dir).map_or(BackendKind::Ndarray, |c| c.backend),
-    };
+    let checked = checked_state(&args.path)?;
+    crate::limits::check_eval(
+        "--episodes",
+        checked.state.config.agents.len(),
+        args.episodes,
+    )?;
+    let backend = args.backend.unwrap_or(checked.run.backend);
     let sweep = args.perturb.as_ref();
     let opts = eval::EvalOptions {
         episodes: args.episodes,
@@ -26,5 +26,5 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         json: args.json,
         backend,
     };
-    crate::on_backend!(backend, B => eval::run::<B>(&args.path, &opts))
+    crate::on_backend!(backend, B => eval::run::<B>(&args.path, &checked, &opts))
 }

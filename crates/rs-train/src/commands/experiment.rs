@@ -149,11 +149,7 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
             ))
             .into());
         }
-    } else if args.out.is_dir()
-        && std::fs::read_dir(&args.out)
-            .map(|mut d| d.any(|e| e.is_ok_and(|e| e.file_name() != crate::lock::LOCK_FILE)))
-            .unwrap_or(false)
-    {
+    } else if args.out.is_dir() && !crate::lock::holds_only_lock(&args.out) {
         return Err(CliError::usage(format!(
             "--out {} exists and is not an experiment directory (no jobs.json); refusing to \
              write into it",

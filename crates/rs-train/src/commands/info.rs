@@ -2,13 +2,19 @@
 
 use super::shared::checked_state;
 use crate::args::InfoArgs;
+use crate::checkpoint;
 use crate::config::Algo;
 use clap::ValueEnum;
 use rs_agent::{CriticSpace, SignRule, TerminalValue};
 
 /// Run `info`.
 pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
-    let (run_dir, ckpt, state) = checked_state(&args.path)?;
+    let checkpoint::Checked {
+        run_dir,
+        ckpt,
+        state,
+        ..
+    } = checked_state(&args.path)?;
     let c = &state.config;
     let v = &c.variant;
     crate::outln!("run         {}", run_dir.display());

@@ -6,7 +6,7 @@ use crate::checkpoint;
 use crate::config::RunConfig;
 use crate::train::Output;
 use burn::backend::Autodiff;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// The command line as typed, quoted for a POSIX shell: what re-runs an interrupted experiment.
 pub(crate) fn command_line() -> String {
@@ -39,12 +39,15 @@ pub(crate) fn train_on(
 }
 
 /// A checkpoint's state, checked against its run's `config.json` when the run has one.
-pub(crate) fn checked_state(
-    path: &Path,
-) -> anyhow::Result<(PathBuf, PathBuf, checkpoint::CheckpointState)> {
+pub(crate) fn checked_state(path: &Path) -> anyhow::Result<checkpoint::Checked> {
     let (run_dir, ckpt) = checkpoint::resolve(path)?;
     let state = checkpoint::read_state(&ckpt)?;
     let run = RunConfig::load(&run_dir)?;
     checkpoint::check_belongs(&ckpt, &state, &run)?;
-    Ok((run_dir, ckpt, state))
+    Ok(checkpoint::Checked {
+        run_dir,
+        ckpt,
+        state,
+        run,
+    })
 }

@@ -115,10 +115,7 @@ pub(crate) fn check_fresh_dir(dir: &Path) -> Result<(), CliError> {
             dir.display()
         )));
     }
-    let empty = std::fs::read_dir(dir).map_or(true, |mut d| {
-        d.all(|e| e.is_ok_and(|e| e.file_name() == crate::lock::LOCK_FILE))
-    });
-    if !empty {
+    if !crate::lock::holds_only_lock(dir) {
         return Err(CliError::usage(format!(
             "--out {} exists and is not a run directory; refusing to overwrite it",
             dir.display()
