@@ -1,11 +1,15 @@
 #!/usr/bin/env bash
-# Run a preset of the paper's experiments as a Slurm job array: one shard per array task.
+# Run a preset of the paper's experiments as two Slurm job arrays, one shard per array task:
+# the tuning stage (tuning seeds × the rate grid), then the evaluation stage (evaluation seeds
+# at the rates chosen on every shard's tuning agents).
 #
 #   cargo build --release -p rs-train                  # once, before submitting
-#   sbatch --array=1-8 docs/slurm-experiment.sh all    # from the repository's root
+#   tune=$(sbatch --parsable --array=1-8 docs/slurm-experiment.sh all tune)
+#   sbatch --array=1-8 --dependency=afterok:$tune docs/slurm-experiment.sh all eval
 #
-# Every task trains its deterministic slice of the job list (`--shard I/N`) into its own
-# directory, runs/PRESET/shard-I-of-N. The tasks do not build: eight tasks compiling Burn at
+# (from the repository's root). Every task trains its deterministic slice of the stage's job
+# list (`--shard I/N`) into its own directory, runs/PRESET/shard-I-of-N; an evaluation task
+# reads every shard's tuning (`--tuned runs/PRESET/shard-*-of-N`). The tasks do not build: eight tasks compiling Burn at
 # once would each take a quarter of an hour; the script uses $EXPTD_BIN, else the release
 # binary under ${CARGO_TARGET_DIR:-target}, and stops with a message if there is none.
 #
@@ -27,7 +31,13 @@
 #SBATCH --open-mode=append
 set -euo pipefail
 preset="${1:-all}"
+stage="${2:?give the stage: tune, then eval}"
+case "$stage" in
+    tune|eval) ;;
+    *) echo "stage must be tune or eval, not '$stage'" >&2; exit 2 ;;
+esac
 seeds="${EXPTD_SEEDS:-10}"
+eval_seeds="${EXPTD_EVAL_SEEDS:-30}"
 shards="${SLURM_ARRAY_TASK_COUNT:?submit with --array=1-N}"
 shard="${SLURM_ARRAY_TASK_ID:?submit with --array=1-N}"
 bin="${EXPTD_BIN:-${CARGO_TARGET_DIR:-target}/release/rs-train}"
@@ -36,9 +46,17 @@ if [ ! -x "$bin" ]; then
     exit 2
 fi
 out="runs/${preset}/shard-${shard}-of-${shards}"
+tuned=()
+if [ "$stage" = eval ]; then
+    for i in $(seq 1 "$shards"); do
+        tuned+=("runs/${preset}/shard-${i}-of-${shards}")
+    done
+    tuned=(--tuned "${tuned[@]}")
+fi
 # shellcheck disable=SC2086 # EXPTD_ARGS holds extra flags, split on purpose
-"$bin" experiment "$preset" --seeds "$seeds" --workers "${SLURM_CPUS_PER_TASK:-1}" \
-    --shard "${shard}/${shards}" --out "$out" --quiet ${EXPTD_ARGS:-} &
+"$bin" experiment "$preset" --seeds "$seeds" --eval-seeds "$eval_seeds" \
+    --workers "${SLURM_CPUS_PER_TASK:-1}" --shard "${shard}/${shards}" --stage "$stage" \
+    "${tuned[@]}" --out "$out" --quiet ${EXPTD_ARGS:-} &
 pid=$!
 # bash runs a trap only once `wait` returns, so the trap forwards the signal and the script
 # waits again for rs-train to finish its checkpoint (a zombie still answers kill -0).
@@ -52,10 +70,11 @@ if [ "$status" -gt 128 ] && kill -0 "$pid" 2>/dev/null; then
 fi
 set -e
 if [ "$status" -eq 143 ] || [ "$status" -eq 129 ]; then
-    echo "shard ${shard}/${shards}: stopped by a signal, checkpoint written; requeueing" >&2
+    echo "shard ${shard}/${shards} ($stage): stopped by a signal, checkpoint written; requeueing" >&2
     scontrol requeue "${SLURM_ARRAY_JOB_ID:-$SLURM_JOB_ID}_${shard}" || true
 fi
 exit "$status"
-# When every task has finished, merge the shards (a missing or unfinished one is refused):
+# When every task of both stages has finished, merge the shards (a missing or unfinished one
+# is refused):
 #
 #   target/release/rs-train report runs/all/shard-*-of-8 --out runs/all/report

@@ -6,8 +6,9 @@
 #
 # What it does: installs Debian's slurm-wlm and munge if they are missing, starts munged,
 # slurmctld and slurmd with a minimal configuration in a temporary directory (one node: this
-# machine, no cgroups, no accounting), builds rs-train, submits the tiny fig1 preset as a
-# 2-task array from a copy of the repository (`sbatch --wait`), merges the two shards with
+# machine, no cgroups, no accounting), builds rs-train, submits the tiny fig1 preset's tuning
+# stage as a 2-task array from a copy of the repository (`sbatch --wait`) and then its
+# evaluation stage as a second 2-task array, merges the two shards with
 # `rs-train report`, trains the same preset unsharded, and compares the two report.json
 # files byte for byte. Then it preempts a running task with SIGTERM (`scancel --signal`) and
 # checks that the task checkpointed and put itself back in the queue. The daemons are stopped at
@@ -78,7 +79,7 @@ else
     cargo build --release -p rs-train --manifest-path "$repo/Cargo.toml" -q
     bin="${CARGO_TARGET_DIR:-$repo/target}/release/rs-train"
 fi
-export EXPTD_BIN="$bin" EXPTD_SEEDS=2
+export EXPTD_BIN="$bin" EXPTD_SEEDS=2 EXPTD_EVAL_SEEDS=2
 export EXPTD_ARGS="--lrs 3e-4,7e-4 --episodes 5 --eval-episodes 3"
 # A copy of the script's directory layout: the array writes runs/ where it is submitted.
 sub="$work/submit"
@@ -86,14 +87,18 @@ mkdir -p "$sub/docs"
 cp "$repo/docs/slurm-experiment.sh" "$sub/docs/"
 cd "$sub"
 
-echo "== a 2-task array of the tiny fig1 preset"
-sbatch --wait --array=1-2 --cpus-per-task=1 --mem=100M docs/slurm-experiment.sh fig1
+echo "== the tiny fig1 preset: a 2-task array per stage"
+sbatch --wait --array=1-2 --cpus-per-task=1 --mem=100M docs/slurm-experiment.sh fig1 tune
 for i in 1 2; do
     grep -q . "runs/fig1/shard-$i-of-2/jobs.json"
 done
+sbatch --wait --array=1-2 --cpus-per-task=1 --mem=100M docs/slurm-experiment.sh fig1 eval
+for i in 1 2; do
+    grep -q . "runs/fig1/shard-$i-of-2/jobs-eval.json"
+done
 "$bin" report runs/fig1/shard-1-of-2 runs/fig1/shard-2-of-2 --out "$work/sharded" --quiet --perturb-episodes 3
 # shellcheck disable=SC2086
-"$bin" experiment fig1 --seeds 2 $EXPTD_ARGS --out "$work/whole" --quiet
+"$bin" experiment fig1 --seeds 2 --eval-seeds 2 $EXPTD_ARGS --out "$work/whole" --quiet
 "$bin" report "$work/whole" --out "$work/whole-report" --quiet --perturb-episodes 3
 cmp "$work/sharded/report.json" "$work/whole-report/report.json"
 echo "sharded report.json == unsharded report.json"
@@ -101,7 +106,7 @@ echo "sharded report.json == unsharded report.json"
 echo "== preemption: SIGTERM to a running task, which checkpoints and requeues itself"
 export EXPTD_ARGS="--lrs 7e-4 --episodes 100000 --eval-episodes 3"
 export EXPTD_SEEDS=1
-job="$(sbatch --parsable --array=1-1 --cpus-per-task=1 --mem=100M docs/slurm-experiment.sh fig3)"
+job="$(sbatch --parsable --array=1-1 --cpus-per-task=1 --mem=100M docs/slurm-experiment.sh fig3 tune)"
 pop=""
 for _ in $(seq 120); do
     pop="$(find runs/fig3/shard-1-of-1 -maxdepth 1 -name 'pop-*' 2>/dev/null | head -1 || true)"

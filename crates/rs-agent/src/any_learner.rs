@@ -91,6 +91,13 @@ impl<B: AutodiffBackend> PopulationLearner<B> for Learner<B> {
         }
     }
 
+    fn set_rate_factor(&mut self, agent: usize, factor: f64) {
+        match self {
+            Learner::Ac(l) => l.set_rate_factor(agent, factor),
+            Learner::Reinforce(l) => l.set_rate_factor(agent, factor),
+        }
+    }
+
     fn agents(&self) -> &[AgentSpec] {
         match self {
             Learner::Ac(l) => l.agents(),

@@ -73,6 +73,9 @@ pub trait PopulationLearner<B: AutodiffBackend> {
         Self: Sized,
     {
     }
+    /// Set agent `agent`'s actor and critic learning rates to `factor` times its own
+    /// ([`AgentSpec::lr_actor`], [`AgentSpec::lr_critic`]).
+    fn set_rate_factor(&mut self, agent: usize, factor: f64);
     /// Learn from one step; per agent the numbers of the update it made (`None`: no update).
     fn learn(
         &mut self,

@@ -25,7 +25,7 @@
 //! - [`runner`]: P environments stepped with a learner ([`runner::driver`]) and test rollouts
 //!   ([`runner::evaluation`]), sharing the vectorised stepping and the shrink-to-active rule.
 //!
-//! The mathematics and its departures from the paper are in `../shared/spec/algorithm.md`.
+//! The mathematics and its departures from the paper are in `docs/algorithm.md` (in this repository).
 
 pub mod any_learner;
 pub mod learner;

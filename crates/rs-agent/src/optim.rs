@@ -221,6 +221,11 @@ impl<B: Backend> PopulationAdam<B> {
         }
     }
 
+    /// Set agent `agent`'s learning rate.
+    pub fn set_learning_rate(&mut self, agent: usize, lr: f64) {
+        self.lr[agent] = lr as f32;
+    }
+
     /// The optimizer of the agents at `rows` (distinct), in that order.
     pub fn select(&self, rows: &[usize]) -> Self {
         let n = self.n;

@@ -292,6 +292,13 @@ impl<B: AutodiffBackend> PopulationLearner<B> for Reinforce<B> {
         &self.agents
     }
 
+    fn set_rate_factor(&mut self, agent: usize, factor: f64) {
+        let a = self.agents[agent];
+        self.actor_opt.set_learning_rate(agent, a.lr_actor * factor);
+        self.critic_opt
+            .set_learning_rate(agent, a.lr_critic * factor);
+    }
+
     fn actor(&self) -> &Actor<B> {
         &self.actor
     }

@@ -47,6 +47,10 @@ pub struct AgentSpec {
     /// This agent's reward scale where it differs from its learner's. Default: none.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reward_scale: Option<f64>,
+    /// This agent's neutral terminal value where it differs from its learner's
+    /// (`ActorCriticConfig::terminal_value`). Default: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub terminal_value: Option<f64>,
     /// This agent's training episodes where they differ from its run's (read by the
     /// command line, not by the learners). Default: none.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -63,13 +67,14 @@ impl AgentSpec {
             lr_critic: lr,
             variant: None,
             reward_scale: None,
+            terminal_value: None,
             episodes: None,
         }
     }
 
     /// Whether the agent overrides its learner's variant or reward scale.
     pub fn has_overrides(&self) -> bool {
-        self.variant.is_some() || self.reward_scale.is_some()
+        self.variant.is_some() || self.reward_scale.is_some() || self.terminal_value.is_some()
     }
 }
 

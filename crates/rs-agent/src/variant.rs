@@ -1,5 +1,6 @@
 //! The published code's departures from the mathematics as settings: which terminal value,
-//! which actor sign rule, whether losses are weighted by γ^t, which critic space. The
+//! which actor sign rule, whether losses are weighted by γ^t, which critic space, when learning
+//! stops. The
 //! equations each selects are in [`crate::td`]; [`crate::td::authors`] explains them.
 
 use serde::{Deserialize, Serialize};
@@ -70,6 +71,20 @@ pub enum CriticSpace {
     Linear,
 }
 
+/// When an agent stops learning (it keeps playing its episodes either way).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[serde(rename_all = "kebab-case")]
+pub enum StopRule {
+    /// Learn for the whole budget (the mathematics). Default.
+    #[default]
+    None,
+    /// The published code's rules for the environment ([`crate::runner::stopping`]):
+    /// Cart-Pole stops learning once its ten-episode means go flat, Acrobot cuts its learning
+    /// rate to 1% after every ten episodes whose mean reaches the goal.
+    Authors,
+}
+
 /// The departures from the mathematics, each on its own. `Variant::default()` is the
 /// mathematics; [`Variant::authors`] is the published code.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -83,6 +98,8 @@ pub struct Variant {
     pub discount_weighting: bool,
     /// Critic output space. Default [`CriticSpace::Log`].
     pub critic_space: CriticSpace,
+    /// When learning stops. Default [`StopRule::None`].
+    pub stop_rule: StopRule,
 }
 
 impl Variant {
@@ -93,6 +110,7 @@ impl Variant {
             sign: SignRule::AbsBeta,
             discount_weighting: true,
             critic_space: CriticSpace::Linear,
+            stop_rule: StopRule::Authors,
         }
     }
 

@@ -1,5 +1,5 @@
 //! Parity with Gymnasium 1.4: every golden trajectory in `tests/data/` (recorded from the real
-//! Gymnasium, schema `gym-golden/1`, see `../shared/spec/gymnasium-dynamics.md` §6) is
+//! Gymnasium, schema `gym-golden/1`, see `docs/dynamics.md`) is
 //! reproduced exactly — every f64 state bit, every f32 observation bit, every reward and both
 //! episode-end flags — and every seeded reset in `reset_seeds.json` (first and second reset).
 

@@ -5,6 +5,7 @@ use crate::config::{Algo, BackendKind, RunConfig, paper};
 use crate::error::CliError;
 use crate::eval::{self, Sweep};
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use rs_agent::variant::StopRule;
 use rs_agent::{AgentSpec, CriticLoss, CriticSpace, EnvKind, SignRule, TerminalValue, Variant};
 use std::path::PathBuf;
 
@@ -64,9 +65,22 @@ pub struct ReportArgs {
 pub struct ExperimentArgs {
     /// Preset: fig1, fig2, fig3, fig4, ablation, or all.
     pub preset: String,
-    /// Number of seeds (0..N).
+    /// Number of tuning seeds (0..N): each configuration's rate is chosen on them.
     #[arg(long, default_value_t = paper::SEEDS)]
     pub seeds: u64,
+    /// Number of evaluation seeds (N..N+M, disjoint from the tuning seeds), trained at each
+    /// configuration's chosen rate: every number of the report comes from them.
+    #[arg(long, default_value_t = paper::EVAL_SEEDS)]
+    pub eval_seeds: u64,
+    /// Which stage to run: both (default: tuning, then evaluation), tune, or eval. A sharded
+    /// experiment runs `--stage tune` on every shard first, then `--stage eval --tuned` with
+    /// every shard's directory.
+    #[arg(long, value_enum)]
+    pub stage: Option<crate::experiment::Stage>,
+    /// The tuning stage's directories (every shard's) that the evaluation stage chooses its
+    /// rates from [default: --out].
+    #[arg(long, num_args = 1..)]
+    pub tuned: Vec<PathBuf>,
     /// Learning-rate grid.
     #[arg(
         long,
@@ -169,6 +183,15 @@ pub struct TrainArgs {
     /// Override the variant's critic space: log (mathematics) or linear (authors).
     #[arg(long, value_enum)]
     pub critic_space: Option<CriticSpace>,
+    /// Override the variant's stopping rule: none (mathematics) or authors (the published
+    /// code's: Cart-Pole stops learning once its ten-episode means are flat, Acrobot cuts its
+    /// rate to 1% after each ten episodes at the goal).
+    #[arg(long, value_enum)]
+    pub stop_rule: Option<StopRule>,
+    /// V(terminal) of the neutral learner (β = 0), e.g. `--terminal-value -100` for a failure
+    /// penalty; reported returns are unchanged.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub terminal_value: f64,
     /// Exponential critic loss: the paper's J_r or the relative form for large |β|·|R|.
     #[arg(long, value_enum, default_value = "paper")]
     pub critic_loss: CriticLoss,
@@ -350,6 +373,7 @@ impl TrainArgs {
             .discount_weighting
             .unwrap_or(variant.discount_weighting);
         variant.critic_space = self.critic_space.unwrap_or(variant.critic_space);
+        variant.stop_rule = self.stop_rule.unwrap_or(variant.stop_rule);
         config.algo = self.algo;
         if let Some(h) = &self.hidden {
             config.hidden.clone_from(h);
@@ -359,6 +383,7 @@ impl TrainArgs {
         config.reward_scale = self.reward_scale;
         config.critic_loss = self.critic_loss;
         config.variant = variant;
+        config.terminal_value = self.terminal_value;
         config.baseline = self.baseline;
         config.backend = self.backend;
         config.checkpoint_every = self.checkpoint_every;

@@ -4,6 +4,8 @@
 use crate::error::CliError;
 use crate::limits;
 use burn::tensor::backend::AutodiffBackend;
+use rs_agent::runner::stopping::AuthorsStopping;
+use rs_agent::variant::StopRule;
 use rs_agent::{
     ActorCriticConfig, AgentSpec, CriticLoss, EnvKind, EnvSpec, Learner, MlpConfig,
     PopulationAdamConfig, ReinforceConfig, Variant,
@@ -97,6 +99,18 @@ pub struct RunConfig {
     /// Also keep every checkpoint whose episode count is a multiple of this.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub keep_every: Option<u64>,
+    /// V(terminal) of the neutral learner (β = 0; an agent's own overrides it): 0 in the
+    /// mathematics, a negative constant for the failure-penalty control.
+    #[serde(default)]
+    pub terminal_value: f64,
+    /// Test the final policies after training (false for an experiment's tuning agents,
+    /// whose rate rule reads training returns only).
+    #[serde(default = "yes")]
+    pub final_test: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// Which checkpoints a run keeps.
@@ -133,8 +147,10 @@ pub mod paper {
     pub const CHECKPOINT_EVERY: u64 = 500;
     /// The learning-rate grid of the experiments (each configuration's rate is chosen on it).
     pub const LR_GRID: [f64; 5] = [1e-4, 3e-4, 5e-4, 7e-4, 1e-3];
-    /// Seeds per configuration in the experiments.
+    /// Tuning seeds per configuration in the experiments.
     pub const SEEDS: u64 = 10;
+    /// Evaluation seeds per configuration in the experiments.
+    pub const EVAL_SEEDS: u64 = 30;
 
     /// The hidden layer of actor and critic: 16 units for Cart-Pole, 64 for Acrobot.
     pub fn hidden(env: EnvKind) -> Vec<usize> {
@@ -188,7 +204,20 @@ impl RunConfig {
             eval_seed: paper::EVAL_SEED,
             keep_checkpoints: DEFAULT_KEEP_CHECKPOINTS,
             keep_every: None,
+            terminal_value: 0.0,
+            final_test: true,
         }
+    }
+
+    /// Per agent, the published stopping rule it follows (its variant's
+    /// [`rs_agent::variant::StopRule`]; the TD learner only, as in the published code).
+    pub fn stop_rules(&self) -> Vec<Option<AuthorsStopping>> {
+        (0..self.agents.len())
+            .map(|k| {
+                (self.algo == Algo::Ac && self.variant_of(k).stop_rule == StopRule::Authors)
+                    .then(|| AuthorsStopping::for_env(self.env.kind()))
+            })
+            .collect()
     }
 
     /// A fresh learner for this run.
@@ -226,6 +255,7 @@ impl RunConfig {
             .with_reward_scale(self.reward_scale)
             .with_critic_loss(self.critic_loss)
             .with_variant(self.variant)
+            .with_terminal_value(self.terminal_value)
             .with_adam(PopulationAdamConfig::new())
     }
 
@@ -259,6 +289,15 @@ impl RunConfig {
                 "--reward-scale must be finite and non-zero, got {}",
                 self.reward_scale
             ));
+        }
+        for t in std::iter::once(self.terminal_value)
+            .chain(self.agents.iter().filter_map(|a| a.terminal_value))
+        {
+            if !(t.is_finite() && t.abs() <= 1e6) {
+                return usage(format!(
+                    "--terminal-value must be finite and at most 1e6 in size, got {t}"
+                ));
+            }
         }
         if self.agents.is_empty() {
             return usage("the population is empty (no seeds, betas or learning rates)".into());

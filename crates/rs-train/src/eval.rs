@@ -26,6 +26,8 @@ pub struct AgentEval {
     pub lr_critic: f64,
     /// Statistics of its test returns.
     pub summary: Summary,
+    /// The test returns, in episode order (for pooled estimators across agents).
+    pub returns: Vec<f64>,
 }
 
 /// What `eval.json` holds.
@@ -50,7 +52,7 @@ pub struct EvalReport {
 }
 
 const CI_METHOD: &str = "normal approximation: mean +/- 1.6449 * sd / sqrt(n)";
-const RISK_METHOD: &str = "VaR10 = ceil(0.1 n)-th smallest return; CVaR10 = mean of the worst 0.1 n returns with a fractional boundary weight (Rockafellar-Uryasev)";
+const RISK_METHOD: &str = "VaR10 = inf{r : F(r) > 0.1} = (floor(0.1 n) + 1)-th smallest return (the paper's definition); CVaR10 = mean of the worst 0.1 n returns with a fractional boundary weight (Rockafellar-Uryasev)";
 
 /// Build the report from per-agent returns.
 pub fn report(
@@ -83,6 +85,7 @@ fn report_env(
             lr_actor: a.lr_actor,
             lr_critic: a.lr_critic,
             summary: summarize(r),
+            returns: r.clone(),
         })
         .collect();
     let pooled: Vec<f64> = returns.iter().flatten().copied().collect();

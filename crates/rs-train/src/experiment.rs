@@ -1,4 +1,4 @@
-//! The paper's experiments as job lists (`../shared/spec/algorithm.md` §5): presets, the
+//! The paper's experiments as job lists (`docs/algorithm.md` §5): presets, the
 //! deterministic sharding of a preset's jobs, and their grouping into populations.
 //!
 //! A job is one agent of a preset: (preset, configuration, learning rate, seed). Presets
@@ -21,14 +21,15 @@ use serde::{Deserialize, Serialize};
 pub enum Preset {
     /// Fig. 1: Cart-Pole, β ∈ {0, +0.001, −0.001}, 2,000 episodes.
     Fig1,
-    /// Fig. 2: Cart-Pole, neutral, 5,000 episodes.
+    /// Fig. 2: Cart-Pole, neutral, 5,000 episodes, and the same agents' first 2,000.
     Fig2,
     /// Fig. 3: Cart-Pole, β ∈ {0, ±0.001, ±0.005, ±0.01} (CVaR10 against β).
     Fig3,
     /// Fig. 4: Acrobot, β ∈ {0, +0.1, −0.01} and the scripts' ±0.05, ±0.1.
     Fig4,
-    /// Default mathematics vs the `authors` variant vs each single departure, with the
-    /// paper's β values, plus the value-scale control (neutral learner, rewards × β).
+    /// The three learners (`default`, `linear`, `authors`) at every β of Figs 3 and 4, each
+    /// single departure at the paper's β, the value-scale control (neutral learner, rewards
+    /// × |β|) at every |β| and the failure-penalty control (neutral, V(terminal) = −K).
     Ablation,
 }
 
@@ -59,7 +60,7 @@ impl Preset {
 pub struct Setup {
     /// Preset it belongs to.
     pub preset: Preset,
-    /// Short label, unique within the preset (e.g. `b-0.001`, `authors-b0.1`).
+    /// Short label, unique within the preset (e.g. `b-0.001`, `cartpole-authors-b0.1`).
     pub label: String,
     /// Environment.
     pub env: EnvKind,
@@ -73,12 +74,29 @@ pub struct Setup {
     pub reward_scale: f64,
     /// Training episodes.
     pub episodes: u64,
+    /// V(terminal) of the neutral learner (0, or −K for the failure-penalty control).
+    #[serde(default)]
+    pub terminal_value: f64,
+    /// The setup of the same preset whose chosen learning rate this one trains at, instead of
+    /// being tuned itself (Fig. 2's 2,000-episode agents take the 5,000-episode rate).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tuned_by: Option<String>,
+}
+
+/// Which stage of the protocol a job belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Stage {
+    /// Tuning seeds × the rate grid: each configuration's rate is chosen on these.
+    Tune,
+    /// Evaluation seeds at each configuration's chosen rate: every reported number.
+    Eval,
 }
 
 /// One agent of an experiment.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Job {
-    /// Position in the preset's job list.
+    /// Position in the stage's job list.
     pub index: usize,
     /// The configuration.
     pub setup: Setup,
@@ -98,6 +116,8 @@ fn setup(preset: Preset, label: String, env: EnvKind, beta: f64) -> Setup {
         variant: Variant::default(),
         reward_scale: 1.0,
         episodes: 2000,
+        terminal_value: 0.0,
+        tuned_by: None,
     }
 }
 
@@ -111,65 +131,103 @@ fn beta_setups(preset: Preset, env: EnvKind, betas: &[f64], episodes: u64) -> Ve
         .collect()
 }
 
+/// Fig. 3's β values (Cart-Pole).
+pub const CARTPOLE_BETAS: [f64; 7] = [0.0, 0.001, -0.001, 0.005, -0.005, 0.01, -0.01];
+/// Fig. 4's β values (Acrobot).
+pub const ACROBOT_BETAS: [f64; 7] = [0.0, 0.1, -0.01, 0.05, -0.05, -0.1, 0.01];
+/// The failure penalties K of the control V(terminal) = −K (Cart-Pole).
+pub const PENALTIES: [f64; 2] = [100.0, 1000.0];
+
+/// The learners every claim is judged under: (name, variant).
+pub fn learners() -> [(&'static str, Variant); 3] {
+    [
+        ("default", Variant::default()),
+        (
+            "linear",
+            Variant {
+                critic_space: Variant::authors().critic_space,
+                ..Variant::default()
+            },
+        ),
+        ("authors", Variant::authors()),
+    ]
+}
+
+/// The ablation's single departures, each alone on the mathematics.
+fn departures() -> [(&'static str, Variant); 4] {
+    let authors = Variant::authors();
+    let d = Variant::default();
+    [
+        (
+            "terminal",
+            Variant {
+                terminal: authors.terminal,
+                ..d
+            },
+        ),
+        (
+            "sign",
+            Variant {
+                sign: authors.sign,
+                ..d
+            },
+        ),
+        (
+            "discount",
+            Variant {
+                discount_weighting: true,
+                ..d
+            },
+        ),
+        (
+            "stop",
+            Variant {
+                stop_rule: authors.stop_rule,
+                ..d
+            },
+        ),
+    ]
+}
+
 /// The configurations of a preset.
 pub fn setups(preset: Preset) -> Vec<Setup> {
     use EnvKind::{Acrobot, Cartpole};
     match preset {
         Preset::Fig1 => beta_setups(preset, Cartpole, &[0.0, 0.001, -0.001], 2000),
-        Preset::Fig2 => beta_setups(preset, Cartpole, &[0.0], 5000),
-        Preset::Fig3 => beta_setups(
-            preset,
-            Cartpole,
-            &[0.0, 0.001, -0.001, 0.005, -0.005, 0.01, -0.01],
-            2000,
-        ),
-        Preset::Fig4 => beta_setups(
-            preset,
-            Acrobot,
-            &[0.0, 0.1, -0.01, 0.05, -0.05, -0.1, 0.01],
-            2000,
-        ),
+        Preset::Fig2 => vec![
+            Setup {
+                episodes: 5000,
+                ..setup(preset, "b0".into(), Cartpole, 0.0)
+            },
+            Setup {
+                tuned_by: Some("b0".into()),
+                ..setup(preset, "b0-at2000".into(), Cartpole, 0.0)
+            },
+        ],
+        Preset::Fig3 => beta_setups(preset, Cartpole, &CARTPOLE_BETAS, 2000),
+        Preset::Fig4 => beta_setups(preset, Acrobot, &ACROBOT_BETAS, 2000),
         Preset::Ablation => {
             let mut out = Vec::new();
-            for (env, env_name, betas) in [
-                (Cartpole, "cartpole", [0.001, -0.001]),
-                (Acrobot, "acrobot", [0.1, -0.01]),
+            for (env, env_name, betas, paper_betas) in [
+                (Cartpole, "cartpole", CARTPOLE_BETAS, [0.001, -0.001]),
+                (Acrobot, "acrobot", ACROBOT_BETAS, [0.1, -0.01]),
             ] {
-                for beta in betas {
-                    let authors = Variant::authors();
-                    let departures = [
-                        ("default", Variant::default()),
-                        ("authors", authors),
-                        (
-                            "terminal",
-                            Variant {
-                                terminal: authors.terminal,
-                                ..Variant::default()
-                            },
-                        ),
-                        (
-                            "sign",
-                            Variant {
-                                sign: authors.sign,
-                                ..Variant::default()
-                            },
-                        ),
-                        (
-                            "discount",
-                            Variant {
-                                discount_weighting: true,
-                                ..Variant::default()
-                            },
-                        ),
-                        (
-                            "linear",
-                            Variant {
-                                critic_space: authors.critic_space,
-                                ..Variant::default()
-                            },
-                        ),
-                    ];
-                    for (name, variant) in departures {
+                // Every learner at every β; β = 0 of `default` and `linear` is the same
+                // neutral learner, `authors` β = 0 is the published code's own neutral one
+                // (γ^t weights and its stopping rule).
+                for (name, variant) in learners() {
+                    for beta in betas {
+                        if beta == 0.0 && name == "linear" {
+                            continue;
+                        }
+                        out.push(Setup {
+                            variant,
+                            ..setup(preset, format!("{env_name}-{name}-b{beta}"), env, beta)
+                        });
+                    }
+                }
+                for (name, variant) in departures() {
+                    for beta in paper_betas {
                         out.push(Setup {
                             variant,
                             ..setup(preset, format!("{env_name}-{name}-b{beta}"), env, beta)
@@ -178,7 +236,12 @@ pub fn setups(preset: Preset) -> Vec<Setup> {
                 }
                 // Value-scale control: the neutral learner with rewards × |β|, whose targets
                 // have the size of the exponential critic's (≈ β·V); one per distinct |β|.
-                let mut scales: Vec<f64> = betas.iter().map(|b| b.abs()).collect();
+                let mut scales: Vec<f64> = betas
+                    .iter()
+                    .filter(|b| **b != 0.0)
+                    .map(|b| b.abs())
+                    .collect();
+                scales.sort_by(f64::total_cmp);
                 scales.dedup();
                 for scale in scales {
                     out.push(Setup {
@@ -187,16 +250,24 @@ pub fn setups(preset: Preset) -> Vec<Setup> {
                     });
                 }
             }
+            // Failure-penalty control: is `terminal` an implicit penalty for falling?
+            for k in PENALTIES {
+                out.push(Setup {
+                    terminal_value: -k,
+                    ..setup(preset, format!("cartpole-penalty{k}"), Cartpole, 0.0)
+                });
+            }
             out
         }
     }
 }
 
-/// The job list of `presets` for `seeds` × learning rates `lrs`, in a fixed order.
+/// The tuning job list of `presets` for `seeds` × learning rates `lrs`, in a fixed order
+/// (setups that take another's rate are not tuned).
 pub fn jobs(presets: &[Preset], seeds: &[u64], lrs: &[f64]) -> Vec<Job> {
     let mut out = Vec::new();
     for &p in presets {
-        for s in setups(p) {
+        for s in setups(p).into_iter().filter(|s| s.tuned_by.is_none()) {
             for &lr in lrs {
                 for &seed in seeds {
                     out.push(Job {
@@ -218,8 +289,16 @@ impl Job {
     pub fn agent_key(&self) -> String {
         let s = &self.setup;
         format!(
-            "{:?}|{:?}|{:?}|{:e}|{}|{:e}|{:e}|{}",
-            s.env, s.algo, s.variant, s.reward_scale, s.episodes, s.beta, self.lr, self.seed
+            "{:?}|{:?}|{:?}|{:e}|{}|{:e}|{:e}|{}|{:e}",
+            s.env,
+            s.algo,
+            s.variant,
+            s.reward_scale,
+            s.episodes,
+            s.beta,
+            self.lr,
+            self.seed,
+            s.terminal_value
         )
     }
 }
@@ -245,8 +324,11 @@ pub fn training_jobs(jobs: &[Job]) -> Vec<Job> {
 pub struct Plan {
     /// The presets.
     pub presets: Vec<Preset>,
-    /// The seeds.
+    /// The tuning seeds (each configuration's rate is chosen on them).
     pub seeds: Vec<u64>,
+    /// The evaluation seeds (disjoint from the tuning seeds; every reported number).
+    #[serde(default)]
+    pub eval_seeds: Vec<u64>,
     /// The learning-rate grid.
     pub lrs: Vec<f64>,
     /// `--episodes`: every preset's training episodes overridden (quick trials).
@@ -275,6 +357,45 @@ impl Plan {
     pub fn training_jobs(&self) -> Vec<Job> {
         training_jobs(&self.jobs())
     }
+
+    /// The evaluation stage's distinct agents, numbered: every setup of the presets × the
+    /// evaluation seeds at the rate `chosen` gives its setup (or the setup it is tuned by).
+    pub fn eval_jobs(&self, chosen: &[ChosenRate]) -> Result<Vec<Job>, String> {
+        let mut all = Vec::new();
+        for &p in &self.presets {
+            for mut s in setups(p) {
+                if let Some(e) = self.episodes {
+                    s.episodes = e;
+                }
+                let by = s.tuned_by.clone().unwrap_or_else(|| s.label.clone());
+                let lr = chosen
+                    .iter()
+                    .find(|c| c.preset == p && c.label == by)
+                    .map(|c| c.lr)
+                    .ok_or_else(|| format!("no chosen rate for {} {by}", p.name()))?;
+                for &seed in &self.eval_seeds {
+                    all.push(Job {
+                        index: all.len(),
+                        setup: s.clone(),
+                        lr,
+                        seed,
+                    });
+                }
+            }
+        }
+        Ok(training_jobs(&all))
+    }
+}
+
+/// A configuration's learning rate, chosen on the tuning seeds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ChosenRate {
+    /// Preset.
+    pub preset: Preset,
+    /// Label.
+    pub label: String,
+    /// The rate.
+    pub lr: f64,
 }
 
 /// One population of an experiment directory.
@@ -286,11 +407,18 @@ pub struct PopulationEntry {
     pub jobs: Vec<usize>,
 }
 
-/// `jobs.json`: what one experiment directory (one shard, or the whole plan) trains.
+/// `jobs.json` (tuning stage) and `jobs-eval.json` (evaluation stage): what one experiment
+/// directory (one shard, or the whole plan) trains in a stage.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
     /// The plan.
     pub plan: Plan,
+    /// The stage.
+    #[serde(default = "tune_stage")]
+    pub stage: Stage,
+    /// The evaluation stage's rates, chosen on every shard's tuning agents.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub chosen: Vec<ChosenRate>,
     /// The shard, if any.
     pub shard: Option<Shard>,
     /// Number of training jobs in the whole plan.
@@ -299,6 +427,20 @@ pub struct Manifest {
     pub jobs: Vec<Job>,
     /// Its populations.
     pub populations: Vec<PopulationEntry>,
+}
+
+fn tune_stage() -> Stage {
+    Stage::Tune
+}
+
+impl Stage {
+    /// The manifest's file name.
+    pub fn manifest(self) -> &'static str {
+        match self {
+            Stage::Tune => "jobs.json",
+            Stage::Eval => "jobs-eval.json",
+        }
+    }
 }
 
 /// A short name for a population (its directory): `pop-<first job>-<env>`, followed, when
@@ -314,7 +456,10 @@ pub fn population_name(jobs: &[Job]) -> String {
     };
     let one_setup = jobs.iter().all(|j| {
         let t = &j.setup;
-        t.variant == s.variant && t.reward_scale == s.reward_scale && t.episodes == s.episodes
+        t.variant == s.variant
+            && t.reward_scale == s.reward_scale
+            && t.episodes == s.episodes
+            && t.terminal_value == s.terminal_value
     });
     if !one_setup {
         return format!("pop-{:05}-{env}", first.index);
@@ -339,11 +484,17 @@ pub fn population_name(jobs: &[Job]) -> String {
         if v.critic_space != Variant::default().critic_space {
             parts.push("linear");
         }
+        if v.stop_rule != Variant::default().stop_rule {
+            parts.push("stop");
+        }
         parts.join("+")
     };
     let mut name = format!("pop-{:05}-{env}-{variant}", first.index);
     if s.reward_scale != 1.0 {
         name.push_str(&format!("-scale{}", s.reward_scale));
+    }
+    if s.terminal_value != 0.0 {
+        name.push_str(&format!("-terminal{}", s.terminal_value));
     }
     if s.episodes != 2000 {
         name.push_str(&format!("-e{}", s.episodes));
@@ -438,22 +589,36 @@ mod tests {
         assert_eq!(jobs(&[Preset::Fig2], &seeds, &LRS).len(), 5 * 10);
         assert_eq!(jobs(&[Preset::Fig3], &seeds, &LRS).len(), 7 * 5 * 10);
         assert_eq!(jobs(&[Preset::Fig4], &seeds, &LRS).len(), 7 * 5 * 10);
-        // 2 envs × 2 β × 6 variants, plus one scale control per distinct |β|:
-        // Cart-Pole |β| = 0.001 (one), Acrobot 0.1 and 0.01 (two).
+        // Per environment: `default` and `authors` at all 7 β, `linear` at the 6 non-zero
+        // ones, 4 single departures at the paper's 2 β, a scale control per |β| (3); plus
+        // 2 failure penalties (Cart-Pole).
         let ablation = setups(Preset::Ablation);
-        assert_eq!(ablation.len(), 2 * 2 * 6 + 1 + 2);
-        let mut labels: Vec<String> = ablation.into_iter().map(|s| s.label).collect();
+        assert_eq!(ablation.len(), 2 * (7 + 6 + 7 + 4 * 2 + 3) + 2);
+        let mut labels: Vec<String> = ablation.iter().map(|s| s.label.clone()).collect();
         labels.sort();
         labels.dedup();
-        assert_eq!(labels.len(), 27, "labels are unique");
+        assert_eq!(labels.len(), 64, "labels are unique");
+        // `authors` β = 0 is the published code's neutral learner, with its stopping rule.
+        let authors0 = ablation
+            .iter()
+            .find(|s| s.label == "cartpole-authors-b0")
+            .unwrap();
+        assert_eq!(authors0.variant, Variant::authors());
+        assert_eq!(authors0.beta, 0.0);
+        let penalty = ablation
+            .iter()
+            .find(|s| s.label == "cartpole-penalty1000")
+            .unwrap();
+        assert_eq!((penalty.beta, penalty.terminal_value), (0.0, -1000.0));
     }
 
     #[test]
     fn overlapping_presets_train_each_agent_once() {
         let all = jobs(&Preset::ALL, &[0], &[7e-4]);
         let unique = training_jobs(&all);
-        // Fig. 1 ⊂ Fig. 3; the ablation's four default-mathematics rows are in Figs 1 and 4.
-        assert_eq!(unique.len(), 7 + 1 + 7 + (27 - 4));
+        // Fig. 1 ⊂ Fig. 3; the ablation's 14 default-mathematics rows are Figs 3 and 4; Fig.
+        // 2's 2,000-episode setup is not tuned (it takes the 5,000-episode rate).
+        assert_eq!(unique.len(), 7 + 1 + 7 + (64 - 14));
         assert!(unique.iter().enumerate().all(|(i, j)| j.index == i));
         let keys: std::collections::HashSet<String> = unique.iter().map(Job::agent_key).collect();
         assert_eq!(keys.len(), unique.len());
@@ -462,6 +627,54 @@ mod tests {
         let fig2 = &jobs(&[Preset::Fig2], &[0], &[7e-4])[0];
         let fig1 = &jobs(&[Preset::Fig1], &[0], &[7e-4])[0];
         assert_ne!(fig2.agent_key(), fig1.agent_key());
+    }
+
+    #[test]
+    fn evaluation_jobs_take_the_chosen_rates_on_disjoint_seeds() {
+        let plan = Plan {
+            presets: vec![Preset::Fig1, Preset::Fig2],
+            seeds: (0..3).collect(),
+            eval_seeds: (3..5).collect(),
+            lrs: LRS.to_vec(),
+            episodes: None,
+            eval_episodes: 10,
+            backend: BackendKind::Flex,
+            exptd_version: "0.1.0".into(),
+        };
+        let chosen: Vec<ChosenRate> = [
+            (Preset::Fig1, "b0", 1e-4),
+            (Preset::Fig1, "b0.001", 3e-4),
+            (Preset::Fig1, "b-0.001", 5e-4),
+            (Preset::Fig2, "b0", 1e-3),
+        ]
+        .iter()
+        .map(|&(preset, label, lr)| ChosenRate {
+            preset,
+            label: label.into(),
+            lr,
+        })
+        .collect();
+        let jobs = plan.eval_jobs(&chosen).unwrap();
+        // 3 + 2 setups × 2 seeds, none shared (Fig. 2's 2,000-episode agents train at Fig.
+        // 2's rate, not Fig. 1's neutral rate)
+        assert_eq!(jobs.len(), 5 * 2);
+        assert!(jobs.iter().all(|j| j.seed >= 3));
+        let at2000: Vec<&Job> = jobs
+            .iter()
+            .filter(|j| j.setup.label == "b0-at2000")
+            .collect();
+        assert!(
+            at2000
+                .iter()
+                .all(|j| j.lr == 1e-3 && j.setup.episodes == 2000)
+        );
+        assert!(jobs.iter().any(|j| j.setup.label == "b0-at2000"));
+        // Had Fig. 2's rate been Fig. 1's, its 2,000-episode agents would be Fig. 1's.
+        let mut same = chosen.clone();
+        same[3].lr = 1e-4;
+        assert_eq!(plan.eval_jobs(&same).unwrap().len(), 4 * 2);
+        // A missing rate is an error, not a guess.
+        assert!(plan.eval_jobs(&chosen[..3]).is_err());
     }
 
     #[test]
@@ -502,9 +715,9 @@ mod tests {
             "pop-00000-cartpole-default"
         );
         let ablation = populations(&jobs(&[Preset::Ablation], &[0], &[7e-4]));
-        // every variant and the scale controls of an environment in two populations
+        // every variant and the controls of an environment in two populations
         assert_eq!(ablation.len(), 4);
-        assert_eq!(ablation.iter().map(Vec::len).sum::<usize>(), 27);
+        assert_eq!(ablation.iter().map(Vec::len).sum::<usize>(), 64);
         assert!(
             ablation
                 .iter()

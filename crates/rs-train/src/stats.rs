@@ -1,9 +1,10 @@
 //! Summary statistics of a sample of test returns.
 //!
-//! Conventions (`../shared/spec/algorithm.md` §6), for returns x_1..x_n sorted ascending as
+//! Conventions (`docs/algorithm.md` §5), for returns x_1..x_n sorted ascending as
 //! x_(1) ≤ … ≤ x_(n) and level p (0.1):
 //!
-//! - VaR_p = x_(⌈p·n⌉), the lower p-quantile (the smallest return when p·n ≤ 1);
+//! - VaR_p = inf{r : F(r) > p} with F the empirical distribution function (the paper's
+//!   definition) = x_(⌊p·n⌋+1) (for n = 1,000 and p = 0.1 the 101st smallest return);
 //! - CVaR_p = (x_(1) + … + x_(k) + (p·n − k)·x_(k+1)) / (p·n) with k = ⌊p·n⌋: the mean of the
 //!   worst p·n returns with a fractional weight on the boundary sample (the exact
 //!   Rockafellar–Uryasev estimator); p·n < 1 gives the minimum;
@@ -55,11 +56,24 @@ pub fn cvar(x: &[f64], p: f64) -> f64 {
     (head + boundary) / m
 }
 
-/// VaR_p of `x`: the ⌈p·n⌉-th smallest value. `x` must not be empty.
+/// VaR_p of `x`: inf{r : F(r) > p}, the (⌊p·n⌋+1)-th smallest value. `x` must not be empty.
 pub fn var(x: &[f64], p: f64) -> f64 {
     let s = sorted(x);
-    let idx = ((p * s.len() as f64).ceil() as usize).clamp(1, s.len());
-    s[idx - 1]
+    let idx = ((p * s.len() as f64).floor() as usize).min(s.len() - 1);
+    s[idx]
+}
+
+/// The published code's pooled CVaR_p: the mean of every value at or below the p-quantile of
+/// `x` (numpy's default, linear interpolation between order statistics at (n−1)·p), ties
+/// included. `x` (all seeds' test returns together) must not be empty.
+pub fn pooled_cvar(x: &[f64], p: f64) -> f64 {
+    let s = sorted(x);
+    let h = (s.len() - 1) as f64 * p;
+    let lo = h.floor() as usize;
+    let hi = (lo + 1).min(s.len() - 1);
+    let q = s[lo] + (h - lo as f64) * (s[hi] - s[lo]);
+    let tail: Vec<f64> = s.iter().copied().take_while(|&v| v <= q).collect();
+    mean(&tail)
 }
 
 fn sorted(x: &[f64]) -> Vec<f64> {
@@ -113,11 +127,9 @@ pub fn iqm(x: &[f64]) -> f64 {
 /// Resamples of the bootstrap intervals.
 pub const BOOTSTRAP_RESAMPLES: usize = 10_000;
 
-/// The 90% percentile-bootstrap interval of `stat` over `x` ([`BOOTSTRAP_RESAMPLES`]
-/// resamples with replacement, SplitMix64 from `seed`; the 5% and 95% quantiles of the
-/// resampled statistics, linearly interpolated). One value gives a zero-width interval.
-/// `x` must not be empty.
-pub fn bootstrap_ci(x: &[f64], stat: impl Fn(&[f64]) -> f64, seed: u64) -> (f64, f64) {
+/// The bootstrap distribution of `stat` over `x`, sorted: [`BOOTSTRAP_RESAMPLES`] resamples
+/// with replacement, SplitMix64 from `seed`. `x` must not be empty.
+pub fn bootstrap_stats(x: &[f64], stat: impl Fn(&[f64]) -> f64, seed: u64) -> Vec<f64> {
     assert!(!x.is_empty(), "statistics of an empty sample");
     let n = x.len();
     let mut rng = rs_agent::seeding::SplitMix64::new(seed);
@@ -131,6 +143,18 @@ pub fn bootstrap_ci(x: &[f64], stat: impl Fn(&[f64]) -> f64, seed: u64) -> (f64,
         })
         .collect();
     stats.sort_by(f64::total_cmp);
+    stats
+}
+
+/// The 90% percentile-bootstrap interval of `stat` over `x` (the 5% and 95% quantiles of
+/// [`bootstrap_stats`], linearly interpolated). One value gives a zero-width interval.
+/// `x` must not be empty.
+pub fn bootstrap_ci(x: &[f64], stat: impl Fn(&[f64]) -> f64, seed: u64) -> (f64, f64) {
+    interval90(&bootstrap_stats(x, stat, seed))
+}
+
+/// The 5% and 95% quantiles of a sorted bootstrap distribution.
+pub fn interval90(stats: &[f64]) -> (f64, f64) {
     let q = |p: f64| {
         let pos = p * (stats.len() - 1) as f64;
         let (i, f) = (pos.floor() as usize, pos - pos.floor());
@@ -140,14 +164,178 @@ pub fn bootstrap_ci(x: &[f64], stat: impl Fn(&[f64]) -> f64, seed: u64) -> (f64,
     (q(0.05), q(0.95))
 }
 
+/// The one-sided bootstrap p-value of "the statistic lies above `threshold`" from a bootstrap
+/// distribution: (1 + #{resamples ≤ threshold}) / (B + 1), the percentile bootstrap's
+/// counterpart of its interval (p < 0.05 where the 90% interval's lower end is above
+/// `threshold`, up to the +1).
+pub fn p_above(stats: &[f64], threshold: f64) -> f64 {
+    let at_or_below = stats.iter().filter(|&&s| s <= threshold).count();
+    (1 + at_or_below) as f64 / (1 + stats.len()) as f64
+}
+
+/// Like [`p_above`], for "the statistic lies below `threshold`".
+pub fn p_below(stats: &[f64], threshold: f64) -> f64 {
+    let at_or_above = stats.iter().filter(|&&s| s >= threshold).count();
+    (1 + at_or_above) as f64 / (1 + stats.len()) as f64
+}
+
+/// Holm's step-down adjustment of a family of p-values (same order as given):
+/// the i-th smallest becomes max over j ≤ i of min(1, (m − j + 1)·p_(j)).
+pub fn holm(p: &[f64]) -> Vec<f64> {
+    let m = p.len();
+    let mut order: Vec<usize> = (0..m).collect();
+    order.sort_by(|&a, &b| p[a].total_cmp(&p[b]));
+    let mut adjusted = vec![0.0; m];
+    let mut running = 0.0f64;
+    for (rank, &i) in order.iter().enumerate() {
+        running = running.max(((m - rank) as f64 * p[i]).min(1.0));
+        adjusted[i] = running;
+    }
+    adjusted
+}
+
 /// The mean of `x`. `x` must not be empty.
 pub fn mean(x: &[f64]) -> f64 {
     assert!(!x.is_empty(), "statistics of an empty sample");
     x.iter().sum::<f64>() / x.len() as f64
 }
 
+/// ln Γ(x) for x > 0 (Lanczos, g = 7, 9 terms; relative error below 1e-13).
+fn ln_gamma(x: f64) -> f64 {
+    const C: [f64; 9] = [
+        0.999_999_999_999_809_9,
+        676.520_368_121_885_1,
+        -1_259.139_216_722_402_8,
+        771.323_428_777_653_1,
+        -176.615_029_162_140_6,
+        12.507_343_278_686_905,
+        -0.138_571_095_265_720_12,
+        9.984_369_578_019_572e-6,
+        1.505_632_735_149_311_6e-7,
+    ];
+    if x < 0.5 {
+        let pi = std::f64::consts::PI;
+        return (pi / (pi * x).sin()).ln() - ln_gamma(1.0 - x);
+    }
+    let x = x - 1.0;
+    let t = x + 7.5;
+    let sum = C[1..]
+        .iter()
+        .enumerate()
+        .fold(C[0], |acc, (i, c)| acc + c / (x + i as f64 + 1.0));
+    0.5 * (2.0 * std::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + sum.ln()
+}
+
+/// The regularized incomplete beta function I_x(a, b) (continued fraction, modified Lentz).
+fn incomplete_beta(x: f64, a: f64, b: f64) -> f64 {
+    if x <= 0.0 {
+        return 0.0;
+    }
+    if x >= 1.0 {
+        return 1.0;
+    }
+    if x > (a + 1.0) / (a + b + 2.0) {
+        return 1.0 - incomplete_beta(1.0 - x, b, a);
+    }
+    let front =
+        (ln_gamma(a + b) - ln_gamma(a) - ln_gamma(b) + a * x.ln() + b * (1.0 - x).ln()).exp() / a;
+    let tiny = 1e-300;
+    let (mut c, mut d) = (1.0, 1.0 - (a + b) * x / (a + 1.0));
+    d = 1.0 / if d.abs() < tiny { tiny } else { d };
+    let mut f = d;
+    for m in 1..300 {
+        let m = f64::from(m);
+        for numerator in [
+            m * (b - m) * x / ((a + 2.0 * m - 1.0) * (a + 2.0 * m)),
+            -(a + m) * (a + b + m) * x / ((a + 2.0 * m) * (a + 2.0 * m + 1.0)),
+        ] {
+            d = 1.0 + numerator * d;
+            d = 1.0 / if d.abs() < tiny { tiny } else { d };
+            c = 1.0 + numerator / c;
+            if c.abs() < tiny {
+                c = tiny;
+            }
+            f *= c * d;
+        }
+        if (c * d - 1.0).abs() < 1e-15 {
+            break;
+        }
+    }
+    front * f
+}
+
+/// P(T ≤ t) for Student's t with `df` degrees of freedom.
+pub fn t_cdf(t: f64, df: f64) -> f64 {
+    let tail = 0.5 * incomplete_beta(df / (df + t * t), df / 2.0, 0.5);
+    if t >= 0.0 { 1.0 - tail } else { tail }
+}
+
+/// The `q`-quantile of Student's t with `df` degrees of freedom (bisection on [`t_cdf`]).
+pub fn t_quantile(q: f64, df: f64) -> f64 {
+    let (mut lo, mut hi) = (-1e3, 1e3);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if t_cdf(mid, df) < q {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// (mean, low, high): the mean of `x` with its 90% Student-t interval,
+/// mean ± t(0.95, n − 1)·s/√n (the mean alone for n = 1).
+pub fn t_interval90(x: &[f64]) -> (f64, f64, f64) {
+    let s = summarize(x);
+    if s.n < 2 {
+        return (s.mean, s.mean, s.mean);
+    }
+    let half = t_quantile(0.95, (s.n - 1) as f64) * s.std / (s.n as f64).sqrt();
+    (s.mean, s.mean - half, s.mean + half)
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn holm_by_hand() {
+        // m = 4: sorted 0.01, 0.02, 0.03, 0.5 → 0.04, max(0.04, 0.06), max(0.06, 0.06), 0.5.
+        let adj = holm(&[0.03, 0.5, 0.01, 0.02]);
+        let want = [0.06, 0.5, 0.04, 0.06];
+        for (a, w) in adj.iter().zip(want) {
+            assert!((a - w).abs() < 1e-12, "{adj:?}");
+        }
+        // Capped at 1.
+        assert_eq!(holm(&[0.6, 0.7]), vec![1.0, 1.0]);
+    }
+
+    #[test]
+    fn bootstrap_p_values_count_the_resamples_beyond_the_threshold() {
+        let dist: Vec<f64> = (0..99).map(f64::from).collect(); // B = 99
+        // 5 of 99 are ≤ 4.0: p = 6/100.
+        assert_eq!(p_above(&dist, 4.0), 0.06);
+        assert_eq!(p_below(&dist, 94.0), 0.06);
+        assert_eq!(p_above(&dist, -1.0), 0.01);
+    }
+
+    #[test]
+    fn student_t_quantiles_match_tables() {
+        // t(0.95, ν) from standard tables.
+        for (df, t) in [
+            (1.0, 6.313_751_5),
+            (9.0, 1.833_113),
+            (29.0, 1.699_127),
+            (1e6, Z90),
+        ] {
+            assert!((t_quantile(0.95, df) - t).abs() < 1e-5, "df {df}");
+        }
+        assert!((t_cdf(0.0, 5.0) - 0.5).abs() < 1e-15);
+        let (m, lo, hi) = t_interval90(&[1.0, 2.0, 3.0, 4.0]);
+        let half = 2.353_363 * (5.0f64 / 3.0).sqrt() / 2.0;
+        assert_eq!(m, 2.5);
+        assert!((hi - m - half).abs() < 1e-5 && (m - lo - half).abs() < 1e-5);
+    }
+
     use super::*;
 
     #[test]
@@ -155,7 +343,8 @@ mod tests {
         let ten: Vec<f64> = (1..=10).map(f64::from).collect();
         // p·n = 1: the single worst return.
         assert_eq!(cvar(&ten, 0.1), 1.0);
-        assert_eq!(var(&ten, 0.1), 1.0);
+        // VaR = inf{r : F(r) > 0.1}: F(1) = 0.1 is not above 0.1, F(2) = 0.2 is.
+        assert_eq!(var(&ten, 0.1), 2.0);
         // p·n = 2: mean of the two worst.
         assert_eq!(cvar(&ten, 0.2), 1.5);
         // p·n = 0.5 < 1: the minimum.
@@ -165,6 +354,22 @@ mod tests {
         fifteen.reverse();
         assert_eq!(cvar(&fifteen, 0.1), (2.0 + 0.5 * 4.0) / 1.5);
         assert_eq!(var(&fifteen, 0.1), 4.0);
+        // n = 1,000 (the paper's test): the 101st smallest return.
+        let thousand: Vec<f64> = (0..1000).rev().map(f64::from).collect();
+        assert_eq!(var(&thousand, 0.1), 100.0);
+    }
+
+    #[test]
+    fn pooled_cvar_by_hand() {
+        // 1..=10: numpy's 10% quantile is 1 + 0.9·(2 − 1) = 1.9, so the tail is {1}.
+        let ten: Vec<f64> = (1..=10).map(f64::from).collect();
+        assert_eq!(pooled_cvar(&ten, 0.1), 1.0);
+        // Ties at the quantile are all included: 0.1-quantile of [5, 5, 5, 5, 9] is 5, the
+        // tail is the four 5s (the per-sample estimator would weigh half a 5).
+        assert_eq!(pooled_cvar(&[9.0, 5.0, 5.0, 5.0, 5.0], 0.1), 5.0);
+        // 1..=21: quantile at (21 − 1)·0.1 = 2 → 3; tail {1, 2, 3}, mean 2.
+        let t: Vec<f64> = (1..=21).map(f64::from).collect();
+        assert_eq!(pooled_cvar(&t, 0.1), 2.0);
     }
 
     #[test]

@@ -107,8 +107,9 @@ pub struct TrainSummary {
     pub train_seconds: f64,
     /// Wall-clock seconds of the final evaluation.
     pub eval_seconds: f64,
-    /// Evaluation of the final policies.
-    pub evaluation: eval::EvalReport,
+    /// Evaluation of the final policies (none for a run without a final test).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub evaluation: Option<eval::EvalReport>,
 }
 
 const HEADER: &str = "agent,seed,beta,lr_actor,lr_critic,episode,return,length,mean_certainty_equivalent,critic_loss,actor_loss\n";
@@ -151,6 +152,7 @@ pub fn run<B: AutodiffBackend>(
                 .with_context(|| format!("writing {}", metrics_path.display()))?;
             let mut driver = PopulationDriver::new(learner, envs, config.episodes);
             driver.set_episode_budgets(&budgets);
+            driver.set_stop_rules(config.stop_rules());
             (driver, f)
         }
         Some(ckpt) => {
@@ -159,6 +161,7 @@ pub fn run<B: AutodiffBackend>(
             let learner = checkpoint::load_learner::<B>(ckpt, &state, &device)?;
             let mut driver = PopulationDriver::from_state(learner, state.driver);
             driver.set_episode_budgets(&budgets);
+            driver.set_stop_rules(config.stop_rules());
             // Rows written after the checkpoint are replayed by the resumed run.
             let f = std::fs::OpenOptions::new()
                 .write(true)
@@ -292,6 +295,20 @@ pub fn run<B: AutodiffBackend>(
 
     // Evaluate the final stochastic policies on fresh test episodes.
     let eval_start = Instant::now();
+    if !config.final_test {
+        let summary = TrainSummary {
+            run_dir: run_dir.display().to_string(),
+            env_steps,
+            train_seconds,
+            eval_seconds: 0.0,
+            evaluation: None,
+        };
+        crate::files::write_atomic(
+            &run_dir.join("summary.json"),
+            &serde_json::to_vec_pretty(&summary)?,
+        )?;
+        return Ok(summary);
+    }
     if !out.quiet {
         crate::errln!(
             "testing {} agents on {} episodes each…",
@@ -329,7 +346,7 @@ pub fn run<B: AutodiffBackend>(
         env_steps,
         train_seconds,
         eval_seconds: eval_start.elapsed().as_secs_f64(),
-        evaluation,
+        evaluation: Some(evaluation),
     };
     crate::files::write_atomic(
         &run_dir.join("summary.json"),
@@ -344,7 +361,9 @@ pub fn run<B: AutodiffBackend>(
             describe_budgets(&budgets),
             run_dir.display()
         );
-        eval::print_table(&summary.evaluation.agents, &summary.evaluation.pooled);
+        if let Some(e) = &summary.evaluation {
+            eval::print_table(&e.agents, &e.pooled);
+        }
     }
     Ok(summary)
 }

@@ -38,6 +38,8 @@ fn agents_carry_their_own_setup() {
         eval_seed: 1,
         keep_checkpoints: 0,
         keep_every: None,
+        terminal_value: 0.0,
+        final_test: true,
     };
     config.validate().unwrap();
     assert_eq!(config.budgets(), [3, 5, 3]);

@@ -394,12 +394,14 @@ fn ctrl_c_checkpoints_and_prints_the_resume_command() {
 #[test]
 fn experiment_shards_partition_the_preset() {
     let tmp = tempfile::tempdir().unwrap();
-    let run = |out: &Path, shard: Option<&str>| {
+    let run = |out: &Path, extra: &[&str]| {
         let mut c = rs_train();
         c.args([
             "experiment",
             "fig1",
             "--seeds",
+            "2",
+            "--eval-seeds",
             "2",
             "--lrs",
             "3e-4,7e-4",
@@ -407,12 +409,11 @@ fn experiment_shards_partition_the_preset() {
             "5",
         ])
         .args(["--eval-episodes", "3", "--quiet", "--out"])
-        .arg(out);
-        if let Some(s) = shard {
-            c.args(["--shard", s]);
-        }
+        .arg(out)
+        .args(extra);
         c.assert().success();
     };
+    // The evaluation agents (the only ones tested) of a directory: seed, β, rate, test mean.
     let agents_of = |out: &Path| -> Vec<String> {
         let mut rows = Vec::new();
         for entry in std::fs::read_dir(out).unwrap() {
@@ -420,10 +421,24 @@ fn experiment_shards_partition_the_preset() {
             if !dir.is_dir() {
                 continue;
             }
+            let tested = dir.join("eval.json").exists();
+            let name = dir.file_name().unwrap().to_string_lossy().to_string();
+            assert_eq!(
+                tested,
+                name.starts_with("eval-"),
+                "{name}: only evaluation agents test"
+            );
+            if !tested {
+                continue;
+            }
             let eval: serde_json::Value =
                 serde_json::from_str(&std::fs::read_to_string(dir.join("eval.json")).unwrap())
                     .unwrap();
             for a in eval["agents"].as_array().unwrap() {
+                assert!(
+                    a["seed"].as_u64().unwrap() >= 2,
+                    "evaluation seeds follow the tuning seeds"
+                );
                 rows.push(format!(
                     "{} {} {} {}",
                     a["seed"], a["beta"], a["lr_actor"], a["summary"]["mean"]
@@ -434,22 +449,61 @@ fn experiment_shards_partition_the_preset() {
         rows
     };
     let (whole, parts) = (tmp.path().join("whole"), tmp.path().join("parts"));
-    run(&whole, None);
-    run(&parts, Some("1/2"));
+    run(&whole, &[]);
     let parts2 = tmp.path().join("parts2");
-    run(&parts2, Some("2/2"));
+    // A sharded experiment runs its stages one after the other.
+    rs_train()
+        .args(["experiment", "fig1", "--shard", "1/2", "--out"])
+        .arg(&parts)
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("--stage tune"));
+    run(&parts, &["--shard", "1/2", "--stage", "tune"]);
+    run(&parts2, &["--shard", "2/2", "--stage", "tune"]);
+    let tuned = [parts.to_str().unwrap(), parts2.to_str().unwrap()];
+    // The evaluation stage needs every shard's tuning: one shard alone is refused.
+    rs_train()
+        .args([
+            "experiment",
+            "fig1",
+            "--seeds",
+            "2",
+            "--eval-seeds",
+            "2",
+            "--lrs",
+            "3e-4,7e-4",
+        ])
+        .args(["--episodes", "5", "--eval-episodes", "3", "--quiet"])
+        .args(["--shard", "1/2", "--stage", "eval", "--out"])
+        .arg(&parts)
+        .args(["--tuned", tuned[0]])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("incomplete experiment"));
+    run(
+        &parts,
+        &[
+            "--shard", "1/2", "--stage", "eval", "--tuned", tuned[0], tuned[1],
+        ],
+    );
+    run(
+        &parts2,
+        &[
+            "--shard", "2/2", "--stage", "eval", "--tuned", tuned[0], tuned[1],
+        ],
+    );
     let mut sharded = agents_of(&parts);
     sharded.extend(agents_of(&parts2));
     sharded.sort();
     let unsharded = agents_of(&whole);
-    assert_eq!(unsharded.len(), 3 * 2 * 2);
+    assert_eq!(unsharded.len(), 3 * 2);
     // Agents are independent, so a shard's agents match the unsharded run's exactly.
     assert_eq!(sharded, unsharded);
-    // Re-running a finished shard trains nothing again.
-    let before = std::fs::read_to_string(whole.join("jobs.json")).unwrap();
-    run(&whole, None);
+    // Re-running a finished experiment trains nothing again.
+    let before = std::fs::read_to_string(whole.join("jobs-eval.json")).unwrap();
+    run(&whole, &[]);
     assert_eq!(
-        std::fs::read_to_string(whole.join("jobs.json")).unwrap(),
+        std::fs::read_to_string(whole.join("jobs-eval.json")).unwrap(),
         before
     );
     rs_train()

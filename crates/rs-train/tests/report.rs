@@ -1,7 +1,8 @@
-//! The experiment → report pipeline on a tiny plan (every preset, 2 seeds, 2 rates, 20
-//! episodes): shards (trained by two workers) merge to the unsharded (one worker) run's
-//! report, the plots are real PNG and SVG files with one series per configuration,
-//! `report.md` lists every configuration, and broken inputs are refused with exit code 2.
+//! The experiment → report pipeline on a tiny plan (every preset, 2 tuning seeds × 2 rates,
+//! 2 evaluation seeds, 20 episodes): shards (each stage trained by two workers) merge to the
+//! unsharded (one worker) run's report, the plots are real PNG and SVG files with one series
+//! per configuration, `report.md` lists every configuration and every claim's verdicts, and
+//! broken inputs are refused with exit code 2.
 
 use assert_cmd::Command;
 use predicates::prelude::*;
@@ -13,9 +14,10 @@ fn rs_train() -> Command {
     c
 }
 
-fn experiment(out: &Path, shard: Option<&str>, seeds: &str) {
+fn experiment_with(out: &Path, seeds: &str, extra: &[&str]) {
     let mut c = rs_train();
-    c.args(["experiment", "all", "--seeds", seeds, "--lrs", "3e-4,1e-3"])
+    c.args(["experiment", "all", "--seeds", seeds, "--eval-seeds", "2"])
+        .args(["--lrs", "3e-4,1e-3"])
         .args([
             "--episodes",
             "20",
@@ -24,14 +26,44 @@ fn experiment(out: &Path, shard: Option<&str>, seeds: &str) {
             "--quiet",
             "--out",
         ])
-        .arg(out);
-    match shard {
-        // The shards train their populations two at a time, the whole run one at a time:
-        // the report must not tell.
-        Some(s) => c.args(["--shard", s, "--workers", "2"]),
-        None => c.args(["--workers", "1"]),
-    };
+        .arg(out)
+        .args(extra);
     c.assert().success();
+}
+
+/// The whole experiment in one directory, both stages, one population at a time.
+fn experiment(out: &Path, seeds: &str) {
+    experiment_with(out, seeds, &["--workers", "1"]);
+}
+
+/// Two shards, two populations at a time: both tuning stages, then both evaluation stages
+/// with every shard's tuning (the report must not tell the difference).
+fn experiment_sharded(s1: &Path, s2: &Path, seeds: &str) {
+    let (a, b) = (s1.to_str().unwrap(), s2.to_str().unwrap());
+    for (dir, shard) in [(s1, "1/2"), (s2, "2/2")] {
+        experiment_with(
+            dir,
+            seeds,
+            &["--shard", shard, "--workers", "2", "--stage", "tune"],
+        );
+    }
+    for (dir, shard) in [(s1, "1/2"), (s2, "2/2")] {
+        experiment_with(
+            dir,
+            seeds,
+            &[
+                "--shard",
+                shard,
+                "--workers",
+                "2",
+                "--stage",
+                "eval",
+                "--tuned",
+                a,
+                b,
+            ],
+        );
+    }
 }
 
 fn report(dirs: &[&Path], out: &Path) -> assert_cmd::assert::Assert {
@@ -52,9 +84,8 @@ fn shards_merge_into_the_unsharded_report() {
     let tmp = tempfile::tempdir().unwrap();
     let t = tmp.path();
     let (whole, s1, s2) = (t.join("whole"), t.join("s1"), t.join("s2"));
-    experiment(&whole, None, "2");
-    experiment(&s1, Some("1/2"), "2");
-    experiment(&s2, Some("2/2"), "2");
+    experiment(&whole, "2");
+    experiment_sharded(&s1, &s2, "2");
     report(&[&whole], &t.join("r-whole")).success();
     report(&[&s1, &s2], &t.join("r-shards")).success();
 
@@ -88,13 +119,17 @@ fn shards_merge_into_the_unsharded_report() {
                 assert_eq!(read(&path), read(&b.join(&name)), "{}", path.display());
             }
             Some("png") => {
-                // decodes as a 900 × 520 RGB image that is not blank
+                // decodes as an RGB image of at least 900 × 520 that is not blank
                 let decoder =
                     png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&path).unwrap()));
                 let mut r = decoder.read_info().unwrap();
                 let mut buf = vec![0; r.output_buffer_size().unwrap()];
                 let info = r.next_frame(&mut buf).unwrap();
-                assert_eq!((info.width, info.height), (900, 520));
+                assert!(
+                    info.width >= 900 && info.height >= 520,
+                    "{}",
+                    path.display()
+                );
                 let px = &buf[..info.buffer_size()];
                 assert!(px.iter().any(|&v| v < 128), "{} is blank", path.display());
             }
@@ -121,7 +156,7 @@ fn shards_merge_into_the_unsharded_report() {
     // report.md lists every configuration of every preset and a verdict per claim.
     let json: serde_json::Value = serde_json::from_str(&read(&a.join("report.json"))).unwrap();
     let configs = json["configurations"].as_array().unwrap();
-    assert_eq!(configs.len(), 3 + 1 + 7 + 7 + 27);
+    assert_eq!(configs.len(), 3 + 2 + 7 + 7 + 64);
     for c in configs {
         let row = format!(
             "| {} | {} |",
@@ -132,14 +167,22 @@ fn shards_merge_into_the_unsharded_report() {
     }
     assert!(md.contains("**Every preset's training episodes were overridden to 20"));
     let claims = json["claims"].as_array().unwrap();
-    assert!(claims.len() >= 15);
+    // 20 headline claims, 216 at every β, 8 controls: every one judged (nothing "not run")
+    assert_eq!(claims.len(), 20 + 216 + 8);
     for c in claims {
-        let v = c["verdict"].as_str().unwrap();
-        assert!(
-            ["supported", "not shown", "contradicted"].contains(&v),
-            "{v}"
-        );
+        for key in ["verdict", "holm_verdict"] {
+            let v = c[key].as_str().unwrap();
+            assert!(
+                ["supported", "not shown", "contradicted"].contains(&v),
+                "{key} {v}"
+            );
+        }
+        let (p, holm) = (c["p"].as_f64().unwrap(), c["p_holm"].as_f64().unwrap());
+        assert!(0.0 < p && p <= holm && holm <= 1.0, "{c}");
     }
+    // The rule section names both seed sets and the margin.
+    assert!(md.contains("Tuning seeds: 2 (0..2). Evaluation seeds: 2 (2..4)."));
+    assert!(md.contains("equivalence margin"));
 
     // A shard alone is incomplete.
     report(&[&s1], &t.join("r-bad"))
@@ -151,7 +194,7 @@ fn shards_merge_into_the_unsharded_report() {
         .stderr(predicate::str::contains("the same shard given twice"));
     // A directory of another plan.
     let other = t.join("other");
-    experiment(&other, Some("2/2"), "3");
+    experiment_with(&other, "3", &["--shard", "2/2", "--stage", "tune"]);
     report(&[&s1, &other], &t.join("r-bad")).code(2).stderr(
         predicate::str::contains("different plan").and(predicate::str::contains("2 seeds vs 3")),
     );
@@ -170,8 +213,8 @@ fn shards_merge_into_the_unsharded_report() {
     report(&[&s1, &s2], &t.join("r-bad"))
         .code(2)
         .stderr(predicate::str::contains("unfinished (no summary.json)"));
-    // Re-running the shard's command finishes it, and the report is whole again.
-    experiment(&s2, Some("2/2"), "2");
+    // Re-running the shard's commands finishes it, and the report is whole again.
+    experiment_sharded(&s1, &s2, "2");
     report(&[&s1, &s2], &t.join("r-again")).success();
     assert_eq!(
         read(&a.join("report.json")),

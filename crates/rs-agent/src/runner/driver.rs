@@ -8,6 +8,7 @@
 //! `terminated = false`). An agent whose budget is spent is frozen: its environment no longer
 //! steps and its parameters, optimizer moments and step count stay as they were.
 
+use super::stopping::{AuthorsStopping, StopEvent, StopState};
 use crate::learner::{PopulationLearner, Transitions};
 use crate::seeding::{Stream, sample_categorical, stream};
 use crate::spec::{AgentError, EpisodeRecord, float_tensor};
@@ -36,12 +37,21 @@ pub struct AgentProgress {
     pub sums: [f64; 3],
     /// Number of updates summed in `sums`.
     pub updates: u64,
+    /// The published stopping rules' statistics (used when the agent has a rule, see
+    /// [`PopulationDriver::set_stop_rules`]).
+    #[serde(default)]
+    pub stop: StopState,
 }
 
 impl AgentProgress {
     /// True while the agent still has episodes to train.
     pub fn active(&self) -> bool {
         self.episodes_done < self.episode_budget
+    }
+
+    /// True while the agent plays and learns (not stopped by a stopping rule).
+    pub fn learning(&self) -> bool {
+        self.active() && !self.stop.stopped
     }
 }
 
@@ -69,6 +79,8 @@ pub struct PopulationDriver<B: AutodiffBackend, L: PopulationLearner<B>> {
     progress: Vec<AgentProgress>,
     obs_size: usize,
     num_actions: usize,
+    /// Per agent, the published stopping rule it follows, if any.
+    stop_rules: Vec<Option<AuthorsStopping>>,
     _backend: std::marker::PhantomData<B>,
 }
 
@@ -95,9 +107,11 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
                 episode_return: 0.0,
                 sums: [0.0; 3],
                 updates: 0,
+                stop: StopState::default(),
             })
             .collect();
         PopulationDriver {
+            stop_rules: vec![None; agents.len()],
             learner,
             part: None,
             splittable: true,
@@ -134,6 +148,7 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
             "one environment per agent"
         );
         PopulationDriver {
+            stop_rules: vec![None; envs.len()],
             obs_size: envs[0].observation_size(),
             num_actions: envs[0].num_actions(),
             learner,
@@ -225,6 +240,20 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
         self.merge_part(); // frozen agents may be active again
     }
 
+    /// Give each agent the published stopping rule it follows (`None`: learn for the whole
+    /// budget), and apply the learning-rate factors its statistics already hold (a resumed
+    /// run). Agents stopped by a rule keep playing their episodes without learning.
+    pub fn set_stop_rules(&mut self, rules: Vec<Option<AuthorsStopping>>) {
+        assert_eq!(rules.len(), self.progress.len(), "one rule per agent");
+        self.merge_part();
+        for (k, p) in self.progress.iter().enumerate() {
+            if p.stop.rate_factor != 1.0 {
+                self.learner.set_rate_factor(k, p.stop.rate_factor);
+            }
+        }
+        self.stop_rules = rules;
+    }
+
     /// Give each agent its own episode budget.
     pub fn set_episode_budgets(&mut self, budgets: &[u64]) {
         assert_eq!(budgets.len(), self.progress.len(), "one budget per agent");
@@ -251,6 +280,7 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
         let q = rows.len();
         let device = learner.device().clone();
         let active: Vec<bool> = rows.iter().map(|&k| self.progress[k].active()).collect();
+        let learning: Vec<bool> = rows.iter().map(|&k| self.progress[k].learning()).collect();
         let obs_rows: Vec<f32> = rows
             .iter()
             .flat_map(|&k| self.obs[k * d..(k + 1) * d].iter().copied())
@@ -295,10 +325,11 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
             terminated: &terminated,
             done: &done,
             step_in_episode: &steps_in_episode,
-            active: &active,
+            active: &learning,
             obs_size: d,
         };
         let stats = learner.learn(pending, obs, &transitions)?;
+        let mut rate_changes = Vec::new();
 
         let mut finished = Vec::new();
         for (i, &k) in rows.iter().enumerate() {
@@ -334,6 +365,12 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
                     mean_critic_loss: prog.sums[1] / n,
                     mean_actor_loss: prog.sums[2] / n,
                 });
+                if let Some(rule) = self.stop_rules[k]
+                    && let Some(StopEvent::RateFactor(f)) =
+                        prog.stop.after_episode(rule, prog.episode_return)
+                {
+                    rate_changes.push((i, k, f));
+                }
                 prog.episodes_done += 1;
                 prog.step_in_episode = 0;
                 prog.episode_return = 0.0;
@@ -346,6 +383,14 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
                 done[i],
                 &mut self.obs[k * d..(k + 1) * d],
             );
+        }
+        // Rule 2's rate cuts, in the learner that trains the agent and in the whole
+        // population's (which a part is written back into without its rates).
+        for (i, k, f) in rate_changes {
+            if let Some((part, _)) = &mut self.part {
+                part.set_rate_factor(i, f);
+            }
+            self.learner.set_rate_factor(k, f);
         }
         Ok((finished, actions))
     }

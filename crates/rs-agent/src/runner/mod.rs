@@ -5,6 +5,7 @@
 
 pub mod driver;
 pub mod evaluation;
+pub mod stopping;
 
 use rs_envs::Env;
 

@@ -57,6 +57,10 @@ pub struct ActorCriticConfig {
     /// Loss form of the exponential critic. Default [`CriticLoss::Paper`].
     #[config(default = "CriticLoss::Paper")]
     pub critic_loss: CriticLoss,
+    /// V(terminal) of the neutral learner (β = 0): 0 in the mathematics; a negative constant
+    /// is the failure-penalty control (the reported return is unchanged). Default 0.
+    #[config(default = 0.0)]
+    pub terminal_value: f64,
     /// Departures from the mathematics (the published code's behaviour). Default: none.
     #[config(default = "Variant::default()")]
     pub variant: Variant,
@@ -122,6 +126,8 @@ struct AgentSettings<B: AutodiffBackend> {
     terminal_log: PerAgent<B>,
     /// V̄' on termination of the linear-space agents.
     terminal_linear: PerAgent<B>,
+    /// V' on termination of the neutral agents.
+    terminal_neutral: PerAgent<B>,
     /// γ^t weighting of the losses, per agent.
     discount_weighting: Vec<bool>,
     /// Reward scale, per agent.
@@ -158,18 +164,10 @@ impl<B: AutodiffBackend> AgentSettings<B> {
         let (not_linear, _) = flags(&|k| !linear_k(k));
         // Terminal values of the agents outside a branch do not matter; give them the
         // branch's first agent's so that a branch of one variant stays a scalar.
-        let terminal = |in_branch: &dyn Fn(usize) -> bool, value: &dyn Fn(Variant) -> f64| {
-            let first = (0..p)
-                .find(|&k| in_branch(k))
-                .map_or(0.0, |k| value(variants[k]));
+        let terminal = |in_branch: &dyn Fn(usize) -> bool, value: &dyn Fn(usize) -> f64| {
+            let first = (0..p).find(|&k| in_branch(k)).map_or(0.0, value);
             let values: Vec<f64> = (0..p)
-                .map(|k| {
-                    if in_branch(k) {
-                        value(variants[k])
-                    } else {
-                        first
-                    }
-                })
+                .map(|k| if in_branch(k) { value(k) } else { first })
                 .collect();
             PerAgent::from_values(&values, device)
         };
@@ -189,8 +187,11 @@ impl<B: AutodiffBackend> AgentSettings<B> {
             any_neutral,
             any_log: (0..p).any(log_k),
             any_linear,
-            terminal_log: terminal(&log_k, &|v| v.terminal.log()),
-            terminal_linear: terminal(&linear_k, &|v| v.terminal.linear()),
+            terminal_log: terminal(&log_k, &|k| variants[k].terminal.log()),
+            terminal_linear: terminal(&linear_k, &|k| variants[k].terminal.linear()),
+            terminal_neutral: terminal(&neutral_k, &|k| {
+                agents[k].terminal_value.unwrap_or(config.terminal_value)
+            }),
             discount_weighting: variants.iter().map(|v| v.discount_weighting).collect(),
             reward_scale: agents
                 .iter()
@@ -285,6 +286,7 @@ impl<B: AutodiffBackend> ActorCritic<B> {
                 reward.clone(),
                 terminated.clone(),
                 gamma,
+                &st.terminal_neutral,
             )
         });
         // β and the actor scale of neutral agents are 0; give the exponential branches 1.
@@ -406,6 +408,16 @@ impl<B: AutodiffBackend> ActorCritic<B> {
     }
 }
 
+/// The loss weights w_k: γ^t (t = the step's 0-based index in its episode, the published
+/// code's `gammaAC**t`) for agents with the γ^t weighting, else 1.
+pub fn loss_weights(step_in_episode: &[u64], discount_weighting: &[bool], gamma: f64) -> Vec<f32> {
+    step_in_episode
+        .iter()
+        .zip(discount_weighting)
+        .map(|(&s, &w)| if w { gamma.powi(s as i32) as f32 } else { 1.0 })
+        .collect()
+}
+
 impl<B: AutodiffBackend> PopulationLearner<B> for ActorCritic<B> {
     /// log π(·|s) with its autodiff graph: the update reuses the acting forward pass.
     type Pending = Tensor<B, 3>;
@@ -443,6 +455,13 @@ impl<B: AutodiffBackend> PopulationLearner<B> for ActorCritic<B> {
         &self.agents
     }
 
+    fn set_rate_factor(&mut self, agent: usize, factor: f64) {
+        let a = self.agents[agent];
+        self.actor_opt.set_learning_rate(agent, a.lr_actor * factor);
+        self.critic_opt
+            .set_learning_rate(agent, a.lr_critic * factor);
+    }
+
     fn actor(&self) -> &Actor<B> {
         &self.actor
     }
@@ -476,12 +495,7 @@ impl<B: AutodiffBackend> PopulationLearner<B> for ActorCritic<B> {
         let p = self.agents.len();
         let device = self.device.clone();
         let gamma = self.config.gamma;
-        let weights: Vec<f32> = t
-            .step_in_episode
-            .iter()
-            .zip(&self.settings.discount_weighting)
-            .map(|(&s, &w)| if w { gamma.powi(s as i32) as f32 } else { 1.0 })
-            .collect();
+        let weights = loss_weights(t.step_in_episode, &self.settings.discount_weighting, gamma);
         let column = |v: Vec<f32>| float_tensor::<B, 3>(v, [p, 1, 1], &device);
         let actions: Vec<i64> = t.actions.iter().map(|&a| a as i64).collect();
         let batch = TdBatch {
@@ -502,5 +516,33 @@ impl<B: AutodiffBackend> PopulationLearner<B> for ActorCritic<B> {
             .zip(t.active)
             .map(|(s, &a)| a.then_some(s))
             .collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::loss_weights;
+    use crate::variant::SignRule;
+
+    #[test]
+    fn discount_weights_by_hand() {
+        // γ = 0.99: t = 0 → 1, t = 3 → 0.99³ = 0.970299, t = 199 → 0.99^199 = 0.135333…;
+        // agents without the weighting always 1.
+        let w = loss_weights(&[0, 3, 199, 50], &[true, true, true, false], 0.99);
+        assert_eq!(w, vec![1.0, 0.970_299, 0.99f64.powi(199) as f32, 1.0]);
+        assert!((f64::from(w[2]) - 0.135_333).abs() < 1e-6);
+    }
+
+    #[test]
+    fn authors_sign_rule_by_hand() {
+        // The mathematics: β itself.
+        assert_eq!(SignRule::Beta.actor_scale(-0.01, true), -0.01);
+        assert_eq!(SignRule::Beta.actor_scale(-0.001, false), -0.001);
+        // The published code: |β|, negated for β < 0 only when rewards are negative
+        // (Acrobot), so on Acrobot it agrees with β and on Cart-Pole it flips β < 0.
+        assert_eq!(SignRule::AbsBeta.actor_scale(-0.01, true), -0.01);
+        assert_eq!(SignRule::AbsBeta.actor_scale(-0.001, false), 0.001);
+        assert_eq!(SignRule::AbsBeta.actor_scale(0.1, true), 0.1);
+        assert_eq!(SignRule::AbsBeta.actor_scale(0.001, false), 0.001);
     }
 }

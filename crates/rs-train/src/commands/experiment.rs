@@ -17,6 +17,7 @@ use std::path::Path;
 fn population_config(
     jobs: &[crate::experiment::Job],
     args: &ExperimentArgs,
+    final_test: bool,
 ) -> Result<RunConfig, CliError> {
     let s = &jobs[0].setup;
     // The first job's settings are the run's; an agent whose job differs carries its own.
@@ -27,6 +28,7 @@ fn population_config(
             AgentSpec {
                 variant: (t.variant != s.variant).then_some(t.variant),
                 reward_scale: (t.reward_scale != s.reward_scale).then_some(t.reward_scale),
+                terminal_value: (t.terminal_value != s.terminal_value).then_some(t.terminal_value),
                 episodes: (args.episodes.is_none() && t.episodes != s.episodes)
                     .then_some(t.episodes),
                 ..AgentSpec::new(j.seed, t.beta, j.lr)
@@ -40,6 +42,8 @@ fn population_config(
         variant: s.variant,
         backend: args.backend,
         eval_episodes: args.eval_episodes,
+        terminal_value: s.terminal_value,
+        final_test,
         ..RunConfig::paper(s.env, agents)
     };
     config.validate()?;
@@ -48,7 +52,7 @@ fn population_config(
 
 /// Run `experiment`.
 pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
-    use crate::experiment::{self, Manifest, Plan, PopulationEntry, Preset};
+    use crate::experiment::{self, Plan, Preset, Stage};
     let presets: Vec<Preset> = if args.preset == "all" {
         Preset::ALL.to_vec()
     } else {
@@ -95,29 +99,92 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
         .into());
     }
     crate::limits::check_eval("--eval-episodes", 1, args.eval_episodes)?;
+    if args.eval_seeds == 0 {
+        return Err(CliError::usage("--eval-seeds must be at least 1").into());
+    }
+    if u128::from(args.eval_seeds) * setups > crate::limits::MAX_AGENTS as u128 {
+        return Err(CliError::usage(format!(
+            "--eval-seeds {} × {setups} configurations is more than {} agents",
+            args.eval_seeds,
+            crate::limits::MAX_AGENTS
+        ))
+        .into());
+    }
     let plan = Plan {
         presets,
         seeds: (0..args.seeds).collect(),
+        eval_seeds: (args.seeds..args.seeds + args.eval_seeds).collect(),
         lrs: args.lrs.clone(),
         episodes: args.episodes,
         eval_episodes: args.eval_episodes,
         backend: args.backend,
         exptd_version: env!("CARGO_PKG_VERSION").to_string(),
     };
-    let all = plan.training_jobs();
+    let stage = args.stage;
+    if stage != Some(Stage::Eval) && !args.tuned.is_empty() {
+        return Err(CliError::usage("--tuned is for --stage eval").into());
+    }
+    if args.shard.is_some() && stage.is_none() {
+        return Err(CliError::usage(
+            "a sharded experiment runs its stages one after the other: --stage tune on every \
+             shard, then --stage eval --tuned <every shard's directory>",
+        )
+        .into());
+    }
+    let start = std::time::Instant::now();
+    let mut agents = 0;
+    if stage != Some(Stage::Eval) {
+        agents += run_stage(args, &plan, Stage::Tune, plan.training_jobs(), Vec::new())?;
+    }
+    if stage != Some(Stage::Tune) {
+        let tuned = if args.tuned.is_empty() {
+            vec![args.out.clone()]
+        } else {
+            args.tuned.clone()
+        };
+        let chosen = crate::report::choose_rates(&tuned)?;
+        let jobs = plan.eval_jobs(&chosen).map_err(CliError::Usage)?;
+        agents += run_stage(args, &plan, Stage::Eval, jobs, chosen)?;
+    }
+    if !args.quiet {
+        crate::outln!(
+            "experiment: {agents} agents, {:.1} s; `rs-train report {}` next",
+            start.elapsed().as_secs_f64(),
+            args.out.display()
+        );
+    }
+    Ok(())
+}
+
+/// Train one stage's jobs of this shard (skipping populations finished earlier); returns the
+/// number of agents.
+fn run_stage(
+    args: &ExperimentArgs,
+    plan: &crate::experiment::Plan,
+    stage: crate::experiment::Stage,
+    all: Vec<crate::experiment::Job>,
+    chosen: Vec<crate::experiment::ChosenRate>,
+) -> anyhow::Result<usize> {
+    use crate::experiment::{self, Manifest, PopulationEntry, Stage};
     let jobs = match args.shard {
         Some(sh) => sh.select(&all),
         None => all.clone(),
     };
     let groups = experiment::populations(&jobs);
+    let prefix = match stage {
+        Stage::Tune => "",
+        Stage::Eval => "eval-",
+    };
     let manifest = Manifest {
-        plan,
+        plan: plan.clone(),
+        stage,
+        chosen,
         shard: args.shard,
         total_jobs: all.len(),
         populations: groups
             .iter()
             .map(|g| PopulationEntry {
-                dir: experiment::population_name(g),
+                dir: format!("{prefix}{}", experiment::population_name(g)),
                 jobs: g.iter().map(|j| j.index).collect(),
             })
             .collect(),
@@ -126,9 +193,9 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
     // Every population's config is checked before anything is written.
     let configs: Vec<RunConfig> = groups
         .iter()
-        .map(|g| population_config(g, args))
+        .map(|g| population_config(g, args, stage == Stage::Eval))
         .collect::<Result<_, _>>()?;
-    let manifest_path = args.out.join("jobs.json");
+    let manifest_path = args.out.join(stage.manifest());
     if manifest_path.exists() {
         // A re-run (a killed shard resuming) must be the same experiment.
         let old: Manifest = serde_json::from_slice(
@@ -149,7 +216,10 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
             ))
             .into());
         }
-    } else if args.out.is_dir() && !crate::lock::holds_only_lock(&args.out) {
+    } else if args.out.is_dir()
+        && !args.out.join(Stage::Tune.manifest()).exists()
+        && !crate::lock::holds_only_lock(&args.out)
+    {
         return Err(CliError::usage(format!(
             "--out {} exists and is not an experiment directory (no jobs.json); refusing to \
              write into it",
@@ -161,7 +231,6 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
     let _lock = crate::lock::DirLock::acquire(&args.out)?;
     crate::files::write_atomic(&manifest_path, &serde_json::to_vec_pretty(&manifest)?)?;
     crate::signals::install();
-    let start = std::time::Instant::now();
     let n = groups.len();
     let todo: Vec<usize> = (0..n)
         .filter(|&i| {
@@ -201,7 +270,7 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
                             let run_dir = args.out.join(&manifest.populations[i].dir);
                             if !args.quiet {
                                 crate::errln!(
-                                    "[{}/{n}] {} ({} agents)",
+                                    "[{stage:?} {}/{n}] {} ({} agents)",
                                     i + 1,
                                     run_dir.display(),
                                     groups[i].len()
@@ -253,15 +322,7 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
     if let Some(e) = errors.into_iter().next() {
         return Err(e);
     }
-    if !args.quiet {
-        crate::outln!(
-            "experiment: {} agents in {n} populations, {:.1} s; `rs-train report {}` next",
-            manifest.jobs.len(),
-            start.elapsed().as_secs_f64(),
-            args.out.display()
-        );
-    }
-    Ok(())
+    Ok(manifest.jobs.len())
 }
 
 /// One progress display for the whole experiment (every population's episodes, the agents,

@@ -1,7 +1,7 @@
 //! Per configuration: the learning-rate rule, statistics across seeds, learning curves.
 
 use super::merge::*;
-use crate::experiment::{Job, Preset, Setup};
+use crate::experiment::{ChosenRate, Job, Preset, Setup};
 use crate::stats::{self};
 use rs_agent::EnvKind;
 use serde::Serialize;
@@ -39,10 +39,13 @@ pub struct ConfigResult {
     /// The setup.
     #[serde(skip)]
     pub setup: Setup,
-    /// Mean over seeds of the last-10% training return, per learning rate of the grid.
+    /// Mean over tuning seeds of the last-10% training return, per learning rate of the grid
+    /// (empty for a setup that takes another's rate).
     pub lr_scores: Vec<(f64, f64)>,
     /// The chosen learning rate.
     pub lr: f64,
+    /// The setup whose tuning chose the rate (this one, or its `tuned_by`).
+    pub tuned_by: String,
     /// Training episodes.
     pub episodes: u64,
     /// Mean training return over all episodes (area under the learning curve).
@@ -51,28 +54,34 @@ pub struct ConfigResult {
     pub train_last: AcrossSeeds,
     /// Test mean return.
     pub test_mean: AcrossSeeds,
-    /// Test CVaR10.
+    /// Test CVaR10 (per seed, then across seeds).
     pub test_cvar10: AcrossSeeds,
-    /// Test VaR10.
+    /// Test VaR10 (per seed, then across seeds).
     pub test_var10: AcrossSeeds,
-    /// Per seed: (seed, train mean, test mean, test CVaR10).
+    /// The published code's pooled CVaR10: every evaluation seed's test returns together.
+    pub pooled_cvar10: f64,
+    /// Per evaluation seed: (seed, train mean, test mean, test CVaR10).
     pub per_seed: Vec<(u64, f64, f64, f64)>,
-    /// The learning curve: (episode at the block's end, mean, band low, band high).
+    /// Per tuning seed at the chosen rate: (seed, train mean, last-10% train mean).
+    pub tune_per_seed: Vec<(u64, f64, f64)>,
+    /// The learning curve of the evaluation seeds: (episode at the block's end, mean, band
+    /// low, band high), a 90% Student-t band.
     pub curve: Vec<(f64, f64, f64, f64)>,
-    /// Indices of the chosen agents (by seed) in the merged list.
+    /// Indices of the evaluation agents (by seed) in the evaluation stage's merged list.
     #[serde(skip)]
     pub(crate) agents: Vec<usize>,
 }
 
 /// The learning-rate rule, as `report.md` states it.
-pub const LR_RULE: &str = "per configuration, the learning rate with the highest mean over seeds of the mean training return over the last 10% of episodes (ties: the smaller rate)";
+pub const LR_RULE: &str = "per configuration, on the tuning seeds only: the learning rate with the highest mean over tuning seeds of the mean training return over the last 10% of episodes (ties: the smaller rate); the evaluation seeds are then trained at that rate and give every reported number";
 
 pub(crate) fn last_tenth(r: &[f64]) -> f64 {
     let k = r.len().div_ceil(10).max(1);
     stats::mean(&r[r.len() - k..])
 }
 
-/// 10-episode block means, mean over agents with a normal 90% band.
+/// 10-episode block means, mean over agents with a 90% Student-t band (n − 1 degrees of
+/// freedom).
 pub(crate) fn curve(agents: &[&Agent]) -> Vec<(f64, f64, f64, f64)> {
     let episodes = agents[0].train.len();
     let blocks = episodes / 10;
@@ -87,94 +96,156 @@ pub(crate) fn curve(agents: &[&Agent]) -> Vec<(f64, f64, f64, f64)> {
                 .iter()
                 .map(|a| stats::mean(&a.train[lo..hi]))
                 .collect();
-            let s = stats::summarize(&per);
-            (hi as f64, s.mean, s.ci90_low, s.ci90_high)
+            let (mean, low, high) = stats::t_interval90(&per);
+            (hi as f64, mean, low, high)
         })
         .collect()
 }
 
-pub(crate) fn analyse(m: &Merged) -> Vec<ConfigResult> {
-    let by_key = m.index_by_key();
-    let all = m.plan.jobs();
-    let mut out = Vec::new();
-    for &preset in &m.plan.presets {
-        let mut setups: Vec<Setup> = Vec::new();
-        for j in all.iter().filter(|j| j.setup.preset == preset) {
-            if !setups.iter().any(|s| s.label == j.setup.label) {
-                setups.push(j.setup.clone());
+/// Every setup of the plan's presets (episodes overridden as the plan says), in order.
+pub(crate) fn plan_setups(plan: &crate::experiment::Plan) -> Vec<Setup> {
+    plan.presets
+        .iter()
+        .flat_map(|&p| crate::experiment::setups(p))
+        .map(|mut s| {
+            if let Some(e) = plan.episodes {
+                s.episodes = e;
             }
-        }
-        for setup in setups {
-            let agents_for = |lr: f64| -> Vec<usize> {
-                m.plan
-                    .seeds
-                    .iter()
-                    .map(|&seed| {
-                        let job = Job {
-                            index: 0,
-                            setup: setup.clone(),
-                            lr,
-                            seed,
-                        };
-                        by_key[&job.agent_key()]
-                    })
-                    .collect()
-            };
-            let lr_scores: Vec<(f64, f64)> = m
-                .plan
-                .lrs
-                .iter()
-                .map(|&lr| {
-                    let scores: Vec<f64> = agents_for(lr)
-                        .iter()
-                        .map(|&i| last_tenth(&m.agents[i].train))
-                        .collect();
-                    (lr, stats::mean(&scores))
-                })
-                .collect();
-            let mut sorted = lr_scores.clone();
-            sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let (lr, _) =
-                sorted
-                    .iter()
-                    .copied()
-                    .fold((f64::NAN, f64::NEG_INFINITY), |best, (lr, s)| {
-                        if s > best.1 { (lr, s) } else { best }
-                    });
-            let idx = agents_for(lr);
-            let chosen: Vec<&Agent> = idx.iter().map(|&i| &m.agents[i]).collect();
-            let seed = 0x5EED ^ out.len() as u64;
-            let col =
-                |f: &dyn Fn(&Agent) -> f64| -> Vec<f64> { chosen.iter().map(|a| f(a)).collect() };
-            out.push(ConfigResult {
-                preset,
-                label: setup.label.clone(),
-                env: setup.env,
-                beta: setup.beta,
-                lr_scores,
+            s
+        })
+        .collect()
+}
+
+/// The agents of `m` that train `setup` at `lr` on `seeds`, by index.
+fn agents_of(
+    by_key: &std::collections::HashMap<String, usize>,
+    setup: &Setup,
+    lr: f64,
+    seeds: &[u64],
+) -> Vec<usize> {
+    seeds
+        .iter()
+        .map(|&seed| {
+            let job = Job {
+                index: 0,
+                setup: setup.clone(),
                 lr,
-                episodes: setup.episodes,
-                train_mean: across(&col(&|a| stats::mean(&a.train)), seed),
-                train_last: across(&col(&|a| last_tenth(&a.train)), seed),
-                test_mean: across(&col(&|a| a.test.mean), seed),
-                test_cvar10: across(&col(&|a| a.test.cvar10), seed),
-                test_var10: across(&col(&|a| a.test.var10), seed),
-                per_seed: chosen
-                    .iter()
-                    .map(|a| {
-                        (
-                            a.job.seed,
-                            stats::mean(&a.train),
-                            a.test.mean,
-                            a.test.cvar10,
-                        )
-                    })
-                    .collect(),
-                curve: curve(&chosen),
-                setup,
-                agents: idx,
-            });
-        }
+                seed,
+            };
+            by_key[&job.agent_key()]
+        })
+        .collect()
+}
+
+/// The rate rule on the tuning agents of `setup`: (mean last-10% return per rate, the rate).
+pub(crate) fn choose_rate(tune: &Merged, setup: &Setup) -> (Vec<(f64, f64)>, f64) {
+    let by_key = tune.index_by_key();
+    let lr_scores: Vec<(f64, f64)> = tune
+        .plan
+        .lrs
+        .iter()
+        .map(|&lr| {
+            let scores: Vec<f64> = agents_of(&by_key, setup, lr, &tune.plan.seeds)
+                .iter()
+                .map(|&i| last_tenth(&tune.agents[i].train))
+                .collect();
+            (lr, stats::mean(&scores))
+        })
+        .collect();
+    let mut sorted = lr_scores.clone();
+    sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (lr, _) = sorted
+        .iter()
+        .copied()
+        .fold((f64::NAN, f64::NEG_INFINITY), |best, (lr, s)| {
+            if s > best.1 { (lr, s) } else { best }
+        });
+    (lr_scores, lr)
+}
+
+/// Every tuned setup's rate.
+pub(crate) fn chosen_rates(tune: &Merged) -> Vec<ChosenRate> {
+    plan_setups(&tune.plan)
+        .iter()
+        .filter(|s| s.tuned_by.is_none())
+        .map(|s| ChosenRate {
+            preset: s.preset,
+            label: s.label.clone(),
+            lr: choose_rate(tune, s).1,
+        })
+        .collect()
+}
+
+pub(crate) fn analyse(tune: &Merged, eval: &Merged) -> Vec<ConfigResult> {
+    let tune_keys = tune.index_by_key();
+    let eval_keys = eval.index_by_key();
+    let mut out = Vec::new();
+    for setup in plan_setups(&eval.plan) {
+        let tuned_by = setup
+            .tuned_by
+            .clone()
+            .unwrap_or_else(|| setup.label.clone());
+        let lr = eval
+            .chosen
+            .iter()
+            .find(|c| c.preset == setup.preset && c.label == tuned_by)
+            .map_or(f64::NAN, |c| c.lr);
+        let lr_scores = if setup.tuned_by.is_none() {
+            choose_rate(tune, &setup).0
+        } else {
+            Vec::new()
+        };
+        let tune_per_seed = if setup.tuned_by.is_none() {
+            agents_of(&tune_keys, &setup, lr, &tune.plan.seeds)
+                .iter()
+                .map(|&i| {
+                    let a = &tune.agents[i];
+                    (a.job.seed, stats::mean(&a.train), last_tenth(&a.train))
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let idx = agents_of(&eval_keys, &setup, lr, &eval.plan.eval_seeds);
+        let chosen: Vec<&Agent> = idx.iter().map(|&i| &eval.agents[i]).collect();
+        let seed = 0x5EED ^ out.len() as u64;
+        let col = |f: &dyn Fn(&Agent) -> f64| -> Vec<f64> { chosen.iter().map(|a| f(a)).collect() };
+        let test = |a: &Agent| a.test.expect("evaluation agents are tested");
+        let pooled: Vec<f64> = chosen
+            .iter()
+            .flat_map(|a| a.test_returns.iter().copied())
+            .collect();
+        out.push(ConfigResult {
+            preset: setup.preset,
+            label: setup.label.clone(),
+            env: setup.env,
+            beta: setup.beta,
+            lr_scores,
+            lr,
+            tuned_by,
+            episodes: setup.episodes,
+            train_mean: across(&col(&|a| stats::mean(&a.train)), seed),
+            train_last: across(&col(&|a| last_tenth(&a.train)), seed),
+            test_mean: across(&col(&|a| test(a).mean), seed),
+            test_cvar10: across(&col(&|a| test(a).cvar10), seed),
+            test_var10: across(&col(&|a| test(a).var10), seed),
+            pooled_cvar10: stats::pooled_cvar(&pooled, 0.1),
+            per_seed: chosen
+                .iter()
+                .map(|a| {
+                    (
+                        a.job.seed,
+                        stats::mean(&a.train),
+                        test(a).mean,
+                        test(a).cvar10,
+                    )
+                })
+                .collect(),
+            tune_per_seed,
+            curve: curve(&chosen),
+            setup,
+            agents: idx,
+        });
     }
     out
 }

@@ -1,36 +1,64 @@
-//! The paper's claims, each a paired-seed comparison with a verdict.
+//! The paper's claims, each a paired comparison on the evaluation seeds with a one-sided
+//! bootstrap p-value, a verdict, and a Holm-adjusted verdict within its family.
+//!
+//! A claim "a is better than b" is *supported* when its one-sided p < 0.05 (the 90% interval
+//! of the paired difference lies above 0), *contradicted* when the opposite one-sided p < 0.05,
+//! *not shown* otherwise. A claim of no difference ("does not improve", "learns like") needs
+//! the declared equivalence margin M: *supported* only when the difference is shown to lie
+//! inside (−M, M) (both one-sided tests, p < 0.05 each: the 90% interval inside the margin),
+//! *contradicted* when it is shown to lie beyond it, *not shown* otherwise — an interval that
+//! straddles the margin is absence of evidence, not evidence of absence.
 
 use super::analysis::*;
-use crate::experiment::Preset;
+use crate::experiment::{ACROBOT_BETAS, CARTPOLE_BETAS, PENALTIES, Preset};
+use crate::stats;
+use rs_agent::EnvKind;
 use serde::Serialize;
 
-/// A claim of the paper and what this run says about it.
+/// The one-sided level of every test (the 90% intervals' 5% tails).
+pub const ALPHA: f64 = 0.05;
+
+/// The equivalence margin as a fraction of an environment's return range (200 for both:
+/// Cart-Pole returns lie in [0, 200], Acrobot's in [−200, 0]).
+pub const MARGIN_FRACTION: f64 = 0.05;
+
+/// The equivalence margin M in return units.
+pub fn margin(_env: EnvKind) -> f64 {
+    MARGIN_FRACTION * 200.0
+}
+
+/// A claim and what this run says about it.
 #[derive(Debug, Clone, Serialize)]
 pub struct Claim {
+    /// The family its Holm adjustment runs over.
+    pub family: String,
     /// The claim.
     pub claim: String,
-    /// Which mathematics: `default` or `authors`.
-    pub variant: String,
-    /// The comparison made.
+    /// The learner it is judged under: `default`, `linear`, `authors` or `neutral`.
+    pub learner: String,
+    /// β of the risk-sensitive side (0 for the neutral claims).
+    pub beta: f64,
+    /// The metric.
+    pub metric: String,
+    /// What it is compared with: `neutral` (its own learner's), `scale` (the value-scale
+    /// control) or a named configuration.
+    pub baseline: String,
+    /// The comparison made: `a − b` by preset and label.
     pub comparison: String,
-    /// Mean paired difference and its 90% bootstrap interval.
+    /// Mean paired difference (same evaluation seed) and its 90% bootstrap interval.
     pub difference: Option<AcrossSeeds>,
+    /// The equivalence margin, for claims of no difference.
+    pub margin: Option<f64>,
+    /// One-sided bootstrap p-value of the claim.
+    pub p: Option<f64>,
+    /// Holm-adjusted p-value within the family.
+    pub p_holm: Option<f64>,
     /// `supported`, `not shown`, `contradicted` or `not run`.
     pub verdict: String,
+    /// The verdict with the Holm-adjusted p-values.
+    pub holm_verdict: String,
 }
 
-pub(crate) fn verdict(d: &AcrossSeeds, want_positive: bool) -> &'static str {
-    let (lo, hi) = d.ci90;
-    match (want_positive, lo > 0.0, hi < 0.0) {
-        (true, true, _) => "supported",
-        (true, _, true) => "contradicted",
-        (false, true, _) => "contradicted",
-        (false, _, _) => "supported",
-        _ => "not shown",
-    }
-}
-
-/// The claims of section IV, under the default mathematics and the `authors` variant.
 /// What a claim compares, per seed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Metric {
@@ -51,191 +79,422 @@ impl Metric {
         }
     }
 
-    fn what(self) -> &'static str {
+    pub(crate) fn what(self) -> &'static str {
         match self {
             Metric::Train => "mean training return over all episodes",
             Metric::Test => "test mean",
             Metric::Cvar => "test CVaR10",
         }
     }
+
+    fn short(self) -> &'static str {
+        match self {
+            Metric::Train => "learns faster",
+            Metric::Test => "higher test mean",
+            Metric::Cvar => "higher test CVaR10",
+        }
+    }
 }
 
-/// One row of the claims table: the claim, the mathematics it is judged under, and the
-/// paired comparison `a − b` (configurations named by preset and label) on `metric`.
+/// The form of a claim.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Kind {
+    /// a − b > 0.
+    Better,
+    /// |a − b| < M.
+    Equivalent(f64),
+}
+
+/// One row of the claims table.
 #[derive(Debug, Clone)]
 pub(crate) struct ClaimSpec {
+    family: String,
     claim: String,
-    variant: &'static str,
-    a: (Preset, &'static str),
-    b: (Preset, &'static str),
+    learner: &'static str,
+    beta: f64,
+    baseline: String,
+    a: (Preset, String),
+    b: (Preset, String),
     metric: Metric,
-    /// Supported when the difference is positive (else: when it is not).
-    want_positive: bool,
+    kind: Kind,
 }
 
-/// The paper's claims that the report judges, in the order it lists them.
+/// The p-values of a claim and of its contrary from the bootstrap distribution of the mean
+/// paired difference.
+pub(crate) fn p_values(dist: &[f64], kind: Kind) -> (f64, f64) {
+    match kind {
+        Kind::Better => (stats::p_above(dist, 0.0), stats::p_below(dist, 0.0)),
+        Kind::Equivalent(m) => (
+            // inside: above −M and below +M, both shown
+            stats::p_above(dist, -m).max(stats::p_below(dist, m)),
+            // beyond: above +M or below −M, either shown
+            stats::p_above(dist, m).min(stats::p_below(dist, -m)),
+        ),
+    }
+}
+
+/// The verdict of a claim from its p-value and its contrary's.
+pub(crate) fn verdict(p_claim: f64, p_contrary: f64) -> &'static str {
+    if p_claim < ALPHA {
+        "supported"
+    } else if p_contrary < ALPHA {
+        "contradicted"
+    } else {
+        "not shown"
+    }
+}
+
+fn env_name(env: EnvKind) -> &'static str {
+    match env {
+        EnvKind::Cartpole => "Cart-Pole",
+        EnvKind::Acrobot => "Acrobot",
+    }
+}
+
+fn env_id(env: EnvKind) -> &'static str {
+    match env {
+        EnvKind::Cartpole => "cartpole",
+        EnvKind::Acrobot => "acrobot",
+    }
+}
+
+/// The configuration of `learner` at `beta` on `env` (Figs 3 and 4 for the mathematics,
+/// the ablation's rows for the others; β = 0 of `linear` is the neutral learner).
+fn config_of(env: EnvKind, learner: &str, beta: f64) -> (Preset, String) {
+    let fig = match env {
+        EnvKind::Cartpole => Preset::Fig3,
+        EnvKind::Acrobot => Preset::Fig4,
+    };
+    match learner {
+        "default" => (fig, format!("b{beta}")),
+        "linear" if beta == 0.0 => (fig, "b0".into()),
+        _ => (
+            Preset::Ablation,
+            format!("{}-{learner}-b{beta}", env_id(env)),
+        ),
+    }
+}
+
+fn scale_of(env: EnvKind, beta: f64) -> (Preset, String) {
+    (
+        Preset::Ablation,
+        format!("{}-scale{}", env_id(env), beta.abs()),
+    )
+}
+
+/// The claims the report judges, family by family.
 pub(crate) fn claim_table() -> Vec<ClaimSpec> {
     use Metric::{Cvar, Test, Train};
-    let row = |claim: String, variant, a, b, metric, want_positive| ClaimSpec {
-        claim,
-        variant,
-        a,
-        b,
-        metric,
-        want_positive,
-    };
     let mut t = Vec::new();
-    let (cp0, ac0) = ((Preset::Fig1, "b0"), (Preset::Fig4, "b0"));
-    for (variant, cp_pos, cp_neg, ac_pos, ac_neg) in [
-        (
-            "default",
-            (Preset::Fig1, "b0.001"),
-            (Preset::Fig1, "b-0.001"),
-            (Preset::Fig4, "b0.1"),
-            (Preset::Fig4, "b-0.01"),
-        ),
-        (
-            "authors",
-            (Preset::Ablation, "cartpole-authors-b0.001"),
-            (Preset::Ablation, "cartpole-authors-b-0.001"),
-            (Preset::Ablation, "acrobot-authors-b0.1"),
-            (Preset::Ablation, "acrobot-authors-b-0.01"),
-        ),
-    ] {
-        for (beta, c) in [("+0.001", cp_pos), ("−0.001", cp_neg)] {
-            let cp = |what: &str| format!("Cart-Pole: β = {beta} {what} (Fig. 1)");
-            t.push(row(
-                cp("learns faster than neutral"),
-                variant,
-                c,
-                cp0,
-                Train,
-                true,
-            ));
-            t.push(row(
-                cp("has a higher test mean than neutral"),
-                variant,
-                c,
-                cp0,
-                Test,
-                true,
-            ));
-            t.push(row(
-                cp("has a higher test CVaR10 than neutral"),
-                variant,
-                c,
-                cp0,
-                Cvar,
-                true,
-            ));
+    // The paper's headline claims (Figs 1, 2 and 4) under each learner, against its own
+    // neutral learner.
+    let paper = "paper (Figs 1, 2, 4)".to_string();
+    for learner in ["default", "linear", "authors"] {
+        for (env, beta, metric, fig) in [
+            (EnvKind::Cartpole, 0.001, Train, "Fig. 1"),
+            (EnvKind::Cartpole, -0.001, Train, "Fig. 1"),
+            (EnvKind::Cartpole, -0.001, Cvar, "Fig. 1"),
+            (EnvKind::Acrobot, -0.01, Cvar, "Fig. 4"),
+            (EnvKind::Acrobot, -0.01, Train, "Fig. 4"),
+            (EnvKind::Acrobot, 0.1, Train, "Fig. 4"),
+        ] {
+            t.push(ClaimSpec {
+                family: paper.clone(),
+                claim: format!(
+                    "{}: β = {beta:+} {} than neutral ({fig})",
+                    env_name(env),
+                    metric.short()
+                ),
+                learner,
+                beta,
+                baseline: "neutral".into(),
+                a: config_of(env, learner, beta),
+                b: config_of(env, learner, 0.0),
+                metric,
+                kind: Kind::Better,
+            });
         }
-        let claim = |s: &str| s.to_string();
-        t.push(row(
-            claim("Acrobot: risk-averse β = −0.01 has a higher test CVaR10 than neutral (Fig. 4)"),
-            variant,
-            ac_neg,
-            ac0,
-            Cvar,
-            true,
-        ));
-        t.push(row(
-            claim("Acrobot: β = −0.01 learns faster than neutral (Fig. 4)"),
-            variant,
-            ac_neg,
-            ac0,
-            Train,
-            true,
-        ));
-        t.push(row(
-            claim("Acrobot: β = +0.1 learns faster than neutral (Fig. 4)"),
-            variant,
-            ac_pos,
-            ac0,
-            Train,
-            true,
-        ));
     }
-    let fig2 = (Preset::Fig2, "b0");
-    t.push(row(
-        "Cart-Pole: neutral trained 5,000 episodes has a higher test mean than at 2,000 (Fig. 2)"
+    let cp = EnvKind::Cartpole;
+    let fig2 = |label: &str| (Preset::Fig2, label.to_string());
+    t.push(ClaimSpec {
+        family: paper.clone(),
+        claim: "Cart-Pole: neutral trained 5,000 episodes has a higher test mean than the same \
+                agents at 2,000 (Fig. 2)"
             .into(),
-        "neutral",
-        fig2,
-        cp0,
-        Test,
-        true,
-    ));
-    t.push(row(
-        "Cart-Pole: neutral test CVaR10 does not improve from 2,000 to 5,000 episodes (Fig. 2)"
+        learner: "neutral",
+        beta: 0.0,
+        baseline: "same agents at 2,000".into(),
+        a: fig2("b0"),
+        b: fig2("b0-at2000"),
+        metric: Test,
+        kind: Kind::Better,
+    });
+    t.push(ClaimSpec {
+        family: paper,
+        claim: "Cart-Pole: neutral test CVaR10 does not improve from 2,000 to 5,000 episodes \
+                (Fig. 2)"
             .into(),
-        "neutral",
-        fig2,
-        cp0,
-        Cvar,
-        false,
-    ));
-    // The value-scale control: does a neutral learner with rewards × |β| learn as fast?
-    for (exp, ctrl) in [
-        ("cartpole-default-b0.001", "cartpole-scale0.001"),
-        ("acrobot-default-b0.1", "acrobot-scale0.1"),
-        ("acrobot-default-b-0.01", "acrobot-scale0.01"),
+        learner: "neutral",
+        beta: 0.0,
+        baseline: "same agents at 2,000".into(),
+        a: fig2("b0"),
+        b: fig2("b0-at2000"),
+        metric: Cvar,
+        kind: Kind::Equivalent(margin(cp)),
+    });
+    // Every β of Figs 3 and 4, per environment and learner: each metric against the
+    // learner's own neutral and against the value-scale control.
+    for (env, betas) in [
+        (EnvKind::Cartpole, &CARTPOLE_BETAS),
+        (EnvKind::Acrobot, &ACROBOT_BETAS),
     ] {
-        t.push(row(
-            format!(
-                "Value-scale control: {exp} learns faster than the neutral learner with rewards × |β|"
+        for learner in ["default", "linear", "authors"] {
+            let family = format!("{} · {learner} · every β", env_name(env));
+            for &beta in betas.iter().filter(|b| **b != 0.0) {
+                for metric in [Train, Test, Cvar] {
+                    for (baseline, b) in [
+                        ("neutral", config_of(env, learner, 0.0)),
+                        ("scale", scale_of(env, beta)),
+                    ] {
+                        t.push(ClaimSpec {
+                            family: family.clone(),
+                            claim: format!(
+                                "{}: {learner} β = {beta:+} {} than {}",
+                                env_name(env),
+                                metric.short(),
+                                if baseline == "neutral" {
+                                    "its neutral learner".to_string()
+                                } else {
+                                    format!("the value-scale control (rewards × {})", beta.abs())
+                                }
+                            ),
+                            learner,
+                            beta,
+                            baseline: baseline.into(),
+                            a: config_of(env, learner, beta),
+                            b,
+                            metric,
+                            kind: Kind::Better,
+                        });
+                    }
+                }
+            }
+        }
+    }
+    // Controls: is the `terminal` departure a failure penalty; what do γ^t and the stopping
+    // rule do to the neutral learner.
+    let controls = "controls (Cart-Pole)".to_string();
+    for beta in [0.001, -0.001] {
+        for k in PENALTIES {
+            t.push(ClaimSpec {
+                family: controls.clone(),
+                claim: format!(
+                    "the `terminal` departure at β = {beta:+} learns like a neutral learner with \
+                     V(terminal) = −{k}"
+                ),
+                learner: "default",
+                beta,
+                baseline: format!("penalty{k}"),
+                a: (Preset::Ablation, format!("cartpole-terminal-b{beta}")),
+                b: (Preset::Ablation, format!("cartpole-penalty{k}")),
+                metric: Train,
+                kind: Kind::Equivalent(margin(cp)),
+            });
+        }
+    }
+    for k in PENALTIES {
+        t.push(ClaimSpec {
+            family: controls.clone(),
+            claim: format!(
+                "a failure penalty V(terminal) = −{k} makes the neutral learner learn faster"
             ),
-            "default",
-            (Preset::Ablation, exp),
-            (Preset::Ablation, ctrl),
-            Train,
-            true,
-        ));
+            learner: "neutral",
+            beta: 0.0,
+            baseline: "neutral".into(),
+            a: (Preset::Ablation, format!("cartpole-penalty{k}")),
+            b: config_of(cp, "default", 0.0),
+            metric: Train,
+            kind: Kind::Better,
+        });
+    }
+    for env in [EnvKind::Cartpole, EnvKind::Acrobot] {
+        t.push(ClaimSpec {
+            family: controls.clone(),
+            claim: format!(
+                "{}: the published code's neutral learner (γ^t weights, stopping rule) learns \
+                 faster than the mathematics' neutral learner",
+                env_name(env)
+            ),
+            learner: "authors",
+            beta: 0.0,
+            baseline: "neutral".into(),
+            a: config_of(env, "authors", 0.0),
+            b: config_of(env, "default", 0.0),
+            metric: Train,
+            kind: Kind::Better,
+        });
     }
     t
 }
 
-/// Judge every row of [`claim_table`] on `configs`: the paired (same seed) difference across
-/// seeds and its verdict, or "not run" when a configuration is missing.
+/// Judge every row of [`claim_table`] on `configs`: the paired (same evaluation seed)
+/// difference, its p-values and verdicts, Holm within each family; "not run" when a
+/// configuration is missing.
 pub(crate) fn claims(configs: &[ConfigResult]) -> Vec<Claim> {
-    let find = |(preset, label): (Preset, &str)| {
+    let find = |(preset, label): &(Preset, String)| {
         configs
             .iter()
-            .find(|c| c.preset == preset && c.label == label)
+            .find(|c| c.preset == *preset && c.label == *label)
     };
-    claim_table()
+    let mut out: Vec<(Claim, Option<(f64, f64)>)> = claim_table()
         .into_iter()
-        .map(|spec| {
+        .enumerate()
+        .map(|(i, spec)| {
             let what = spec.metric.what();
-            let (comparison, difference, verdict_text) = match (find(spec.a), find(spec.b)) {
-                (Some(a), Some(b)) => {
-                    let d: Vec<f64> = a
-                        .per_seed
-                        .iter()
-                        .zip(&b.per_seed)
-                        .map(|(x, y)| spec.metric.of(x) - spec.metric.of(y))
-                        .collect();
-                    let d = across(&d, 0xC1A1);
-                    (
-                        format!(
-                            "{what}: {} {} − {} {}",
-                            a.preset.name(),
-                            a.label,
-                            b.preset.name(),
-                            b.label
-                        ),
-                        Some(d),
-                        verdict(&d, spec.want_positive).to_string(),
-                    )
-                }
-                _ => (what.to_string(), None, "not run".to_string()),
+            let margin = match spec.kind {
+                Kind::Equivalent(m) => Some(m),
+                Kind::Better => None,
             };
-            Claim {
-                claim: spec.claim,
-                variant: spec.variant.to_string(),
-                comparison,
-                difference,
-                verdict: verdict_text,
-            }
+            let mut claim = Claim {
+                family: spec.family.clone(),
+                claim: spec.claim.clone(),
+                learner: spec.learner.to_string(),
+                beta: spec.beta,
+                metric: what.to_string(),
+                baseline: spec.baseline.clone(),
+                comparison: what.to_string(),
+                difference: None,
+                margin,
+                p: None,
+                p_holm: None,
+                verdict: "not run".into(),
+                holm_verdict: "not run".into(),
+            };
+            let (Some(a), Some(b)) = (find(&spec.a), find(&spec.b)) else {
+                return (claim, None);
+            };
+            let d = paired(a, b, spec.metric);
+            let seed = 0xC1A1 ^ i as u64;
+            let dist = stats::bootstrap_stats(&d, stats::mean, seed);
+            let (p, p_contrary) = p_values(&dist, spec.kind);
+            claim.comparison = format!(
+                "{what}: {} {} − {} {}",
+                a.preset.name(),
+                a.label,
+                b.preset.name(),
+                b.label
+            );
+            claim.difference = Some(AcrossSeeds {
+                mean: stats::mean(&d),
+                iqm: stats::iqm(&d),
+                ci90: stats::interval90(&dist),
+            });
+            claim.p = Some(p);
+            claim.verdict = verdict(p, p_contrary).to_string();
+            (claim, Some((p, p_contrary)))
+        })
+        .collect();
+    // Holm within each family, for the claims and (separately) for their contraries.
+    let mut families: Vec<String> = out.iter().map(|(c, _)| c.family.clone()).collect();
+    families.dedup();
+    for family in families {
+        let members: Vec<usize> = (0..out.len())
+            .filter(|&i| out[i].0.family == family && out[i].1.is_some())
+            .collect();
+        let ps: Vec<f64> = members.iter().map(|&i| out[i].1.unwrap().0).collect();
+        let contraries: Vec<f64> = members.iter().map(|&i| out[i].1.unwrap().1).collect();
+        let (adj, adj_contrary) = (stats::holm(&ps), stats::holm(&contraries));
+        for (j, &i) in members.iter().enumerate() {
+            out[i].0.p_holm = Some(adj[j]);
+            out[i].0.holm_verdict = verdict(adj[j], adj_contrary[j]).to_string();
+        }
+    }
+    out.into_iter().map(|(c, _)| c).collect()
+}
+
+/// The paired differences a − b on `metric`, seed by seed (both on the evaluation seeds).
+fn paired(a: &ConfigResult, b: &ConfigResult, metric: Metric) -> Vec<f64> {
+    a.per_seed
+        .iter()
+        .zip(&b.per_seed)
+        .map(|(x, y)| {
+            assert_eq!(x.0, y.0, "paired by seed");
+            metric.of(x) - metric.of(y)
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A bootstrap distribution of the mean of `d`.
+    fn dist(d: &[f64]) -> Vec<f64> {
+        stats::bootstrap_stats(d, stats::mean, 1)
+    }
+
+    #[test]
+    fn better_claims() {
+        let up: Vec<f64> = (0..30).map(|i| 5.0 + f64::from(i % 3)).collect();
+        let (p, c) = p_values(&dist(&up), Kind::Better);
+        assert_eq!(verdict(p, c), "supported");
+        let down: Vec<f64> = up.iter().map(|x| -x).collect();
+        let (p, c) = p_values(&dist(&down), Kind::Better);
+        assert_eq!(verdict(p, c), "contradicted");
+        let noise: Vec<f64> = (0..30)
+            .map(|i| if i % 2 == 0 { 3.0 } else { -3.0 })
+            .collect();
+        let (p, c) = p_values(&dist(&noise), Kind::Better);
+        assert_eq!(verdict(p, c), "not shown");
+        assert!(p > 0.2 && c > 0.2);
+    }
+
+    #[test]
+    fn equivalence_needs_the_interval_inside_the_margin() {
+        // Small differences around 0: shown inside ±10.
+        let small: Vec<f64> = (0..30).map(|i| f64::from(i % 5) - 2.0).collect();
+        let (p, c) = p_values(&dist(&small), Kind::Equivalent(10.0));
+        assert_eq!(verdict(p, c), "supported");
+        // The report's old case: a wide interval around 0 (≈ [−50, 45]) is not evidence of
+        // no difference.
+        let wide: Vec<f64> = (0..10)
+            .map(|i| if i % 2 == 0 { 120.0 } else { -125.0 })
+            .collect();
+        let (p, c) = p_values(&dist(&wide), Kind::Equivalent(10.0));
+        assert_eq!(verdict(p, c), "not shown");
+        // A difference well beyond the margin contradicts it.
+        let big: Vec<f64> = (0..30).map(|i| 40.0 + f64::from(i % 3)).collect();
+        let (p, c) = p_values(&dist(&big), Kind::Equivalent(10.0));
+        assert_eq!(verdict(p, c), "contradicted");
+    }
+
+    #[test]
+    fn holm_can_withdraw_a_supported_verdict() {
+        // p = 0.03 alone is supported; in a family of three with 0.03, 0.04, 0.2 its Holm
+        // value is 3·0.03 = 0.09: not shown.
+        assert_eq!(verdict(0.03, 0.97), "supported");
+        let adj = stats::holm(&[0.03, 0.04, 0.2]);
+        assert_eq!(verdict(adj[0], 1.0), "not shown");
+        // while 0.001 in the same family survives (3·0.001 < 0.05)
+        let adj = stats::holm(&[0.001, 0.04, 0.2]);
+        assert_eq!(verdict(adj[0], 1.0), "supported");
+    }
+
+    #[test]
+    fn every_claim_names_configurations_of_the_presets() {
+        let setups: Vec<_> = Preset::ALL
+            .iter()
+            .flat_map(|&p| crate::experiment::setups(p))
+            .map(|s| (s.preset, s.label))
+            .collect();
+        let table = claim_table();
+        for c in &table {
+            assert!(setups.contains(&c.a), "{:?}", c.a);
+            assert!(setups.contains(&c.b), "{:?}", c.b);
+        }
+        // 3 learners × 6 headline rows + 2 Fig. 2 rows; 2 envs × 3 learners × 6 β × 3
+        // metrics × 2 baselines; 4 + 2 + 2 controls.
+        assert_eq!(table.len(), 18 + 2 + 216 + 8);
+    }
 }

@@ -1,8 +1,10 @@
-//! The report's plots: learning curves, test bars, CVaR against β, perturbation curves.
+//! The report's plots: learning curves, test bars, CVaR against β (categorical axis, every
+//! seed drawn), forest plots of the claims, perturbation curves.
 
 use super::analysis::*;
+use super::claims::{Claim, MARGIN_FRACTION};
 use super::perturb::*;
-use super::plots::{self, Bar, LineChart, Series};
+use super::plots::{self, Bar, CategoryChart, CategorySeries, ForestRow, LineChart, Series};
 use crate::experiment::Preset;
 use rs_agent::EnvKind;
 use std::path::Path;
@@ -12,6 +14,7 @@ pub(crate) fn draw(
     out: &Path,
     configs: &[ConfigResult],
     perturbs: &[PerturbResult],
+    claims: &[Claim],
 ) -> anyhow::Result<Vec<(String, String)>> {
     let mut figures = Vec::new();
     let mut presets: Vec<Preset> = configs.iter().map(|c| c.preset).collect();
@@ -34,31 +37,60 @@ pub(crate) fn draw(
             } else {
                 String::new()
             };
-            let stem = format!("{}-learning{suffix}", preset.name());
-            plots::line_chart(
-                out,
-                &stem,
-                &LineChart {
-                    title: format!(
-                        "{} {env_name}: training return (10-episode average), mean of {} seeds, 90% band",
-                        preset.name(),
-                        cs[0].per_seed.len()
-                    ),
-                    x_label: "episode".into(),
-                    y_label: "return".into(),
-                    series: cs
-                        .iter()
-                        .map(|c| Series {
-                            label: format!("{} (lr {:e})", c.label, c.lr),
-                            points: c.curve.clone(),
-                        })
-                        .collect(),
-                },
-            )?;
-            figures.push((
-                stem,
-                format!("{} {env_name}: learning curves", preset.name()),
-            ));
+            // The ablation's rows in groups a reader can tell apart: each learner at every β,
+            // and the controls with the single departures.
+            let groups: Vec<(String, Vec<&ConfigResult>)> = if preset == Preset::Ablation {
+                let env_id = env_name.to_lowercase().replace('-', "");
+                let mut g: Vec<(String, Vec<&ConfigResult>)> = ["default", "linear", "authors"]
+                    .iter()
+                    .map(|l| {
+                        let prefix = format!("{env_id}-{l}-");
+                        (
+                            format!("-{l}"),
+                            cs.iter()
+                                .filter(|c| c.label.starts_with(&prefix))
+                                .map(|c| **c)
+                                .collect(),
+                        )
+                    })
+                    .collect();
+                let rest: Vec<&ConfigResult> = cs
+                    .iter()
+                    .filter(|c| !g.iter().any(|(_, v)| v.iter().any(|x| x.label == c.label)))
+                    .map(|c| **c)
+                    .collect();
+                g.push(("-controls".into(), rest));
+                g.into_iter().filter(|(_, v)| !v.is_empty()).collect()
+            } else {
+                vec![(String::new(), cs.iter().map(|c| **c).collect())]
+            };
+            for (group, members) in groups {
+                let stem = format!("{}-learning{suffix}{group}", preset.name());
+                plots::line_chart(
+                    out,
+                    &stem,
+                    &LineChart {
+                        title: format!(
+                            "{} {env_name}{group}: training return (10-episode average), mean of {} seeds, 90% t band",
+                            preset.name(),
+                            members[0].per_seed.len()
+                        ),
+                        x_label: "episode".into(),
+                        y_label: "return".into(),
+                        series: members
+                            .iter()
+                            .map(|c| Series {
+                                label: format!("{} (lr {:e})", c.label, c.lr),
+                                points: c.curve.clone(),
+                            })
+                            .collect(),
+                    },
+                )?;
+                figures.push((
+                    stem,
+                    format!("{} {env_name}{group}: learning curves", preset.name()),
+                ));
+            }
             let stem = format!("{}-test{suffix}", preset.name());
             plots::bar_chart(
                 out,
@@ -84,42 +116,126 @@ pub(crate) fn draw(
             ));
         }
     }
-    let fig3: Vec<&ConfigResult> = configs
-        .iter()
-        .filter(|c| c.preset == Preset::Fig3)
-        .collect();
-    if !fig3.is_empty() {
-        let mut pts: Vec<&ConfigResult> = fig3.clone();
-        pts.sort_by(|a, b| a.beta.total_cmp(&b.beta));
-        let line = |f: &dyn Fn(&ConfigResult) -> AcrossSeeds| -> Vec<(f64, f64, f64, f64)> {
-            pts.iter()
-                .map(|c| {
-                    let s = f(c);
-                    (c.beta, s.mean, s.ci90.0, s.ci90.1)
-                })
-                .collect()
+    // CVaR10 against β on a categorical axis: per learner, a marker with its interval at
+    // every β and each evaluation seed's value.
+    for (fig, env_id, env_name) in [
+        (Preset::Fig3, "cartpole", "Cart-Pole"),
+        (Preset::Fig4, "acrobot", "Acrobot"),
+    ] {
+        let mut betas: Vec<f64> = configs
+            .iter()
+            .filter(|c| c.preset == fig)
+            .map(|c| c.beta)
+            .collect();
+        if betas.is_empty() {
+            continue;
+        }
+        betas.sort_by(f64::total_cmp);
+        let find = |preset: Preset, label: String| {
+            configs
+                .iter()
+                .find(|c| c.preset == preset && c.label == label)
         };
-        plots::line_chart(
+        let series: Vec<CategorySeries> = ["default", "linear", "authors"]
+            .iter()
+            .filter_map(|&learner| {
+                let values: Option<Vec<_>> = betas
+                    .iter()
+                    .map(|&b| {
+                        let c = match learner {
+                            "default" => find(fig, format!("b{b}")),
+                            "linear" if b == 0.0 => find(fig, "b0".into()),
+                            _ => find(Preset::Ablation, format!("{env_id}-{learner}-b{b}")),
+                        }?;
+                        let s = c.test_cvar10;
+                        Some((
+                            s.mean,
+                            s.ci90.0,
+                            s.ci90.1,
+                            c.per_seed.iter().map(|p| p.3).collect(),
+                        ))
+                    })
+                    .collect();
+                values.map(|values| CategorySeries {
+                    label: learner.to_string(),
+                    values,
+                })
+            })
+            .collect();
+        let stem = format!("{}-cvar-beta", fig.name());
+        plots::category_chart(
             out,
-            "fig3-cvar-beta",
-            &LineChart {
-                title: "fig3 Cart-Pole: test CVaR10 and mean against β (90% bootstrap intervals)"
-                    .into(),
-                x_label: "β".into(),
-                y_label: "return".into(),
-                series: vec![
-                    Series {
-                        label: "CVaR10".into(),
-                        points: line(&|c| c.test_cvar10),
-                    },
-                    Series {
-                        label: "mean".into(),
-                        points: line(&|c| c.test_mean),
-                    },
-                ],
+            &stem,
+            &CategoryChart {
+                title: format!(
+                    "{env_name}: test CVaR10 against β, per learner (mean over seeds, 90% bootstrap interval, each seed a dot)"
+                ),
+                x_label: "β (categorical)".into(),
+                y_label: "test CVaR10".into(),
+                categories: betas.iter().map(|b| format!("{b}")).collect(),
+                series,
             },
         )?;
-        figures.push(("fig3-cvar-beta".into(), "fig3: CVaR10 against β".into()));
+        figures.push((stem, format!("{env_name}: CVaR10 against β, per learner")));
+    }
+    // A forest plot per claims family.
+    let mut families: Vec<&str> = claims.iter().map(|c| c.family.as_str()).collect();
+    families.dedup();
+    for (fi, family) in families.iter().enumerate() {
+        let of: Vec<&Claim> = claims
+            .iter()
+            .filter(|c| c.family == *family && c.difference.is_some())
+            .collect();
+        if of.is_empty() {
+            continue;
+        }
+        let mut groups: Vec<String> = of.iter().map(|c| c.baseline.clone()).collect();
+        groups.sort();
+        groups.dedup();
+        let rows: Vec<ForestRow> = of
+            .iter()
+            .map(|c| {
+                let d = c.difference.expect("filtered");
+                ForestRow {
+                    label: if family.contains("every β") {
+                        let metric = c
+                            .metric
+                            .replace("mean training return over all episodes", "training mean");
+                        format!("β {:+} {metric} vs {}", c.beta, c.baseline)
+                    } else {
+                        c.claim.chars().take(70).collect()
+                    },
+                    estimate: d.mean,
+                    interval: d.ci90,
+                    group: groups.iter().position(|g| *g == c.baseline).unwrap_or(0),
+                }
+            })
+            .collect();
+        let stem = format!("claims-{fi}");
+        let margin = of.iter().find_map(|c| c.margin);
+        plots::forest_plot(
+            out,
+            &stem,
+            &format!("{family}: paired differences, 90% bootstrap intervals"),
+            "difference (a − b), return units",
+            &rows,
+            &groups,
+            margin,
+        )?;
+        figures.push((
+            stem,
+            format!(
+                "claims, {family}: forest plot{}",
+                if margin.is_some() {
+                    format!(
+                        " (grey lines: the equivalence margin, {:.0}% of the return range)",
+                        MARGIN_FRACTION * 100.0
+                    )
+                } else {
+                    String::new()
+                }
+            ),
+        ));
     }
     let mut kinds: Vec<(Preset, String)> = perturbs
         .iter()

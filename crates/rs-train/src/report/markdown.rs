@@ -17,8 +17,46 @@ pub(crate) fn stat(s: &AcrossSeeds) -> String {
     format!("{:.2} [{:.2}, {:.2}]", s.mean, s.ci90.0, s.ci90.1)
 }
 
+/// What the `authors` variant reproduces of the published code, and what it does not.
+pub(crate) const AUTHORS_SCOPE: &str = "\
+- Reproduced (`--variant authors`): V̄(terminal) = 0 through ln(1e-15 + relu(V̄')), the |β| actor \
+  sign rule (negated for β < 0 on Acrobot's negative rewards), γ^t weights on both losses \
+  (β = 0 included), a critic that outputs V̄ itself, and the stopping rules of `rsrl.py` \
+  (commit 69629ca): Cart-Pole (`cut_lr = 0`) stops learning once more than 60 ten-episode loops \
+  are done and the last 20 loop means span less than 4; Acrobot (`cut_lr = 1`) multiplies the \
+  learning rate by 0.01 after every loop whose mean is at least −100 (it never stops outright). \
+  A stopped agent keeps playing its episodes.
+- Not reproduced: their pooled CVaR estimator is reported beside the per-seed one (column \
+  *pooled CVaR10*) but never used for a verdict; their ±1 sd bands (the report draws 90% \
+  Student-t bands of the mean); their 4-rate grid (this protocol tunes on 5 rates, on tuning \
+  seeds only); their test seeding (one `env.reset(seed=rs)` then unseeded resets per agent; here \
+  every agent tests on the same test seed's episodes); PyTorch's initialisation and float \
+  arithmetic (Burn's, bit for bit reproducible here).";
+
+fn pct(x: f64) -> String {
+    if x < 1e-3 {
+        format!("{x:.1e}")
+    } else {
+        format!("{x:.3}")
+    }
+}
+
+fn claim_cells(c: &Claim) -> String {
+    match (&c.difference, c.p) {
+        (Some(d), Some(p)) => format!(
+            "{} | {} | **{}** | {}",
+            stat(d),
+            pct(p),
+            c.verdict,
+            c.holm_verdict
+        ),
+        _ => "- | - | not run | not run".into(),
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn markdown(
+    tune: &Merged,
     m: &Merged,
     configs: &[ConfigResult],
     perturbs: &[PerturbResult],
@@ -29,19 +67,27 @@ pub(crate) fn markdown(
 ) -> String {
     let mut s = String::new();
     let p = &m.plan;
+    let range = |x: &[u64]| {
+        format!(
+            "{} ({}..{})",
+            x.len(),
+            x.first().copied().unwrap_or(0),
+            x.last().map_or(0, |v| v + 1)
+        )
+    };
     let _ = writeln!(s, "# exptd experiment report\n");
     let _ = writeln!(
         s,
-        "Presets: {}. Seeds: {} ({}..{}). Learning-rate grid: {}. Test episodes per agent: {}; \
-         under each perturbation: {}. Backend: {:?}. exptd {}. Shards merged: {}.\n",
+        "Presets: {}. Tuning seeds: {}. Evaluation seeds: {}. Learning-rate grid: {}. Test \
+         episodes per agent: {}; under each perturbation: {}. Backend: {:?}. exptd {}. Shards \
+         merged: {}.\n",
         p.presets
             .iter()
             .map(|x| x.name())
             .collect::<Vec<_>>()
             .join(", "),
-        p.seeds.len(),
-        p.seeds.first().copied().unwrap_or(0),
-        p.seeds.last().map_or(0, |x| x + 1),
+        range(&p.seeds),
+        range(&p.eval_seeds),
         p.lrs
             .iter()
             .map(|l| format!("{l:e}"))
@@ -59,44 +105,66 @@ pub(crate) fn markdown(
             "**Every preset's training episodes were overridden to {e} (`--episodes`): a quick trial, not the paper's protocol.**\n"
         );
     }
+    // Verdict counts per family.
+    let _ = writeln!(s, "## Verdicts at a glance\n");
+    let _ = writeln!(
+        s,
+        "Claims per family: supported / not shown / contradicted, each without and with \
+         Holm's adjustment over the family.\n"
+    );
+    let _ = writeln!(
+        s,
+        "| family | claims | supported | not shown | contradicted | Holm: supported | not shown | contradicted |\n|---|---|---|---|---|---|---|---|"
+    );
+    let mut families: Vec<&str> = claims.iter().map(|c| c.family.as_str()).collect();
+    families.dedup();
+    for f in &families {
+        let of: Vec<&Claim> = claims.iter().filter(|c| c.family == *f).collect();
+        let count = |v: &str, holm: bool| {
+            of.iter()
+                .filter(|c| (if holm { &c.holm_verdict } else { &c.verdict }) == v)
+                .count()
+        };
+        let _ = writeln!(
+            s,
+            "| {f} | {} | {} | {} | {} | {} | {} | {} |",
+            of.len(),
+            count("supported", false),
+            count("not shown", false),
+            count("contradicted", false),
+            count("supported", true),
+            count("not shown", true),
+            count("contradicted", true)
+        );
+    }
+    let _ = writeln!(s);
+
     let _ = writeln!(s, "## Time and machine\n");
     let _ = writeln!(
         s,
-        "{} distinct agents ({} environment steps) trained in {:.0} s and tested in {:.0} s \
-         (sum over populations of the last invocation of each: populations trained side by \
-         side, by `--workers` threads or shards on other machines, add up), this report in \
-         {:.0} s. Machine: {}.\n",
+        "{} tuning agents and {} evaluation agents ({} environment steps) trained in {:.0} s \
+         and tested in {:.0} s (sums over populations of the last invocation of each: \
+         populations trained side by side, by `--workers` threads or shards on other machines, \
+         add up; tuning agents are not tested: the rate rule reads training returns only), \
+         this report in {:.0} s. Machine: {}.\n",
+        tune.agents.len(),
         m.agents.len(),
-        m.env_steps,
-        m.train_seconds,
-        m.eval_seconds,
+        tune.env_steps + m.env_steps,
+        tune.train_seconds + m.train_seconds,
+        tune.eval_seconds + m.eval_seconds,
         report_seconds,
         machine()
     );
-    // Which presets each population serves (a population trains every preset's copy of its
-    // agents once).
-    let index_of = m.index_by_key();
-    let mut served: Vec<Vec<&str>> = vec![Vec::new(); m.agents.len()];
-    for j in p.jobs() {
-        let list = &mut served[index_of[&j.agent_key()]];
-        if !list.contains(&j.setup.preset.name()) {
-            list.push(j.setup.preset.name());
-        }
-    }
     let _ = writeln!(
         s,
-        "| population | agents | presets served | env steps | train s | test s |\n|---|---|---|---|---|---|"
+        "| population | agents | env steps | train s | test s |\n|---|---|---|---|---|"
     );
-    for pop in &m.populations {
-        let mut presets: Vec<&str> = pop.jobs.iter().flat_map(|&j| served[j].clone()).collect();
-        presets.sort_unstable();
-        presets.dedup();
+    for pop in tune.populations.iter().chain(&m.populations) {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {:.0} | {:.0} |",
+            "| {} | {} | {} | {:.0} | {:.0} |",
             pop.dir,
             pop.jobs.len(),
-            presets.join(", "),
             pop.env_steps,
             pop.train_seconds,
             pop.eval_seconds
@@ -107,73 +175,163 @@ pub(crate) fn markdown(
     let _ = writeln!(s, "- Learning rate: {LR_RULE}.");
     let _ = writeln!(
         s,
-        "- Test statistics per seed from its {} test episodes (stochastic policy, resets from the test seed); CVaR10 is the Rockafellar–Uryasev estimator of the mean of the worst 10%.",
+        "- Seeds: tuning seeds {} (× the rate grid) choose the rates; evaluation seeds {} \
+         (disjoint) are trained at the chosen rates and give every number below except the \
+         rate grid and the tuning column of the per-seed table.",
+        range(&p.seeds),
+        range(&p.eval_seeds)
+    );
+    let _ = writeln!(
+        s,
+        "- Test statistics per evaluation seed from its {} test episodes (stochastic policy, \
+         resets from the test seed): mean; CVaR10 by the Rockafellar–Uryasev estimator (mean of \
+         the worst 10% with a fractional boundary weight); VaR10 as the paper defines it, \
+         inf{{r : F(r) > 0.1}} (for 1,000 returns the 101st smallest). *Pooled CVaR10*: the \
+         published code's estimator, every seed's test returns together, the mean of those at \
+         or below their 10% quantile (ties included) — given so the paper's figures can be \
+         compared, never used for a verdict (it mixes seeds, so it is not a per-agent risk).",
         p.eval_episodes
     );
     let _ = writeln!(
         s,
-        "- Across seeds: mean with a 90% percentile-bootstrap interval ({} resamples) `mean [low, high]`, and the interquartile mean (IQM).",
+        "- Across seeds: mean with a 90% percentile-bootstrap interval ({} resamples) \
+         `mean [low, high]`, and the interquartile mean (IQM).",
         stats::BOOTSTRAP_RESAMPLES
     );
     let _ = writeln!(
         s,
-        "- Learning curves: 10-episode averages, mean over seeds with a normal-approximation 90% band."
+        "- Learning curves: 10-episode averages, mean over evaluation seeds with a 90% \
+         Student-t band (n − 1 degrees of freedom)."
     );
     let _ = writeln!(
         s,
-        "- Claims: the paired (same seed) difference; *supported* when its 90% bootstrap interval lies above 0 (for \"does not improve\": when it does not lie above 0), *contradicted* when it lies on the other side, *not shown* otherwise.\n"
+        "- Claims: the paired (same evaluation seed, same test episodes) difference a − b with \
+         its 90% bootstrap interval and a one-sided bootstrap p-value, (1 + #resampled means on \
+         the wrong side) / (B + 1). \"a is better than b\" is *supported* when p < {ALPHA}, \
+         *contradicted* when the opposite one-sided p < {ALPHA}, else *not shown*. A claim of \
+         no difference (\"does not improve\", \"learns like\") uses the equivalence margin \
+         M = {:.0}% of the return range = {:.0} return units: *supported* only when both \
+         one-sided tests put the difference inside (−M, M) (the 90% interval inside the \
+         margin), *contradicted* when it is shown beyond the margin, else *not shown*.",
+        MARGIN_FRACTION * 100.0,
+        margin(rs_agent::EnvKind::Cartpole)
+    );
+    let _ = writeln!(
+        s,
+        "- Multiplicity: beside each verdict, the verdict with Holm-adjusted p-values over the \
+         claim's family (the paper's headline claims; each environment × learner's claims at \
+         every β; the controls). Holm controls the family-wise error rate at {ALPHA} per \
+         family.\n"
+    );
+    let _ = writeln!(
+        s,
+        "### What the `authors` variant reproduces\n\n{AUTHORS_SCOPE}\n"
     );
 
     let _ = writeln!(s, "## Claims of the paper\n");
     let _ = writeln!(
         s,
-        "| claim | mathematics | comparison | difference [90% CI] | verdict |"
+        "Each learner against its own neutral learner (`default`: log-space critic with the \
+         corrections; `linear`: the paper's eq. 19 critic outputting V̄, with the corrections; \
+         `authors`: the published code, stopping rule included, against the published code's \
+         neutral learner). Fig. 2 compares the same agents at 5,000 and 2,000 episodes.\n"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|");
-    for c in claims {
+    let _ = writeln!(
+        s,
+        "| claim | learner | comparison | difference [90% CI] | p | verdict | Holm |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+    for c in claims.iter().filter(|c| c.family == families[0]) {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | **{}** |",
+            "| {} | {} | {} | {} |",
             c.claim,
-            c.variant,
+            c.learner,
             c.comparison,
-            c.difference.as_ref().map_or("-".into(), stat),
-            c.verdict
+            claim_cells(c)
         );
     }
     let _ = writeln!(s);
+    let _ = writeln!(s, "## Claims at every β\n");
+    let _ = writeln!(
+        s,
+        "Per environment and learner, each β of Figs 3 and 4 against the learner's own neutral \
+         learner and against the value-scale control (the neutral learner with rewards × |β|, \
+         whose critic targets have the size of the exponential critic's): a speed-up that the \
+         control matches is value scale, not risk sensitivity. Cells: difference [90% CI] | p | \
+         verdict | Holm verdict.\n"
+    );
+    for f in families.iter().filter(|f| f.contains("every β")) {
+        let _ = writeln!(s, "### {f}\n");
+        let _ = writeln!(
+            s,
+            "| β | claim | vs own neutral: difference | p | verdict | Holm | vs value-scale control: difference | p | verdict | Holm |\n|---|---|---|---|---|---|---|---|---|---|"
+        );
+        let of: Vec<&Claim> = claims.iter().filter(|c| c.family == *f).collect();
+        for pair in of.chunks(2) {
+            let _ = writeln!(
+                s,
+                "| {:+} | {} | {} | {} |",
+                pair[0].beta,
+                pair[0].metric,
+                claim_cells(pair[0]),
+                pair.get(1).map_or("-".into(), |c| claim_cells(c))
+            );
+        }
+        let _ = writeln!(s);
+    }
+    for f in families.iter().filter(|f| f.starts_with("controls")) {
+        let _ = writeln!(s, "## {f}\n");
+        let _ = writeln!(
+            s,
+            "Whether the `terminal` departure (V̄(terminal) = 0) acts as a failure penalty: a \
+             neutral learner with V(terminal) = −K (`--terminal-value`, reported returns \
+             unchanged); and what the published code's γ^t weights and stopping rule do to its \
+             neutral learner.\n"
+        );
+        let _ = writeln!(
+            s,
+            "| claim | comparison | difference [90% CI] | p | verdict | Holm |\n|---|---|---|---|---|---|"
+        );
+        for c in claims.iter().filter(|c| c.family == *f) {
+            let _ = writeln!(s, "| {} | {} | {} |", c.claim, c.comparison, claim_cells(c));
+        }
+        let _ = writeln!(s);
+    }
 
     let _ = writeln!(s, "## Configurations\n");
     let _ = writeln!(
         s,
-        "Every configuration at its chosen learning rate. Returns: mean over seeds [90% bootstrap CI]; IQM in parentheses.\n"
+        "Every configuration at its chosen learning rate, on the evaluation seeds. Returns: mean over seeds [90% bootstrap CI]; IQM in parentheses.\n"
     );
     let _ = writeln!(
         s,
-        "| preset | configuration | episodes | lr | train, last 10% | test mean | test CVaR10 | test VaR10 |"
+        "| preset | configuration | episodes | lr | train, all episodes | train, last 10% | test mean | test CVaR10 | test VaR10 | pooled CVaR10 |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|");
     for c in configs {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {:e} | {} ({}) | {} ({}) | {} ({}) | {} |",
+            "| {} | {} | {} | {:e} | {} | {} ({}) | {} ({}) | {} ({}) | {} | {:.2} |",
             c.preset.name(),
             c.label,
             c.episodes,
             c.lr,
+            stat(&c.train_mean),
             stat(&c.train_last),
             f2(c.train_last.iqm),
             stat(&c.test_mean),
             f2(c.test_mean.iqm),
             stat(&c.test_cvar10),
             f2(c.test_cvar10.iqm),
-            stat(&c.test_var10)
+            stat(&c.test_var10),
+            c.pooled_cvar10
         );
     }
     let _ = writeln!(s, "\n### Learning-rate grid\n");
     let _ = writeln!(
         s,
-        "Mean over seeds of the last-10% training return, per rate (the chosen one in bold).\n"
+        "Mean over the tuning seeds of the last-10% training return, per rate (the chosen one in bold; a configuration that takes another's rate names it).\n"
     );
     let _ = writeln!(
         s,
@@ -186,6 +344,17 @@ pub(crate) fn markdown(
     );
     let _ = writeln!(s, "|---|---|{}", "---|".repeat(p.lrs.len()));
     for c in configs {
+        if c.lr_scores.is_empty() {
+            let _ = writeln!(
+                s,
+                "| {} | {} | the rate of {} ({:e}) |",
+                c.preset.name(),
+                c.label,
+                c.tuned_by,
+                c.lr
+            );
+            continue;
+        }
         let cells: Vec<String> = c
             .lr_scores
             .iter()
@@ -208,10 +377,15 @@ pub(crate) fn markdown(
     let _ = writeln!(s, "\n### Per seed\n");
     let _ = writeln!(
         s,
-        "| preset | configuration | seed: training mean / test mean / test CVaR10 |"
+        "| preset | configuration | tuning seeds at the chosen rate: training mean / last 10% | evaluation seeds: training mean / test mean / test CVaR10 |"
     );
-    let _ = writeln!(s, "|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|");
     for c in configs {
+        let tuning: Vec<String> = c
+            .tune_per_seed
+            .iter()
+            .map(|(seed, tr, last)| format!("{seed}: {tr:.1} / {last:.1}"))
+            .collect();
         let cells: Vec<String> = c
             .per_seed
             .iter()
@@ -219,17 +393,22 @@ pub(crate) fn markdown(
             .collect();
         let _ = writeln!(
             s,
-            "| {} | {} | {} |",
+            "| {} | {} | {} | {} |",
             c.preset.name(),
             c.label,
+            if tuning.is_empty() {
+                "-".to_string()
+            } else {
+                tuning.join("; ")
+            },
             cells.join("; ")
         );
     }
     let _ = writeln!(s, "\n### Learning curves\n");
     let _ = writeln!(
         s,
-        "Mean over seeds of the 10-episode average training return at every tenth of training \
-         (the plots have every block).\n"
+        "Mean over evaluation seeds of the 10-episode average training return at every tenth of \
+         training (the plots have every block).\n"
     );
     let mut presets: Vec<Preset> = configs.iter().map(|c| c.preset).collect();
     presets.dedup();

@@ -3,7 +3,7 @@
 
 use crate::config::RunConfig;
 use crate::error::CliError;
-use crate::experiment::{Job, Manifest, Plan};
+use crate::experiment::{ChosenRate, Job, Manifest, Plan, Stage};
 use crate::stats::Summary;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -15,7 +15,10 @@ pub(crate) struct Agent {
     pub(crate) pop_dir: PathBuf,
     pub(crate) pop_index: usize,
     pub(crate) train: Vec<f64>,
-    pub(crate) test: Summary,
+    /// The final test (evaluation agents only).
+    pub(crate) test: Option<Summary>,
+    /// The test returns (evaluation agents only).
+    pub(crate) test_returns: Vec<f64>,
 }
 
 /// Every agent of a plan, from one or more directories.
@@ -28,6 +31,8 @@ pub(crate) struct Merged {
     pub(crate) env_steps: u64,
     pub(crate) shards: Vec<String>,
     pub(crate) populations: Vec<PopulationTiming>,
+    /// The evaluation stage's rates (empty for the tuning stage).
+    pub(crate) chosen: Vec<ChosenRate>,
 }
 
 /// One population's size and time, as its `summary.json` has them.
@@ -97,16 +102,21 @@ pub(crate) fn describe(j: &Job) -> String {
     )
 }
 
-/// Read and check every directory, and load every agent.
-pub(crate) fn merge(dirs: &[PathBuf]) -> Result<Merged, CliError> {
+/// Read and check every directory, and load every agent of one stage.
+pub(crate) fn merge(dirs: &[PathBuf], stage: Stage) -> Result<Merged, CliError> {
     let mut manifests: Vec<(PathBuf, Manifest)> = Vec::new();
     for d in dirs {
-        let path = d.join("jobs.json");
-        let bytes = std::fs::read(&path).map_err(|_| {
-            bad(
+        let path = d.join(stage.manifest());
+        let bytes = std::fs::read(&path).map_err(|_| match stage {
+            Stage::Tune => bad(
                 d,
                 "not an experiment directory (no jobs.json); make one with `rs-train experiment`",
-            )
+            ),
+            Stage::Eval => bad(
+                d,
+                "its evaluation stage has not run (no jobs-eval.json); run `rs-train experiment \
+                 … --stage eval` for it",
+            ),
         })?;
         let m: Manifest =
             serde_json::from_slice(&bytes).map_err(|e| bad(&path, format!("unreadable: {e}")))?;
@@ -114,6 +124,16 @@ pub(crate) fn merge(dirs: &[PathBuf]) -> Result<Merged, CliError> {
     }
     let (first_dir, first) = &manifests[0];
     for (d, m) in &manifests[1..] {
+        if m.chosen != first.chosen {
+            return Err(bad(
+                d,
+                format!(
+                    "its evaluation stage was trained at other rates than {}'s (tuned on \
+                     other shards?)",
+                    first_dir.display()
+                ),
+            ));
+        }
         if m.plan != first.plan {
             return Err(bad(
                 d,
@@ -126,7 +146,11 @@ pub(crate) fn merge(dirs: &[PathBuf]) -> Result<Merged, CliError> {
         }
     }
     let plan = first.plan.clone();
-    let expected = plan.training_jobs();
+    let chosen = first.chosen.clone();
+    let expected = match stage {
+        Stage::Tune => plan.training_jobs(),
+        Stage::Eval => plan.eval_jobs(&chosen).map_err(|e| bad(first_dir, e))?,
+    };
     // slot[job] = (directory, population entry, position in the population)
     let mut slots: Vec<Option<(usize, usize, usize)>> = vec![None; expected.len()];
     for (mi, (d, m)) in manifests.iter().enumerate() {
@@ -234,6 +258,7 @@ pub(crate) fn merge(dirs: &[PathBuf]) -> Result<Merged, CliError> {
                     || a.lr_actor != j.lr
                     || config.variant_of(k) != j.setup.variant
                     || config.reward_scale_of(k) != j.setup.reward_scale
+                    || a.terminal_value.unwrap_or(config.terminal_value) != j.setup.terminal_value
                 {
                     return Err(bad(
                         &dir,
@@ -242,14 +267,23 @@ pub(crate) fn merge(dirs: &[PathBuf]) -> Result<Merged, CliError> {
                 }
             }
             let train = read_training_returns(&dir, &config.budgets())?;
-            let test = read_test_summaries(&dir, pop.jobs.len(), m.plan.eval_episodes)?;
-            for (pos, ((&ji, train), test)) in pop.jobs.iter().zip(train).zip(test).enumerate() {
+            let test = match stage {
+                Stage::Tune => vec![(None, Vec::new()); pop.jobs.len()],
+                Stage::Eval => read_test_summaries(&dir, pop.jobs.len(), m.plan.eval_episodes)?
+                    .into_iter()
+                    .map(|(s, r)| (Some(s), r))
+                    .collect(),
+            };
+            for (pos, ((&ji, train), (test, test_returns))) in
+                pop.jobs.iter().zip(train).zip(test).enumerate()
+            {
                 agents[ji] = Some(Agent {
                     job: expected[ji].clone(),
                     pop_dir: dir.clone(),
                     pop_index: pos,
                     train,
                     test,
+                    test_returns,
                 });
             }
         }
@@ -267,6 +301,7 @@ pub(crate) fn merge(dirs: &[PathBuf]) -> Result<Merged, CliError> {
         env_steps,
         shards,
         populations,
+        chosen,
     })
 }
 
@@ -317,12 +352,12 @@ pub(crate) fn read_training_returns(
     Ok(out)
 }
 
-/// Per-agent test summaries from `eval.json`.
+/// Per-agent test summaries and returns from `eval.json`.
 pub(crate) fn read_test_summaries(
     dir: &Path,
     agents: usize,
     episodes: usize,
-) -> Result<Vec<Summary>, CliError> {
+) -> Result<Vec<(Summary, Vec<f64>)>, CliError> {
     let path = dir.join("eval.json");
     let v: serde_json::Value = std::fs::read(&path)
         .ok()
@@ -340,8 +375,13 @@ pub(crate) fn read_test_summaries(
         .ok_or_else(|| bad(&path, "not one entry per agent"))?;
     list.iter()
         .map(|a| {
-            serde_json::from_value(a["summary"].clone())
-                .map_err(|e| bad(&path, format!("bad summary: {e}")))
+            let summary = serde_json::from_value(a["summary"].clone())
+                .map_err(|e| bad(&path, format!("bad summary: {e}")))?;
+            let returns: Vec<f64> = serde_json::from_value(a["returns"].clone())
+                .ok()
+                .filter(|r: &Vec<f64>| r.len() == episodes)
+                .ok_or_else(|| bad(&path, "no test returns per agent"))?;
+            Ok((summary, returns))
         })
         .collect()
 }

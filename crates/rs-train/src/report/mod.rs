@@ -35,8 +35,9 @@ pub use perturb::{PerturbPoint, PerturbResult};
 
 use crate::error::CliError;
 use crate::experiment::Plan;
+use crate::experiment::{ChosenRate, Stage};
 use crate::files::prepare_out_dir;
-use analysis::analyse;
+use analysis::{analyse, chosen_rates};
 use claims::claims;
 use figures::draw;
 use markdown::markdown;
@@ -50,9 +51,17 @@ use serde::Serialize;
 pub(crate) struct ReportData<'a> {
     pub(crate) plan: &'a Plan,
     pub(crate) lr_rule: &'static str,
+    pub(crate) margin_fraction: f64,
+    pub(crate) alpha: f64,
     pub(crate) configurations: &'a [ConfigResult],
     pub(crate) perturbations: &'a [PerturbResult],
     pub(crate) claims: &'a [Claim],
+}
+
+/// Each tuned configuration's learning rate, chosen on the tuning stage of `dirs` (every
+/// shard's directory) by [`LR_RULE`].
+pub fn choose_rates(dirs: &[std::path::PathBuf]) -> Result<Vec<ChosenRate>, CliError> {
+    Ok(chosen_rates(&merge(dirs, Stage::Tune)?))
 }
 
 /// The `report` command.
@@ -69,16 +78,25 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
     // The output directory first: a bad --out is refused before minutes of testing.
     prepare_out_dir(&opts.out, "--out")?;
     let start = std::time::Instant::now();
-    let merged = merge(&opts.dirs)?;
-    let configs = analyse(&merged);
+    let tuned = merge(&opts.dirs, Stage::Tune)?;
+    let merged = merge(&opts.dirs, Stage::Eval)?;
+    if chosen_rates(&tuned) != merged.chosen {
+        return Err(CliError::usage(
+            "the evaluation stage was trained at other rates than its tuning stage gives",
+        )
+        .into());
+    }
+    let configs = analyse(&tuned, &merged);
     let perturbs = crate::on_backend!(merged.plan.backend, B => {
         perturb::<B>(&merged, &configs, opts.perturb_episodes)?
     });
     let claims = claims(&configs);
-    let figures = draw(&opts.out, &configs, &perturbs)?;
+    let figures = draw(&opts.out, &configs, &perturbs, &claims)?;
     let data = ReportData {
         plan: &merged.plan,
         lr_rule: LR_RULE,
+        margin_fraction: claims::MARGIN_FRACTION,
+        alpha: claims::ALPHA,
         configurations: &configs,
         perturbations: &perturbs,
         claims: &claims,
@@ -88,6 +106,7 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
         &serde_json::to_vec_pretty(&data)?,
     )?;
     let md = markdown(
+        &tuned,
         &merged,
         &configs,
         &perturbs,
@@ -110,24 +129,8 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
 
 #[cfg(test)]
 mod tests {
-    use super::analysis::*;
-    use super::claims::*;
     use super::perturb::*;
     use rs_agent::{EnvKind, EnvSpec};
-
-    #[test]
-    fn verdicts() {
-        let d = |lo, hi| AcrossSeeds {
-            mean: 0.0,
-            iqm: 0.0,
-            ci90: (lo, hi),
-        };
-        assert_eq!(verdict(&d(1.0, 2.0), true), "supported");
-        assert_eq!(verdict(&d(-1.0, 2.0), true), "not shown");
-        assert_eq!(verdict(&d(-2.0, -1.0), true), "contradicted");
-        assert_eq!(verdict(&d(-1.0, 2.0), false), "supported");
-        assert_eq!(verdict(&d(1.0, 2.0), false), "contradicted");
-    }
 
     #[test]
     fn perturbation_grids() {

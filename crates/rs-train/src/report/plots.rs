@@ -47,6 +47,45 @@ pub struct Bar {
     pub values: Vec<(String, f64, (f64, f64))>,
 }
 
+/// One series of a categorical chart: per category (mean, interval low, high, the seeds'
+/// values).
+#[derive(Debug, Clone)]
+pub struct CategorySeries {
+    /// Legend text.
+    pub label: String,
+    /// Per category, in the chart's category order.
+    pub values: Vec<(f64, f64, f64, Vec<f64>)>,
+}
+
+/// A chart with a categorical x axis (e.g. β values, evenly spaced whatever their size): a
+/// marker with its interval per series and category, and every seed's value as a small dot.
+#[derive(Debug, Clone)]
+pub struct CategoryChart {
+    /// Caption.
+    pub title: String,
+    /// x axis.
+    pub x_label: String,
+    /// y axis.
+    pub y_label: String,
+    /// The categories, left to right.
+    pub categories: Vec<String>,
+    /// The series.
+    pub series: Vec<CategorySeries>,
+}
+
+/// One row of a forest plot: label, estimate, interval, colour group.
+#[derive(Debug, Clone)]
+pub struct ForestRow {
+    /// Row label.
+    pub label: String,
+    /// The estimate.
+    pub estimate: f64,
+    /// Its interval.
+    pub interval: (f64, f64),
+    /// Colour group (e.g. the baseline compared with).
+    pub group: usize,
+}
+
 fn register_font() {
     static FONT: Once = Once::new();
     FONT.call_once(|| {
@@ -83,20 +122,21 @@ fn err<E: std::fmt::Debug>(e: E) -> String {
 fn save(
     out: &Path,
     stem: &str,
+    size: (u32, u32),
     svg: impl FnOnce(DrawingArea<SVGBackend<'_>, Shift>) -> Result<(), String>,
     png: impl FnOnce(DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(), String>,
 ) -> anyhow::Result<()> {
     register_font();
     let mut text = String::new();
-    svg(SVGBackend::with_string(&mut text, SIZE).into_drawing_area())
+    svg(SVGBackend::with_string(&mut text, size).into_drawing_area())
         .map_err(|e| anyhow::anyhow!("drawing {stem}.svg: {e}"))?;
     write_atomic(&out.join(format!("{stem}.svg")), text.as_bytes())?;
-    let mut rgb = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
-    png(BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area())
+    let mut rgb = vec![0u8; (size.0 * size.1 * 3) as usize];
+    png(BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area())
         .map_err(|e| anyhow::anyhow!("drawing {stem}.png: {e}"))?;
     let mut bytes = Vec::new();
     {
-        let mut enc = png::Encoder::new(&mut bytes, SIZE.0, SIZE.1);
+        let mut enc = png::Encoder::new(&mut bytes, size.0, size.1);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
         let mut writer = enc.write_header()?;
@@ -271,6 +311,7 @@ pub fn line_chart(out: &Path, stem: &str, chart: &LineChart) -> anyhow::Result<(
     save(
         out,
         stem,
+        SIZE,
         |r| draw_lines(r, chart),
         |r| draw_lines(r, chart),
     )
@@ -284,10 +325,211 @@ pub fn bar_chart(
     y_label: &str,
     groups: &[Bar],
 ) -> anyhow::Result<()> {
+    let height = (groups.len() as u32 * 22 + 120).max(SIZE.1);
     save(
         out,
         stem,
+        (SIZE.0, height),
         |r| draw_bars(r, title, y_label, groups),
         |r| draw_bars(r, title, y_label, groups),
+    )
+}
+
+fn draw_categories<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    c: &CategoryChart,
+) -> Result<(), String> {
+    root.fill(&WHITE).map_err(err)?;
+    let (mut y0, mut y1) = (f64::MAX, f64::MIN);
+    for s in &c.series {
+        for (m, lo, hi, seeds) in &s.values {
+            for v in seeds.iter().chain([m, lo, hi]) {
+                y0 = y0.min(*v);
+                y1 = y1.max(*v);
+            }
+        }
+    }
+    let (y0, y1) = padded(y0, y1);
+    let n = c.categories.len();
+    let mut chart = ChartBuilder::on(&root)
+        .caption(&c.title, ("sans-serif", 16))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(56)
+        .build_cartesian_2d(-0.5..(n as f64 - 0.5), y0..y1)
+        .map_err(err)?;
+    let cats = c.categories.clone();
+    let fmt = move |x: &f64| {
+        let i = x.round();
+        if (x - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < cats.len() {
+            cats[i as usize].clone()
+        } else {
+            String::new()
+        }
+    };
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(n.max(1) * 2 + 1)
+        .x_label_formatter(&fmt)
+        .x_desc(&c.x_label)
+        .y_desc(&c.y_label)
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(err)?;
+    let k = c.series.len().max(1) as f64;
+    for (si, s) in c.series.iter().enumerate() {
+        let col = color(si);
+        let offset = |i: usize| i as f64 + (si as f64 - (k - 1.0) / 2.0) * 0.25;
+        // every seed, spread a little across the slot
+        chart
+            .draw_series(
+                s.values
+                    .iter()
+                    .enumerate()
+                    .flat_map(|(i, (_, _, _, seeds))| {
+                        let m = seeds.len().max(2) as f64;
+                        seeds.iter().enumerate().map(move |(j, &v)| {
+                            let x = offset(i) + (j as f64 / (m - 1.0) - 0.5) * 0.16;
+                            Circle::new((x, v), 2, col.mix(0.45).filled())
+                        })
+                    }),
+            )
+            .map_err(err)?;
+        chart
+            .draw_series(s.values.iter().enumerate().map(|(i, (_, lo, hi, _))| {
+                PathElement::new(
+                    vec![(offset(i), *lo), (offset(i), *hi)],
+                    BLACK.stroke_width(2),
+                )
+            }))
+            .map_err(err)?;
+        chart
+            .draw_series(
+                s.values
+                    .iter()
+                    .enumerate()
+                    .map(|(i, (m, _, _, _))| Circle::new((offset(i), *m), 5, col.filled())),
+            )
+            .map_err(err)?
+            .label(&s.label)
+            .legend(move |(x, y)| Circle::new((x + 9, y), 5, col.filled()));
+    }
+    legend_and_present(&mut chart, &root)
+}
+
+fn draw_forest<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    x_label: &str,
+    rows: &[ForestRow],
+    groups: &[String],
+    margin: Option<f64>,
+) -> Result<(), String> {
+    root.fill(&WHITE).map_err(err)?;
+    let (mut v0, mut v1) = (0.0f64, 0.0f64);
+    for r in rows {
+        v0 = v0.min(r.interval.0.min(r.estimate));
+        v1 = v1.max(r.interval.1.max(r.estimate));
+    }
+    if let Some(m) = margin {
+        v0 = v0.min(-m);
+        v1 = v1.max(m);
+    }
+    let (v0, v1) = padded(v0, v1);
+    let n = rows.len();
+    let labels: Vec<String> = rows.iter().map(|r| r.label.clone()).collect();
+    let longest = labels.iter().map(|l| l.chars().count()).max().unwrap_or(4);
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 16))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size((longest as u32 * 7 + 16).min(360))
+        .build_cartesian_2d(v0..v1, (n as f64 - 0.5)..-0.5)
+        .map_err(err)?;
+    let fmt = |y: &f64| {
+        let i = y.round();
+        if (y - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < labels.len() {
+            labels[i as usize].clone()
+        } else {
+            String::new()
+        }
+    };
+    chart
+        .configure_mesh()
+        .disable_y_mesh()
+        .y_labels(n.max(1) * 2 + 1)
+        .y_label_formatter(&fmt)
+        .label_style(("sans-serif", 12))
+        .x_desc(x_label)
+        .draw()
+        .map_err(err)?;
+    let vline =
+        |x: f64, style: ShapeStyle| PathElement::new(vec![(x, -0.5), (x, n as f64 - 0.5)], style);
+    chart
+        .draw_series(std::iter::once(vline(0.0, BLACK.stroke_width(1))))
+        .map_err(err)?;
+    if let Some(m) = margin {
+        let grey = RGBColor(150, 150, 150).stroke_width(1);
+        chart
+            .draw_series([vline(-m, grey), vline(m, grey)])
+            .map_err(err)?;
+    }
+    for (g, name) in groups.iter().enumerate() {
+        let col = color(g);
+        let of: Vec<(usize, &ForestRow)> = rows
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.group == g)
+            .collect();
+        chart
+            .draw_series(of.iter().map(|(i, r)| {
+                PathElement::new(
+                    vec![(r.interval.0, *i as f64), (r.interval.1, *i as f64)],
+                    col.stroke_width(2),
+                )
+            }))
+            .map_err(err)?;
+        chart
+            .draw_series(
+                of.iter()
+                    .map(|(i, r)| Circle::new((r.estimate, *i as f64), 4, col.filled())),
+            )
+            .map_err(err)?
+            .label(name)
+            .legend(move |(x, y)| Circle::new((x + 9, y), 4, col.filled()));
+    }
+    legend_and_present(&mut chart, &root)
+}
+
+/// A categorical chart as `stem.svg` and `stem.png` in `out`.
+pub fn category_chart(out: &Path, stem: &str, chart: &CategoryChart) -> anyhow::Result<()> {
+    save(
+        out,
+        stem,
+        SIZE,
+        |r| draw_categories(r, chart),
+        |r| draw_categories(r, chart),
+    )
+}
+
+/// A forest plot (one row per comparison: estimate and interval, a line at 0, the margin's
+/// lines when given) as `stem.svg` and `stem.png` in `out`; `groups` names the colours.
+pub fn forest_plot(
+    out: &Path,
+    stem: &str,
+    title: &str,
+    x_label: &str,
+    rows: &[ForestRow],
+    groups: &[String],
+    margin: Option<f64>,
+) -> anyhow::Result<()> {
+    let height = (rows.len() as u32 * 18 + 120).max(SIZE.1);
+    save(
+        out,
+        stem,
+        (SIZE.0 + 200, height),
+        |r| draw_forest(r, title, x_label, rows, groups, margin),
+        |r| draw_forest(r, title, x_label, rows, groups, margin),
     )
 }

@@ -1,0 +1,168 @@
+//! The published stopping rules inside the driver: a stopped agent keeps playing but no longer
+//! learns, a rate cut reaches the optimizers (and survives a checkpoint), and agents without a
+//! rule are untouched.
+
+use burn::backend::{Autodiff, NdArray};
+use rs_agent::runner::stopping::AuthorsStopping;
+use rs_agent::{ActorCritic, ActorCriticConfig, AgentSpec, EnvSpec, MlpConfig, PopulationDriver};
+use rs_envs::{Env, EnvError, Observation, Step};
+
+type B = Autodiff<NdArray<f32>>;
+
+/// One-step episodes with a fixed reward: every ten-episode mean is that reward.
+struct OneStep {
+    reward: f64,
+    obs: [f32; 4],
+}
+
+impl Env for OneStep {
+    fn observation_size(&self) -> usize {
+        4
+    }
+    fn num_actions(&self) -> usize {
+        2
+    }
+    fn reset(&mut self, _seed: Option<u64>) -> Observation {
+        Observation::from_slice(&self.obs)
+    }
+    fn step(&mut self, _action: usize) -> Result<Step, EnvError> {
+        Ok(Step {
+            observation: Observation::from_slice(&self.obs),
+            reward: self.reward,
+            terminated: true,
+            truncated: false,
+        })
+    }
+    fn state(&self) -> Vec<f64> {
+        Vec::new()
+    }
+    fn set_state(&mut self, _state: &[f64]) -> Result<(), EnvError> {
+        Ok(())
+    }
+    fn observation(&self) -> Observation {
+        Observation::from_slice(&self.obs)
+    }
+}
+
+fn learner(agents: &[AgentSpec]) -> ActorCritic<B> {
+    ActorCriticConfig::new()
+        .with_actor(MlpConfig::new().with_hidden(vec![8]))
+        .with_critic(MlpConfig::new().with_hidden(vec![8]))
+        .init::<B>(agents, 4, 2, false, &Default::default())
+}
+
+/// Agent k's actor and critic parameters, flattened.
+fn params(l: &ActorCritic<B>, k: usize) -> Vec<f32> {
+    let mut out = Vec::new();
+    for p in l
+        .actor
+        .net
+        .params()
+        .into_iter()
+        .chain(l.critic.net.params())
+    {
+        let [_, a, b] = p.dims();
+        let v: Vec<f32> = p.val().into_data().iter::<f32>().collect();
+        out.extend_from_slice(&v[k * a * b..(k + 1) * a * b]);
+    }
+    out
+}
+
+#[test]
+fn flat_rule_stops_learning_after_episode_610_and_the_agent_keeps_playing() {
+    let agents: Vec<AgentSpec> = (0..2).map(|s| AgentSpec::new(s, 0.0, 1e-3)).collect();
+    let envs: Vec<Box<dyn Env + Send>> = (0..2)
+        .map(|_| {
+            Box::new(OneStep {
+                reward: 200.0,
+                obs: [0.1, -0.2, 0.3, 0.0],
+            }) as Box<dyn Env + Send>
+        })
+        .collect();
+    let mut driver = PopulationDriver::new(learner(&agents), envs, 700);
+    driver.set_stop_rules(vec![Some(AuthorsStopping::Flat), None]);
+    let mut snapshots = Vec::new();
+    for step in 0..700 {
+        let (finished, actions) = driver.step().unwrap();
+        assert!(
+            actions.iter().all(Option::is_some),
+            "both agents play every step"
+        );
+        for e in &finished {
+            // Agent 0's episodes after the one where the rule fired (0-based 609) have no
+            // updates, so their mean losses are zero.
+            let no_update = e.mean_critic_loss == 0.0 && e.mean_actor_loss == 0.0;
+            assert_eq!(no_update, e.agent == 0 && e.episode >= 610, "{e:?}");
+        }
+        if [600, 610, 699].contains(&step) {
+            let l = driver.learner();
+            snapshots.push((params(l, 0), params(l, 1)));
+        }
+    }
+    assert_ne!(
+        snapshots[0].0, snapshots[1].0,
+        "agent 0 learned until episode 610"
+    );
+    assert_eq!(snapshots[1].0, snapshots[2].0, "agent 0 froze after it");
+    assert_ne!(
+        snapshots[1].1, snapshots[2].1,
+        "agent 1 (no rule) kept learning"
+    );
+    assert!(driver.progress()[0].stop.stopped && !driver.progress()[1].stop.stopped);
+    assert_eq!(driver.progress()[0].episodes_done, 700);
+}
+
+#[test]
+fn goal_rule_cuts_the_rates_after_each_loop_at_the_goal_and_a_resume_keeps_them() {
+    let agents = vec![AgentSpec::new(0, 0.0, 1e-3), AgentSpec::new(1, 0.0, 5e-4)];
+    let goal = AuthorsStopping::CutAtGoal { goal: -100.0 };
+    let envs: Vec<Box<dyn Env + Send>> = (0..2)
+        .map(|_| {
+            Box::new(OneStep {
+                reward: -50.0,
+                obs: [0.0; 4],
+            }) as Box<dyn Env + Send>
+        })
+        .collect();
+    let mut driver = PopulationDriver::new(learner(&agents), envs, 25);
+    driver.set_stop_rules(vec![Some(goal), None]);
+    while !driver.is_done() {
+        driver.step().unwrap();
+    }
+    // Two loops of ten at −50 ≥ −100: agent 0's rates are 1e-3 · 0.01², agent 1's untouched.
+    let l = driver.learner();
+    let want = (1e-3 * 0.01 * 0.01) as f32;
+    assert_eq!(l.actor_opt.learning_rates(), &[want, 5e-4]);
+    assert_eq!(l.critic_opt.learning_rates(), &[want, 5e-4]);
+    assert_eq!(driver.progress()[0].stop.rate_factor, 0.01 * 0.01);
+
+    // A checkpointed driver (Cart-Pole can be saved) gets its cut rates back on resume.
+    let env = EnvSpec::paper_cartpole();
+    let envs = agents.iter().map(|_| env.make()).collect();
+    let mut cp = PopulationDriver::new(learner(&agents), envs, 5);
+    let mut state = cp.snapshot().unwrap();
+    state.progress[0].stop.rate_factor = 0.01;
+    let mut resumed = PopulationDriver::from_state(learner(&agents), state);
+    resumed.set_stop_rules(vec![Some(goal), None]);
+    let rates = resumed.learner().actor_opt.learning_rates().to_vec();
+    assert_eq!(rates, vec![(1e-3 * 0.01) as f32, 5e-4]);
+    cp.step().unwrap();
+}
+
+#[test]
+fn without_rules_nothing_changes() {
+    let agents = vec![AgentSpec::new(3, 0.001, 7e-4)];
+    let env = EnvSpec::paper_cartpole();
+    let run = |rules: Option<Vec<Option<AuthorsStopping>>>| {
+        let envs = agents.iter().map(|_| env.make()).collect();
+        let mut d = PopulationDriver::new(learner(&agents), envs, 3);
+        if let Some(r) = rules {
+            d.set_stop_rules(r);
+        }
+        while !d.is_done() {
+            d.step().unwrap();
+        }
+        params(d.learner(), 0)
+    };
+    assert_eq!(run(None), run(Some(vec![None])));
+}
