@@ -39,6 +39,10 @@ pub mod spec;
 pub mod td;
 pub mod variant;
 
+/// The Burn this crate is built on (0.21), with the backends its features enable: depend on
+/// `rs_agent::burn` rather than a second copy of `burn`.
+pub use burn;
+
 pub use any_learner::{Learner, Pending};
 pub use learner::{PopulationLearner, Transitions, UpdateStats};
 pub use nn::{Actor, Critic, MlpConfig, PopulationMlp};

@@ -106,8 +106,17 @@ pub struct AdamSnapshot {
     pub shapes: Vec<[usize; 3]>,
     /// First moments, `[P, n]` row-major (agent k's n values, parameter after parameter).
     pub m: Vec<f32>,
-    /// Second moments, like `m`.
+    /// Second moments, like `m`. JSON has no infinity, so serde_json writes an overflowed
+    /// second moment (g² beyond f32, which Adam survives: the step is m/√∞ = 0) as `null`;
+    /// it is read back as +∞, the only value a second moment of a finite run can have there.
+    #[serde(deserialize_with = "second_moments")]
     pub v: Vec<f32>,
+}
+
+/// Second moments with `null` read as +∞ (see [`AdamSnapshot::v`]).
+fn second_moments<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<f32>, D::Error> {
+    let v: Vec<Option<f32>> = Deserialize::deserialize(d)?;
+    Ok(v.into_iter().map(|x| x.unwrap_or(f32::INFINITY)).collect())
 }
 
 /// Adam for an actor and for a critic, with the agents' actor and critic learning rates.
@@ -375,4 +384,28 @@ fn normal(magnitude: f32) -> f32 {
 /// A tensor's values as f32 on the host (no copy for a flex f32 tensor nobody else holds).
 fn host_data<B: Backend, const D: usize>(t: Tensor<B, D>) -> TensorData {
     t.into_data().convert::<f32>()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::AdamSnapshot;
+
+    /// Found by `experiment all`: a diverging critic's g² overflowed f32, serde_json wrote the
+    /// second moment as `null`, and the checkpoint could not be read back.
+    #[test]
+    fn an_overflowed_second_moment_survives_a_json_round_trip() {
+        let snap = AdamSnapshot {
+            time: vec![7],
+            shapes: vec![[1, 1, 3]],
+            m: vec![0.5, -1.0, 2.0],
+            v: vec![1.0, f32::INFINITY, 0.25],
+        };
+        let text = serde_json::to_string(&snap).unwrap();
+        assert!(text.contains("null"), "{text}");
+        let back: AdamSnapshot = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, snap);
+        // A null first moment is not a state a finite run can reach: refused.
+        let bad = text.replacen("0.5", "null", 1);
+        assert!(serde_json::from_str::<AdamSnapshot>(&bad).is_err());
+    }
 }

@@ -54,6 +54,16 @@ pub struct ReinforceConfig {
 }
 
 impl ReinforceConfig {
+    /// A learner for `agents` on `env`'s observation size and action count.
+    pub fn init_for<B: AutodiffBackend>(
+        &self,
+        agents: &[AgentSpec],
+        env: &dyn rs_envs::Env,
+        device: &B::Device,
+    ) -> Reinforce<B> {
+        self.init(agents, env.observation_size(), env.num_actions(), device)
+    }
+
     /// A learner for `agents` on an environment with `obs_size` observations and
     /// `num_actions` actions.
     pub fn init<B: AutodiffBackend>(

@@ -321,6 +321,10 @@ impl Env for Acrobot {
         6
     }
 
+    fn negative_rewards(&self) -> bool {
+        true
+    }
+
     fn num_actions(&self) -> usize {
         3
     }

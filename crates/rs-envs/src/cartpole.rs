@@ -273,6 +273,10 @@ impl Env for CartPole {
         4
     }
 
+    fn negative_rewards(&self) -> bool {
+        self.config.sutton_barto_reward
+    }
+
     fn num_actions(&self) -> usize {
         2
     }

@@ -27,6 +27,7 @@
 pub mod acrobot;
 pub mod cartpole;
 pub mod f32trig;
+pub mod onehot;
 pub mod rng;
 pub mod spec;
 
@@ -38,36 +39,53 @@ pub use spec::{EnvKind, EnvSpec};
 use std::fmt;
 use std::ops::Deref;
 
-/// The largest observation of any environment in this crate (Acrobot's 6).
-pub const MAX_OBS: usize = 6;
+/// Observations of at most this many values are stored inline, without an allocation per
+/// step (both environments of this crate: Cart-Pole's 4, Acrobot's 6).
+pub const INLINE_OBS: usize = 8;
 
-/// An observation: up to [`MAX_OBS`] f32 values, stored inline (no allocation per step).
+/// An observation: any number of f32 values, inline up to [`INLINE_OBS`], on the heap beyond.
 ///
 /// Dereferences to `&[f32]`.
-#[derive(Clone, Copy, PartialEq)]
-pub struct Observation {
-    data: [f32; MAX_OBS],
-    len: u8,
+#[derive(Clone, PartialEq)]
+pub struct Observation(Repr);
+
+#[derive(Clone, PartialEq)]
+enum Repr {
+    Inline { data: [f32; INLINE_OBS], len: u8 },
+    Heap(Vec<f32>),
 }
 
 impl Observation {
-    /// An observation holding `values` (at most [`MAX_OBS`] of them).
-    ///
-    /// # Panics
-    /// If `values` is longer than [`MAX_OBS`] (a programming error inside this crate).
+    /// An observation holding `values`.
     pub fn from_slice(values: &[f32]) -> Self {
-        assert!(values.len() <= MAX_OBS, "observation longer than MAX_OBS");
-        let mut data = [0.0; MAX_OBS];
-        data[..values.len()].copy_from_slice(values);
-        Observation {
-            data,
-            len: values.len() as u8,
+        if values.len() <= INLINE_OBS {
+            let mut data = [0.0; INLINE_OBS];
+            data[..values.len()].copy_from_slice(values);
+            Observation(Repr::Inline {
+                data,
+                len: values.len() as u8,
+            })
+        } else {
+            Observation(Repr::Heap(values.to_vec()))
         }
     }
 
     /// The values as a slice.
     pub fn as_slice(&self) -> &[f32] {
-        &self.data[..usize::from(self.len)]
+        match &self.0 {
+            Repr::Inline { data, len } => &data[..usize::from(*len)],
+            Repr::Heap(v) => v,
+        }
+    }
+}
+
+impl From<Vec<f32>> for Observation {
+    fn from(values: Vec<f32>) -> Self {
+        if values.len() <= INLINE_OBS {
+            Observation::from_slice(&values)
+        } else {
+            Observation(Repr::Heap(values))
+        }
     }
 }
 
@@ -85,7 +103,7 @@ impl fmt::Debug for Observation {
 }
 
 /// What one call of [`Env::step`] returns, as Gymnasium's `(obs, reward, terminated, truncated)`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Step {
     /// The observation after the step (f32, as Gymnasium returns it).
     pub observation: Observation,
@@ -175,6 +193,11 @@ pub trait Env {
     fn set_state(&mut self, state: &[f64]) -> Result<(), EnvError>;
     /// The observation of the current state.
     fn observation(&self) -> Observation;
+    /// True when no reward is positive (Acrobot's −1 per step): the published code's sign
+    /// rule (`rs_agent::variant::SignRule::AbsBeta`) depends on it. Default false.
+    fn negative_rewards(&self) -> bool {
+        false
+    }
     /// A serialisable copy of the whole environment (constants, state, generator, counters),
     /// from which [`EnvSnapshot::restore`] continues bit for bit; `None` for environments that
     /// cannot be saved.

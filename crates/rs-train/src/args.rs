@@ -95,8 +95,9 @@ pub struct ExperimentArgs {
     /// Run only shard I of N of the job list (e.g. `--shard 2/8` in a Slurm array).
     #[arg(long)]
     pub shard: Option<crate::experiment::Shard>,
-    /// Burn backend (flex: the fastest CPU backend for these small networks).
-    #[arg(long, value_enum, default_value = "flex")]
+    /// Burn backend, of those compiled in (flex: the fastest CPU backend for these small
+    /// networks).
+    #[arg(long, value_enum, default_value_t = BackendKind::fastest_cpu())]
     pub backend: BackendKind,
     /// Override every preset's training episodes (for quick trials).
     #[arg(long)]
@@ -125,6 +126,14 @@ pub enum VariantName {
 /// Flags of `train`.
 #[derive(Args, Debug, Clone)]
 pub struct TrainArgs {
+    /// Start from the `config.json` a run wrote (to repeat or edit a run); the flags given on
+    /// the command line override it. Giving any of --seeds, --beta, --lr, --lr-actor or
+    /// --lr-critic rebuilds the population from those flags (the others at their defaults).
+    #[arg(long, value_name = "CONFIG_JSON")]
+    pub config: Option<PathBuf>,
+    /// The ids of the flags given on the command line (filled in by [`Cli::parse_args`]).
+    #[arg(skip)]
+    pub explicit: Vec<String>,
     /// Environment (episodes capped by --max-steps, 200 in the paper).
     #[arg(long, value_enum, default_value = "cartpole")]
     pub env: EnvKind,
@@ -201,8 +210,8 @@ pub struct TrainArgs {
     /// REINFORCE: subtract a learned critic baseline.
     #[arg(long)]
     pub baseline: bool,
-    /// Burn backend.
-    #[arg(long, value_enum, default_value = "ndarray")]
+    /// Burn backend, of those compiled in.
+    #[arg(long, value_enum, default_value_t = BackendKind::cpu_default())]
     pub backend: BackendKind,
     /// Run directory [default: runs/<env>-<algo>-b<β>-<timestamp>].
     #[arg(long)]
@@ -331,9 +340,104 @@ pub fn parse_seeds(s: &str) -> Result<Vec<u64>, CliError> {
     Ok(seeds)
 }
 
+impl Cli {
+    /// Parse the process's arguments, remembering which `train` flags were given.
+    pub fn parse_args() -> Self {
+        use clap::{CommandFactory, FromArgMatches};
+        let matches = Cli::command().get_matches();
+        let mut cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
+        let given = |m: &clap::ArgMatches| -> Vec<String> {
+            m.ids()
+                .filter(|id| {
+                    m.value_source(id.as_str()) == Some(clap::parser::ValueSource::CommandLine)
+                })
+                .map(|id| id.as_str().to_string())
+                .collect()
+        };
+        match (&mut cli.command, matches.subcommand()) {
+            (Some(Command::Train(args)), Some(("train", m))) => args.explicit = given(m),
+            (None, _) => cli.train.explicit = given(&matches),
+            _ => {}
+        }
+        cli
+    }
+}
+
 impl TrainArgs {
-    /// The resolved run configuration: the paper's ([`RunConfig::paper`]) with these flags.
+    /// The resolved run configuration: the paper's ([`RunConfig::paper`]) with these flags,
+    /// or, with `--config`, that file's with the flags given on the command line.
     pub fn config(&self) -> Result<RunConfig, CliError> {
+        let flags = self.config_from_flags()?;
+        let Some(path) = &self.config else {
+            return Ok(flags);
+        };
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| CliError::usage(format!("--config {}: {e}", path.display())))?;
+        let mut base: RunConfig = serde_json::from_str(&text).map_err(|e| {
+            CliError::usage(format!(
+                "--config {}: not a run's config.json ({e})",
+                path.display()
+            ))
+        })?;
+        crate::config::check_version(&base.exptd_version)
+            .map_err(|e| CliError::usage(format!("--config {}: {e}", path.display())))?;
+        let given = |id: &str| self.explicit.iter().any(|e| e == id);
+        base.exptd_version = flags.exptd_version.clone();
+        if ["seeds", "beta", "lr", "lr_actor", "lr_critic"]
+            .iter()
+            .any(|id| given(id))
+        {
+            base.agents = flags.agents.clone();
+        }
+        if given("env") {
+            base.env = flags.env.clone();
+        } else {
+            if given("max_steps") {
+                base.env
+                    .set_param("max_episode_steps", f64::from(self.max_steps))
+                    .map_err(|e| CliError::Usage(e.to_string()))?;
+            }
+            eval::apply_sets(&mut base.env, &self.sets)?;
+        }
+        if given("variant") {
+            base.variant = flags.variant;
+        } else {
+            let v = &mut base.variant;
+            v.terminal = self.terminal.unwrap_or(v.terminal);
+            v.sign = self.sign.unwrap_or(v.sign);
+            v.discount_weighting = self.discount_weighting.unwrap_or(v.discount_weighting);
+            v.critic_space = self.critic_space.unwrap_or(v.critic_space);
+            v.stop_rule = self.stop_rule.unwrap_or(v.stop_rule);
+        }
+        macro_rules! take {
+            ($($field:ident),*) => {
+                $(if given(stringify!($field)) {
+                    base.$field = flags.$field.clone();
+                })*
+            };
+        }
+        take!(
+            algo,
+            hidden,
+            gamma,
+            episodes,
+            reward_scale,
+            terminal_value,
+            critic_loss,
+            baseline,
+            backend,
+            checkpoint_every,
+            eval_episodes,
+            eval_seed,
+            keep_checkpoints,
+            keep_every
+        );
+        base.validate()?;
+        Ok(base)
+    }
+
+    /// The configuration these flags give on their own.
+    fn config_from_flags(&self) -> Result<RunConfig, CliError> {
         if self.max_steps == 0 {
             return Err(CliError::Usage("--max-steps must be at least 1".into()));
         }

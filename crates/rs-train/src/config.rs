@@ -28,12 +28,38 @@ pub enum Algo {
 #[serde(rename_all = "kebab-case")]
 pub enum BackendKind {
     /// burn-ndarray (CPU).
+    #[cfg(feature = "ndarray")]
     Ndarray,
     /// burn-flex (CPU).
+    #[cfg(feature = "flex")]
     Flex,
     /// burn-wgpu (GPU; build with `--features wgpu`).
     #[cfg(feature = "wgpu")]
     Wgpu,
+}
+
+#[cfg(not(any(feature = "ndarray", feature = "flex", feature = "wgpu")))]
+compile_error!("rs-train needs a backend: enable the feature ndarray, flex or wgpu");
+
+impl BackendKind {
+    /// The default of `train`: ndarray (the design's CPU backend) where it is compiled in.
+    pub const fn cpu_default() -> Self {
+        #[cfg(feature = "ndarray")]
+        return BackendKind::Ndarray;
+        #[cfg(all(not(feature = "ndarray"), feature = "flex"))]
+        return BackendKind::Flex;
+        #[cfg(all(not(feature = "ndarray"), not(feature = "flex")))]
+        return BackendKind::Wgpu;
+    }
+
+    /// The default of `experiment`: flex (the faster CPU backend for these small networks)
+    /// where it is compiled in.
+    pub const fn fastest_cpu() -> Self {
+        #[cfg(feature = "flex")]
+        return BackendKind::Flex;
+        #[cfg(not(feature = "flex"))]
+        return BackendKind::cpu_default();
+    }
 }
 
 /// Run `$body` with `$B` the Burn backend (without autodiff) that `$kind` names.
@@ -41,10 +67,12 @@ pub enum BackendKind {
 macro_rules! on_backend {
     ($kind:expr, $B:ident => $body:expr) => {
         match $kind {
+            #[cfg(feature = "ndarray")]
             $crate::config::BackendKind::Ndarray => {
                 type $B = burn::backend::NdArray<f32>;
                 $body
             }
+            #[cfg(feature = "flex")]
             $crate::config::BackendKind::Flex => {
                 type $B = burn::backend::Flex;
                 $body
@@ -198,7 +226,7 @@ impl RunConfig {
             critic_loss: CriticLoss::Paper,
             variant: Variant::default(),
             baseline: false,
-            backend: BackendKind::Ndarray,
+            backend: BackendKind::cpu_default(),
             checkpoint_every: paper::CHECKPOINT_EVERY,
             eval_episodes: paper::EVAL_EPISODES,
             eval_seed: paper::EVAL_SEED,

@@ -1,6 +1,5 @@
 //! `rs-train`: train, evaluate, resume and inspect exptd runs. See `rs-train --help`.
 
-use clap::Parser;
 use rs_train::CliError;
 use rs_train::args::Cli;
 
@@ -11,7 +10,7 @@ use rs_train::args::Cli;
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() {
-    let cli = Cli::parse();
+    let cli = Cli::parse_args();
     if let Err(err) = rs_train::commands::dispatch(cli) {
         let code = err
             .downcast_ref::<CliError>()

@@ -394,24 +394,24 @@ fn ctrl_c_checkpoints_and_prints_the_resume_command() {
 #[test]
 fn experiment_shards_partition_the_preset() {
     let tmp = tempfile::tempdir().unwrap();
-    let run = |out: &Path, extra: &[&str]| {
+    let command = |out: &Path, extra: &[&str]| {
         let mut c = rs_train();
-        c.args([
-            "experiment",
-            "fig1",
-            "--seeds",
-            "2",
-            "--eval-seeds",
-            "2",
-            "--lrs",
-            "3e-4,7e-4",
-            "--episodes",
-            "5",
-        ])
-        .args(["--eval-episodes", "3", "--quiet", "--out"])
-        .arg(out)
-        .args(extra);
-        c.assert().success();
+        c.args(["experiment", "fig1", "--seeds", "2", "--eval-seeds", "2"])
+            .args([
+                "--lrs",
+                "3e-4,7e-4",
+                "--episodes",
+                "5",
+                "--eval-episodes",
+                "3",
+            ])
+            .args(["--quiet", "--out"])
+            .arg(out)
+            .args(extra);
+        c
+    };
+    let run = |out: &Path, extra: &[&str]| {
+        command(out, extra).assert().success();
     };
     // The evaluation agents (the only ones tested) of a directory: seed, β, rate, test mean.
     let agents_of = |out: &Path| -> Vec<String> {
@@ -462,24 +462,13 @@ fn experiment_shards_partition_the_preset() {
     run(&parts2, &["--shard", "2/2", "--stage", "tune"]);
     let tuned = [parts.to_str().unwrap(), parts2.to_str().unwrap()];
     // The evaluation stage needs every shard's tuning: one shard alone is refused.
-    rs_train()
-        .args([
-            "experiment",
-            "fig1",
-            "--seeds",
-            "2",
-            "--eval-seeds",
-            "2",
-            "--lrs",
-            "3e-4,7e-4",
-        ])
-        .args(["--episodes", "5", "--eval-episodes", "3", "--quiet"])
-        .args(["--shard", "1/2", "--stage", "eval", "--out"])
-        .arg(&parts)
-        .args(["--tuned", tuned[0]])
-        .assert()
-        .code(2)
-        .stderr(predicate::str::contains("incomplete experiment"));
+    command(
+        &parts,
+        &["--shard", "1/2", "--stage", "eval", "--tuned", tuned[0]],
+    )
+    .assert()
+    .code(2)
+    .stderr(predicate::str::contains("incomplete experiment"));
     run(
         &parts,
         &[
@@ -517,4 +506,59 @@ fn experiment_shards_partition_the_preset() {
         .arg(tmp.path().join("x"))
         .assert()
         .code(2);
+}
+
+#[test]
+fn train_from_a_config_file_repeats_the_run_and_flags_override_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let first = tmp.path().join("first");
+    short_run(&first, &["--hidden", "8", "--gamma", "0.95"]);
+    let config = first.join("config.json");
+    let read = |dir: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(dir.join("config.json")).unwrap()).unwrap()
+    };
+    // The same file again: the same configuration and the same episodes, bit for bit.
+    let again = tmp.path().join("again");
+    rs_train()
+        .args(["train", "--quiet", "--config"])
+        .arg(&config)
+        .arg("--out")
+        .arg(&again)
+        .assert()
+        .success();
+    assert_eq!(read(&first), read(&again));
+    assert_eq!(sorted_metrics(&first), sorted_metrics(&again));
+    // Flags given override the file; everything else is the file's (not the defaults).
+    let edited = tmp.path().join("edited");
+    rs_train()
+        .args(["--quiet", "--episodes", "12", "--beta", "-0.01", "--config"])
+        .arg(&config)
+        .arg("--out")
+        .arg(&edited)
+        .assert()
+        .success();
+    let (a, b) = (read(&first), read(&edited));
+    assert_eq!(b["episodes"], 12);
+    assert_eq!(b["hidden"], a["hidden"]);
+    assert_eq!(b["gamma"], a["gamma"]);
+    assert_eq!(b["eval_episodes"], a["eval_episodes"]);
+    // --beta rebuilt the population from the flags: one agent, seed 0, β = −0.01.
+    assert_eq!(b["agents"].as_array().unwrap().len(), 1);
+    assert_eq!(b["agents"][0]["beta"], -0.01);
+    // A missing or foreign file is a usage error.
+    rs_train()
+        .args(["--config", "/nonexistent/config.json"])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains(
+            "--config /nonexistent/config.json",
+        ));
+    let bad = tmp.path().join("bad.json");
+    std::fs::write(&bad, "{\"episodes\": 3}").unwrap();
+    rs_train()
+        .arg("--config")
+        .arg(&bad)
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("not a run's config.json"));
 }

@@ -70,6 +70,34 @@ pub struct ActorCriticConfig {
 }
 
 impl ActorCriticConfig {
+    /// A learner for `agents` on `env`'s observation size, action count and reward sign.
+    ///
+    /// ```
+    /// use burn::backend::{Autodiff, NdArray};
+    /// use rs_agent::{ActorCriticConfig, AgentSpec};
+    /// use rs_envs::{Acrobot, AcrobotConfig};
+    ///
+    /// let env = Acrobot::new(AcrobotConfig::default());
+    /// let agents = [AgentSpec::new(0, -0.01, 7e-4)];
+    /// let learner = ActorCriticConfig::new()
+    ///     .init_for::<Autodiff<NdArray<f32>>>(&agents, &env, &Default::default());
+    /// assert_eq!(learner.actor.net.layers[0].weight.dims(), [1, 6, 64]);
+    /// ```
+    pub fn init_for<B: AutodiffBackend>(
+        &self,
+        agents: &[AgentSpec],
+        env: &dyn rs_envs::Env,
+        device: &B::Device,
+    ) -> ActorCritic<B> {
+        self.init(
+            agents,
+            env.observation_size(),
+            env.num_actions(),
+            env.negative_rewards(),
+            device,
+        )
+    }
+
     /// A learner for `agents` on an environment with `obs_size` observations and
     /// `num_actions` actions; `negative_rewards` tells the `authors` sign rule about the
     /// environment (true for Acrobot).

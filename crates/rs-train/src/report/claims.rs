@@ -349,8 +349,7 @@ pub(crate) fn claims(configs: &[ConfigResult]) -> Vec<Claim> {
     };
     let mut out: Vec<(Claim, Option<(f64, f64)>)> = claim_table()
         .into_iter()
-        .enumerate()
-        .map(|(i, spec)| {
+        .map(|spec| {
             let what = spec.metric.what();
             let margin = match spec.kind {
                 Kind::Equivalent(m) => Some(m),
@@ -375,7 +374,8 @@ pub(crate) fn claims(configs: &[ConfigResult]) -> Vec<Claim> {
                 return (claim, None);
             };
             let d = paired(a, b, spec.metric);
-            let seed = 0xC1A1 ^ i as u64;
+            // Seeded by what is compared, so one comparison in two tables has one interval.
+            let seed = comparison_seed(&spec);
             let dist = stats::bootstrap_stats(&d, stats::mean, seed);
             let (p, p_contrary) = p_values(&dist, spec.kind);
             claim.comparison = format!(
@@ -411,6 +411,21 @@ pub(crate) fn claims(configs: &[ConfigResult]) -> Vec<Claim> {
         }
     }
     out.into_iter().map(|(c, _)| c).collect()
+}
+
+/// The bootstrap seed of a comparison: FNV-1a of its two configurations and its metric.
+fn comparison_seed(spec: &ClaimSpec) -> u64 {
+    let key = format!(
+        "{}|{}|{}|{}|{:?}",
+        spec.a.0.name(),
+        spec.a.1,
+        spec.b.0.name(),
+        spec.b.1,
+        spec.metric
+    );
+    key.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
 }
 
 /// The paired differences a − b on `metric`, seed by seed (both on the evaluation seeds).

@@ -228,6 +228,45 @@ fn draw_lines<DB: DrawingBackend>(
     legend_and_present(&mut chart, &root)
 }
 
+/// A chart of horizontal rows, one per label (top to bottom, the label on the left), over the
+/// value range `v0..v1`, its mesh drawn.
+fn rows_chart<'a, DB: DrawingBackend>(
+    root: &'a DrawingArea<DB, Shift>,
+    title: &str,
+    x_label: &str,
+    (v0, v1): (f64, f64),
+    labels: &[String],
+    max_label_area: u32,
+) -> Result<Chart2d<'a, DB>, String> {
+    let n = labels.len();
+    let longest = labels.iter().map(|l| l.chars().count()).max().unwrap_or(4);
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 16))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size((longest as u32 * 7 + 16).min(max_label_area))
+        .build_cartesian_2d(v0..v1, (n as f64 - 0.5)..-0.5)
+        .map_err(err)?;
+    let fmt = |y: &f64| {
+        let i = y.round();
+        if (y - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < n {
+            labels[i as usize].clone()
+        } else {
+            String::new()
+        }
+    };
+    chart
+        .configure_mesh()
+        .disable_y_mesh()
+        .y_labels(n.max(1) * 2 + 1)
+        .y_label_formatter(&fmt)
+        .label_style(("sans-serif", 12))
+        .x_desc(x_label)
+        .draw()
+        .map_err(err)?;
+    Ok(chart)
+}
+
 fn draw_bars<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     title: &str,
@@ -243,34 +282,8 @@ fn draw_bars<DB: DrawingBackend>(
             v1 = v1.max(hi.max(*v));
         }
     }
-    let (v0, v1) = padded(v0, v1);
-    let n = groups.len();
     let labels: Vec<String> = groups.iter().map(|g| g.label.clone()).collect();
-    let longest = labels.iter().map(|l| l.chars().count()).max().unwrap_or(4);
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 16))
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size((longest as u32 * 7 + 16).min(260))
-        .build_cartesian_2d(v0..v1, (n as f64 - 0.5)..-0.5)
-        .map_err(err)?;
-    let fmt = |y: &f64| {
-        let i = y.round();
-        if (y - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < labels.len() {
-            labels[i as usize].clone()
-        } else {
-            String::new()
-        }
-    };
-    chart
-        .configure_mesh()
-        .disable_y_mesh()
-        .y_labels(n.max(1) * 2 + 1)
-        .y_label_formatter(&fmt)
-        .label_style(("sans-serif", 12))
-        .x_desc(value_label)
-        .draw()
-        .map_err(err)?;
+    let mut chart = rows_chart(&root, title, value_label, padded(v0, v1), &labels, 260)?;
     let height = 0.8;
     let k_max = groups.iter().map(|g| g.values.len()).max().unwrap_or(1);
     let bar_h = height / k_max as f64;
@@ -436,34 +449,9 @@ fn draw_forest<DB: DrawingBackend>(
         v0 = v0.min(-m);
         v1 = v1.max(m);
     }
-    let (v0, v1) = padded(v0, v1);
     let n = rows.len();
     let labels: Vec<String> = rows.iter().map(|r| r.label.clone()).collect();
-    let longest = labels.iter().map(|l| l.chars().count()).max().unwrap_or(4);
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 16))
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size((longest as u32 * 7 + 16).min(360))
-        .build_cartesian_2d(v0..v1, (n as f64 - 0.5)..-0.5)
-        .map_err(err)?;
-    let fmt = |y: &f64| {
-        let i = y.round();
-        if (y - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < labels.len() {
-            labels[i as usize].clone()
-        } else {
-            String::new()
-        }
-    };
-    chart
-        .configure_mesh()
-        .disable_y_mesh()
-        .y_labels(n.max(1) * 2 + 1)
-        .y_label_formatter(&fmt)
-        .label_style(("sans-serif", 12))
-        .x_desc(x_label)
-        .draw()
-        .map_err(err)?;
+    let mut chart = rows_chart(&root, title, x_label, padded(v0, v1), &labels, 360)?;
     let vline =
         |x: f64, style: ShapeStyle| PathElement::new(vec![(x, -0.5), (x, n as f64 - 0.5)], style);
     chart
