@@ -105,11 +105,17 @@ pub struct AdamSnapshot {
     /// The network's parameter shapes.
     pub shapes: Vec<[usize; 3]>,
     /// First moments, `[P, n]` row-major (agent k's n values, parameter after parameter).
+    /// Empty in a checkpoint's `state.json` from format 2 on (they are in `optimizer.mpk`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub m: Vec<f32>,
     /// Second moments, like `m`. JSON has no infinity, so serde_json writes an overflowed
     /// second moment (g² beyond f32, which Adam survives: the step is m/√∞ = 0) as `null`;
     /// it is read back as +∞, the only value a second moment of a finite run can have there.
-    #[serde(deserialize_with = "second_moments")]
+    #[serde(
+        default,
+        skip_serializing_if = "Vec::is_empty",
+        deserialize_with = "second_moments"
+    )]
     pub v: Vec<f32>,
 }
 

@@ -1,8 +1,10 @@
 //! Checkpoints: everything needed to continue a run bit-identically.
 //!
 //! A checkpoint is a directory `checkpoints/ep-NNNNNN/` (NNNNNN = episodes completed by the
-//! slowest agent still training; `ep-NNNNNN.K` for a later one of the same count) holding `actor.mpk` and `critic.mpk` (Burn's named MessagePack file recorder,
-//! full precision) and `state.json` (Adam's moments and step counts, every random stream,
+//! slowest agent still training; `ep-NNNNNN.K` for a later one of the same count) holding
+//! `actor.mpk`, `critic.mpk` and `optimizer.mpk` (Adam's moments, an [`OptimizerRecord`]; all
+//! three with Burn's named MessagePack file recorder, full precision) and `state.json` (format
+//! version, Adam's step counts, every random stream,
 //! every environment, episode and step counters, REINFORCE's episodes in progress, the length
 //! of `metrics.csv` at that moment, and the run's config). It is written into a temporary
 //! directory and renamed into place; `checkpoints/latest` (itself replaced by rename) names the
@@ -14,6 +16,7 @@ use crate::files::{sync_dir, sync_file, write_atomic};
 use anyhow::Context;
 use burn::module::Module;
 use burn::record::{FullPrecisionSettings, NamedMpkFileRecorder};
+use burn::tensor::Tensor;
 use burn::tensor::backend::{AutodiffBackend, Backend};
 use rs_agent::nn::Actor;
 use rs_agent::reinforce::Episode;
@@ -23,7 +26,24 @@ use std::path::{Path, PathBuf};
 
 /// The version of the checkpoint layout (`state.json` and the network files) this build writes
 /// and reads. A checkpoint of another version is refused with a message, never misread.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
+
+/// The optimizer's moments from format 2 on: a Burn record saved with the networks' recorder
+/// (f32 bits, infinities included), where format 1 kept them as JSON numbers in `state.json`.
+pub const OPTIMIZER_FILE: &str = "optimizer.mpk";
+
+/// Adam's first and second moments of the actors and the critics, each `[P, n]`.
+#[derive(burn::record::Record)]
+pub struct OptimizerRecord<B: Backend> {
+    /// The actors' first moments.
+    pub actor_m: Tensor<B, 2>,
+    /// The actors' second moments.
+    pub actor_v: Tensor<B, 2>,
+    /// The critics' first moments.
+    pub critic_m: Tensor<B, 2>,
+    /// The critics' second moments.
+    pub critic_v: Tensor<B, 2>,
+}
 
 fn format_v1() -> u32 {
     1
@@ -33,7 +53,8 @@ fn format_v1() -> u32 {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct CheckpointState {
     /// Checkpoint layout version ([`FORMAT_VERSION`]; absent in the first checkpoints, which
-    /// are version 1).
+    /// are version 1). Version 1 kept the optimizer's moments in this file; version 2 keeps
+    /// them in [`OPTIMIZER_FILE`]. Both are read.
     #[serde(default = "format_v1")]
     pub format: u32,
     /// The run's config.
@@ -178,11 +199,18 @@ fn prune(run_dir: &Path, retention: Retention) -> anyhow::Result<()> {
         let foreign = std::fs::read_dir(ckpt)
             .with_context(|| format!("reading {}", ckpt.display()))?
             .flatten()
-            .any(|e| !CHECKPOINT_FILES.contains(&e.file_name().to_string_lossy().as_ref()));
+            .any(|e| {
+                let name = e.file_name().to_string_lossy().into_owned();
+                !CHECKPOINT_FILES.contains(&name.as_str()) && name != OPTIMIZER_FILE
+            });
         if foreign {
             continue;
         }
         // config.json last: a directory left half-pruned by a crash is incomplete, never used.
+        if ckpt.join(OPTIMIZER_FILE).exists() {
+            let f = ckpt.join(OPTIMIZER_FILE);
+            std::fs::remove_file(&f).with_context(|| format!("removing {}", f.display()))?;
+        }
         for f in ["state.json", "actor.mpk", "critic.mpk", "config.json"] {
             std::fs::remove_file(ckpt.join(f))
                 .with_context(|| format!("removing {}", ckpt.join(f).display()))?;
@@ -222,6 +250,23 @@ pub fn save<B: AutodiffBackend>(
     std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
     let (actor, critic) = learner.parts();
     let (actor_opt, critic_opt) = learner.optimizers();
+    let (mut actor_adam, mut critic_adam) = (actor_opt.snapshot(), critic_opt.snapshot());
+    let moments = |m: Vec<f32>, rows: usize| {
+        let cols = m.len().checked_div(rows).unwrap_or(0);
+        Tensor::<B::InnerBackend, 2>::from_data(
+            burn::tensor::TensorData::new(m, [rows, cols]),
+            &Default::default(),
+        )
+    };
+    let p = config.agents.len();
+    let record = OptimizerRecord::<B::InnerBackend> {
+        actor_m: moments(std::mem::take(&mut actor_adam.m), p),
+        actor_v: moments(std::mem::take(&mut actor_adam.v), p),
+        critic_m: moments(std::mem::take(&mut critic_adam.m), p),
+        critic_v: moments(std::mem::take(&mut critic_adam.v), p),
+    };
+    burn::record::Recorder::<B::InnerBackend>::record(&recorder(), record, tmp.join("optimizer"))
+        .with_context(|| format!("writing {}", tmp.join(OPTIMIZER_FILE).display()))?;
     actor
         .clone()
         .save_file(tmp.join("actor"), &recorder())
@@ -235,8 +280,8 @@ pub fn save<B: AutodiffBackend>(
         config: config.clone(),
         min_episodes,
         driver,
-        actor_adam: actor_opt.snapshot(),
-        critic_adam: critic_opt.snapshot(),
+        actor_adam,
+        critic_adam,
         reinforce: match learner {
             Learner::Reinforce(l) => Some(l.pending()),
             Learner::Ac(_) => None,
@@ -251,7 +296,7 @@ pub fn save<B: AutodiffBackend>(
         let path = tmp.join(file);
         std::fs::write(&path, bytes).with_context(|| format!("writing {}", path.display()))?;
     }
-    for file in CHECKPOINT_FILES {
+    for file in CHECKPOINT_FILES.iter().chain([&OPTIMIZER_FILE]) {
         sync_file(&tmp.join(file))?;
     }
     sync_dir(&tmp)?;
@@ -379,9 +424,9 @@ pub fn read_state(ckpt: &Path) -> Result<CheckpointState, CliError> {
 }
 
 fn validate_state(s: &CheckpointState) -> Result<(), String> {
-    if s.format != FORMAT_VERSION {
+    if !(1..=FORMAT_VERSION).contains(&s.format) {
         return Err(format!(
-            "checkpoint format version {} (this rs-train reads version {FORMAT_VERSION})",
+            "checkpoint format version {} (this rs-train reads versions 1 to {FORMAT_VERSION})",
             s.format
         ));
     }
@@ -423,10 +468,12 @@ fn validate_state(s: &CheckpointState) -> Result<(), String> {
         ("critic_adam", &s.critic_adam, &critic),
     ] {
         let n: usize = net.iter().map(|d| d[1] * d[2]).sum();
+        // format 1: the moments are here; from 2 on they are in optimizer.mpk
+        let moments = if s.format == 1 { p * n } else { 0 };
         if adam.shapes != *net
             || adam.time.len() != p
-            || adam.m.len() != p * n
-            || adam.v.len() != p * n
+            || adam.m.len() != moments
+            || adam.v.len() != moments
         {
             return Err(format!("{what} does not match the networks"));
         }
@@ -562,6 +609,48 @@ pub fn load_actor<B: Backend>(
     )
 }
 
+/// The optimizer's moments of a format-2 checkpoint (actor m, v, critic m, v), their shapes
+/// checked in the file before Burn reads it.
+fn load_moments<B: Backend>(
+    ckpt: &Path,
+    state: &CheckpointState,
+    device: &B::Device,
+) -> Result<[Vec<f32>; 4], CliError> {
+    let path = ckpt.join(OPTIMIZER_FILE);
+    let bad = |r: String| CliError::bad_run(path.clone(), r);
+    let p = state.config.agents.len();
+    let n = |shapes: &[[usize; 3]]| shapes.iter().map(|d| d[1] * d[2]).sum::<usize>();
+    let (na, nc) = (n(&state.shapes.0), n(&state.shapes.1));
+    let bytes = std::fs::read(&path).map_err(|e| bad(format!("cannot read: {e}")))?;
+    let in_file = crate::mpk::tensor_shapes(&bytes).map_err(|e| {
+        bad(format!(
+            "cannot read: not a complete optimizer record ({e})"
+        ))
+    })?;
+    // the record's fields in their (alphabetical) order: actor_m, actor_v, critic_m, critic_v
+    let want = vec![vec![p, na], vec![p, na], vec![p, nc], vec![p, nc]];
+    if in_file != want {
+        return Err(bad(format!(
+            "holds moments {in_file:?}, the run's networks need {want:?}"
+        )));
+    }
+    let r: OptimizerRecord<B> =
+        burn::record::Recorder::<B>::load(&recorder(), ckpt.join("optimizer"), device)
+            .map_err(|e| bad(format!("cannot read: {e}")))?;
+    let host = |t: Tensor<B, 2>| -> Result<Vec<f32>, CliError> {
+        t.into_data()
+            .convert::<f32>()
+            .into_vec::<f32>()
+            .map_err(|e| bad(format!("cannot read: {e:?}")))
+    };
+    Ok([
+        host(r.actor_m)?,
+        host(r.actor_v)?,
+        host(r.critic_m)?,
+        host(r.critic_v)?,
+    ])
+}
+
 /// A learner restored from a checkpoint, ready to continue.
 pub fn load_learner<B: AutodiffBackend>(
     ckpt: &Path,
@@ -589,8 +678,14 @@ pub fn load_learner<B: AutodiffBackend>(
             &state.shapes.1,
             device,
         )?;
-        actor_opt.restore(&state.actor_adam).map_err(bad)?;
-        critic_opt.restore(&state.critic_adam).map_err(bad)?;
+        let (mut actor_adam, mut critic_adam) =
+            (state.actor_adam.clone(), state.critic_adam.clone());
+        if state.format >= 2 {
+            let [am, av, cm, cv] = load_moments::<B::InnerBackend>(ckpt, state, device)?;
+            (actor_adam.m, actor_adam.v, critic_adam.m, critic_adam.v) = (am, av, cm, cv);
+        }
+        actor_opt.restore(&actor_adam).map_err(bad)?;
+        critic_opt.restore(&critic_adam).map_err(bad)?;
     }
     if let (Learner::Reinforce(l), Some((eps, idx))) = (&mut learner, &state.reinforce) {
         l.set_pending(eps.clone(), idx.clone());

@@ -745,7 +745,7 @@ fn resume_never_deletes_or_rewrites_what_it_did_not_write() {
         .unwrap()
         .map(|e| e.unwrap().file_name())
         .collect();
-    assert_eq!(before.len(), 4 + 1 + 2, "{before:?}");
+    assert_eq!(before.len(), 5 + 1 + 2, "{before:?}");
     let config = std::fs::read(run.join("config.json")).unwrap();
     // a finished run resumed: nothing to train, the checkpoint is kept as it is
     rs_train()
@@ -903,7 +903,7 @@ fn a_failed_write_names_its_file() {
     let bin = assert_cmd::cargo::cargo_bin("rs-train");
     // ulimit -f counts 512-byte blocks; SIGXFSZ ignored so the write returns an error instead
     let script = format!(
-        "trap '' XFSZ; ulimit -f 16; exec '{}' --seeds 0..2 --episodes 5 --eval-episodes 2 \
+        "trap '' XFSZ; ulimit -f 4; exec '{}' --seeds 0..2 --episodes 5 --eval-episodes 2 \
          --checkpoint-every 1 --quiet --out '{}'",
         bin.display(),
         run.display()

@@ -562,3 +562,80 @@ fn train_from_a_config_file_repeats_the_run_and_flags_override_it() {
         .code(2)
         .stderr(predicate::str::contains("not a run's config.json"));
 }
+
+/// Format 2 keeps Adam's moments in `optimizer.mpk` (a Burn record); a format-1 checkpoint
+/// (moments as JSON numbers in `state.json`) still resumes, to the same rows as the format-2
+/// one; a truncated `optimizer.mpk` is refused by `resume` and does not matter to `eval`.
+#[test]
+fn checkpoints_of_both_formats_resume_alike() {
+    use burn::backend::Autodiff;
+    let tmp = tempfile::tempdir().unwrap();
+    let (new, old) = (tmp.path().join("new"), tmp.path().join("old"));
+    for dir in [&new, &old] {
+        rs_train()
+            .args(["--env", "cartpole", "--beta", "0.001", "--seeds", "0..2"])
+            .args([
+                "--episodes",
+                "10",
+                "--checkpoint-every",
+                "10",
+                "--eval-episodes",
+                "3",
+            ])
+            .arg("--quiet")
+            .arg("--out")
+            .arg(dir)
+            .assert()
+            .success();
+    }
+    let ckpt = old.join("checkpoints").join("ep-000010");
+    assert!(ckpt.join("optimizer.mpk").is_file());
+    // Rewrite `old`'s checkpoint as format 1: the moments back into state.json.
+    let state = rs_train::checkpoint::read_state(&ckpt).unwrap();
+    assert_eq!(state.format, 2);
+    assert!(
+        state.actor_adam.m.is_empty(),
+        "format 2 keeps no moments in JSON"
+    );
+    let learner = rs_train::checkpoint::load_learner::<Autodiff<NdArray<f32>>>(
+        &ckpt,
+        &state,
+        &Default::default(),
+    )
+    .unwrap();
+    let (actor_opt, critic_opt) = learner.optimizers();
+    let mut json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(ckpt.join("state.json")).unwrap()).unwrap();
+    json["format"] = 1.into();
+    json["actor_adam"] = serde_json::to_value(actor_opt.snapshot()).unwrap();
+    json["critic_adam"] = serde_json::to_value(critic_opt.snapshot()).unwrap();
+    assert!(!actor_opt.snapshot().m.is_empty());
+    std::fs::write(ckpt.join("state.json"), serde_json::to_vec(&json).unwrap()).unwrap();
+    std::fs::remove_file(ckpt.join("optimizer.mpk")).unwrap();
+    for dir in [&new, &old] {
+        rs_train()
+            .arg("resume")
+            .arg(dir)
+            .args(["--episodes", "20", "--quiet"])
+            .assert()
+            .success();
+    }
+    assert_eq!(sorted_metrics(&new), sorted_metrics(&old));
+    // A truncated optimizer record: resume refuses it, eval does not need it.
+    let ckpt = new.join("checkpoints").join("ep-000020");
+    let bytes = std::fs::read(ckpt.join("optimizer.mpk")).unwrap();
+    std::fs::write(ckpt.join("optimizer.mpk"), &bytes[..bytes.len() / 2]).unwrap();
+    rs_train()
+        .args(["resume"])
+        .arg(&new)
+        .args(["--episodes", "30", "--quiet"])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("optimizer.mpk"));
+    rs_train()
+        .arg("eval")
+        .arg(&new)
+        .args(["--episodes", "3"])
+        .assert()
+        .success();
+}
