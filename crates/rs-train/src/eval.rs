@@ -8,11 +8,11 @@ use crate::stats::{Summary, summarize};
 use anyhow::Context;
 use burn::tensor::backend::Backend;
 use rs_agent::EnvSpec;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// One agent's test statistics.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct AgentEval {
     /// Index in the population.
     pub agent: usize,
@@ -27,11 +27,12 @@ pub struct AgentEval {
     /// Statistics of its test returns.
     pub summary: Summary,
     /// The test returns, in episode order (for pooled estimators across agents).
+    #[serde(default)]
     pub returns: Vec<f64>,
 }
 
-/// What `eval.json` holds.
-#[derive(Debug, Clone, Serialize)]
+/// What `eval.json` holds (written and read as this struct).
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct EvalReport {
     /// The checkpoint evaluated.
     pub checkpoint: String,
@@ -42,9 +43,9 @@ pub struct EvalReport {
     /// The environment, with the constants used for testing.
     pub env: EnvSpec,
     /// How the confidence interval is computed.
-    pub ci_method: &'static str,
+    pub ci_method: String,
     /// How CVaR and VaR are computed.
-    pub risk_method: &'static str,
+    pub risk_method: String,
     /// Per agent.
     pub agents: Vec<AgentEval>,
     /// All agents' returns pooled.
@@ -94,8 +95,8 @@ fn report_env(
         episodes,
         seed,
         env: env.clone(),
-        ci_method: CI_METHOD,
-        risk_method: RISK_METHOD,
+        ci_method: CI_METHOD.to_string(),
+        risk_method: RISK_METHOD.to_string(),
         agents,
         pooled: summarize(&pooled),
     }

@@ -97,7 +97,8 @@ pub fn format_duration(d: Duration) -> String {
 }
 
 /// What a finished training reports.
-#[derive(Debug, Clone, serde::Serialize)]
+/// What `summary.json` holds (written and read as this struct).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct TrainSummary {
     /// The run directory.
     pub run_dir: String,
@@ -108,28 +109,82 @@ pub struct TrainSummary {
     /// Wall-clock seconds of the final evaluation.
     pub eval_seconds: f64,
     /// Evaluation of the final policies (none for a run without a final test).
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub evaluation: Option<eval::EvalReport>,
 }
 
-const HEADER: &str = "agent,seed,beta,lr_actor,lr_critic,episode,return,length,mean_certainty_equivalent,critic_loss,actor_loss\n";
+/// One row of `metrics.csv`: one agent's finished training episode (written and read as
+/// this struct, through the `csv` crate).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct MetricsRow {
+    /// Index of the agent in its population.
+    pub agent: usize,
+    /// Its seed.
+    pub seed: u64,
+    /// Its β.
+    pub beta: f64,
+    /// Its actor learning rate.
+    pub lr_actor: f64,
+    /// Its critic learning rate.
+    pub lr_critic: f64,
+    /// 0-based episode.
+    pub episode: u64,
+    /// Undiscounted return (unscaled rewards).
+    #[serde(rename = "return")]
+    pub episode_return: f64,
+    /// Steps.
+    pub length: u64,
+    /// Mean certainty equivalent (1/β)·u(s) over the episode, reward units.
+    pub mean_certainty_equivalent: f64,
+    /// Mean critic loss.
+    pub critic_loss: f64,
+    /// Mean actor loss.
+    pub actor_loss: f64,
+}
 
-fn metrics_row(config: &RunConfig, e: &EpisodeRecord) -> String {
-    let a = &config.agents[e.agent];
-    format!(
-        "{},{},{},{},{},{},{},{},{},{},{}\n",
-        e.agent,
-        a.seed,
-        a.beta,
-        a.lr_actor,
-        a.lr_critic,
-        e.episode,
-        e.episode_return,
-        e.length,
-        e.mean_certainty_equivalent,
-        e.mean_critic_loss,
-        e.mean_actor_loss
-    )
+impl MetricsRow {
+    fn of(config: &RunConfig, e: &EpisodeRecord) -> Self {
+        let a = &config.agents[e.agent];
+        MetricsRow {
+            agent: e.agent,
+            seed: a.seed,
+            beta: a.beta,
+            lr_actor: a.lr_actor,
+            lr_critic: a.lr_critic,
+            episode: e.episode,
+            episode_return: e.episode_return,
+            length: e.length,
+            mean_certainty_equivalent: e.mean_certainty_equivalent,
+            critic_loss: e.mean_critic_loss,
+            actor_loss: e.mean_actor_loss,
+        }
+    }
+}
+
+/// `rows` as CSV bytes (with the header line first when `header`).
+fn csv_bytes(rows: &[MetricsRow], header: bool) -> anyhow::Result<Vec<u8>> {
+    let mut w = csv::WriterBuilder::new()
+        .has_headers(header)
+        .from_writer(Vec::new());
+    if header && rows.is_empty() {
+        w.write_record([
+            "agent",
+            "seed",
+            "beta",
+            "lr_actor",
+            "lr_critic",
+            "episode",
+            "return",
+            "length",
+            "mean_certainty_equivalent",
+            "critic_loss",
+            "actor_loss",
+        ])?;
+    }
+    for r in rows {
+        w.serialize(r)?;
+    }
+    w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))
 }
 
 /// Train `config` in `run_dir`, from scratch or from the checkpoint `resume_from`.
@@ -148,7 +203,7 @@ pub fn run<B: AutodiffBackend>(
             let envs = config.agents.iter().map(|_| config.env.make()).collect();
             let mut f = std::fs::File::create(&metrics_path)
                 .with_context(|| format!("creating {}", metrics_path.display()))?;
-            f.write_all(HEADER.as_bytes())
+            f.write_all(&csv_bytes(&[], true)?)
                 .with_context(|| format!("writing {}", metrics_path.display()))?;
             let mut driver = PopulationDriver::new(learner, envs, config.episodes);
             driver.set_episode_budgets(&budgets);
@@ -227,10 +282,13 @@ pub fn run<B: AutodiffBackend>(
             .into());
         }
         let (finished, _) = driver.step().map_err(|e| explain(e, config))?;
-        for e in &finished {
+        let rows: Vec<MetricsRow> = finished.iter().map(|e| MetricsRow::of(config, e)).collect();
+        if !rows.is_empty() {
             metrics
-                .write_all(metrics_row(config, e).as_bytes())
+                .write_all(&csv_bytes(&rows, false)?)
                 .with_context(metrics_err)?;
+        }
+        for e in &finished {
             if recent.len() == 100 {
                 recent.pop_front();
             }
@@ -457,4 +515,38 @@ fn save<B: AutodiffBackend>(
         .snapshot()
         .expect("the built-in environments can always be saved");
     checkpoint::save(run_dir, config, driver.learner(), state, metrics_bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{MetricsRow, csv_bytes};
+
+    #[test]
+    fn metrics_rows_round_trip_through_csv() {
+        let header = String::from_utf8(csv_bytes(&[], true).unwrap()).unwrap();
+        assert_eq!(
+            header,
+            "agent,seed,beta,lr_actor,lr_critic,episode,return,length,mean_certainty_equivalent,critic_loss,actor_loss\n"
+        );
+        let row = MetricsRow {
+            agent: 3,
+            seed: 12,
+            beta: -0.001,
+            lr_actor: 7e-4,
+            lr_critic: 1e-3,
+            episode: 41,
+            episode_return: -200.0,
+            length: 200,
+            mean_certainty_equivalent: 1e-9,
+            critic_loss: 0.1 + 0.2,
+            actor_loss: f64::MIN_POSITIVE,
+        };
+        let mut bytes = csv_bytes(&[], true).unwrap();
+        bytes.extend(csv_bytes(&[row.clone(), row.clone()], false).unwrap());
+        let back: Vec<MetricsRow> = csv::Reader::from_reader(&bytes[..])
+            .deserialize()
+            .collect::<Result<_, _>>()
+            .unwrap();
+        assert_eq!(back, vec![row.clone(), row], "every f64 bit survives");
+    }
 }

@@ -229,16 +229,17 @@ pub(crate) fn merge(dirs: &[PathBuf], stage: Stage) -> Result<Merged, CliError> 
                 ));
             }
             let summary_path = dir.join("summary.json");
-            let summary: serde_json::Value = std::fs::read(&summary_path)
-                .ok()
-                .and_then(|b| serde_json::from_slice(&b).ok())
-                .ok_or_else(|| bad(&dir, format!("unfinished (no summary.json); {rerun}")))?;
+            let summary: crate::train::TrainSummary = match std::fs::read(&summary_path) {
+                Err(_) => return Err(bad(&dir, format!("unfinished (no summary.json); {rerun}"))),
+                Ok(b) => serde_json::from_slice(&b)
+                    .map_err(|e| bad(&summary_path, format!("not a run's summary.json: {e}")))?,
+            };
             let timing = PopulationTiming {
                 dir: pop.dir.clone(),
                 jobs: pop.jobs.clone(),
-                env_steps: summary["env_steps"].as_u64().unwrap_or(0),
-                train_seconds: summary["train_seconds"].as_f64().unwrap_or(0.0),
-                eval_seconds: summary["eval_seconds"].as_f64().unwrap_or(0.0),
+                env_steps: summary.env_steps,
+                train_seconds: summary.train_seconds,
+                eval_seconds: summary.eval_seconds,
             };
             train_seconds += timing.train_seconds;
             eval_seconds += timing.eval_seconds;
@@ -313,32 +314,17 @@ pub(crate) fn read_training_returns(
     let agents = episodes.len();
     let path = dir.join("metrics.csv");
     let mut reader = csv::Reader::from_path(&path).map_err(|e| bad(&path, e.to_string()))?;
-    let headers = reader
-        .headers()
-        .map_err(|e| bad(&path, e.to_string()))?
-        .clone();
-    let col = |name: &str| {
-        headers
-            .iter()
-            .position(|h| h == name)
-            .ok_or_else(|| bad(&path, format!("no column '{name}'")))
-    };
-    let (c_agent, c_episode, c_return) = (col("agent")?, col("episode")?, col("return")?);
     let mut out: Vec<Vec<f64>> = episodes
         .iter()
         .map(|&e| Vec::with_capacity(e as usize))
         .collect();
-    for row in reader.records() {
-        let row = row.map_err(|e| bad(&path, e.to_string()))?;
-        let field = |c: usize| row.get(c).unwrap_or("");
-        let parse_err = || bad(&path, format!("bad row: {row:?}"));
-        let k: usize = field(c_agent).parse().map_err(|_| parse_err())?;
-        let e: usize = field(c_episode).parse().map_err(|_| parse_err())?;
-        let r: f64 = field(c_return).parse().map_err(|_| parse_err())?;
+    for row in reader.deserialize::<crate::train::MetricsRow>() {
+        let row = row.map_err(|e| bad(&path, format!("bad row: {e}")))?;
+        let (k, e) = (row.agent, row.episode as usize);
         if k >= agents || e != out[k].len() {
-            return Err(parse_err());
+            return Err(bad(&path, format!("bad row: {row:?}")));
         }
-        out[k].push(r);
+        out[k].push(row.episode_return);
     }
     if let Some(k) = (0..agents).find(|&k| out[k].len() as u64 != episodes[k]) {
         return Err(bad(
@@ -359,29 +345,25 @@ pub(crate) fn read_test_summaries(
     episodes: usize,
 ) -> Result<Vec<(Summary, Vec<f64>)>, CliError> {
     let path = dir.join("eval.json");
-    let v: serde_json::Value = std::fs::read(&path)
-        .ok()
-        .and_then(|b| serde_json::from_slice(&b).ok())
-        .ok_or_else(|| bad(&path, "missing or unreadable"))?;
-    if v["episodes"].as_u64() != Some(episodes as u64) {
+    let bytes = std::fs::read(&path).map_err(|_| bad(&path, "missing or unreadable"))?;
+    let v: crate::eval::EvalReport = serde_json::from_slice(&bytes)
+        .map_err(|e| bad(&path, format!("not a run's eval.json: {e}")))?;
+    if v.episodes != episodes {
         return Err(bad(
             &path,
             format!("not {episodes} test episodes per agent"),
         ));
     }
-    let list = v["agents"]
-        .as_array()
-        .filter(|a| a.len() == agents)
-        .ok_or_else(|| bad(&path, "not one entry per agent"))?;
-    list.iter()
+    if v.agents.len() != agents {
+        return Err(bad(&path, "not one entry per agent"));
+    }
+    v.agents
+        .into_iter()
         .map(|a| {
-            let summary = serde_json::from_value(a["summary"].clone())
-                .map_err(|e| bad(&path, format!("bad summary: {e}")))?;
-            let returns: Vec<f64> = serde_json::from_value(a["returns"].clone())
-                .ok()
-                .filter(|r: &Vec<f64>| r.len() == episodes)
-                .ok_or_else(|| bad(&path, "no test returns per agent"))?;
-            Ok((summary, returns))
+            if a.returns.len() != episodes {
+                return Err(bad(&path, "no test returns per agent"));
+            }
+            Ok((a.summary, a.returns))
         })
         .collect()
 }
