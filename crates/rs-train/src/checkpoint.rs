@@ -265,8 +265,12 @@ pub fn save<B: AutodiffBackend>(
         critic_m: moments(std::mem::take(&mut critic_adam.m), p),
         critic_v: moments(std::mem::take(&mut critic_adam.v), p),
     };
-    burn::record::Recorder::<B::InnerBackend>::record(&recorder(), record, tmp.join("optimizer"))
-        .with_context(|| format!("writing {}", tmp.join(OPTIMIZER_FILE).display()))?;
+    burn::record::Recorder::<B::InnerBackend>::record(
+        &recorder(),
+        record,
+        tmp.join(OPTIMIZER_FILE).with_extension(""),
+    )
+    .with_context(|| format!("writing {}", tmp.join(OPTIMIZER_FILE).display()))?;
     actor
         .clone()
         .save_file(tmp.join("actor"), &recorder())
@@ -634,9 +638,12 @@ fn load_moments<B: Backend>(
             "holds moments {in_file:?}, the run's networks need {want:?}"
         )));
     }
-    let r: OptimizerRecord<B> =
-        burn::record::Recorder::<B>::load(&recorder(), ckpt.join("optimizer"), device)
-            .map_err(|e| bad(format!("cannot read: {e}")))?;
+    let r: OptimizerRecord<B> = burn::record::Recorder::<B>::load(
+        &recorder(),
+        ckpt.join(OPTIMIZER_FILE).with_extension(""),
+        device,
+    )
+    .map_err(|e| bad(format!("cannot read: {e}")))?;
     let host = |t: Tensor<B, 2>| -> Result<Vec<f32>, CliError> {
         t.into_data()
             .convert::<f32>()

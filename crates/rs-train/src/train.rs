@@ -353,20 +353,55 @@ pub fn run<B: AutodiffBackend>(
 
     // Evaluate the final stochastic policies on fresh test episodes.
     let eval_start = Instant::now();
-    if !config.final_test {
-        let summary = TrainSummary {
-            run_dir: run_dir.display().to_string(),
-            env_steps,
-            train_seconds,
-            eval_seconds: 0.0,
-            evaluation: None,
-        };
-        crate::files::write_atomic(
-            &run_dir.join("summary.json"),
-            &serde_json::to_vec_pretty(&summary)?,
-        )?;
+    let evaluation = if config.final_test {
+        Some(final_test(run_dir, config, &mut driver, &ckpt, &out)?)
+    } else {
+        None
+    };
+    let tested = evaluation.is_some();
+    let summary = TrainSummary {
+        run_dir: run_dir.display().to_string(),
+        env_steps,
+        train_seconds,
+        eval_seconds: if tested {
+            eval_start.elapsed().as_secs_f64()
+        } else {
+            0.0
+        },
+        evaluation,
+    };
+    crate::files::write_atomic(
+        &run_dir.join("summary.json"),
+        &serde_json::to_vec_pretty(&summary)?,
+    )?;
+    if !tested {
+        // an experiment's tuning population: nothing to show
         return Ok(summary);
     }
+    if out.json {
+        crate::outln!("{}", serde_json::to_string_pretty(&summary)?);
+    } else if !out.quiet {
+        crate::outln!(
+            "trained {} agents for {} episodes ({env_steps} env steps, {train_seconds:.1} s) in {}",
+            config.agents.len(),
+            describe_budgets(&budgets),
+            run_dir.display()
+        );
+        if let Some(e) = &summary.evaluation {
+            eval::print_table(&e.agents, &e.pooled);
+        }
+    }
+    Ok(summary)
+}
+
+/// Test the final stochastic policies on fresh episodes and write `eval.json`.
+fn final_test<B: AutodiffBackend>(
+    run_dir: &Path,
+    config: &RunConfig,
+    driver: &mut PopulationDriver<B, Learner<B>>,
+    ckpt: &Path,
+    out: &Output,
+) -> anyhow::Result<eval::EvalReport> {
     if !out.quiet {
         crate::errln!(
             "testing {} agents on {} episodes each…",
@@ -387,43 +422,18 @@ pub fn run<B: AutodiffBackend>(
     if let Some(sh) = &out.shared {
         sh.testing.fetch_sub(1, Ordering::Relaxed);
     }
-    let returns = returns?;
     let evaluation = eval::report(
         config,
-        &returns,
+        &returns?,
         config.eval_episodes,
         config.eval_seed,
-        &ckpt,
+        ckpt,
     );
     crate::files::write_atomic(
         &run_dir.join("eval.json"),
         &serde_json::to_vec_pretty(&evaluation)?,
     )?;
-    let summary = TrainSummary {
-        run_dir: run_dir.display().to_string(),
-        env_steps,
-        train_seconds,
-        eval_seconds: eval_start.elapsed().as_secs_f64(),
-        evaluation: Some(evaluation),
-    };
-    crate::files::write_atomic(
-        &run_dir.join("summary.json"),
-        &serde_json::to_vec_pretty(&summary)?,
-    )?;
-    if out.json {
-        crate::outln!("{}", serde_json::to_string_pretty(&summary)?);
-    } else if !out.quiet {
-        crate::outln!(
-            "trained {} agents for {} episodes ({env_steps} env steps, {train_seconds:.1} s) in {}",
-            config.agents.len(),
-            describe_budgets(&budgets),
-            run_dir.display()
-        );
-        if let Some(e) = &summary.evaluation {
-            eval::print_table(&e.agents, &e.pooled);
-        }
-    }
-    Ok(summary)
+    Ok(evaluation)
 }
 
 /// A learner's error with the likely cause named: a non-finite loss comes from a learning

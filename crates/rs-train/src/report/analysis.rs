@@ -137,15 +137,19 @@ fn agents_of(
         .collect()
 }
 
-/// The rate rule on the tuning agents of `setup`: (mean last-10% return per rate, the rate).
-pub(crate) fn choose_rate(tune: &Merged, setup: &Setup) -> (Vec<(f64, f64)>, f64) {
-    let by_key = tune.index_by_key();
+/// The rate rule on the tuning agents of `setup` (`by_key`: `tune`'s agents by key):
+/// (mean last-10% return per rate, the rate).
+pub(crate) fn choose_rate(
+    tune: &Merged,
+    by_key: &std::collections::HashMap<String, usize>,
+    setup: &Setup,
+) -> (Vec<(f64, f64)>, f64) {
     let lr_scores: Vec<(f64, f64)> = tune
         .plan
         .lrs
         .iter()
         .map(|&lr| {
-            let scores: Vec<f64> = agents_of(&by_key, setup, lr, &tune.plan.seeds)
+            let scores: Vec<f64> = agents_of(by_key, setup, lr, &tune.plan.seeds)
                 .iter()
                 .map(|&i| last_tenth(&tune.agents[i].train))
                 .collect();
@@ -165,13 +169,14 @@ pub(crate) fn choose_rate(tune: &Merged, setup: &Setup) -> (Vec<(f64, f64)>, f64
 
 /// Every tuned setup's rate.
 pub(crate) fn chosen_rates(tune: &Merged) -> Vec<ChosenRate> {
+    let by_key = tune.index_by_key();
     plan_setups(&tune.plan)
         .iter()
         .filter(|s| s.tuned_by.is_none())
         .map(|s| ChosenRate {
             preset: s.preset,
             label: s.label.clone(),
-            lr: choose_rate(tune, s).1,
+            lr: choose_rate(tune, &by_key, s).1,
         })
         .collect()
 }
@@ -191,7 +196,7 @@ pub(crate) fn analyse(tune: &Merged, eval: &Merged) -> Vec<ConfigResult> {
             .find(|c| c.preset == setup.preset && c.label == tuned_by)
             .map_or(f64::NAN, |c| c.lr);
         let lr_scores = if setup.tuned_by.is_none() {
-            choose_rate(tune, &setup).0
+            choose_rate(tune, &tune_keys, &setup).0
         } else {
             Vec::new()
         };

@@ -22,10 +22,11 @@ pub const ALPHA: f64 = 0.05;
 /// Cart-Pole returns lie in [0, 200], Acrobot's in [−200, 0]).
 pub const MARGIN_FRACTION: f64 = 0.05;
 
+/// The return range of both environments' 200-step episodes.
+pub const RETURN_RANGE: f64 = 200.0;
+
 /// The equivalence margin M in return units.
-pub fn margin(_env: EnvKind) -> f64 {
-    MARGIN_FRACTION * 200.0
-}
+pub const MARGIN: f64 = MARGIN_FRACTION * RETURN_RANGE;
 
 /// A claim and what this run says about it.
 #[derive(Debug, Clone, Serialize)]
@@ -241,7 +242,7 @@ pub(crate) fn claim_table() -> Vec<ClaimSpec> {
         a: fig2("b0"),
         b: fig2("b0-at2000"),
         metric: Cvar,
-        kind: Kind::Equivalent(margin(cp)),
+        kind: Kind::Equivalent(MARGIN),
     });
     // Every β of Figs 3 and 4, per environment and learner: each metric against the
     // learner's own neutral and against the value-scale control.
@@ -299,7 +300,7 @@ pub(crate) fn claim_table() -> Vec<ClaimSpec> {
                 a: (Preset::Ablation, format!("cartpole-terminal-b{beta}")),
                 b: (Preset::Ablation, format!("cartpole-penalty{k}")),
                 metric: Train,
-                kind: Kind::Equivalent(margin(cp)),
+                kind: Kind::Equivalent(MARGIN),
             });
         }
     }

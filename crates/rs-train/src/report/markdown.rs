@@ -214,7 +214,7 @@ pub(crate) fn markdown(
          one-sided tests put the difference inside (−M, M) (the 90% interval inside the \
          margin), *contradicted* when it is shown beyond the margin, else *not shown*.",
         MARGIN_FRACTION * 100.0,
-        margin(rs_agent::EnvKind::Cartpole)
+        MARGIN
     );
     let _ = writeln!(
         s,
