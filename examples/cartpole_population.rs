@@ -4,7 +4,7 @@
 
 use burn::backend::{Autodiff, NdArray};
 use burn::module::AutodiffModule;
-use exptd::agent::{ActorCriticConfig, AgentSpec, EnvSpec, MlpConfig, PopulationDriver};
+use exptd::agent::{ActorCriticConfig, AgentSpec, EnvSpec, MlpConfig, Trainer};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let device = Default::default();
@@ -19,9 +19,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .with_critic(MlpConfig::new().with_hidden(vec![16]))
         .init::<Autodiff<NdArray>>(&agents, 4, 2, env.negative_rewards(), &device);
     let envs = agents.iter().map(|_| env.make()).collect();
-    let mut driver = PopulationDriver::new(learner, envs, 500);
+    let mut trainer = Trainer::new(learner, envs, 500);
     let mut sums = vec![0.0; agents.len()];
-    driver.run(|e| {
+    trainer.run_episodes(|e| {
         sums[e.agent] += e.episode_return;
         if (e.episode + 1) % 100 == 0 {
             println!(
@@ -37,7 +37,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     })?;
     let seeds: Vec<u64> = agents.iter().map(|a| a.seed).collect();
     let returns = exptd::agent::runner::evaluation::evaluate(
-        &driver.learner().actor.valid(),
+        &trainer.learner().actor.valid(),
         &env,
         &seeds,
         100,

@@ -5,7 +5,7 @@
 //! `cargo run --release --example custom_env`
 
 use burn::backend::{Autodiff, NdArray};
-use exptd::agent::{ActorCriticConfig, AgentSpec, MlpConfig, PopulationDriver};
+use exptd::agent::{ActorCriticConfig, AgentSpec, MlpConfig, Trainer};
 use exptd::envs::onehot::{DiscreteEnv, DiscreteStep, OneHot};
 use exptd::envs::{Env, EnvError, NumpyRng};
 use rand::{Rng, SeedableRng};
@@ -70,14 +70,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .with_critic(MlpConfig::new().with_hidden(vec![16]))
         .init_for::<Autodiff<NdArray>>(&agents, &make(), &Default::default());
     let envs: Vec<Box<dyn Env + Send>> = agents.iter().map(|_| Box::new(make()) as _).collect();
-    let mut driver = PopulationDriver::new(learner, envs, 2000);
     // Over each agent's last 500 episodes: how often it took the shortcut (walking pays 4).
     let mut shortcuts = [0u32; 2];
-    driver.run(|e| {
+    for e in Trainer::new(learner, envs, 2000).episodes() {
+        let e = e?;
         if e.episode >= 1500 && e.episode_return != 4.0 {
             shortcuts[e.agent % 2] += 1;
         }
-    })?;
+    }
     for (i, beta) in betas.iter().enumerate() {
         let share = f64::from(shortcuts[i]) / (4.0 * 500.0);
         println!(

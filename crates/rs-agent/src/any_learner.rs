@@ -26,6 +26,18 @@ pub enum Pending<B: AutodiffBackend> {
     Reinforce,
 }
 
+impl<B: AutodiffBackend> From<ActorCritic<B>> for Learner<B> {
+    fn from(l: ActorCritic<B>) -> Self {
+        Learner::Ac(l)
+    }
+}
+
+impl<B: AutodiffBackend> From<Reinforce<B>> for Learner<B> {
+    fn from(l: Reinforce<B>) -> Self {
+        Learner::Reinforce(l)
+    }
+}
+
 impl<B: AutodiffBackend> Learner<B> {
     /// The actors and the critics.
     pub fn parts(&self) -> (&Actor<B>, &Critic<B>) {

@@ -20,14 +20,22 @@
 //!   selectable), and the population learner that combines them;
 //! - [`reinforce`]: risk-sensitive REINFORCE (eq. 14), with or without a critic baseline;
 //! - [`any_learner`]: either learner behind one type, for programs that choose at run time;
-//! - [`reference`]: the same update written by hand without Burn (the speed limit, and a
+//! - [`mod@reference`]: the same update written by hand without Burn (the speed limit, and a
 //!   second implementation for the tests);
 //! - [`runner`]: P environments stepped with a learner ([`runner::driver`]) and test rollouts
-//!   ([`runner::evaluation`]), sharing the vectorised stepping and the shrink-to-active rule.
+//!   ([`runner::evaluation`]), sharing the vectorised stepping and the shrink-to-active rule;
+//! - [`checkpoint`]: Burn-native checkpoints (networks and Adam's moments as records,
+//!   metadata in `state.json`);
+//! - [`trainer`]: the training loop as an API — per-episode records through a callback or an
+//!   iterator, a cancellation token, checkpoint and resume;
+//! - `burn_rl` (feature `burn-rl`): the environments behind Burn's `burn_rl::Environment`.
 //!
 //! The mathematics and its departures from the paper are in `docs/algorithm.md` (in this repository).
 
 pub mod any_learner;
+#[cfg(feature = "burn-rl")]
+pub mod burn_rl;
+pub mod checkpoint;
 pub mod learner;
 pub mod nn;
 pub mod optim;
@@ -37,6 +45,7 @@ pub mod runner;
 pub mod seeding;
 pub mod spec;
 pub mod td;
+pub mod trainer;
 pub mod variant;
 
 /// The Burn this crate is built on (0.21), with the backends its features enable: depend on
@@ -52,4 +61,5 @@ pub use rs_envs::{EnvKind, EnvSpec};
 pub use runner::driver::{AgentProgress, DriverState, PopulationDriver};
 pub use spec::{AgentError, AgentSpec, EpisodeRecord, float_options, float_tensor};
 pub use td::{ActorCritic, ActorCriticConfig, CriticLoss, TdBatch};
+pub use trainer::{CancelToken, Outcome, Trainer};
 pub use variant::{CriticSpace, SignRule, TerminalValue, Variant};

@@ -42,7 +42,7 @@ use burn::tensor::backend::{AutodiffBackend, Backend};
 use burn::tensor::{Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
-/// Adam's hyper-parameters (learning rates are per agent, given to [`PopulationAdam::new`]).
+/// Adam's hyper-parameters (learning rates are per agent, given to [`PopulationAdamConfig::init`]).
 #[derive(Config, Debug, PartialEq)]
 pub struct PopulationAdamConfig {
     /// Decay of the first moment. Default 0.9 (PyTorch).

@@ -1,4 +1,4 @@
-//! Risk-sensitive REINFORCE (paper eq. 14; the predecessor method, reference [16]).
+//! Risk-sensitive REINFORCE (paper eq. 14; the predecessor method, reference \[16\]).
 //!
 //! Monte Carlo: one update of an agent at the end of each of its episodes, with
 //! R_t = Σ_{t'≥t} γ^{t'−t} r_{t'}:

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 /// Creation options for a float tensor of the backend's own float type.
 ///
 /// Burn 0.21 resolves an unspecified dtype from per-device settings that backends sharing a
-/// device (NdArray<f32> and NdArray<f64> on the CPU) also share; naming the dtype keeps an
+/// device (`NdArray<f32>` and `NdArray<f64>` on the CPU) also share; naming the dtype keeps an
 /// f64 backend in f64.
 pub fn float_options<B: Backend>(device: &B::Device) -> TensorCreationOptions<B> {
     (device, <B::FloatElem as Element>::dtype()).into()

@@ -5,10 +5,16 @@
 
 use rs_envs::{Acrobot, AcrobotConfig, AcrobotDynamics, CartPole, CartPoleConfig, Env, Integrator};
 use serde_json::Value;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
+/// The recorded data, found at run time: `cargo test` runs tests with `CARGO_MANIFEST_DIR` set
+/// to the crate's directory, where the compile-time `env!` would keep the path of the
+/// checkout the binary was first built in (cargo reuses a cached test binary when the same
+/// sources are built from another directory).
 fn data_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data")
+    let dir = std::env::var_os("CARGO_MANIFEST_DIR")
+        .map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from);
+    dir.join("tests/data")
 }
 
 fn load(name: &str) -> Value {

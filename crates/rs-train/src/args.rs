@@ -24,6 +24,10 @@ pub struct Cli {
     /// Training flags (when no command is given).
     #[command(flatten)]
     pub train: TrainArgs,
+    /// Show the libraries' log records on standard error: -v warnings, -vv information,
+    /// -vvv debugging (default: none).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    pub verbose: u8,
 }
 
 /// The commands.
@@ -213,7 +217,7 @@ pub struct TrainArgs {
     /// Burn backend, of those compiled in.
     #[arg(long, value_enum, default_value_t = BackendKind::cpu_default())]
     pub backend: BackendKind,
-    /// Run directory [default: runs/<env>-<algo>-b<β>-<timestamp>].
+    /// Run directory [default: runs/ENV-ALGO-bBETA-TIMESTAMP].
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Write a checkpoint every N episodes (of the slowest agent); 0 = only the final one.

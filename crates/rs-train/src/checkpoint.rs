@@ -9,47 +9,31 @@
 //! of `metrics.csv` at that moment, and the run's config). It is written into a temporary
 //! directory and renamed into place; `checkpoints/latest` (itself replaced by rename) names the
 //! newest complete one, and older ones are pruned only after that (see [`save`]).
+//!
+//! The network files and most of `state.json` are `rs_agent::checkpoint`'s (the library's
+//! checkpoint format, which `rs_agent::Trainer::resume` reads); this module adds the run's
+//! config, the metrics length, the directory layout, `latest` and the retention.
 
 use crate::config::{Algo, Retention, RunConfig};
 use crate::error::CliError;
 use crate::files::{sync_dir, sync_file, write_atomic};
 use anyhow::Context;
-use burn::module::Module;
-use burn::record::{FullPrecisionSettings, NamedMpkFileRecorder};
-use burn::tensor::Tensor;
 use burn::tensor::backend::{AutodiffBackend, Backend};
+use rs_agent::checkpoint::{CheckpointError, LearnerState};
 use rs_agent::nn::Actor;
-use rs_agent::reinforce::Episode;
-use rs_agent::{AdamSnapshot, DriverState, Learner, PopulationMlp};
+use rs_agent::{DriverState, Learner};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// The version of the checkpoint layout (`state.json` and the network files) this build writes
-/// and reads. A checkpoint of another version is refused with a message, never misread.
-pub const FORMAT_VERSION: u32 = 2;
-
-/// The optimizer's moments from format 2 on: a Burn record saved with the networks' recorder
-/// (f32 bits, infinities included), where format 1 kept them as JSON numbers in `state.json`.
-pub const OPTIMIZER_FILE: &str = "optimizer.mpk";
-
-/// Adam's first and second moments of the actors and the critics, each `[P, n]`.
-#[derive(burn::record::Record)]
-pub struct OptimizerRecord<B: Backend> {
-    /// The actors' first moments.
-    pub actor_m: Tensor<B, 2>,
-    /// The actors' second moments.
-    pub actor_v: Tensor<B, 2>,
-    /// The critics' first moments.
-    pub critic_m: Tensor<B, 2>,
-    /// The critics' second moments.
-    pub critic_v: Tensor<B, 2>,
-}
+pub use rs_agent::checkpoint::{FORMAT_VERSION, OPTIMIZER_FILE, OptimizerRecord};
 
 fn format_v1() -> u32 {
     1
 }
 
-/// `state.json` of a checkpoint.
+/// `state.json` of a checkpoint: the library's [`LearnerState`] (flattened, so this is a
+/// checkpoint of `rs_agent::checkpoint`'s format that `Trainer::resume` reads too) and what the
+/// command line keeps beside it.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct CheckpointState {
     /// Checkpoint layout version ([`FORMAT_VERSION`]; absent in the first checkpoints, which
@@ -61,26 +45,19 @@ pub struct CheckpointState {
     pub config: RunConfig,
     /// Episodes completed by the slowest agent.
     pub min_episodes: u64,
-    /// Environments, streams and counters.
-    pub driver: DriverState,
-    /// Adam state of the actors.
-    pub actor_adam: AdamSnapshot,
-    /// Adam state of the critics.
-    pub critic_adam: AdamSnapshot,
-    /// REINFORCE: episodes in progress and per-agent episode counters.
-    pub reinforce: Option<(Vec<Episode>, Vec<u64>)>,
     /// Length in bytes of `metrics.csv` when the checkpoint was taken.
     pub metrics_bytes: u64,
-    /// Parameter shapes of the actor and the critic (checked on load).
-    pub shapes: (Vec<[usize; 3]>, Vec<[usize; 3]>),
+    /// Environments, streams, counters, Adam's step counts, parameter shapes.
+    #[serde(flatten)]
+    pub learner: LearnerState,
 }
 
-fn recorder() -> NamedMpkFileRecorder<FullPrecisionSettings> {
-    NamedMpkFileRecorder::new()
-}
-
-fn shapes<B: Backend>(net: &PopulationMlp<B>) -> Vec<[usize; 3]> {
-    net.params().iter().map(|p| p.dims()).collect()
+/// A library checkpoint error as the command line's (naming the file).
+fn cli_error(e: CheckpointError) -> CliError {
+    match e.path() {
+        Some(p) => CliError::bad_run(p.to_path_buf(), e.reason()),
+        None => CliError::usage(e.to_string()),
+    }
 }
 
 /// The parameter shapes a population network `input → hidden… → output` of `agents` agents
@@ -126,18 +103,7 @@ fn fresh_name(root: &Path, episodes: u64) -> String {
     }
 }
 
-/// The episode count a checkpoint is named by: that of the slowest agent still training
-/// (agents with smaller budgets that finished do not hold the name back), or, once all have
-/// finished, the largest.
-pub fn checkpoint_episodes(progress: &[rs_agent::AgentProgress]) -> u64 {
-    progress
-        .iter()
-        .filter(|q| q.active())
-        .map(|q| q.episodes_done)
-        .min()
-        .or_else(|| progress.iter().map(|q| q.episodes_done).max())
-        .unwrap_or(0)
-}
+pub use rs_agent::checkpoint::checkpoint_episodes;
 
 /// (episodes, suffix) of a checkpoint directory name, for ordering; `None` for other names.
 pub fn checkpoint_order(name: &str) -> Option<(u64, u64)> {
@@ -248,50 +214,13 @@ pub fn save<B: AutodiffBackend>(
         std::fs::remove_dir_all(&tmp).with_context(|| format!("removing {}", tmp.display()))?;
     }
     std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-    let (actor, critic) = learner.parts();
-    let (actor_opt, critic_opt) = learner.optimizers();
-    let (mut actor_adam, mut critic_adam) = (actor_opt.snapshot(), critic_opt.snapshot());
-    let moments = |m: Vec<f32>, rows: usize| {
-        let cols = m.len().checked_div(rows).unwrap_or(0);
-        Tensor::<B::InnerBackend, 2>::from_data(
-            burn::tensor::TensorData::new(m, [rows, cols]),
-            &Default::default(),
-        )
-    };
-    let p = config.agents.len();
-    let record = OptimizerRecord::<B::InnerBackend> {
-        actor_m: moments(std::mem::take(&mut actor_adam.m), p),
-        actor_v: moments(std::mem::take(&mut actor_adam.v), p),
-        critic_m: moments(std::mem::take(&mut critic_adam.m), p),
-        critic_v: moments(std::mem::take(&mut critic_adam.v), p),
-    };
-    burn::record::Recorder::<B::InnerBackend>::record(
-        &recorder(),
-        record,
-        tmp.join(OPTIMIZER_FILE).with_extension(""),
-    )
-    .with_context(|| format!("writing {}", tmp.join(OPTIMIZER_FILE).display()))?;
-    actor
-        .clone()
-        .save_file(tmp.join("actor"), &recorder())
-        .with_context(|| format!("writing {}", tmp.join("actor.mpk").display()))?;
-    critic
-        .clone()
-        .save_file(tmp.join("critic"), &recorder())
-        .with_context(|| format!("writing {}", tmp.join("critic.mpk").display()))?;
+    let learner = rs_agent::checkpoint::write_learner(&tmp, learner, driver).map_err(cli_error)?;
     let state = CheckpointState {
         format: FORMAT_VERSION,
         config: config.clone(),
         min_episodes,
-        driver,
-        actor_adam,
-        critic_adam,
-        reinforce: match learner {
-            Learner::Reinforce(l) => Some(l.pending()),
-            Learner::Ac(_) => None,
-        },
         metrics_bytes,
-        shapes: (shapes(&actor.net), shapes(&critic.net)),
+        learner,
     };
     for (file, bytes) in [
         ("state.json", serde_json::to_vec(&state)?),
@@ -300,7 +229,8 @@ pub fn save<B: AutodiffBackend>(
         let path = tmp.join(file);
         std::fs::write(&path, bytes).with_context(|| format!("writing {}", path.display()))?;
     }
-    for file in CHECKPOINT_FILES.iter().chain([&OPTIMIZER_FILE]) {
+    // (the network files were synced as they were written)
+    for file in ["state.json", "config.json"] {
         sync_file(&tmp.join(file))?;
     }
     sync_dir(&tmp)?;
@@ -420,9 +350,7 @@ pub fn resolve_run(path: &Path) -> Result<Resolved, CliError> {
 pub fn read_state(ckpt: &Path) -> Result<CheckpointState, CliError> {
     let path = ckpt.join("state.json");
     let bad = |r: String| CliError::bad_run(path.clone(), r);
-    let text = std::fs::read_to_string(&path).map_err(|e| bad(e.to_string()))?;
-    let state: CheckpointState =
-        serde_json::from_str(&text).map_err(|e| bad(format!("truncated or corrupt: {e}")))?;
+    let state: CheckpointState = rs_agent::checkpoint::read_state_file(ckpt).map_err(cli_error)?;
     validate_state(&state).map_err(bad)?;
     Ok(state)
 }
@@ -449,10 +377,16 @@ fn validate_state(s: &CheckpointState) -> Result<(), String> {
             ))
         }
     };
-    sized("driver.progress", s.driver.progress.len(), p)?;
-    sized("driver.envs", s.driver.envs.len(), p)?;
-    sized("driver.obs", s.driver.obs.len(), p * obs)?;
-    if let Some(e) = s.driver.envs.iter().find(|e| e.name() != c.env.name()) {
+    sized("driver.progress", s.learner.driver.progress.len(), p)?;
+    sized("driver.envs", s.learner.driver.envs.len(), p)?;
+    sized("driver.obs", s.learner.driver.obs.len(), p * obs)?;
+    if let Some(e) = s
+        .learner
+        .driver
+        .envs
+        .iter()
+        .find(|e| e.name() != c.env.name())
+    {
         return Err(format!(
             "driver.envs holds a {} environment in a {} run",
             e.name(),
@@ -461,15 +395,15 @@ fn validate_state(s: &CheckpointState) -> Result<(), String> {
     }
     let actor = expected_shapes(p, obs, &c.hidden, actions);
     let critic = expected_shapes(p, obs, &c.hidden, 1);
-    if s.shapes.0 != actor || s.shapes.1 != critic {
+    if s.learner.shapes.0 != actor || s.learner.shapes.1 != critic {
         return Err(format!(
             "parameter shapes {:?} / {:?} are not those of the config's networks {:?} / {:?}",
-            s.shapes.0, s.shapes.1, actor, critic
+            s.learner.shapes.0, s.learner.shapes.1, actor, critic
         ));
     }
     for (what, adam, net) in [
-        ("actor_adam", &s.actor_adam, &actor),
-        ("critic_adam", &s.critic_adam, &critic),
+        ("actor_adam", &s.learner.actor_adam, &actor),
+        ("critic_adam", &s.learner.critic_adam, &critic),
     ] {
         let n: usize = net.iter().map(|d| d[1] * d[2]).sum();
         // format 1: the moments are here; from 2 on they are in optimizer.mpk
@@ -482,7 +416,7 @@ fn validate_state(s: &CheckpointState) -> Result<(), String> {
             return Err(format!("{what} does not match the networks"));
         }
     }
-    match (&s.reinforce, c.algo) {
+    match (&s.learner.reinforce, c.algo) {
         (None, Algo::Ac) => {}
         (Some((eps, idx)), Algo::Reinforce) => {
             sized("reinforce episodes", eps.len(), p)?;
@@ -546,45 +480,6 @@ pub fn check_belongs(
     }
 }
 
-/// Load a saved network into `net`'s architecture, refusing a file of another shape. The file
-/// is checked (structure, every tensor's shape) before Burn reads it, so a truncated or
-/// corrupt file, or one of another depth, is an error rather than a panic inside Burn.
-fn load_net<B: Backend, M: Module<B>>(
-    module: M,
-    file: PathBuf,
-    nets: impl Fn(&M) -> &PopulationMlp<B>,
-    expected: &[[usize; 3]],
-    device: &B::Device,
-) -> Result<M, CliError> {
-    let mpk = file.with_extension("mpk");
-    let bad = |r: String| CliError::bad_run(mpk.clone(), r);
-    let got = shapes(nets(&module));
-    if got != expected {
-        return Err(bad(format!(
-            "checkpoint is for another architecture: parameters {expected:?}, config gives {got:?}"
-        )));
-    }
-    let bytes = std::fs::read(&mpk).map_err(|e| bad(format!("cannot read: {e}")))?;
-    let in_file = crate::mpk::tensor_shapes(&bytes)
-        .map_err(|e| bad(format!("cannot read: not a complete network record ({e})")))?;
-    let want: Vec<Vec<usize>> = expected.iter().map(|d| d.to_vec()).collect();
-    if in_file != want {
-        return Err(bad(format!(
-            "holds parameters {in_file:?}, expected {want:?} (another env or architecture)"
-        )));
-    }
-    let loaded = module
-        .load_file(file.clone(), &recorder(), device)
-        .map_err(|e| bad(format!("cannot read: {e}")))?;
-    let after = shapes(nets(&loaded));
-    if after != expected {
-        return Err(bad(format!(
-            "checkpoint holds parameters {after:?}, expected {expected:?} (another env or architecture)"
-        )));
-    }
-    Ok(loaded)
-}
-
 /// The actor of a checkpoint on any backend, for evaluation (no autodiff).
 pub fn load_actor<B: Backend>(
     ckpt: &Path,
@@ -604,101 +499,23 @@ pub fn load_actor<B: Backend>(
                 device,
             ),
     };
-    load_net(
+    rs_agent::checkpoint::load_net(
         actor,
         ckpt.join("actor"),
         |a| &a.net,
-        &state.shapes.0,
+        &state.learner.shapes.0,
         device,
     )
+    .map_err(cli_error)
 }
 
-/// The optimizer's moments of a format-2 checkpoint (actor m, v, critic m, v), their shapes
-/// checked in the file before Burn reads it.
-fn load_moments<B: Backend>(
+/// A learner restored from a checkpoint, ready to continue (see `rs_agent::Trainer::resume`).
+pub fn load_trainer<B: AutodiffBackend>(
     ckpt: &Path,
-    state: &CheckpointState,
+    state: CheckpointState,
     device: &B::Device,
-) -> Result<[Vec<f32>; 4], CliError> {
-    let path = ckpt.join(OPTIMIZER_FILE);
-    let bad = |r: String| CliError::bad_run(path.clone(), r);
-    let p = state.config.agents.len();
-    let n = |shapes: &[[usize; 3]]| shapes.iter().map(|d| d[1] * d[2]).sum::<usize>();
-    let (na, nc) = (n(&state.shapes.0), n(&state.shapes.1));
-    let bytes = std::fs::read(&path).map_err(|e| bad(format!("cannot read: {e}")))?;
-    let in_file = crate::mpk::tensor_shapes(&bytes).map_err(|e| {
-        bad(format!(
-            "cannot read: not a complete optimizer record ({e})"
-        ))
-    })?;
-    // the record's fields in their (alphabetical) order: actor_m, actor_v, critic_m, critic_v
-    let want = vec![vec![p, na], vec![p, na], vec![p, nc], vec![p, nc]];
-    if in_file != want {
-        return Err(bad(format!(
-            "holds moments {in_file:?}, the run's networks need {want:?}"
-        )));
-    }
-    let r: OptimizerRecord<B> = burn::record::Recorder::<B>::load(
-        &recorder(),
-        ckpt.join(OPTIMIZER_FILE).with_extension(""),
-        device,
-    )
-    .map_err(|e| bad(format!("cannot read: {e}")))?;
-    let host = |t: Tensor<B, 2>| -> Result<Vec<f32>, CliError> {
-        t.into_data()
-            .convert::<f32>()
-            .into_vec::<f32>()
-            .map_err(|e| bad(format!("cannot read: {e:?}")))
-    };
-    Ok([
-        host(r.actor_m)?,
-        host(r.actor_v)?,
-        host(r.critic_m)?,
-        host(r.critic_v)?,
-    ])
-}
-
-/// A learner restored from a checkpoint, ready to continue.
-pub fn load_learner<B: AutodiffBackend>(
-    ckpt: &Path,
-    state: &CheckpointState,
-    device: &B::Device,
-) -> Result<Learner<B>, CliError> {
-    let mut learner: Learner<B> = state.config.learner(device);
-    let bad = |r: String| CliError::BadRun {
-        path: ckpt.join("state.json"),
-        reason: r,
-    };
-    {
-        let (actor, critic, actor_opt, critic_opt) = learner.parts_mut();
-        *actor = load_net(
-            actor.clone(),
-            ckpt.join("actor"),
-            |a| &a.net,
-            &state.shapes.0,
-            device,
-        )?;
-        *critic = load_net(
-            critic.clone(),
-            ckpt.join("critic"),
-            |c| &c.net,
-            &state.shapes.1,
-            device,
-        )?;
-        let (mut actor_adam, mut critic_adam) =
-            (state.actor_adam.clone(), state.critic_adam.clone());
-        if state.format >= 2 {
-            let [am, av, cm, cv] = load_moments::<B::InnerBackend>(ckpt, state, device)?;
-            (actor_adam.m, actor_adam.v, critic_adam.m, critic_adam.v) = (am, av, cm, cv);
-        }
-        actor_opt.restore(&actor_adam).map_err(bad)?;
-        critic_opt.restore(&critic_adam).map_err(bad)?;
-    }
-    if let (Learner::Reinforce(l), Some((eps, idx))) = (&mut learner, &state.reinforce) {
-        l.set_pending(eps.clone(), idx.clone());
-    }
-    if state.driver.envs.len() != state.config.agents.len() {
-        return Err(bad("environment count does not match the population".into()));
-    }
-    Ok(learner)
+) -> Result<rs_agent::Trainer<B>, CliError> {
+    let learner: Learner<B> = state.config.learner(device);
+    rs_agent::Trainer::resume_from(ckpt, state.format, state.learner, learner, device)
+        .map_err(cli_error)
 }

@@ -7,16 +7,12 @@ use std::path::Path;
 
 /// Flush a file's data to the disk.
 pub fn sync_file(path: &Path) -> anyhow::Result<()> {
-    std::fs::File::open(path)
-        .and_then(|f| f.sync_all())
-        .with_context(|| format!("syncing {}", path.display()))
+    rs_agent::checkpoint::sync_file(path).context("syncing")
 }
 
 /// Flush a directory's entries (a rename inside it) to the disk.
 pub fn sync_dir(dir: &Path) -> anyhow::Result<()> {
-    std::fs::File::open(dir)
-        .and_then(|f| f.sync_all())
-        .with_context(|| format!("syncing the directory {}", dir.display()))
+    rs_agent::checkpoint::sync_dir(dir).context("syncing a directory")
 }
 
 /// Write `bytes` to `path` atomically and durably: a temporary file beside it, synced, renamed

@@ -17,7 +17,7 @@ pub mod fault;
 pub mod files;
 pub mod limits;
 pub mod lock;
-pub mod mpk;
+pub mod logger;
 pub mod output;
 pub mod report;
 pub mod signals;

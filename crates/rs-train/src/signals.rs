@@ -4,7 +4,9 @@
 //! A second signal while the first is being handled changes nothing: the checkpoint is
 //! written once, atomically, and `kill -9` stays the way to stop at once.
 
+use rs_agent::CancelToken;
 use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+use std::sync::OnceLock;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// The number of the stop signal received, 0 while none has come.
@@ -46,13 +48,23 @@ impl StopSignal {
     }
 }
 
-/// Route SIGINT, SIGTERM and SIGHUP to the stop request (idempotent).
+/// The process's cancellation token, which the stop signals cancel once [`install`]ed: every
+/// run of the process trains with it (`rs_agent::Trainer::with_cancel_token`).
+pub fn token() -> CancelToken {
+    static TOKEN: OnceLock<CancelToken> = OnceLock::new();
+    TOKEN.get_or_init(CancelToken::new).clone()
+}
+
+/// Route SIGINT, SIGTERM and SIGHUP to the stop request and the process's [`token`]
+/// (idempotent).
 pub fn install() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         for sig in [SIGINT, SIGTERM, SIGHUP] {
-            // Registering can only fail for signals a program may not catch; these three it may.
+            // Registering can only fail for signals a program may not catch; these three it
+            // may. The signal's number first, so the token never fires without it.
             let _ = signal_hook::flag::register_usize(sig, &RECEIVED, sig as usize);
+            let _ = signal_hook::flag::register(sig, token().flag().clone());
         }
     });
 }

@@ -1,5 +1,6 @@
 //! Training (fresh or resumed): the population loop, `metrics.csv`, progress, checkpoints,
-//! Ctrl-C handling, and the final evaluation.
+//! Ctrl-C handling, and the final evaluation: the command line's client of
+//! `rs_agent::Trainer`, which runs the loop.
 
 use crate::checkpoint;
 use crate::config::RunConfig;
@@ -9,7 +10,7 @@ use anyhow::Context;
 use burn::module::AutodiffModule;
 use burn::tensor::backend::AutodiffBackend;
 use indicatif::{ProgressBar, ProgressStyle};
-use rs_agent::{EpisodeRecord, Learner, PopulationDriver, PopulationLearner};
+use rs_agent::{EpisodeRecord, Learner, Outcome, PopulationLearner, Trainer};
 use std::collections::VecDeque;
 use std::io::{IsTerminal, Write};
 use std::path::Path;
@@ -197,7 +198,7 @@ pub fn run<B: AutodiffBackend>(
     let device = B::Device::default();
     let metrics_path = run_dir.join("metrics.csv");
     let budgets = config.budgets();
-    let (mut driver, metrics) = match resume_from {
+    let (trainer, metrics) = match resume_from {
         None => {
             let learner: Learner<B> = config.learner(&device);
             let envs = config.agents.iter().map(|_| config.env.make()).collect();
@@ -205,18 +206,13 @@ pub fn run<B: AutodiffBackend>(
                 .with_context(|| format!("creating {}", metrics_path.display()))?;
             f.write_all(&csv_bytes(&[], true)?)
                 .with_context(|| format!("writing {}", metrics_path.display()))?;
-            let mut driver = PopulationDriver::new(learner, envs, config.episodes);
-            driver.set_episode_budgets(&budgets);
-            driver.set_stop_rules(config.stop_rules());
-            (driver, f)
+            (Trainer::new(learner, envs, config.episodes), f)
         }
         Some(ckpt) => {
             checkpoint::mark_latest(run_dir, ckpt)?;
             let state = checkpoint::read_state(ckpt)?;
-            let learner = checkpoint::load_learner::<B>(ckpt, &state, &device)?;
-            let mut driver = PopulationDriver::from_state(learner, state.driver);
-            driver.set_episode_budgets(&budgets);
-            driver.set_stop_rules(config.stop_rules());
+            let metrics_bytes = state.metrics_bytes;
+            let trainer = checkpoint::load_trainer::<B>(ckpt, state, &device)?;
             // Rows written after the checkpoint are replayed by the resumed run.
             let f = std::fs::OpenOptions::new()
                 .write(true)
@@ -226,26 +222,31 @@ pub fn run<B: AutodiffBackend>(
                     reason: e.to_string(),
                 })?;
             let mut f = f;
-            f.set_len(state.metrics_bytes)
+            f.set_len(metrics_bytes)
                 .and_then(|()| std::io::Seek::seek(&mut f, std::io::SeekFrom::End(0)).map(drop))
                 .with_context(|| format!("truncating {}", metrics_path.display()))?;
-            (driver, f)
+            (trainer, f)
         }
     };
+    // Ctrl-C, SIGTERM and SIGHUP cancel the run (see `signals`).
+    let mut trainer = trainer
+        .with_episode_budgets(&budgets)
+        .with_stop_rules(config.stop_rules())
+        .with_cancel_token(crate::signals::token());
     // Rows reach the file at least every second (and at every checkpoint), so metrics.csv
     // can be followed while the run goes on.
     let mut metrics = std::io::BufWriter::new(metrics);
     let mut last_flush = Instant::now();
 
     let total: u64 = budgets.iter().sum();
-    let done_now = |d: &PopulationDriver<B, Learner<B>>| -> u64 {
-        d.progress()
+    let done_now = |t: &Trainer<B>| -> u64 {
+        t.progress()
             .iter()
             .zip(&budgets)
             .map(|(q, &b)| q.episodes_done.min(b))
             .sum()
     };
-    let was_done = resume_from.is_some() && driver.is_done();
+    let was_done = resume_from.is_some() && trainer.is_done();
     let tty = std::io::stderr().is_terminal();
     let bar = if out.quiet || !tty {
         ProgressBar::hidden()
@@ -259,46 +260,34 @@ pub fn run<B: AutodiffBackend>(
         );
         b
     };
-    bar.set_position(done_now(&driver));
+    bar.set_position(done_now(&trainer));
     let start = Instant::now();
-    let steps_at_start: u64 = driver.progress().iter().map(|q| q.total_steps).sum();
+    let steps_at_start = trainer.total_steps();
     let mut recent: VecDeque<f64> = VecDeque::with_capacity(100);
-    let mut next_checkpoint = next_multiple(min_episodes(&driver), config.checkpoint_every);
+    let mut next_checkpoint = next_multiple(trainer.checkpoint_episodes(), config.checkpoint_every);
     let mut last_line = Instant::now();
     let mut eta = Eta::default();
-    let (mut shared_episodes, mut shared_steps) = (done_now(&driver), steps_at_start);
+    let (mut shared_episodes, mut shared_steps) = (done_now(&trainer), steps_at_start);
     let metrics_err = || format!("writing {}", metrics_path.display());
 
-    while !driver.is_done() {
-        if let Some(signal) = crate::signals::received() {
-            metrics.flush().with_context(metrics_err)?;
-            let bytes = metrics.get_ref().metadata()?.len();
-            save(run_dir, config, &mut driver, bytes)?;
-            bar.abandon();
-            return Err(CliError::Interrupted {
-                signal,
-                resume: format!("rs-train resume {}", run_dir.display()),
-            }
-            .into());
-        }
-        let (finished, _) = driver.step().map_err(|e| explain(e, config))?;
+    let outcome = trainer.run(|trainer, finished| -> anyhow::Result<()> {
         let rows: Vec<MetricsRow> = finished.iter().map(|e| MetricsRow::of(config, e)).collect();
         if !rows.is_empty() {
             metrics
                 .write_all(&csv_bytes(&rows, false)?)
                 .with_context(metrics_err)?;
         }
-        for e in &finished {
+        for e in finished {
             if recent.len() == 100 {
                 recent.pop_front();
             }
             recent.push_back(e.episode_return);
         }
         if !finished.is_empty() {
-            crate::fault::episode(min_episodes(&driver));
-            let done = done_now(&driver);
+            crate::fault::episode(trainer.checkpoint_episodes());
+            let done = done_now(trainer);
             bar.set_position(done);
-            let steps: u64 = driver.progress().iter().map(|q| q.total_steps).sum();
+            let steps = trainer.total_steps();
             if let Some(sh) = &out.shared {
                 sh.episodes
                     .fetch_add(done - shared_episodes, Ordering::Relaxed);
@@ -323,18 +312,34 @@ pub fn run<B: AutodiffBackend>(
             last_flush = Instant::now();
         }
         if config.checkpoint_every > 0
-            && min_episodes(&driver) >= next_checkpoint
-            && !driver.is_done()
+            && trainer.checkpoint_episodes() >= next_checkpoint
+            && !trainer.is_done()
         {
             metrics.flush().with_context(metrics_err)?;
             save(
                 run_dir,
                 config,
-                &mut driver,
+                trainer,
                 metrics.get_ref().metadata()?.len(),
             )?;
-            next_checkpoint = next_multiple(min_episodes(&driver), config.checkpoint_every);
+            next_checkpoint = next_multiple(trainer.checkpoint_episodes(), config.checkpoint_every);
         }
+        Ok(())
+    });
+    let outcome = outcome.map_err(|e| match e.downcast::<rs_agent::AgentError>() {
+        Ok(agent) => explain(agent, config),
+        Err(other) => other,
+    })?;
+    if outcome == Outcome::Cancelled {
+        metrics.flush().with_context(metrics_err)?;
+        let bytes = metrics.get_ref().metadata()?.len();
+        save(run_dir, config, &mut trainer, bytes)?;
+        bar.abandon();
+        return Err(CliError::Interrupted {
+            signal: crate::signals::received().unwrap_or(crate::signals::StopSignal::Interrupt),
+            resume: format!("rs-train resume {}", run_dir.display()),
+        }
+        .into());
     }
     metrics.flush().with_context(metrics_err)?;
     // A run that was finished already keeps the checkpoint it was resumed from.
@@ -343,18 +348,18 @@ pub fn run<B: AutodiffBackend>(
         _ => save(
             run_dir,
             config,
-            &mut driver,
+            &mut trainer,
             metrics.get_ref().metadata()?.len(),
         )?,
     };
     bar.finish_and_clear();
     let train_seconds = start.elapsed().as_secs_f64();
-    let env_steps: u64 = driver.progress().iter().map(|q| q.total_steps).sum();
+    let env_steps = trainer.total_steps();
 
     // Evaluate the final stochastic policies on fresh test episodes.
     let eval_start = Instant::now();
     let evaluation = if config.final_test {
-        Some(final_test(run_dir, config, &mut driver, &ckpt, &out)?)
+        Some(final_test(run_dir, config, &mut trainer, &ckpt, &out)?)
     } else {
         None
     };
@@ -398,7 +403,7 @@ pub fn run<B: AutodiffBackend>(
 fn final_test<B: AutodiffBackend>(
     run_dir: &Path,
     config: &RunConfig,
-    driver: &mut PopulationDriver<B, Learner<B>>,
+    trainer: &mut Trainer<B>,
     ckpt: &Path,
     out: &Output,
 ) -> anyhow::Result<eval::EvalReport> {
@@ -413,7 +418,7 @@ fn final_test<B: AutodiffBackend>(
         sh.testing.fetch_add(1, Ordering::Relaxed);
     }
     let returns = rs_agent::runner::evaluation::evaluate(
-        &PopulationLearner::actor(driver.learner()).valid(),
+        &PopulationLearner::actor(trainer.learner()).valid(),
         &config.env,
         &config.agents.iter().map(|a| a.seed).collect::<Vec<_>>(),
         config.eval_episodes,
@@ -494,11 +499,6 @@ fn explain(err: rs_agent::AgentError, config: &RunConfig) -> anyhow::Error {
     anyhow::anyhow!("{err}; {hint}")
 }
 
-/// Episodes done by the slowest agent still in training (checkpoints follow it).
-fn min_episodes<B: AutodiffBackend>(d: &PopulationDriver<B, Learner<B>>) -> u64 {
-    checkpoint::checkpoint_episodes(d.progress())
-}
-
 /// "2000", or "2000 to 5000" when the agents' budgets differ.
 fn describe_budgets(budgets: &[u64]) -> String {
     let lo = budgets.iter().min().copied().unwrap_or(0);
@@ -518,13 +518,11 @@ fn next_multiple(x: u64, every: u64) -> u64 {
 fn save<B: AutodiffBackend>(
     run_dir: &Path,
     config: &RunConfig,
-    driver: &mut PopulationDriver<B, Learner<B>>,
+    trainer: &mut Trainer<B>,
     metrics_bytes: u64,
 ) -> anyhow::Result<std::path::PathBuf> {
-    let state = driver
-        .snapshot()
-        .expect("the built-in environments can always be saved");
-    checkpoint::save(run_dir, config, driver.learner(), state, metrics_bytes)
+    let state = trainer.snapshot()?;
+    checkpoint::save(run_dir, config, trainer.learner(), state, metrics_bytes)
 }
 
 #[cfg(test)]

@@ -594,16 +594,16 @@ fn checkpoints_of_both_formats_resume_alike() {
     let state = rs_train::checkpoint::read_state(&ckpt).unwrap();
     assert_eq!(state.format, 2);
     assert!(
-        state.actor_adam.m.is_empty(),
+        state.learner.actor_adam.m.is_empty(),
         "format 2 keeps no moments in JSON"
     );
-    let learner = rs_train::checkpoint::load_learner::<Autodiff<NdArray<f32>>>(
+    let mut trainer = rs_train::checkpoint::load_trainer::<Autodiff<NdArray<f32>>>(
         &ckpt,
-        &state,
+        state,
         &Default::default(),
     )
     .unwrap();
-    let (actor_opt, critic_opt) = learner.optimizers();
+    let (actor_opt, critic_opt) = trainer.learner().optimizers();
     let mut json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(ckpt.join("state.json")).unwrap()).unwrap();
     json["format"] = 1.into();

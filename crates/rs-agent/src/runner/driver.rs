@@ -137,6 +137,11 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
         })
     }
 
+    /// The first agent whose environment cannot be saved (a user-defined one), if any.
+    pub fn first_unsaveable(&self) -> Option<usize> {
+        self.envs.iter().position(|e| e.snapshot().is_none())
+    }
+
     /// A driver continuing from a saved state with `learner` (restored from the same
     /// checkpoint).
     pub fn from_state(learner: L, state: DriverState) -> Self {

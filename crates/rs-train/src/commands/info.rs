@@ -62,8 +62,8 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
     crate::outln!(
         "network     hidden {}; {} actor and {} critic parameters per agent",
         hidden.join(","),
-        per_agent(&state.shapes.0),
-        per_agent(&state.shapes.1)
+        per_agent(&state.learner.shapes.0),
+        per_agent(&state.learner.shapes.1)
     );
     crate::outln!(
         "training    {} episodes per agent, gamma {}, reward scale {}",
@@ -93,7 +93,7 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
         "own settings"
     );
     for (k, a) in c.agents.iter().enumerate() {
-        let p = &state.driver.progress[k];
+        let p = &state.learner.driver.progress[k];
         let mut own = Vec::new();
         if let Some(e) = a.episodes {
             own.push(format!("{e} episodes"));
@@ -117,7 +117,7 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
             a.lr_critic,
             p.episodes_done,
             p.total_steps,
-            state.actor_adam.time[k],
+            state.learner.actor_adam.time[k],
             if own.is_empty() {
                 "-".to_string()
             } else {

@@ -13,6 +13,7 @@ use crate::args::{Cli, Command};
 
 /// Run a parsed command line.
 pub fn dispatch(cli: Cli) -> anyhow::Result<()> {
+    crate::logger::init(cli.verbose);
     match cli.command {
         None => train::run(&cli.train),
         Some(Command::Train(args)) => train::run(&args),

@@ -39,7 +39,7 @@ pub fn run(args: &ResumeArgs) -> anyhow::Result<()> {
             let trained = config
                 .agents
                 .iter()
-                .zip(&state.driver.progress)
+                .zip(&state.learner.driver.progress)
                 .filter(|(a, _)| a.episodes.is_none())
                 .map(|(_, p)| p.episodes_done)
                 .max()

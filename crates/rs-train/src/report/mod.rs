@@ -13,7 +13,7 @@
 //!   over the last 10% of episodes (ties: the smaller rate);
 //! - per seed, the test statistics are those of its 1,000 test episodes (mean, CVaR10, VaR10);
 //!   across seeds the report gives the mean with a 90% percentile-bootstrap interval
-//!   ([`stats::bootstrap_ci`]) and the interquartile mean;
+//!   ([`crate::stats::bootstrap_ci`]) and the interquartile mean;
 //! - learning curves: 10-episode averages of the training return, mean over seeds with a
 //!   normal-approximation 90% band;
 //! - a claim is *supported* when the 90% bootstrap interval of the paired (same seed)
