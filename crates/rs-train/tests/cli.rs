@@ -639,3 +639,62 @@ fn checkpoints_of_both_formats_resume_alike() {
         .assert()
         .success();
 }
+
+/// A command-line checkpoint is a library checkpoint: `rs_agent::Trainer::resume` continues it
+/// and writes exactly the rows the command line wrote after that checkpoint.
+#[test]
+fn the_library_resumes_a_command_line_checkpoint() {
+    use burn::backend::Autodiff;
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    rs_train()
+        .args([
+            "--env",
+            "cartpole",
+            "--beta",
+            "-0.001,0.001",
+            "--seeds",
+            "0..2",
+        ])
+        .args([
+            "--episodes",
+            "12",
+            "--checkpoint-every",
+            "6",
+            "--eval-episodes",
+            "2",
+        ])
+        .arg("--quiet")
+        .arg("--out")
+        .arg(&run)
+        .assert()
+        .success();
+    let ckpt = run.join("checkpoints").join("ep-000006");
+    let state = rs_train::checkpoint::read_state(&ckpt).unwrap();
+    let device = Default::default();
+    let learner = state.config.learner::<Autodiff<NdArray<f32>>>(&device);
+    let mut trainer = rs_agent::Trainer::resume(&ckpt, learner, &device)
+        .unwrap()
+        .with_episode_budgets(&state.config.budgets())
+        .with_stop_rules(state.config.stop_rules());
+    let mut got = Vec::new();
+    trainer.run_episodes(|e| got.push(*e)).unwrap();
+    let bytes = std::fs::read(run.join("metrics.csv")).unwrap();
+    let after: Vec<rs_train::train::MetricsRow> = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .from_reader(&bytes[state.metrics_bytes as usize..])
+        .deserialize()
+        .collect::<Result<_, _>>()
+        .unwrap();
+    assert!(!after.is_empty());
+    let key = |agent: usize, episode: u64, ret: f64, len: u64| (agent, episode, ret.to_bits(), len);
+    let got: Vec<_> = got
+        .iter()
+        .map(|e| key(e.agent, e.episode, e.episode_return, e.length))
+        .collect();
+    let want: Vec<_> = after
+        .iter()
+        .map(|r| key(r.agent, r.episode, r.episode_return, r.length))
+        .collect();
+    assert_eq!(got, want);
+}
