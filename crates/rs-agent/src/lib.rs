@@ -61,5 +61,5 @@ pub use rs_envs::{EnvKind, EnvSpec};
 pub use runner::driver::{AgentProgress, DriverState, PopulationDriver};
 pub use spec::{AgentError, AgentSpec, EpisodeRecord, float_options, float_tensor};
 pub use td::{ActorCritic, ActorCriticConfig, CriticLoss, TdBatch};
-pub use trainer::{CancelToken, Outcome, Trainer};
+pub use trainer::{CancelToken, Outcome, Trainer, TrainerConfig};
 pub use variant::{CriticSpace, SignRule, TerminalValue, Variant};

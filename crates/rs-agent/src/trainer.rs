@@ -73,6 +73,26 @@ pub enum Outcome {
     Cancelled,
 }
 
+/// How long a [`Trainer`] trains.
+#[derive(burn::config::Config, Debug)]
+pub struct TrainerConfig {
+    /// Training episodes per agent (default: the paper's 2,000; per-agent budgets with
+    /// [`Trainer::with_episode_budgets`]).
+    #[config(default = 2000)]
+    pub episodes: u64,
+}
+
+impl TrainerConfig {
+    /// A trainer of `learner`'s agents, agent k in `envs[k]` (reset with its seed now).
+    pub fn init<B: AutodiffBackend, L: PopulationLearner<B>>(
+        &self,
+        learner: L,
+        envs: Vec<Box<dyn Env + Send>>,
+    ) -> Trainer<B, L> {
+        Trainer::new(learner, envs, self.episodes)
+    }
+}
+
 /// A population learner and one environment per agent, trained together.
 pub struct Trainer<B: AutodiffBackend, L: PopulationLearner<B> = Learner<B>> {
     driver: PopulationDriver<B, L>,

@@ -8,7 +8,7 @@ use burn::backend::{Autodiff, NdArray};
 use rs_agent::checkpoint::CheckpointError;
 use rs_agent::{
     ActorCriticConfig, AgentSpec, EnvSpec, EpisodeRecord, Learner, MlpConfig, Outcome,
-    ReinforceConfig, Trainer,
+    ReinforceConfig, Trainer, TrainerConfig,
 };
 use rs_envs::Env;
 
@@ -47,7 +47,9 @@ fn trainer(reinforce: bool) -> Trainer<B> {
         .iter()
         .map(|_| EnvSpec::paper_cartpole().make())
         .collect();
-    Trainer::new(learner(8, reinforce), envs, EPISODES)
+    TrainerConfig::new()
+        .with_episodes(EPISODES)
+        .init(learner(8, reinforce), envs)
 }
 
 /// Records as bits (REINFORCE's certainty equivalents are NaN, which `==` never matches).
