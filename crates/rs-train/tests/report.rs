@@ -153,32 +153,29 @@ fn shards_merge_into_the_unsharded_report() {
         assert_eq!(lines, configs, "{stem}");
         assert_eq!(svg.matches("<polygon").count(), configs, "{stem}");
     }
+    // report.json reads back as the typed `ReportFile`, which writes the same bytes.
+    let text = read(&a.join("report.json"));
+    let file = rs_train::report::ReportFile::read(&a.join("report.json")).unwrap();
+    assert_eq!(serde_json::to_string_pretty(&file).unwrap(), text);
     // report.md lists every configuration of every preset and a verdict per claim.
-    let json: serde_json::Value = serde_json::from_str(&read(&a.join("report.json"))).unwrap();
-    let configs = json["configurations"].as_array().unwrap();
-    assert_eq!(configs.len(), 3 + 2 + 7 + 7 + 64);
-    for c in configs {
-        let row = format!(
-            "| {} | {} |",
-            c["preset"].as_str().unwrap(),
-            c["label"].as_str().unwrap()
-        );
+    assert_eq!(file.configurations.len(), 3 + 2 + 7 + 7 + 64);
+    for c in &file.configurations {
+        let row = format!("| {} | {} |", c.preset.name(), c.label);
         assert!(md.contains(&row), "report.md lacks {row}");
+        assert_eq!((c.setup.preset, &c.setup.label), (c.preset, &c.label));
     }
     assert!(md.contains("**Every preset's training episodes were overridden to 20"));
-    let claims = json["claims"].as_array().unwrap();
     // 20 headline claims, 216 at every β, 8 controls: every one judged (nothing "not run")
-    assert_eq!(claims.len(), 20 + 216 + 8);
-    for c in claims {
-        for key in ["verdict", "holm_verdict"] {
-            let v = c[key].as_str().unwrap();
+    assert_eq!(file.claims.len(), 20 + 216 + 8);
+    for c in &file.claims {
+        for v in [&c.verdict, &c.holm_verdict] {
             assert!(
-                ["supported", "not shown", "contradicted"].contains(&v),
-                "{key} {v}"
+                ["supported", "not shown", "contradicted"].contains(&v.as_str()),
+                "{v}"
             );
         }
-        let (p, holm) = (c["p"].as_f64().unwrap(), c["p_holm"].as_f64().unwrap());
-        assert!(0.0 < p && p <= holm && holm <= 1.0, "{c}");
+        let (p, holm) = (c.p.unwrap(), c.p_holm.unwrap());
+        assert!(0.0 < p && p <= holm && holm <= 1.0, "{c:?}");
     }
     // The rule section names both seed sets and the margin.
     assert!(md.contains("Tuning seeds: 2 (0..2). Evaluation seeds: 2 (2..4)."));
@@ -224,4 +221,15 @@ fn shards_merge_into_the_unsharded_report() {
     report(&[t], &t.join("r-bad"))
         .code(2)
         .stderr(predicate::str::contains("not an experiment directory"));
+}
+
+/// The committed `results/report.json` is a `ReportFile`: read typed and written again, it is
+/// the same bytes.
+#[test]
+fn the_committed_report_reads_back_typed() {
+    let dir = std::env::var_os("CARGO_MANIFEST_DIR").expect("run by cargo test");
+    let path = std::path::Path::new(&dir).join("../../results/report.json");
+    let file = rs_train::report::ReportFile::read(&path).unwrap();
+    assert!(!file.configurations.is_empty() && !file.claims.is_empty());
+    assert_eq!(serde_json::to_string_pretty(&file).unwrap(), read(&path));
 }

@@ -4,10 +4,10 @@ use super::merge::*;
 use crate::experiment::{ChosenRate, Job, Preset, Setup};
 use crate::stats::{self};
 use rs_agent::EnvKind;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// A statistic across seeds.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AcrossSeeds {
     /// Mean over seeds.
     pub mean: f64,
@@ -26,7 +26,7 @@ pub(crate) fn across(x: &[f64], seed: u64) -> AcrossSeeds {
 }
 
 /// One configuration of a preset with its chosen learning rate.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ConfigResult {
     /// Preset.
     pub preset: Preset,
@@ -36,8 +36,7 @@ pub struct ConfigResult {
     pub env: EnvKind,
     /// β.
     pub beta: f64,
-    /// The setup.
-    #[serde(skip)]
+    /// The setup (variant, reward scale, terminal value…).
     pub setup: Setup,
     /// Mean over tuning seeds of the last-10% training return, per learning rate of the grid
     /// (empty for a setup that takes another's rate).
@@ -67,7 +66,8 @@ pub struct ConfigResult {
     /// The learning curve of the evaluation seeds: (episode at the block's end, mean, band
     /// low, band high), a 90% Student-t band.
     pub curve: Vec<(f64, f64, f64, f64)>,
-    /// Indices of the evaluation agents (by seed) in the evaluation stage's merged list.
+    /// Indices of the evaluation agents (by seed) in the evaluation stage's merged list
+    /// (not saved: empty when read back from `report.json`).
     #[serde(skip)]
     pub(crate) agents: Vec<usize>,
 }

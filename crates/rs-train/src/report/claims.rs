@@ -13,7 +13,7 @@ use super::analysis::*;
 use crate::experiment::{ACROBOT_BETAS, CARTPOLE_BETAS, PENALTIES, Preset};
 use crate::stats;
 use rs_agent::EnvKind;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// The one-sided level of every test (the 90% intervals' 5% tails).
 pub const ALPHA: f64 = 0.05;
@@ -29,7 +29,7 @@ pub const RETURN_RANGE: f64 = 200.0;
 pub const MARGIN: f64 = MARGIN_FRACTION * RETURN_RANGE;
 
 /// A claim and what this run says about it.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Claim {
     /// The family its Holm adjustment runs over.
     pub family: String,

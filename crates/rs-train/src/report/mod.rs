@@ -43,10 +43,10 @@ use figures::draw;
 use markdown::markdown;
 use merge::merge;
 use perturb::perturb;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Everything the report computed (without timings, so shards and the unsharded run give
-/// equal files).
+/// equal files), as `report.json` is written.
 #[derive(Debug, Serialize)]
 pub(crate) struct ReportData<'a> {
     pub(crate) plan: &'a Plan,
@@ -56,6 +56,34 @@ pub(crate) struct ReportData<'a> {
     pub(crate) configurations: &'a [ConfigResult],
     pub(crate) perturbations: &'a [PerturbResult],
     pub(crate) claims: &'a [Claim],
+}
+
+/// `report.json` read back: the same fields as it is written with, owned.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ReportFile {
+    /// The experiment's plan (presets, seeds, episodes, backend).
+    pub plan: Plan,
+    /// How each configuration's learning rate was chosen.
+    pub lr_rule: String,
+    /// The equivalence margin as a fraction of the return range.
+    pub margin_fraction: f64,
+    /// The one-sided level of the verdicts.
+    pub alpha: f64,
+    /// Every configuration's results.
+    pub configurations: Vec<ConfigResult>,
+    /// The chosen agents under perturbed physics.
+    pub perturbations: Vec<PerturbResult>,
+    /// Every claim with its verdicts.
+    pub claims: Vec<Claim>,
+}
+
+impl ReportFile {
+    /// Read a report's `report.json`.
+    pub fn read(path: &std::path::Path) -> Result<Self, CliError> {
+        let bad = |r: String| CliError::bad_run(path.to_path_buf(), r);
+        let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
+        serde_json::from_str(&text).map_err(|e| bad(format!("not a report.json: {e}")))
+    }
 }
 
 /// Each tuned configuration's learning rate, chosen on the tuning stage of `dirs` (every

@@ -8,12 +8,12 @@ use crate::stats::{self};
 use anyhow::Context;
 use burn::tensor::backend::Backend;
 use rs_agent::{EnvKind, EnvSpec};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::PathBuf;
 
 /// Test results under one perturbed constant.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct PerturbPoint {
     /// Value of the constant.
     pub value: f64,
@@ -24,7 +24,7 @@ pub struct PerturbPoint {
 }
 
 /// One configuration tested under one kind of perturbation.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct PerturbResult {
     /// Preset.
     pub preset: Preset,
