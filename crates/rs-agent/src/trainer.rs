@@ -263,13 +263,7 @@ impl<B: AutodiffBackend> Trainer<B, Learner<B>> {
             });
         }
         let driver = self.snapshot()?;
-        let parent = match dir.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p,
-            _ => Path::new("."),
-        };
-        let name = dir
-            .file_name()
-            .map_or_else(|| "checkpoint".into(), |n| n.to_string_lossy().into_owned());
+        let (parent, name) = checkpoint::parent_and_name(dir, "checkpoint");
         let tmp = parent.join(format!(".tmp-{name}.{}", std::process::id()));
         if tmp.exists() {
             std::fs::remove_dir_all(&tmp).map_err(checkpoint::io(&tmp))?;

@@ -19,13 +19,7 @@ pub fn sync_dir(dir: &Path) -> anyhow::Result<()> {
 /// over `path`, and the directory synced. A crash at any moment leaves either the old file or
 /// the new one, never a part; every error names the file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    let name = path
-        .file_name()
-        .map_or_else(|| "file".into(), |n| n.to_string_lossy().into_owned());
+    let (dir, name) = rs_agent::checkpoint::parent_and_name(path, "file");
     let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
     let write = || -> std::io::Result<()> {
         use std::io::Write;

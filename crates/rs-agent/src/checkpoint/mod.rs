@@ -193,6 +193,19 @@ pub fn checkpoint_episodes(progress: &[crate::runner::driver::AgentProgress]) ->
         .unwrap_or(0)
 }
 
+/// The directory `path` is in (`.` for a bare name) and its file name (`fallback` if it has
+/// none): where a temporary sibling of `path` goes, and what it is called after.
+pub fn parent_and_name<'a>(path: &'a Path, fallback: &str) -> (&'a Path, String) {
+    let parent = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let name = path
+        .file_name()
+        .map_or_else(|| fallback.into(), |n| n.to_string_lossy().into_owned());
+    (parent, name)
+}
+
 /// Flush a file's data to the disk.
 pub fn sync_file(path: &Path) -> Result<(), CheckpointError> {
     std::fs::File::open(path)
