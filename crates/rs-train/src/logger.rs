@@ -58,9 +58,9 @@ impl Log for Logger {
     fn flush(&self) {}
 }
 
-/// Install `logger` (once per process; later calls only change the level) at `verbose`.
+/// Install `logger` at `verbose` (a logger set already, by an earlier call, stays: later
+/// calls only change the level).
 fn install(logger: &'static Logger, verbose: u8) {
-    // A logger set already (by an earlier call) stays; only the level changes.
     let _ = log::set_logger(logger);
     log::set_max_level(level(verbose));
 }

@@ -214,14 +214,13 @@ pub fn run<B: AutodiffBackend>(
             let metrics_bytes = state.metrics_bytes;
             let trainer = checkpoint::load_trainer::<B>(ckpt, state, &device)?;
             // Rows written after the checkpoint are replayed by the resumed run.
-            let f = std::fs::OpenOptions::new()
+            let mut f = std::fs::OpenOptions::new()
                 .write(true)
                 .open(&metrics_path)
                 .map_err(|e| CliError::BadRun {
                     path: metrics_path.clone(),
                     reason: e.to_string(),
                 })?;
-            let mut f = f;
             f.set_len(metrics_bytes)
                 .and_then(|()| std::io::Seek::seek(&mut f, std::io::SeekFrom::End(0)).map(drop))
                 .with_context(|| format!("truncating {}", metrics_path.display()))?;

@@ -108,10 +108,7 @@ pub enum CheckpointError {
         reason: String,
     },
     /// A checkpoint of a layout version this build does not read.
-    #[error(
-        "{}: checkpoint format version {found} (this build reads versions 1 to {FORMAT_VERSION})",
-        path.display()
-    )]
+    #[error("{}: {}", path.display(), version_text(*found))]
     Version {
         /// Its `state.json`.
         path: PathBuf,
@@ -149,12 +146,14 @@ impl CheckpointError {
         match self {
             CheckpointError::Io { source, .. } => source.to_string(),
             CheckpointError::Invalid { reason, .. } => reason.clone(),
-            CheckpointError::Version { found, .. } => format!(
-                "checkpoint format version {found} (this build reads versions 1 to {FORMAT_VERSION})"
-            ),
+            CheckpointError::Version { found, .. } => version_text(*found),
             other => other.to_string(),
         }
     }
+}
+
+fn version_text(found: u32) -> String {
+    format!("checkpoint format version {found} (this build reads versions 1 to {FORMAT_VERSION})")
 }
 
 pub(crate) fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CheckpointError + '_ {

@@ -46,19 +46,7 @@ use perturb::perturb;
 use serde::{Deserialize, Serialize};
 
 /// Everything the report computed (without timings, so shards and the unsharded run give
-/// equal files), as `report.json` is written.
-#[derive(Debug, Serialize)]
-pub(crate) struct ReportData<'a> {
-    pub(crate) plan: &'a Plan,
-    pub(crate) lr_rule: &'static str,
-    pub(crate) margin_fraction: f64,
-    pub(crate) alpha: f64,
-    pub(crate) configurations: &'a [ConfigResult],
-    pub(crate) perturbations: &'a [PerturbResult],
-    pub(crate) claims: &'a [Claim],
-}
-
-/// `report.json` read back: the same fields as it is written with, owned.
+/// equal files): `report.json`, written and read as this struct.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ReportFile {
     /// The experiment's plan (presets, seeds, episodes, backend).
@@ -120,25 +108,25 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
     });
     let claims = claims(&configs);
     let figures = draw(&opts.out, &configs, &perturbs, &claims)?;
-    let data = ReportData {
-        plan: &merged.plan,
-        lr_rule: LR_RULE,
+    let file = ReportFile {
+        plan: merged.plan.clone(),
+        lr_rule: LR_RULE.into(),
         margin_fraction: claims::MARGIN_FRACTION,
         alpha: claims::ALPHA,
-        configurations: &configs,
-        perturbations: &perturbs,
-        claims: &claims,
+        configurations: configs,
+        perturbations: perturbs,
+        claims,
     };
     crate::files::write_atomic(
         &opts.out.join("report.json"),
-        &serde_json::to_vec_pretty(&data)?,
+        &serde_json::to_vec_pretty(&file)?,
     )?;
     let md = markdown(
         &tuned,
         &merged,
-        &configs,
-        &perturbs,
-        &claims,
+        &file.configurations,
+        &file.perturbations,
+        &file.claims,
         &figures,
         start.elapsed().as_secs_f64(),
         opts,
@@ -148,7 +136,7 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
         crate::outln!(
             "report of {} agents ({} configurations) in {}",
             merged.agents.len(),
-            configs.len(),
+            file.configurations.len(),
             opts.out.display()
         );
     }
