@@ -6,6 +6,7 @@
 //! agents are independent: the gradient of a loss summed over agents, restricted to slice k, is
 //! the gradient of agent k's own loss.
 
+use crate::fused_linear::population_linear;
 use crate::seeding::{Stream, stream};
 use crate::spec::float_tensor;
 use burn::config::Config;
@@ -100,9 +101,10 @@ pub struct PopulationLinear<B: Backend> {
 }
 
 impl<B: Backend> PopulationLinear<B> {
-    /// `[P, N, in] → [P, N, out]`.
+    /// `[P, N, in] → [P, N, out]` (one fused kernel and autodiff node on the CPU backends,
+    /// with the bits of `x.matmul(W) + b`: [`crate::fused_linear`]).
     pub fn forward(&self, x: Tensor<B, 3>) -> Tensor<B, 3> {
-        x.matmul(self.weight.val()) + self.bias.val()
+        population_linear(x, self.weight.val(), self.bias.val())
     }
 }
 
@@ -133,7 +135,7 @@ impl<B: Backend> PopulationMlp<B> {
     ) -> Tensor<B, 3> {
         let last = self.layers.len() - 1;
         for (i, layer) in self.layers.iter().enumerate() {
-            x = x.matmul(param(&layer.weight)) + param(&layer.bias);
+            x = population_linear(x, param(&layer.weight), param(&layer.bias));
             if i < last {
                 x = relu(x);
             }

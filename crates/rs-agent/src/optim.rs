@@ -177,6 +177,19 @@ impl<B: Backend> PopulationAdam<B> {
         // (√(1−β2^t) / (1−β1^t), ε·√(1−β2^t)).
         let (b1, b2) = (c.beta_1, c.beta_2);
         let n = self.n;
+        // The agents of a population usually share their step count: the factors of the
+        // previous agent's t are reused (the same f32 function of the same t, so the same bits;
+        // `powi` was 6% of a Cart-Pole step when computed per agent).
+        let mut last: Option<(i32, f32, f32)> = None;
+        let mut bias_corrections = |t: i32| match last {
+            Some((lt, combined, bc2_sqrt)) if lt == t => (combined, bc2_sqrt),
+            _ => {
+                let bc2_sqrt = (1.0 - b2.powi(t)).sqrt();
+                let combined = bc2_sqrt / (1.0 - b1.powi(t));
+                last = Some((t, combined, bc2_sqrt));
+                (combined, bc2_sqrt)
+            }
+        };
         let rates: Vec<Option<Rates>> = self
             .time
             .iter_mut()
@@ -185,9 +198,7 @@ impl<B: Backend> PopulationAdam<B> {
             .map(|((t, &a), &lr)| {
                 a.then(|| {
                     *t += 1;
-                    let t = *t as i32;
-                    let bc2_sqrt = (1.0 - b2.powi(t)).sqrt();
-                    let combined = bc2_sqrt / (1.0 - b1.powi(t));
+                    let (combined, bc2_sqrt) = bias_corrections(*t as i32);
                     Rates {
                         b1,
                         b2,

@@ -51,7 +51,7 @@ pub fn linear_exponential_td<B: Backend>(
     let certainty_equivalent = value.detach().clamp_min(1e-30).log() / beta;
     TdTerms {
         critic_loss: diff.clone().square(),
-        advantage: (actor_scale * diff).detach(),
+        advantage: actor_scale * diff.detach(),
         certainty_equivalent,
     }
 }

@@ -84,7 +84,7 @@ pub fn exponential_td<B: Backend>(
             let diff = exponential_difference(tau, log_value);
             TdTerms {
                 critic_loss: diff.clone().square(),
-                advantage: (actor_scale * diff).detach(),
+                advantage: actor_scale * diff.detach(),
                 certainty_equivalent,
             }
         }

@@ -244,8 +244,9 @@ pub struct TdBatch<B: AutodiffBackend> {
     pub reward: Tensor<B, 3>,
     /// True where s' is terminal (not merely truncated), `[P, 1, 1]`.
     pub terminated: Tensor<B, 3, Bool>,
-    /// Loss weights w_k (γ^t under the `authors` weighting, else 1), `[P, 1, 1]`.
-    pub weight: Tensor<B, 3>,
+    /// Loss weights w_k (γ^t under the `authors` weighting), `[P, 1, 1]`; `None` when every
+    /// w_k is 1 (the product is then skipped: w·x = x exactly, forward and backward).
+    pub weight: Option<Tensor<B, 3>>,
 }
 
 /// A population of TD actor-critic agents: modules, optimizers and per-agent settings.
@@ -384,9 +385,10 @@ impl<B: AutodiffBackend> ActorCritic<B> {
         terminated: Tensor<B, 3, Bool>,
     ) -> (Tensor<B, 3>, Tensor<B, 3>, Tensor<B, 3>) {
         let terms = self.td_terms(value, next_value, reward, terminated);
-        // actor loss = −A · log π(a|s)
+        // actor loss = −A · log π(a|s) (negating the detached A: the same bits, one recorded
+        // operation fewer)
         let log_pi_a = log_probs.gather(2, actions);
-        let actor_loss = (terms.advantage * log_pi_a).neg();
+        let actor_loss = log_pi_a * terms.advantage.neg();
         (terms.critic_loss, actor_loss, terms.certainty_equivalent)
     }
 
@@ -406,7 +408,10 @@ impl<B: AutodiffBackend> ActorCritic<B> {
             batch.terminated,
         );
         // loss = Σ_k w_k (critic_k + actor_k), frozen agents contributing nothing.
-        let mut per_agent = (critic_loss.clone() + actor_loss.clone()) * batch.weight;
+        let mut per_agent = critic_loss.clone() + actor_loss.clone();
+        if let Some(weight) = batch.weight {
+            per_agent = per_agent * weight;
+        }
         if active.iter().any(|a| !a) {
             let frozen: Vec<bool> = active.iter().map(|a| !a).collect();
             let frozen =
@@ -536,7 +541,7 @@ impl<B: AutodiffBackend> PopulationLearner<B> for ActorCritic<B> {
                 TensorData::new(t.terminated.to_vec(), [p, 1, 1]),
                 &device,
             ),
-            weight: column(weights),
+            weight: weights.iter().any(|&w| w != 1.0).then(|| column(weights)),
         };
         let stats = self.update(batch, t.active);
         Ok(stats

@@ -1,0 +1,538 @@
+//! The population linear layer as one host kernel and one autodiff node on Burn's CPU
+//! backends, with the bits of Burn's own `x.matmul(W) + b`.
+//!
+//! For one row per agent (x `[P, 1, in]`, W `[P, in, out]`, b `[P, 1, out]`):
+//!
+//! ```text
+//! forward   y  = x·W + b       [P, 1, out]
+//! backward  ∂x = ∂y·Wᵀ         [P, 1, in]     (when x is tracked: a hidden layer's input)
+//!           ∂W = xᵀ·∂y         [P, in, out]
+//!           ∂b = ∂y            [P, 1, out]
+//! ```
+//!
+//! Burn's CPU backends run a batched matmul as one small gemm call per agent (P calls of
+//! `[1, in] × [in, out]`, each too small to amortise its set-up), and the layer is two recorded
+//! operations (matmul, then the bias add) whose backward passes make P more calls each. Here
+//! the layer is one pass over the population's contiguous buffers forward, one backward, and a
+//! single node in Burn's autodiff graph (its own [`Backward`]), so the graph and ∇J_r remain
+//! Burn's.
+//!
+//! **Bits.** Each kernel performs, element by element, the f32 operations of the library that
+//! the backend calls, in that library's order, so the layer gives exactly the bits of
+//! `x.matmul(W) + b` and of its autodiff gradients (tested against Burn on every shape class,
+//! signed zeros and underflowing products included, `tests/fused_linear.rs`):
+//!
+//! - flex (`gemm` 0.19 with its AVX2+FMA kernels): the forward is gemm's column-major gemv,
+//!   y_j = x_0·W_0j then y_j = fma(x_i, W_ij, y_j) for i = 1, 2, …; for out = 1 and for ∂x
+//!   its horizontal kernel: eight lanes, lane l accumulating the terms l, l+8, … by fma from
+//!   +0, the last partial group padded with 0·0, reduced as ((l0+l4)+(l2+l6)) + ((l1+l5)+(l3+l7));
+//!   ∂W_ij = x_i·∂y_j (its `gevv`).
+//! - ndarray (`matrixmultiply`'s AVX2+FMA kernel): every sum an fma chain from +0 in index
+//!   order, stored as fma(1, sum, +0) (which turns −0 into +0).
+//!
+//! Everything else — another backend, several rows per agent, a CPU without AVX2 and FMA
+//! (where both libraries pick other kernels), layer widths outside 3 ≤ in ≤ 256, 1 ≤ out ≤ 256
+//! (where they block or dispatch differently), a non-contiguous tensor — goes through Burn's
+//! `matmul` and `add`, so the result is Burn's in every case.
+
+use burn::backend::Autodiff;
+use burn::backend::autodiff::checkpoint::base::Checkpointer;
+use burn::backend::autodiff::checkpoint::strategy::NoCheckpointing;
+use burn::backend::autodiff::grads::Gradients;
+use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
+use burn::tensor::backend::Backend;
+use burn::tensor::ops::FloatTensor;
+use burn::tensor::{Tensor, TensorData, TensorPrimitive};
+use std::any::Any;
+use std::sync::OnceLock;
+
+/// `y = x·W + b` for a population: the fused kernel where it reproduces Burn's bits (see the
+/// [module documentation](self)), Burn's `x.matmul(w) + b` otherwise.
+/// `[P, N, in] × [P, in, out] + [P, 1, out] → [P, N, out]`.
+pub fn population_linear<B: Backend>(
+    x: Tensor<B, 3>,
+    w: Tensor<B, 3>,
+    b: Tensor<B, 3>,
+) -> Tensor<B, 3> {
+    match try_fused_linear(x, w, b) {
+        Ok(y) => y,
+        Err((x, w, b)) => x.matmul(w) + b,
+    }
+}
+
+/// The fused layer, or the arguments back when it does not apply (another backend, shapes
+/// outside the reproduced cases, a CPU without AVX2 and FMA, a non-contiguous tensor).
+#[allow(clippy::type_complexity)]
+pub fn try_fused_linear<B: Backend>(
+    x: Tensor<B, 3>,
+    w: Tensor<B, 3>,
+    b: Tensor<B, 3>,
+) -> Result<Tensor<B, 3>, (Tensor<B, 3>, Tensor<B, 3>, Tensor<B, 3>)> {
+    let mut args = Some((x, w, b));
+    #[cfg(feature = "flex")]
+    {
+        use burn::backend::Flex;
+        if let Some(y) =
+            try_fused::<B, Autodiff<Flex>>(&mut args).or_else(|| try_fused::<B, Flex>(&mut args))
+        {
+            return Ok(y);
+        }
+    }
+    #[cfg(feature = "ndarray")]
+    {
+        use burn::backend::NdArray;
+        if let Some(y) = try_fused::<B, Autodiff<NdArray<f32>>>(&mut args)
+            .or_else(|| try_fused::<B, NdArray<f32>>(&mut args))
+        {
+            return Ok(y);
+        }
+    }
+    Err(args.expect("arguments kept when not fused"))
+}
+
+/// Whether this CPU has the fused kernels (AVX2 and FMA, where gemm and matrixmultiply both
+/// choose the FMA kernels reproduced here).
+pub fn fused_kernels_available() -> bool {
+    static FMA: OnceLock<bool> = OnceLock::new();
+    *FMA.get_or_init(|| {
+        #[cfg(target_arch = "x86_64")]
+        {
+            std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            false
+        }
+    })
+}
+
+/// When `B` is the concrete backend `C` and the shapes qualify, the fused layer on `args`
+/// (taken); otherwise `None` with `args` untouched.
+fn try_fused<B: Backend, C: Fused>(
+    args: &mut Option<(Tensor<B, 3>, Tensor<B, 3>, Tensor<B, 3>)>,
+) -> Option<Tensor<B, 3>> {
+    let any: &mut dyn Any = args;
+    let concrete = any.downcast_mut::<Option<(Tensor<C, 3>, Tensor<C, 3>, Tensor<C, 3>)>>()?;
+    let (x, w, b) = concrete.take()?;
+    let dims = Dims::of(&x, &w, &b);
+    let y = dims.and_then(|dims| {
+        C::fused(
+            x.clone().into_primitive().tensor(),
+            w.clone().into_primitive().tensor(),
+            b.clone().into_primitive().tensor(),
+            dims,
+        )
+    });
+    match y {
+        Some(y) => {
+            let mut out = Some(Tensor::<C, 3>::from_primitive(TensorPrimitive::Float(y)));
+            let any: &mut dyn Any = &mut out;
+            any.downcast_mut::<Option<Tensor<B, 3>>>()
+                .and_then(Option::take)
+        }
+        None => {
+            *concrete = Some((x, w, b));
+            None
+        }
+    }
+}
+
+/// The sizes of one fused call: P agents, `input` → `output` units.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Dims {
+    /// Agents P.
+    pub p: usize,
+    /// Input units.
+    pub input: usize,
+    /// Output units.
+    pub output: usize,
+}
+
+impl Dims {
+    /// The sizes, when the call is one the kernels reproduce exactly.
+    fn of<B: Backend>(x: &Tensor<B, 3>, w: &Tensor<B, 3>, b: &Tensor<B, 3>) -> Option<Self> {
+        let [p, rows, input] = x.dims();
+        let [pw, iw, output] = w.dims();
+        let ok = rows == 1
+            && pw == p
+            && iw == input
+            && b.dims() == [p, 1, output]
+            && (3..=256).contains(&input)
+            && (1..=256).contains(&output)
+            && fused_kernels_available();
+        ok.then_some(Dims { p, input, output })
+    }
+}
+
+/// Whose arithmetic a kernel reproduces.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Arithmetic {
+    /// `gemm` 0.19 (burn-flex).
+    Gemm,
+    /// `matrixmultiply` (burn-ndarray).
+    MatrixMultiply,
+}
+
+/// A backend on which the layer can be fused.
+trait Fused: Backend {
+    /// The layer on primitives (`None`: not fused, a tensor was not contiguous f32).
+    fn fused(
+        x: FloatTensor<Self>,
+        w: FloatTensor<Self>,
+        b: FloatTensor<Self>,
+        dims: Dims,
+    ) -> Option<FloatTensor<Self>>;
+}
+
+/// A CPU backend whose f32 tensors the kernels read in place.
+trait Host: Backend {
+    /// Whose matmul this backend calls.
+    const ARITHMETIC: Arithmetic;
+
+    /// `f` of the tensor's values when it is contiguous f32 (`None` otherwise).
+    fn with_values<R>(t: &FloatTensor<Self>, f: impl FnOnce(&[f32]) -> R) -> Option<R>;
+}
+
+impl<I: Host> Fused for I {
+    fn fused(
+        x: FloatTensor<Self>,
+        w: FloatTensor<Self>,
+        b: FloatTensor<Self>,
+        dims: Dims,
+    ) -> Option<FloatTensor<Self>> {
+        forward_host::<I>(&x, &w, &b, dims)
+    }
+}
+
+impl<I: Host> Fused for Autodiff<I> {
+    fn fused(
+        x: FloatTensor<Self>,
+        w: FloatTensor<Self>,
+        b: FloatTensor<Self>,
+        dims: Dims,
+    ) -> Option<FloatTensor<Self>> {
+        let y = forward_host::<I>(&x.primitive, &w.primitive, &b.primitive, dims)?;
+        let nodes = [x.node.clone(), w.node.clone(), b.node.clone()];
+        match LinearBackward
+            .prepare::<NoCheckpointing>(nodes)
+            .compute_bound()
+            .stateful()
+        {
+            OpsKind::Tracked(prep) => Some(prep.finish(
+                LinearState {
+                    x: x.primitive,
+                    w: w.primitive,
+                    dims,
+                },
+                y,
+            )),
+            OpsKind::UnTracked(prep) => Some(prep.finish(y)),
+        }
+    }
+}
+
+/// y = x·W + b on the host, as a primitive of `I`.
+fn forward_host<I: Host>(
+    x: &FloatTensor<I>,
+    w: &FloatTensor<I>,
+    b: &FloatTensor<I>,
+    d: Dims,
+) -> Option<FloatTensor<I>> {
+    let y = I::with_values(x, |x| {
+        I::with_values(w, |w| {
+            I::with_values(b, |b| forward(I::ARITHMETIC, x, w, b, d))
+        })
+    })
+    .flatten()
+    .flatten()?;
+    Some(primitive::<I>(y, [d.p, 1, d.output], &I::float_device(x)))
+}
+
+fn primitive<I: Backend>(
+    values: Vec<f32>,
+    shape: [usize; 3],
+    device: &I::Device,
+) -> FloatTensor<I> {
+    I::float_from_data(TensorData::new(values, shape), device)
+}
+
+#[cfg(feature = "flex")]
+impl Host for burn::backend::Flex {
+    const ARITHMETIC: Arithmetic = Arithmetic::Gemm;
+
+    fn with_values<R>(t: &FloatTensor<Self>, f: impl FnOnce(&[f32]) -> R) -> Option<R> {
+        // `as_slice` is `Some` only for the standard row-major strides, which the dispatch of
+        // gemm reproduced here assumes.
+        t.as_slice::<f32>().map(f)
+    }
+}
+
+#[cfg(feature = "ndarray")]
+impl Host for burn::backend::NdArray<f32> {
+    const ARITHMETIC: Arithmetic = Arithmetic::MatrixMultiply;
+
+    fn with_values<R>(t: &FloatTensor<Self>, f: impl FnOnce(&[f32]) -> R) -> Option<R> {
+        match t {
+            burn::backend::ndarray::NdArrayTensor::F32(s) => s.view().to_slice().map(f),
+            _ => None,
+        }
+    }
+}
+
+/// What the backward pass needs: the layer's input and weights (inner primitives).
+#[derive(Debug, Clone)]
+struct LinearState<I: Backend> {
+    x: FloatTensor<I>,
+    w: FloatTensor<I>,
+    dims: Dims,
+}
+
+/// The layer's node in the autodiff graph.
+#[derive(Debug)]
+struct LinearBackward;
+
+impl<I: Host> Backward<I, 3> for LinearBackward {
+    type State = LinearState<I>;
+
+    fn backward(
+        self,
+        ops: Ops<Self::State, 3>,
+        grads: &mut Gradients,
+        _checkpointer: &mut Checkpointer,
+    ) {
+        let LinearState { x, w, dims: d } = ops.state;
+        let dy = grads.consume::<I>(&ops.node);
+        let [node_x, node_w, node_b] = ops.parents;
+        let device = I::float_device(&dy);
+        // ∂x = ∂y·Wᵀ, ∂W = xᵀ·∂y on the host where ∂y is contiguous; else as Burn's matmul
+        // backward computes them.
+        let host = I::with_values(&dy, |g| {
+            let dx = node_x
+                .is_some()
+                .then(|| I::with_values(&w, |w| grad_input(I::ARITHMETIC, g, w, d)))
+                .flatten();
+            let dw = node_w
+                .is_some()
+                .then(|| I::with_values(&x, |x| grad_weight(I::ARITHMETIC, x, g, d)))
+                .flatten();
+            (dx, dw)
+        });
+        let (dx, dw) = host.unwrap_or((None, None));
+        if let Some(node) = node_x {
+            let dx = match dx {
+                Some(v) => primitive::<I>(v, [d.p, 1, d.input], &device),
+                None => I::float_matmul(dy.clone(), I::float_transpose(w)),
+            };
+            grads.register::<I>(node.id, dx);
+        }
+        if let Some(node) = node_w {
+            let dw = match dw {
+                Some(v) => primitive::<I>(v, [d.p, d.input, d.output], &device),
+                None => I::float_matmul(I::float_transpose(x), dy.clone()),
+            };
+            grads.register::<I>(node.id, dw);
+        }
+        // ∂b = ∂y (one row per agent: the bias add broadcasts nothing)
+        if let Some(node) = node_b {
+            grads.register::<I>(node.id, dy);
+        }
+    }
+}
+
+/// y = x·W + b, every agent (x `[P, in]`, W `[P, in, out]`, b `[P, out]` row-major).
+pub fn forward(a: Arithmetic, x: &[f32], w: &[f32], b: &[f32], d: Dims) -> Vec<f32> {
+    let mut y = vec![0.0f32; d.p * d.output];
+    pulp::Arch::new().dispatch(Kernel {
+        a,
+        d,
+        pass: Pass::Forward { x, w, b },
+        out: &mut y,
+    });
+    y
+}
+
+/// ∂x = ∂y·Wᵀ, every agent (∂y `[P, out]`): ∂x_i = Σ_j ∂y_j·W_ij.
+pub fn grad_input(a: Arithmetic, dy: &[f32], w: &[f32], d: Dims) -> Vec<f32> {
+    let mut dx = vec![0.0f32; d.p * d.input];
+    pulp::Arch::new().dispatch(Kernel {
+        a,
+        d,
+        pass: Pass::GradInput { dy, w },
+        out: &mut dx,
+    });
+    dx
+}
+
+/// ∂W = xᵀ·∂y, every agent: ∂W_ij = x_i·∂y_j.
+pub fn grad_weight(a: Arithmetic, x: &[f32], dy: &[f32], d: Dims) -> Vec<f32> {
+    let mut dw = vec![0.0f32; d.p * d.input * d.output];
+    pulp::Arch::new().dispatch(Kernel {
+        a,
+        d,
+        pass: Pass::GradWeight { x, dy },
+        out: &mut dw,
+    });
+    dw
+}
+
+/// One kernel call, compiled for the machine's SIMD (pulp picks it at run time, so the
+/// `mul_add`s are the FMA instruction, not a call to libm's `fmaf`).
+struct Kernel<'a> {
+    a: Arithmetic,
+    d: Dims,
+    pass: Pass<'a>,
+    out: &'a mut [f32],
+}
+
+/// The inputs of one of the three products.
+enum Pass<'a> {
+    Forward {
+        x: &'a [f32],
+        w: &'a [f32],
+        b: &'a [f32],
+    },
+    GradInput {
+        dy: &'a [f32],
+        w: &'a [f32],
+    },
+    GradWeight {
+        x: &'a [f32],
+        dy: &'a [f32],
+    },
+}
+
+impl pulp::WithSimd for Kernel<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let Dims { p, input, output } = self.d;
+        let a = self.a;
+        match self.pass {
+            Pass::Forward { x, w, b } => {
+                for k in 0..p {
+                    forward_agent(
+                        a,
+                        &x[k * input..(k + 1) * input],
+                        &w[k * input * output..(k + 1) * input * output],
+                        &b[k * output..(k + 1) * output],
+                        &mut self.out[k * output..(k + 1) * output],
+                    );
+                }
+            }
+            Pass::GradInput { dy, w } => {
+                for k in 0..p {
+                    let g = &dy[k * output..(k + 1) * output];
+                    let w = &w[k * input * output..(k + 1) * input * output];
+                    let dx = &mut self.out[k * input..(k + 1) * input];
+                    for (dx, row) in dx.iter_mut().zip(w.chunks_exact(output)) {
+                        *dx = match a {
+                            Arithmetic::Gemm => horizontal_dot(g, row),
+                            Arithmetic::MatrixMultiply => {
+                                let mut acc = 0.0f32;
+                                for (&gj, &wij) in g.iter().zip(row) {
+                                    acc = gj.mul_add(wij, acc);
+                                }
+                                matrixmultiply_store(acc)
+                            }
+                        };
+                    }
+                }
+            }
+            Pass::GradWeight { x, dy } => {
+                for k in 0..p {
+                    let x = &x[k * input..(k + 1) * input];
+                    let g = &dy[k * output..(k + 1) * output];
+                    let dw = &mut self.out[k * input * output..(k + 1) * input * output];
+                    for (&xi, row) in x.iter().zip(dw.chunks_exact_mut(output)) {
+                        match a {
+                            Arithmetic::Gemm => {
+                                for (dw, &gj) in row.iter_mut().zip(g) {
+                                    *dw = xi * gj;
+                                }
+                            }
+                            // an fma chain of one term from +0
+                            Arithmetic::MatrixMultiply => {
+                                for (dw, &gj) in row.iter_mut().zip(g) {
+                                    *dw = matrixmultiply_store(xi.mul_add(gj, 0.0));
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// One agent's y = x·W + b.
+#[inline(always)]
+fn forward_agent(a: Arithmetic, x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) {
+    let output = y.len();
+    match (a, output) {
+        (Arithmetic::Gemm, 1) => y[0] = horizontal_dot(x, w),
+        (Arithmetic::Gemm, _) => {
+            // gemv: the first term a product, then fused multiply-adds
+            for (y, &w0) in y.iter_mut().zip(&w[..output]) {
+                *y = w0 * x[0];
+            }
+            for (&xi, row) in x.iter().zip(w.chunks_exact(output)).skip(1) {
+                for (y, &wij) in y.iter_mut().zip(row) {
+                    *y = wij.mul_add(xi, *y);
+                }
+            }
+        }
+        (Arithmetic::MatrixMultiply, _) => {
+            for (&xi, row) in x.iter().zip(w.chunks_exact(output)) {
+                for (y, &wij) in y.iter_mut().zip(row) {
+                    *y = xi.mul_add(wij, *y);
+                }
+            }
+            for y in y.iter_mut() {
+                *y = matrixmultiply_store(*y);
+            }
+        }
+    }
+    for (y, &bj) in y.iter_mut().zip(b) {
+        *y += bj;
+    }
+}
+
+/// matrixmultiply's epilogue C = fma(α = 1, AB, β·C = +0): AB itself, except that −0 becomes +0.
+#[inline(always)]
+fn matrixmultiply_store(ab: f32) -> f32 {
+    1.0f32.mul_add(ab, 0.0)
+}
+
+/// Σ a_i·b_i as gemm's horizontal kernel computes it (AVX2: eight f32 lanes).
+#[inline(always)]
+fn horizontal_dot(a: &[f32], b: &[f32]) -> f32 {
+    let mut lanes = [0.0f32; 8];
+    let mut chunks_a = a.chunks_exact(8);
+    let mut chunks_b = b.chunks_exact(8);
+    for (ca, cb) in (&mut chunks_a).zip(&mut chunks_b) {
+        for l in 0..8 {
+            lanes[l] = ca[l].mul_add(cb[l], lanes[l]);
+        }
+    }
+    let (ra, rb) = (chunks_a.remainder(), chunks_b.remainder());
+    if !ra.is_empty() {
+        // a masked load: the lanes past the end multiply 0·0
+        for l in 0..8 {
+            let (x, y) = if l < ra.len() {
+                (ra[l], rb[l])
+            } else {
+                (0.0, 0.0)
+            };
+            lanes[l] = x.mul_add(y, lanes[l]);
+        }
+    }
+    let x = [
+        lanes[0] + lanes[4],
+        lanes[1] + lanes[5],
+        lanes[2] + lanes[6],
+        lanes[3] + lanes[7],
+    ];
+    (x[0] + x[2]) + (x[1] + x[3])
+}
