@@ -407,9 +407,29 @@ impl pulp::WithSimd for Kernel<'_> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        // The networks' output layers (1 value, 2 or 3 actions) get loops unrolled over the
+        // outputs, and interleaved over agents where a sum would otherwise be one latency-bound
+        // chain; the arithmetic of every element is the same.
+        match self.d.output {
+            1 => self.run::<1>(),
+            2 => self.run::<2>(),
+            3 => self.run::<3>(),
+            4 => self.run::<4>(),
+            _ => self.run::<0>(),
+        }
+    }
+}
+
+impl Kernel<'_> {
+    /// The pass, for `OUT` outputs (0: any number).
+    #[inline(always)]
+    fn run<const OUT: usize>(self) {
         let Dims { p, input, output } = self.d;
         let a = self.a;
         match self.pass {
+            Pass::Forward { x, w, b } if OUT > 0 => {
+                forward_small::<OUT>(a, x, w, b, self.out, p, input);
+            }
             Pass::Forward { x, w, b } => {
                 for k in 0..p {
                     forward_agent(
@@ -426,17 +446,24 @@ impl pulp::WithSimd for Kernel<'_> {
                     let g = &dy[k * output..(k + 1) * output];
                     let w = &w[k * input * output..(k + 1) * input * output];
                     let dx = &mut self.out[k * input..(k + 1) * input];
-                    for (dx, row) in dx.iter_mut().zip(w.chunks_exact(output)) {
-                        *dx = match a {
-                            Arithmetic::Gemm => horizontal_dot(g, row),
-                            Arithmetic::MatrixMultiply => {
-                                let mut acc = 0.0f32;
-                                for (&gj, &wij) in g.iter().zip(row) {
-                                    acc = gj.mul_add(wij, acc);
+                    if OUT > 0 {
+                        let g: [f32; OUT] = g.try_into().expect("OUT outputs");
+                        for (dx, row) in dx.iter_mut().zip(w.chunks_exact(OUT)) {
+                            *dx = dot_small(a, &g, row);
+                        }
+                    } else {
+                        for (dx, row) in dx.iter_mut().zip(w.chunks_exact(output)) {
+                            *dx = match a {
+                                Arithmetic::Gemm => horizontal_dot(g, row),
+                                Arithmetic::MatrixMultiply => {
+                                    let mut acc = 0.0f32;
+                                    for (&gj, &wij) in g.iter().zip(row) {
+                                        acc = gj.mul_add(wij, acc);
+                                    }
+                                    matrixmultiply_store(acc)
                                 }
-                                matrixmultiply_store(acc)
-                            }
-                        };
+                            };
+                        }
                     }
                 }
             }
@@ -445,24 +472,118 @@ impl pulp::WithSimd for Kernel<'_> {
                     let x = &x[k * input..(k + 1) * input];
                     let g = &dy[k * output..(k + 1) * output];
                     let dw = &mut self.out[k * input * output..(k + 1) * input * output];
-                    for (&xi, row) in x.iter().zip(dw.chunks_exact_mut(output)) {
-                        match a {
-                            Arithmetic::Gemm => {
-                                for (dw, &gj) in row.iter_mut().zip(g) {
-                                    *dw = xi * gj;
-                                }
+                    if OUT > 0 {
+                        let g: [f32; OUT] = g.try_into().expect("OUT outputs");
+                        for (&xi, row) in x.iter().zip(dw.chunks_exact_mut(OUT)) {
+                            for q in 0..OUT {
+                                row[q] = outer_term(a, xi, g[q]);
                             }
-                            // an fma chain of one term from +0
-                            Arithmetic::MatrixMultiply => {
-                                for (dw, &gj) in row.iter_mut().zip(g) {
-                                    *dw = matrixmultiply_store(xi.mul_add(gj, 0.0));
-                                }
+                        }
+                    } else {
+                        for (&xi, row) in x.iter().zip(dw.chunks_exact_mut(output)) {
+                            for (dw, &gj) in row.iter_mut().zip(g) {
+                                *dw = outer_term(a, xi, gj);
                             }
                         }
                     }
                 }
             }
         }
+    }
+}
+
+/// ∂W_ij = x_i·∂y_j: gemm's `gevv` product, or matrixmultiply's one-term fma chain from +0.
+#[inline(always)]
+fn outer_term(a: Arithmetic, xi: f32, gj: f32) -> f32 {
+    match a {
+        Arithmetic::Gemm => xi * gj,
+        Arithmetic::MatrixMultiply => matrixmultiply_store(xi.mul_add(gj, 0.0)),
+    }
+}
+
+/// Σ_q g_q·w_q for OUT ≤ 8 terms (∂x of an output layer), as [`horizontal_dot`] (one masked
+/// group of lanes) or matrixmultiply's chain computes it.
+#[inline(always)]
+fn dot_small<const OUT: usize>(a: Arithmetic, g: &[f32; OUT], w: &[f32]) -> f32 {
+    match a {
+        Arithmetic::Gemm => {
+            let mut lanes = [0.0f32; 8];
+            for q in 0..8 {
+                lanes[q] = if q < OUT {
+                    g[q].mul_add(w[q], 0.0)
+                } else {
+                    0.0f32.mul_add(0.0, 0.0)
+                };
+            }
+            reduce_lanes(&lanes)
+        }
+        Arithmetic::MatrixMultiply => {
+            let mut acc = 0.0f32;
+            for q in 0..OUT {
+                acc = g[q].mul_add(w[q], acc);
+            }
+            matrixmultiply_store(acc)
+        }
+    }
+}
+
+/// y = x·W + b for OUT outputs, eight agents at a time so that their sums, each a chain of
+/// dependent fused multiply-adds, run side by side (the agents left over one by one).
+#[inline(always)]
+fn forward_small<const OUT: usize>(
+    a: Arithmetic,
+    x: &[f32],
+    w: &[f32],
+    b: &[f32],
+    y: &mut [f32],
+    p: usize,
+    input: usize,
+) {
+    const BLOCK: usize = 8;
+    let per_w = input * OUT;
+    let blocked = if a == Arithmetic::Gemm && OUT == 1 {
+        0 // gemm's horizontal kernel: lanes within each agent already
+    } else {
+        p / BLOCK * BLOCK
+    };
+    for k0 in (0..blocked).step_by(BLOCK) {
+        let mut xs: [_; BLOCK] = std::array::from_fn(|m| x[(k0 + m) * input..][..input].iter());
+        let mut rows: [_; BLOCK] =
+            std::array::from_fn(|m| w[(k0 + m) * per_w..][..per_w].chunks_exact(OUT));
+        let mut acc = [[0.0f32; OUT]; BLOCK];
+        for i in 0..input {
+            for m in 0..BLOCK {
+                let xi = *xs[m].next().expect("input values");
+                let row = rows[m].next().expect("input rows");
+                for q in 0..OUT {
+                    acc[m][q] = match a {
+                        // gemv: the first term a product, then fused multiply-adds
+                        Arithmetic::Gemm if i == 0 => row[q] * xi,
+                        Arithmetic::Gemm => row[q].mul_add(xi, acc[m][q]),
+                        Arithmetic::MatrixMultiply => xi.mul_add(row[q], acc[m][q]),
+                    };
+                }
+            }
+        }
+        for (m, acc) in acc.iter().enumerate() {
+            let k = k0 + m;
+            for q in 0..OUT {
+                let sum = match a {
+                    Arithmetic::Gemm => acc[q],
+                    Arithmetic::MatrixMultiply => matrixmultiply_store(acc[q]),
+                };
+                y[k * OUT + q] = sum + b[k * OUT + q];
+            }
+        }
+    }
+    for k in blocked..p {
+        forward_agent(
+            a,
+            &x[k * input..(k + 1) * input],
+            &w[k * per_w..(k + 1) * per_w],
+            &b[k * OUT..(k + 1) * OUT],
+            &mut y[k * OUT..(k + 1) * OUT],
+        );
     }
 }
 
@@ -528,6 +649,12 @@ fn horizontal_dot(a: &[f32], b: &[f32]) -> f32 {
             lanes[l] = x.mul_add(y, lanes[l]);
         }
     }
+    reduce_lanes(&lanes)
+}
+
+/// gemm's `reduce_sum` of eight lanes: ((l0+l4)+(l2+l6)) + ((l1+l5)+(l3+l7)).
+#[inline(always)]
+fn reduce_lanes(lanes: &[f32; 8]) -> f32 {
     let x = [
         lanes[0] + lanes[4],
         lanes[1] + lanes[5],

@@ -11,8 +11,14 @@ use rs_agent::fused_linear::{
 };
 
 /// (P, in, out): the paper's layers (Cart-Pole h16, Acrobot h64, actor and critic), the
-/// bounds (in 3 and 256, out 1 and 256) and widths that are not multiples of the lanes.
-const SHAPES: [(usize, usize, usize); 15] = [
+/// bounds (in 3 and 256, out 1 and 256), widths that are not multiples of the lanes, and
+/// populations of blocks of eight agents and a remainder for the unrolled outputs 1–4.
+const SHAPES: [(usize, usize, usize); 20] = [
+    (19, 16, 2),
+    (17, 64, 3),
+    (11, 16, 1),
+    (9, 5, 4),
+    (16, 7, 1),
     (5, 4, 16),
     (5, 16, 2),
     (5, 16, 1),
@@ -48,6 +54,18 @@ fn values(n: usize, seed: &mut u64) -> Vec<f32> {
         .collect()
 }
 
+/// Agent 0 and agent P − 1 (one in a block of eight, one left over, when P ≥ 9) get zeros of
+/// both signs for every value of `v` (`n` values per agent), as a dead layer gives: the sign of a
+/// zero result then shows the order and form of every operation.
+fn zero_agents(v: &mut [f32], n: usize) {
+    let p = v.len() / n;
+    for k in [0, p - 1] {
+        for (i, x) in v[k * n..(k + 1) * n].iter_mut().enumerate() {
+            *x = if (i + k) % 3 == 0 { 0.0 } else { -0.0 };
+        }
+    }
+}
+
 fn tensor<B: Backend>(v: &[f32], shape: [usize; 3]) -> Tensor<B, 3> {
     Tensor::from_data(TensorData::new(v.to_vec(), shape), &Default::default())
 }
@@ -64,12 +82,15 @@ fn as_bits(v: &[f32]) -> Vec<u32> {
 fn kernels_match<B: Backend>(arithmetic: Arithmetic) {
     let mut seed = 11;
     for (p, input, output) in SHAPES {
-        let (x, w, b, dy) = (
+        let (mut x, w, mut b, mut dy) = (
             values(p * input, &mut seed),
             values(p * input * output, &mut seed),
             values(p * output, &mut seed),
             values(p * output, &mut seed),
         );
+        zero_agents(&mut x, input);
+        zero_agents(&mut b, output);
+        zero_agents(&mut dy, output);
         let d = Dims { p, input, output };
         let xt = tensor::<B>(&x, [p, 1, input]);
         let wt = tensor::<B>(&w, [p, input, output]);
@@ -112,12 +133,15 @@ fn layer_matches<B: AutodiffBackend>() {
     let mut seed = 5;
     for (p, input, output) in SHAPES {
         for track_x in [false, true] {
-            let (x, w, b, g) = (
+            let (mut x, w, mut b, mut g) = (
                 values(p * input, &mut seed),
                 values(p * input * output, &mut seed),
                 values(p * output, &mut seed),
                 values(p * output, &mut seed),
             );
+            zero_agents(&mut x, input);
+            zero_agents(&mut b, output);
+            zero_agents(&mut g, output);
             let run = |fused: bool| {
                 let mut xt = tensor::<B>(&x, [p, 1, input]);
                 if track_x {
