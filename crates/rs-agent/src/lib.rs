@@ -36,7 +36,7 @@ pub mod any_learner;
 #[cfg(feature = "burn-rl")]
 pub mod burn_rl;
 pub mod checkpoint;
-pub mod fused_linear;
+pub mod fused;
 pub mod learner;
 pub mod nn;
 pub mod optim;

@@ -6,12 +6,12 @@
 //! agents are independent: the gradient of a loss summed over agents, restricted to slice k, is
 //! the gradient of agent k's own loss.
 
-use crate::fused_linear::population_linear;
+use crate::fused::{population_linear, population_log_softmax};
 use crate::seeding::{Stream, stream};
 use crate::spec::float_tensor;
 use burn::config::Config;
 use burn::module::{Module, Param};
-use burn::tensor::activation::{log_softmax, relu};
+use burn::tensor::activation::relu;
 use burn::tensor::backend::Backend;
 use burn::tensor::{Int, Tensor, TensorData};
 
@@ -102,7 +102,7 @@ pub struct PopulationLinear<B: Backend> {
 
 impl<B: Backend> PopulationLinear<B> {
     /// `[P, N, in] → [P, N, out]` (one fused kernel and autodiff node on the CPU backends,
-    /// with the bits of `x.matmul(W) + b`: [`crate::fused_linear`]).
+    /// with the bits of `x.matmul(W) + b`: [`crate::fused::linear`]).
     pub fn forward(&self, x: Tensor<B, 3>) -> Tensor<B, 3> {
         population_linear(x, self.weight.val(), self.bias.val())
     }
@@ -241,7 +241,7 @@ pub struct Actor<B: Backend> {
 impl<B: Backend> Actor<B> {
     /// log π(·|s): `[P, N, obs] → [P, N, actions]`.
     pub fn log_probs(&self, obs: Tensor<B, 3>) -> Tensor<B, 3> {
-        log_softmax(self.net.forward(obs), 2)
+        population_log_softmax(self.net.forward(obs))
     }
 
     /// The actors of `agents` (see [`PopulationMlp::select`]).

@@ -1,14 +1,17 @@
-//! The fused population layer (`rs_agent::fused_linear`) gives exactly the bits of Burn's
-//! `x.matmul(w) + b` and of its autodiff gradients, on flex and ndarray, for every class of
-//! shape the kernels handle, with signed zeros and underflowing products in the data.
+//! The fused kernels (`rs_agent::fused`) give exactly the bits of the Burn operations they
+//! replace, and of their autodiff gradients, on flex and ndarray: the population layer against
+//! `x.matmul(w) + b` for every class of shape it handles, the log-softmax against
+//! `log_softmax(x, 2)` for rows of 2 to 7, with signed zeros, ties and underflow in the data.
 
 use burn::backend::{Autodiff, Flex, NdArray};
+use burn::tensor::activation::log_softmax;
 use burn::tensor::backend::{AutodiffBackend, Backend};
 use burn::tensor::{Tensor, TensorData};
-use rs_agent::fused_linear::{
-    Arithmetic, Dims, forward, fused_kernels_available, grad_input, grad_weight, population_linear,
-    try_fused_linear,
+use rs_agent::fused::linear::{
+    Dims, forward, grad_input, grad_weight, population_linear, try_fused_linear,
 };
+use rs_agent::fused::log_softmax::{population_log_softmax, try_fused_log_softmax};
+use rs_agent::fused::{Arithmetic, fused_kernels_available};
 
 /// (P, in, out): the paper's layers (Cart-Pole h16, Acrobot h64, actor and critic), the
 /// bounds (in 3 and 256, out 1 and 256), widths that are not multiples of the lanes, and
@@ -123,8 +126,8 @@ fn the_kernels_give_the_bits_of_burns_matmul() {
         eprintln!("no AVX2+FMA here: the fused layer is not used, nothing to compare");
         return;
     }
-    kernels_match::<Flex>(Arithmetic::Gemm);
-    kernels_match::<NdArray<f32>>(Arithmetic::MatrixMultiply);
+    kernels_match::<Flex>(Arithmetic::Flex);
+    kernels_match::<NdArray<f32>>(Arithmetic::NdArray);
 }
 
 /// The layer through `try_fused_linear` (which must apply) and through Burn's ops: the same
@@ -262,6 +265,100 @@ fn other_cases_go_through_burns_ops() {
             bits(population_linear(x, w, b).inner()),
             expected,
             "{dims:?}"
+        );
+    }
+}
+
+// ---------------------------------------------------------------- log-softmax
+
+/// Logits with ties, exact zeros of both signs and a wide range, `n` values.
+fn logits(n: usize, seed: &mut u64) -> Vec<f32> {
+    values(n, seed)
+        .into_iter()
+        .enumerate()
+        .map(|(i, v)| match i % 7 {
+            0 => v * 30.0,
+            3 => 0.25, // ties across rows and within rows
+            _ => v,
+        })
+        .collect()
+}
+
+/// Upstream gradients as the actor's loss sends them: one non-zero per row (the action taken)
+/// and zeros of both signs elsewhere, with some rows all zeros.
+fn action_grads(rows: usize, a: usize, seed: &mut u64) -> Vec<f32> {
+    let v = values(rows, seed);
+    (0..rows * a)
+        .map(|i| {
+            let (r, j) = (i / a, i % a);
+            if r % 5 == 4 {
+                if j % 2 == 0 { 0.0 } else { -0.0 }
+            } else if j == r % a {
+                v[r]
+            } else if (r + j) % 3 == 0 {
+                -0.0
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+fn log_softmax_matches<B: AutodiffBackend>() {
+    let mut seed = 21;
+    for a in 2..=7 {
+        for (p, n) in [(1, 1), (9, 1), (3, 4)] {
+            let shape = [p, n, a];
+            let x = logits(p * n * a, &mut seed);
+            let g = action_grads(p * n, a, &mut seed);
+            let run = |fused: bool| {
+                let xt = tensor::<B>(&x, shape).require_grad();
+                let y = if fused {
+                    try_fused_log_softmax(xt.clone())
+                        .unwrap_or_else(|_| panic!("fused on {shape:?}"))
+                } else {
+                    log_softmax(xt.clone(), 2)
+                };
+                let grads = (y.clone() * tensor::<B>(&g, shape)).sum().backward();
+                (bits(y.inner()), bits(xt.grad(&grads).expect("∂x")))
+            };
+            assert_eq!(run(true), run(false), "{shape:?}");
+            // and untracked, on the inner backend
+            let inner = |fused: bool| {
+                let xt = tensor::<B::InnerBackend>(&x, shape);
+                bits(if fused {
+                    try_fused_log_softmax(xt).unwrap_or_else(|_| panic!("fused"))
+                } else {
+                    log_softmax(xt, 2)
+                })
+            };
+            assert_eq!(inner(true), inner(false), "inner {shape:?}");
+        }
+    }
+}
+
+#[test]
+fn the_fused_log_softmax_and_its_gradient_are_burns() {
+    if !fused_kernels_available() {
+        eprintln!("no AVX2+FMA here: the fused log-softmax is not used, nothing to compare");
+        return;
+    }
+    log_softmax_matches::<Autodiff<Flex>>();
+    log_softmax_matches::<Autodiff<NdArray<f32>>>();
+}
+
+#[test]
+fn rows_of_one_or_of_eight_go_through_burns_log_softmax() {
+    type B = Autodiff<Flex>;
+    let mut seed = 4;
+    for shape in [[3, 1, 1], [3, 1, 8], [2, 2, 9]] {
+        let x = tensor::<B>(&logits(shape.iter().product(), &mut seed), shape);
+        let expected = bits(log_softmax(x.clone(), 2).inner());
+        assert!(try_fused_log_softmax(x.clone()).is_err(), "{shape:?}");
+        assert_eq!(
+            bits(population_log_softmax(x).inner()),
+            expected,
+            "{shape:?}"
         );
     }
 }

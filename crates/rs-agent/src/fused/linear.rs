@@ -20,7 +20,7 @@
 //! **Bits.** Each kernel performs, element by element, the f32 operations of the library that
 //! the backend calls, in that library's order, so the layer gives exactly the bits of
 //! `x.matmul(W) + b` and of its autodiff gradients (tested against Burn on every shape class,
-//! signed zeros and underflowing products included, `tests/fused_linear.rs`):
+//! signed zeros and underflowing products included, `tests/fused.rs`):
 //!
 //! - flex (`gemm` 0.19 with its AVX2+FMA kernels): the forward is gemm's column-major gemv,
 //!   y_j = x_0·W_0j then y_j = fma(x_i, W_ij, y_j) for i = 1, 2, …; for out = 1 and for ∂x
@@ -35,6 +35,7 @@
 //! (where they block or dispatch differently), a non-contiguous tensor — goes through Burn's
 //! `matmul` and `add`, so the result is Burn's in every case.
 
+use super::{Arithmetic, Host, as_backend, fused_kernels_available, primitive, same_type};
 use burn::backend::Autodiff;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::NoCheckpointing;
@@ -42,9 +43,7 @@ use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::tensor::backend::Backend;
 use burn::tensor::ops::FloatTensor;
-use burn::tensor::{Tensor, TensorData, TensorPrimitive};
-use std::any::Any;
-use std::sync::OnceLock;
+use burn::tensor::{Tensor, TensorPrimitive};
 
 /// `y = x·W + b` for a population: the fused kernel where it reproduces Burn's bits (see the
 /// [module documentation](self)), Burn's `x.matmul(w) + b` otherwise.
@@ -90,33 +89,14 @@ pub fn try_fused_linear<B: Backend>(
     Err(args.expect("arguments kept when not fused"))
 }
 
-/// Whether this CPU has the fused kernels (AVX2 and FMA, where gemm and matrixmultiply both
-/// choose the FMA kernels reproduced here).
-pub fn fused_kernels_available() -> bool {
-    static FMA: OnceLock<bool> = OnceLock::new();
-    *FMA.get_or_init(|| {
-        #[cfg(target_arch = "x86_64")]
-        {
-            std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            false
-        }
-    })
-}
-
 /// When `B` is the concrete backend `C` and the shapes qualify, the fused layer on `args`
 /// (taken); otherwise `None` with `args` untouched.
 fn try_fused<B: Backend, C: Fused>(
     args: &mut Option<(Tensor<B, 3>, Tensor<B, 3>, Tensor<B, 3>)>,
 ) -> Option<Tensor<B, 3>> {
-    let any: &mut dyn Any = args;
-    let concrete = any.downcast_mut::<Option<(Tensor<C, 3>, Tensor<C, 3>, Tensor<C, 3>)>>()?;
+    let concrete = as_backend::<_, (Tensor<C, 3>, Tensor<C, 3>, Tensor<C, 3>)>(args)?;
     let (x, w, b) = concrete.take()?;
-    let dims = Dims::of(&x, &w, &b);
-    let y = dims.and_then(|dims| {
+    let y = Dims::of(&x, &w, &b).and_then(|dims| {
         C::fused(
             x.clone().into_primitive().tensor(),
             w.clone().into_primitive().tensor(),
@@ -125,12 +105,9 @@ fn try_fused<B: Backend, C: Fused>(
         )
     });
     match y {
-        Some(y) => {
-            let mut out = Some(Tensor::<C, 3>::from_primitive(TensorPrimitive::Float(y)));
-            let any: &mut dyn Any = &mut out;
-            any.downcast_mut::<Option<Tensor<B, 3>>>()
-                .and_then(Option::take)
-        }
+        Some(y) => Some(same_type(Tensor::<C, 3>::from_primitive(
+            TensorPrimitive::Float(y),
+        ))),
         None => {
             *concrete = Some((x, w, b));
             None
@@ -165,15 +142,6 @@ impl Dims {
     }
 }
 
-/// Whose arithmetic a kernel reproduces.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Arithmetic {
-    /// `gemm` 0.19 (burn-flex).
-    Gemm,
-    /// `matrixmultiply` (burn-ndarray).
-    MatrixMultiply,
-}
-
 /// A backend on which the layer can be fused.
 trait Fused: Backend {
     /// The layer on primitives (`None`: not fused, a tensor was not contiguous f32).
@@ -183,15 +151,6 @@ trait Fused: Backend {
         b: FloatTensor<Self>,
         dims: Dims,
     ) -> Option<FloatTensor<Self>>;
-}
-
-/// A CPU backend whose f32 tensors the kernels read in place.
-trait Host: Backend {
-    /// Whose matmul this backend calls.
-    const ARITHMETIC: Arithmetic;
-
-    /// `f` of the tensor's values when it is contiguous f32 (`None` otherwise).
-    fn with_values<R>(t: &FloatTensor<Self>, f: impl FnOnce(&[f32]) -> R) -> Option<R>;
 }
 
 impl<I: Host> Fused for I {
@@ -247,37 +206,6 @@ fn forward_host<I: Host>(
     .flatten()
     .flatten()?;
     Some(primitive::<I>(y, [d.p, 1, d.output], &I::float_device(x)))
-}
-
-fn primitive<I: Backend>(
-    values: Vec<f32>,
-    shape: [usize; 3],
-    device: &I::Device,
-) -> FloatTensor<I> {
-    I::float_from_data(TensorData::new(values, shape), device)
-}
-
-#[cfg(feature = "flex")]
-impl Host for burn::backend::Flex {
-    const ARITHMETIC: Arithmetic = Arithmetic::Gemm;
-
-    fn with_values<R>(t: &FloatTensor<Self>, f: impl FnOnce(&[f32]) -> R) -> Option<R> {
-        // `as_slice` is `Some` only for the standard row-major strides, which the dispatch of
-        // gemm reproduced here assumes.
-        t.as_slice::<f32>().map(f)
-    }
-}
-
-#[cfg(feature = "ndarray")]
-impl Host for burn::backend::NdArray<f32> {
-    const ARITHMETIC: Arithmetic = Arithmetic::MatrixMultiply;
-
-    fn with_values<R>(t: &FloatTensor<Self>, f: impl FnOnce(&[f32]) -> R) -> Option<R> {
-        match t {
-            burn::backend::ndarray::NdArrayTensor::F32(s) => s.view().to_slice().map(f),
-            _ => None,
-        }
-    }
 }
 
 /// What the backward pass needs: the layer's input and weights (inner primitives).
@@ -454,8 +382,8 @@ impl Kernel<'_> {
                     } else {
                         for (dx, row) in dx.iter_mut().zip(w.chunks_exact(output)) {
                             *dx = match a {
-                                Arithmetic::Gemm => horizontal_dot(g, row),
-                                Arithmetic::MatrixMultiply => {
+                                Arithmetic::Flex => horizontal_dot(g, row),
+                                Arithmetic::NdArray => {
                                     let mut acc = 0.0f32;
                                     for (&gj, &wij) in g.iter().zip(row) {
                                         acc = gj.mul_add(wij, acc);
@@ -496,8 +424,8 @@ impl Kernel<'_> {
 #[inline(always)]
 fn outer_term(a: Arithmetic, xi: f32, gj: f32) -> f32 {
     match a {
-        Arithmetic::Gemm => xi * gj,
-        Arithmetic::MatrixMultiply => matrixmultiply_store(xi.mul_add(gj, 0.0)),
+        Arithmetic::Flex => xi * gj,
+        Arithmetic::NdArray => matrixmultiply_store(xi.mul_add(gj, 0.0)),
     }
 }
 
@@ -506,7 +434,7 @@ fn outer_term(a: Arithmetic, xi: f32, gj: f32) -> f32 {
 #[inline(always)]
 fn dot_small<const OUT: usize>(a: Arithmetic, g: &[f32; OUT], w: &[f32]) -> f32 {
     match a {
-        Arithmetic::Gemm => {
+        Arithmetic::Flex => {
             let mut lanes = [0.0f32; 8];
             for q in 0..8 {
                 lanes[q] = if q < OUT {
@@ -517,7 +445,7 @@ fn dot_small<const OUT: usize>(a: Arithmetic, g: &[f32; OUT], w: &[f32]) -> f32 
             }
             reduce_lanes(&lanes)
         }
-        Arithmetic::MatrixMultiply => {
+        Arithmetic::NdArray => {
             let mut acc = 0.0f32;
             for q in 0..OUT {
                 acc = g[q].mul_add(w[q], acc);
@@ -541,7 +469,7 @@ fn forward_small<const OUT: usize>(
 ) {
     const BLOCK: usize = 8;
     let per_w = input * OUT;
-    let blocked = if a == Arithmetic::Gemm && OUT == 1 {
+    let blocked = if a == Arithmetic::Flex && OUT == 1 {
         0 // gemm's horizontal kernel: lanes within each agent already
     } else {
         p / BLOCK * BLOCK
@@ -558,9 +486,9 @@ fn forward_small<const OUT: usize>(
                 for q in 0..OUT {
                     acc[m][q] = match a {
                         // gemv: the first term a product, then fused multiply-adds
-                        Arithmetic::Gemm if i == 0 => row[q] * xi,
-                        Arithmetic::Gemm => row[q].mul_add(xi, acc[m][q]),
-                        Arithmetic::MatrixMultiply => xi.mul_add(row[q], acc[m][q]),
+                        Arithmetic::Flex if i == 0 => row[q] * xi,
+                        Arithmetic::Flex => row[q].mul_add(xi, acc[m][q]),
+                        Arithmetic::NdArray => xi.mul_add(row[q], acc[m][q]),
                     };
                 }
             }
@@ -569,8 +497,8 @@ fn forward_small<const OUT: usize>(
             let k = k0 + m;
             for q in 0..OUT {
                 let sum = match a {
-                    Arithmetic::Gemm => acc[q],
-                    Arithmetic::MatrixMultiply => matrixmultiply_store(acc[q]),
+                    Arithmetic::Flex => acc[q],
+                    Arithmetic::NdArray => matrixmultiply_store(acc[q]),
                 };
                 y[k * OUT + q] = sum + b[k * OUT + q];
             }
@@ -592,8 +520,8 @@ fn forward_small<const OUT: usize>(
 fn forward_agent(a: Arithmetic, x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) {
     let output = y.len();
     match (a, output) {
-        (Arithmetic::Gemm, 1) => y[0] = horizontal_dot(x, w),
-        (Arithmetic::Gemm, _) => {
+        (Arithmetic::Flex, 1) => y[0] = horizontal_dot(x, w),
+        (Arithmetic::Flex, _) => {
             // gemv: the first term a product, then fused multiply-adds
             for (y, &w0) in y.iter_mut().zip(&w[..output]) {
                 *y = w0 * x[0];
@@ -604,7 +532,7 @@ fn forward_agent(a: Arithmetic, x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) 
                 }
             }
         }
-        (Arithmetic::MatrixMultiply, _) => {
+        (Arithmetic::NdArray, _) => {
             for (&xi, row) in x.iter().zip(w.chunks_exact(output)) {
                 for (y, &wij) in y.iter_mut().zip(row) {
                     *y = xi.mul_add(wij, *y);
