@@ -270,7 +270,7 @@ impl<I: Host> Backward<I, 3> for LinearBackward {
 
 /// y = x·W + b, every agent (x `[P, in]`, W `[P, in, out]`, b `[P, out]` row-major).
 pub fn forward(a: Arithmetic, x: &[f32], w: &[f32], b: &[f32], d: Dims) -> Vec<f32> {
-    let mut y = vec![0.0f32; d.p * d.output];
+    let mut y = Vec::with_capacity(d.p * d.output);
     pulp::Arch::new().dispatch(Kernel {
         a,
         d,
@@ -282,7 +282,7 @@ pub fn forward(a: Arithmetic, x: &[f32], w: &[f32], b: &[f32], d: Dims) -> Vec<f
 
 /// ∂x = ∂y·Wᵀ, every agent (∂y `[P, out]`): ∂x_i = Σ_j ∂y_j·W_ij.
 pub fn grad_input(a: Arithmetic, dy: &[f32], w: &[f32], d: Dims) -> Vec<f32> {
-    let mut dx = vec![0.0f32; d.p * d.input];
+    let mut dx = Vec::with_capacity(d.p * d.input);
     pulp::Arch::new().dispatch(Kernel {
         a,
         d,
@@ -294,7 +294,7 @@ pub fn grad_input(a: Arithmetic, dy: &[f32], w: &[f32], d: Dims) -> Vec<f32> {
 
 /// ∂W = xᵀ·∂y, every agent: ∂W_ij = x_i·∂y_j.
 pub fn grad_weight(a: Arithmetic, x: &[f32], dy: &[f32], d: Dims) -> Vec<f32> {
-    let mut dw = vec![0.0f32; d.p * d.input * d.output];
+    let mut dw = Vec::with_capacity(d.p * d.input * d.output);
     pulp::Arch::new().dispatch(Kernel {
         a,
         d,
@@ -305,12 +305,14 @@ pub fn grad_weight(a: Arithmetic, x: &[f32], dy: &[f32], d: Dims) -> Vec<f32> {
 }
 
 /// One kernel call, compiled for the machine's SIMD (pulp picks it at run time, so the
-/// `mul_add`s are the FMA instruction, not a call to libm's `fmaf`).
+/// `mul_add`s are the FMA instruction, not a call to libm's `fmaf`). The output is written in
+/// order into an empty vector (no zeroed allocation: for Acrobot's first layer, fresh zeroed
+/// pages cost more than the products).
 struct Kernel<'a> {
     a: Arithmetic,
     d: Dims,
     pass: Pass<'a>,
-    out: &'a mut [f32],
+    out: &'a mut Vec<f32>,
 }
 
 /// The inputs of one of the three products.
@@ -360,6 +362,7 @@ impl Kernel<'_> {
             }
             Pass::Forward { x, w, b } => {
                 for k in 0..p {
+                    self.out.resize((k + 1) * output, 0.0);
                     forward_agent(
                         a,
                         &x[k * input..(k + 1) * input],
@@ -373,15 +376,14 @@ impl Kernel<'_> {
                 for k in 0..p {
                     let g = &dy[k * output..(k + 1) * output];
                     let w = &w[k * input * output..(k + 1) * input * output];
-                    let dx = &mut self.out[k * input..(k + 1) * input];
                     if OUT > 0 {
                         let g: [f32; OUT] = g.try_into().expect("OUT outputs");
-                        for (dx, row) in dx.iter_mut().zip(w.chunks_exact(OUT)) {
-                            *dx = dot_small(a, &g, row);
+                        for row in w.chunks_exact(OUT) {
+                            self.out.push(dot_small(a, &g, row));
                         }
                     } else {
-                        for (dx, row) in dx.iter_mut().zip(w.chunks_exact(output)) {
-                            *dx = match a {
+                        for row in w.chunks_exact(output) {
+                            self.out.push(match a {
                                 Arithmetic::Flex => horizontal_dot(g, row),
                                 Arithmetic::NdArray => {
                                     let mut acc = 0.0f32;
@@ -390,7 +392,7 @@ impl Kernel<'_> {
                                     }
                                     matrixmultiply_store(acc)
                                 }
-                            };
+                            });
                         }
                     }
                 }
@@ -399,19 +401,15 @@ impl Kernel<'_> {
                 for k in 0..p {
                     let x = &x[k * input..(k + 1) * input];
                     let g = &dy[k * output..(k + 1) * output];
-                    let dw = &mut self.out[k * input * output..(k + 1) * input * output];
                     if OUT > 0 {
                         let g: [f32; OUT] = g.try_into().expect("OUT outputs");
-                        for (&xi, row) in x.iter().zip(dw.chunks_exact_mut(OUT)) {
-                            for q in 0..OUT {
-                                row[q] = outer_term(a, xi, g[q]);
-                            }
+                        for &xi in x {
+                            let row: [f32; OUT] = std::array::from_fn(|q| outer_term(a, xi, g[q]));
+                            self.out.extend_from_slice(&row);
                         }
                     } else {
-                        for (&xi, row) in x.iter().zip(dw.chunks_exact_mut(output)) {
-                            for (dw, &gj) in row.iter_mut().zip(g) {
-                                *dw = outer_term(a, xi, gj);
-                            }
+                        for &xi in x {
+                            self.out.extend(g.iter().map(|&gj| outer_term(a, xi, gj)));
                         }
                     }
                 }
@@ -463,7 +461,7 @@ fn forward_small<const OUT: usize>(
     x: &[f32],
     w: &[f32],
     b: &[f32],
-    y: &mut [f32],
+    y: &mut Vec<f32>,
     p: usize,
     input: usize,
 ) {
@@ -500,11 +498,12 @@ fn forward_small<const OUT: usize>(
                     Arithmetic::Flex => acc[q],
                     Arithmetic::NdArray => matrixmultiply_store(acc[q]),
                 };
-                y[k * OUT + q] = sum + b[k * OUT + q];
+                y.push(sum + b[k * OUT + q]);
             }
         }
     }
     for k in blocked..p {
+        y.resize((k + 1) * OUT, 0.0);
         forward_agent(
             a,
             &x[k * input..(k + 1) * input],
