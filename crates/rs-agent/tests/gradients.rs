@@ -5,8 +5,8 @@
 use burn::backend::{Autodiff, NdArray};
 use burn::module::Param;
 use burn::tensor::{Bool, Int, Tensor, TensorData};
-use rs_agent::td::authors::linear_exponential_td;
-use rs_agent::td::exponential::exponential_td;
+use rs_agent::td::authors::{linear_exponential_td, linear_target};
+use rs_agent::td::exponential::{exponential_target, exponential_td};
 use rs_agent::{
     ActorCritic, ActorCriticConfig, AgentSpec, CriticLoss, EnvSpec, MlpConfig, float_options,
     float_tensor,
@@ -80,17 +80,15 @@ fn critic_objective(
     let u = learner.critic.forward(o);
     let u2 = target_critic.critic.forward(o2).detach();
     let beta = col::<B64>(vec![0.7], 1);
-    let terms = exponential_td(
-        u,
+    let tau = exponential_target(
         u2,
         col(rewards.to_vec(), n),
         mask(terminated.to_vec(), n),
         beta.clone(),
-        beta,
         0.9,
-        0.0.into(),
-        form,
+        &0.0.into(),
     );
+    let terms = exponential_td(u, tau, beta.clone(), beta, form);
     let loss = terms.critic_loss.sum();
     let value = loss.clone().into_scalar();
     let grads = loss.backward();
@@ -225,15 +223,19 @@ fn relative_form_gradient_is_the_scaled_paper_gradient() {
 #[test]
 fn targets_by_hand_terminal_and_bootstrap() {
     // u(s) = 0.3, u(s') = 0.5, r = 1, β = 0.1, γ = 0.9.
-    let terms = exponential_td::<NdArray<f64>>(
-        col(vec![0.3, 0.3], 1),
+    let tau = exponential_target::<NdArray<f64>>(
         col(vec![0.5, 0.5], 1),
         col(vec![1.0, 1.0], 1),
         mask(vec![true, false], 1),
         col(vec![0.1, 0.1], 1),
-        col(vec![0.1, 0.1], 1),
         0.9,
-        0.0.into(),
+        &0.0.into(),
+    );
+    let terms = exponential_td::<NdArray<f64>>(
+        col(vec![0.3, 0.3], 1),
+        tau,
+        col(vec![0.1, 0.1], 1),
+        col(vec![0.1, 0.1], 1),
         CriticLoss::Paper,
     );
     let loss = scalars(terms.critic_loss);
@@ -255,32 +257,30 @@ fn targets_by_hand_terminal_and_bootstrap() {
 /// |β|·(0 − 0.8) = −0.08, where the mathematics' target would be e^{0.1} ≈ 1.105.
 #[test]
 fn authors_terminal_target_is_about_zero() {
-    let terms = linear_exponential_td::<NdArray<f64>>(
-        col(vec![0.8], 1),
-        col(vec![5.0], 1),
-        col(vec![1.0], 1),
-        mask(vec![true], 1),
-        col(vec![0.1], 1),
-        col(vec![0.1], 1),
-        0.99,
-        0.0.into(),
-    );
+    let authors = |terminal: f64| {
+        let target = linear_target::<NdArray<f64>>(
+            col(vec![5.0], 1),
+            col(vec![1.0], 1),
+            mask(vec![true], 1),
+            col(vec![0.1], 1),
+            0.99,
+            &terminal.into(),
+        );
+        linear_exponential_td(
+            col(vec![0.8], 1),
+            target,
+            col(vec![0.1], 1),
+            col(vec![0.1], 1),
+        )
+    };
+    let terms = authors(0.0);
     let target = (0.1 + 0.99 * 1e-15f64.ln()).exp();
     assert!(target < 1e-13);
     // (inputs are f32-rounded: 0.8f32 = 0.800000012)
     assert!((scalars(terms.critic_loss)[0] - 0.64).abs() < 1e-6);
     assert!((scalars(terms.advantage)[0] + 0.08).abs() < 1e-8);
     // With V̄(terminal) = 1 the same step targets e^{βr}.
-    let math = linear_exponential_td::<NdArray<f64>>(
-        col(vec![0.8], 1),
-        col(vec![5.0], 1),
-        col(vec![1.0], 1),
-        mask(vec![true], 1),
-        col(vec![0.1], 1),
-        col(vec![0.1], 1),
-        0.99,
-        1.0.into(),
-    );
+    let math = authors(1.0);
     let diff = 0.1f64.exp() - 0.8;
     assert!((scalars(math.advantage)[0] - 0.1 * diff).abs() < 1e-7);
 }
@@ -332,7 +332,7 @@ fn small_beta_actor_direction_matches_neutral() {
             l.actor.log_probs(x.clone()),
             Tensor::<B64, 3, Int>::from_data(TensorData::new(actions.clone(), [1, n, 1]), &device),
             l.critic.forward(x),
-            l.critic.forward(x2),
+            l.critic.forward(x2).inner(),
             col(rewards.clone(), n),
             mask(terminated.clone(), n),
         );

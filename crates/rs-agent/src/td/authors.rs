@@ -27,26 +27,34 @@ use burn::tensor::activation::relu;
 use burn::tensor::backend::Backend;
 use burn::tensor::{Bool, Tensor};
 
-/// The authors' linear-space exponential TD terms, every tensor `[P, N, 1]`.
-///
-/// `value` is V̄_w(s) (with gradient), `next_value` V̄_w(s') (detached here), `beta` and
-/// `actor_scale` per agent (`[P, 1, 1]`), `terminal_value` the V̄' used on termination (per agent).
-#[allow(clippy::too_many_arguments)]
-pub fn linear_exponential_td<B: Backend>(
-    value: Tensor<B, 3>,
+/// The authors' target exp(β·r + γ·ln(1e-15 + relu(V̄'))) for a batch of transitions,
+/// `[P, N, 1]`, where V̄' = V̄_w(s') (a target: computed without a graph) or, on termination,
+/// `terminal_value` per agent; `beta` broadcasts `[P, 1, 1]`.
+pub fn linear_target<B: Backend>(
     next_value: Tensor<B, 3>,
     reward: Tensor<B, 3>,
     terminated: Tensor<B, 3, Bool>,
     beta: Tensor<B, 3>,
-    actor_scale: Tensor<B, 3>,
     gamma: f64,
-    terminal_value: PerAgent<B>,
-) -> TdTerms<B> {
-    // V̄' := terminal value on termination, sg(V̄(s')) otherwise.
-    let next_value = terminal_value.fill(next_value.detach(), terminated);
+    terminal_value: &PerAgent<B>,
+) -> Tensor<B, 3> {
+    // V̄' := terminal value on termination, V̄(s') otherwise.
+    let next_value = terminal_value.fill(next_value, terminated);
     // target = exp(βr + γ·ln(1e-15 + relu(V̄')))
-    let target = (beta.clone() * reward + (relu(next_value) + 1e-15).log().mul_scalar(gamma)).exp();
-    let diff = target - value.clone();
+    (beta * reward + (relu(next_value) + 1e-15).log().mul_scalar(gamma)).exp()
+}
+
+/// The authors' linear-space exponential TD terms, every tensor `[P, N, 1]`.
+///
+/// `value` is V̄_w(s) (with gradient), `target` [`linear_target`]'s, `beta` and `actor_scale`
+/// per agent (`[P, 1, 1]`).
+pub fn linear_exponential_td<B: Backend>(
+    value: Tensor<B, 3>,
+    target: Tensor<B, 3>,
+    beta: Tensor<B, 3>,
+    actor_scale: Tensor<B, 3>,
+) -> TdTerms<B> {
+    let diff = target.detach() - value.clone();
     // The certainty equivalent (1/β)·ln V̄(s), where V̄(s) > 0.
     let certainty_equivalent = value.detach().clamp_min(1e-30).log() / beta;
     TdTerms {

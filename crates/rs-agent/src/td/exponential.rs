@@ -56,28 +56,36 @@ pub fn exponential_difference<B: Backend>(
     log_value.clone().exp() * ((tau - log_value).exp() - 1.0)
 }
 
-/// The exponential TD terms for a batch of transitions, every tensor `[P, N, 1]`.
-///
-/// `log_value` is u_w(s) (with gradient), `next_log_value` u_w(s') (detached here), `reward`
-/// the (scaled) reward, `beta` each agent's β (broadcast `[P, 1, 1]`), `actor_scale` the factor
-/// of the advantage (β by default; see [`crate::td::authors`] for the published code's rule), and
-/// `terminal_log_value` the u' used on termination, per agent (0 = ln 1 by default).
-#[allow(clippy::too_many_arguments)]
-pub fn exponential_td<B: Backend>(
-    log_value: Tensor<B, 3>,
+/// The target τ = β·r + γ·u' for a batch of transitions, `[P, N, 1]`, where u' = u_w(s') (a
+/// target: computed without a graph) or, on termination, each agent's ln V̄(terminal) (0 = ln 1
+/// by default); `beta` broadcasts `[P, 1, 1]`.
+pub fn exponential_target<B: Backend>(
     next_log_value: Tensor<B, 3>,
     reward: Tensor<B, 3>,
     terminated: Tensor<B, 3, Bool>,
     beta: Tensor<B, 3>,
-    actor_scale: Tensor<B, 3>,
     gamma: f64,
-    terminal_log_value: PerAgent<B>,
+    terminal_log_value: &PerAgent<B>,
+) -> Tensor<B, 3> {
+    // u' = ln V̄(terminal) on termination, u(s') otherwise (truncation bootstraps).
+    let next_log_value = terminal_log_value.fill(next_log_value, terminated);
+    // τ = βr + γu'
+    beta * reward + next_log_value.mul_scalar(gamma)
+}
+
+/// The exponential TD terms for a batch of transitions, every tensor `[P, N, 1]`.
+///
+/// `log_value` is u_w(s) (with gradient), `tau` the target ([`exponential_target`]), `beta`
+/// each agent's β (broadcast `[P, 1, 1]`) and `actor_scale` the factor of the advantage (β by
+/// default; see [`crate::td::authors`] for the published code's rule).
+pub fn exponential_td<B: Backend>(
+    log_value: Tensor<B, 3>,
+    tau: Tensor<B, 3>,
+    beta: Tensor<B, 3>,
+    actor_scale: Tensor<B, 3>,
     form: CriticLoss,
 ) -> TdTerms<B> {
-    // u' = ln V̄(terminal) on termination, sg(u(s')) otherwise (truncation bootstraps).
-    let next_log_value = terminal_log_value.fill(next_log_value.detach(), terminated);
-    // τ = βr + γu'
-    let tau = beta.clone() * reward + next_log_value.mul_scalar(gamma);
+    let tau = tau.detach();
     let certainty_equivalent = log_value.clone().detach() / beta;
     match form {
         CriticLoss::Paper => {

@@ -30,13 +30,13 @@ use crate::nn::{Actor, Critic, MlpConfig, init_actor_critic};
 use crate::optim::{self, PopulationAdam, PopulationAdamConfig};
 use crate::spec::{AgentError, AgentSpec, float_tensor};
 use crate::variant::{CriticSpace, Variant};
-use authors::linear_exponential_td;
+use authors::{linear_exponential_td, linear_target};
 use burn::config::Config;
 use burn::module::AutodiffModule;
 use burn::tensor::backend::AutodiffBackend;
 use burn::tensor::{Bool, Int, Tensor, TensorData};
-use exponential::exponential_td;
-use neutral::neutral_td;
+use exponential::{exponential_target, exponential_td};
+use neutral::{neutral_target, neutral_td};
 use terms::{PerAgent, TdTerms};
 
 /// Everything that defines a TD actor-critic learner except the agents.
@@ -133,10 +133,13 @@ impl ActorCriticConfig {
     }
 }
 
-/// The per-agent settings of a population, as tensors `[P, 1, 1]` where the update needs them.
+/// The per-agent settings of a population, as tensors `[P, 1, 1]` where the update needs them
+/// (those of the targets on the inner backend: the targets are computed without a graph).
 #[derive(Debug, Clone)]
 struct AgentSettings<B: AutodiffBackend> {
     beta: Tensor<B, 3>,
+    /// β on the inner backend (1 for neutral agents when exponential ones share the population).
+    beta_target: Tensor<B::InnerBackend, 3>,
     /// The factor of the advantage (β, or the `authors` sign rule).
     actor_scale: Tensor<B, 3>,
     /// β = 0 (the neutral learner).
@@ -147,15 +150,18 @@ struct AgentSettings<B: AutodiffBackend> {
     not_log: Tensor<B, 3, Bool>,
     /// Agents outside the linear-space branch (neutral or log).
     not_linear: Tensor<B, 3, Bool>,
+    /// `not_log` and `not_linear` on the inner backend, for the targets.
+    not_log_target: Tensor<B::InnerBackend, 3, Bool>,
+    not_linear_target: Tensor<B::InnerBackend, 3, Bool>,
     any_neutral: bool,
     any_log: bool,
     any_linear: bool,
     /// u' on termination of the log-space agents (ln V̄(terminal)).
-    terminal_log: PerAgent<B>,
+    terminal_log: PerAgent<B::InnerBackend>,
     /// V̄' on termination of the linear-space agents.
-    terminal_linear: PerAgent<B>,
+    terminal_linear: PerAgent<B::InnerBackend>,
     /// V' on termination of the neutral agents.
-    terminal_neutral: PerAgent<B>,
+    terminal_neutral: PerAgent<B::InnerBackend>,
     /// γ^t weighting of the losses, per agent.
     discount_weighting: Vec<bool>,
     /// Reward scale, per agent.
@@ -183,6 +189,10 @@ impl<B: AutodiffBackend> AgentSettings<B> {
                 any,
             )
         };
+        let inner_flags = |f: &dyn Fn(usize) -> bool| -> Tensor<B::InnerBackend, 3, Bool> {
+            let v: Vec<bool> = (0..p).map(f).collect();
+            Tensor::from_data(TensorData::new(v, [p, 1, 1]), device)
+        };
         let neutral_k = |k: usize| agents[k].beta == 0.0;
         let linear_k = |k: usize| !neutral_k(k) && variants[k].critic_space == CriticSpace::Linear;
         let log_k = |k: usize| !neutral_k(k) && !linear_k(k);
@@ -190,6 +200,19 @@ impl<B: AutodiffBackend> AgentSettings<B> {
         let (linear, any_linear) = flags(&linear_k);
         let (not_log, _) = flags(&|k| !log_k(k));
         let (not_linear, _) = flags(&|k| !linear_k(k));
+        let any_log = (0..p).any(log_k);
+        // β and the actor scale of neutral agents are 0; the exponential branches, which also
+        // see them (their results are overwritten), get β = 1 there.
+        let exponential_too = any_neutral && (any_log || any_linear);
+        let betas: Vec<f32> = (0..p)
+            .map(|k| {
+                if exponential_too && neutral_k(k) {
+                    1.0
+                } else {
+                    agents[k].beta as f32
+                }
+            })
+            .collect();
         // Terminal values of the agents outside a branch do not matter; give them the
         // branch's first agent's so that a branch of one variant stays a scalar.
         let terminal = |in_branch: &dyn Fn(usize) -> bool, value: &dyn Fn(usize) -> f64| {
@@ -200,7 +223,8 @@ impl<B: AutodiffBackend> AgentSettings<B> {
             PerAgent::from_values(&values, device)
         };
         AgentSettings {
-            beta: column(agents.iter().map(|a| a.beta as f32).collect()),
+            beta: column(betas.clone()),
+            beta_target: float_tensor(betas, [p, 1, 1], device),
             actor_scale: column(
                 agents
                     .iter()
@@ -212,8 +236,10 @@ impl<B: AutodiffBackend> AgentSettings<B> {
             linear,
             not_log,
             not_linear,
+            not_log_target: inner_flags(&|k| !log_k(k)),
+            not_linear_target: inner_flags(&|k| !linear_k(k)),
             any_neutral,
-            any_log: (0..p).any(log_k),
+            any_log,
             any_linear,
             terminal_log: terminal(&log_k, &|k| variants[k].terminal.log()),
             terminal_linear: terminal(&linear_k, &|k| variants[k].terminal.linear()),
@@ -238,12 +264,13 @@ pub struct TdBatch<B: AutodiffBackend> {
     pub actions: Tensor<B, 3, Int>,
     /// s, `[P, 1, obs]`.
     pub obs: Tensor<B, 3>,
-    /// s', `[P, 1, obs]` (the last observation of the episode when it ended).
-    pub next_obs: Tensor<B, 3>,
+    /// s', `[P, 1, obs]` (the last observation of the episode when it ended); it only enters
+    /// the targets, which are computed on the inner backend.
+    pub next_obs: Tensor<B::InnerBackend, 3>,
     /// Rewards, already multiplied by the reward scale, `[P, 1, 1]`.
-    pub reward: Tensor<B, 3>,
+    pub reward: Tensor<B::InnerBackend, 3>,
     /// True where s' is terminal (not merely truncated), `[P, 1, 1]`.
-    pub terminated: Tensor<B, 3, Bool>,
+    pub terminated: Tensor<B::InnerBackend, 3, Bool>,
     /// Loss weights w_k (γ^t under the `authors` weighting), `[P, 1, 1]`; `None` when every
     /// w_k is 1 (the product is then skipped: w·x = x exactly, forward and backward).
     pub weight: Option<Tensor<B, 3>>,
@@ -284,13 +311,15 @@ impl<B: AutodiffBackend> ActorCritic<B> {
     }
 
     /// The critic terms of every agent for a batch (`[P, N, 1]` each): the neutral ones where
-    /// β = 0, the exponential ones elsewhere.
+    /// β = 0, the exponential ones elsewhere. `value` is the critic's output on s (with its
+    /// graph); `next_value` (on s'), `reward` and `terminated` only enter the targets, which are
+    /// computed on the inner backend, without a graph.
     pub fn td_terms(
         &self,
         value: Tensor<B, 3>,
-        next_value: Tensor<B, 3>,
-        reward: Tensor<B, 3>,
-        terminated: Tensor<B, 3, Bool>,
+        next_value: Tensor<B::InnerBackend, 3>,
+        reward: Tensor<B::InnerBackend, 3>,
+        terminated: Tensor<B::InnerBackend, 3, Bool>,
     ) -> TdTerms<B> {
         let gamma = self.config.gamma;
         let st = &self.settings;
@@ -308,45 +337,56 @@ impl<B: AutodiffBackend> ActorCritic<B> {
                 x.clone()
             }
         };
+        let only_next = |outside: &Tensor<B::InnerBackend, 3, Bool>, fill: f64| {
+            if mixed {
+                next_value
+                    .clone()
+                    .mask_fill(outside.clone().expand(shape), fill)
+            } else {
+                next_value.clone()
+            }
+        };
         let neutral_terms = st.any_neutral.then(|| {
-            neutral_td(
-                value.clone(),
+            let target = neutral_target(
                 next_value.clone(),
                 reward.clone(),
                 terminated.clone(),
                 gamma,
                 &st.terminal_neutral,
-            )
+            );
+            neutral_td(value.clone(), Tensor::from_inner(target))
         });
-        // β and the actor scale of neutral agents are 0; give the exponential branches 1.
-        let beta = if st.any_neutral && (st.any_log || st.any_linear) {
-            st.beta.clone().mask_fill(st.neutral.clone(), 1.0)
-        } else {
-            st.beta.clone()
-        };
         let log_terms = st.any_log.then(|| {
-            exponential_td(
-                only(&value, &st.not_log, 0.0),
-                only(&next_value, &st.not_log, 0.0),
+            let tau = exponential_target(
+                only_next(&st.not_log_target, 0.0),
                 reward.clone(),
                 terminated.clone(),
-                beta.clone(),
-                st.actor_scale.clone(),
+                st.beta_target.clone(),
                 gamma,
-                st.terminal_log.clone(),
+                &st.terminal_log,
+            );
+            exponential_td(
+                only(&value, &st.not_log, 0.0),
+                Tensor::from_inner(tau),
+                st.beta.clone(),
+                st.actor_scale.clone(),
                 self.config.critic_loss,
             )
         });
         let linear_terms = st.any_linear.then(|| {
-            linear_exponential_td(
-                only(&value, &st.not_linear, 1.0),
-                only(&next_value, &st.not_linear, 1.0),
+            let target = linear_target(
+                only_next(&st.not_linear_target, 1.0),
                 reward.clone(),
                 terminated.clone(),
-                beta.clone(),
-                st.actor_scale.clone(),
+                st.beta_target.clone(),
                 gamma,
-                st.terminal_linear.clone(),
+                &st.terminal_linear,
+            );
+            linear_exponential_td(
+                only(&value, &st.not_linear, 1.0),
+                Tensor::from_inner(target),
+                st.beta.clone(),
+                st.actor_scale.clone(),
             )
         });
         // Merge: the log-space terms, overwritten by the linear ones on linear agents and by
@@ -374,15 +414,16 @@ impl<B: AutodiffBackend> ActorCritic<B> {
         terms.expect("a population has at least one agent")
     }
 
-    /// Per-agent losses `[P, N, 1]` (critic, actor) for a batch of transitions.
+    /// Per-agent losses `[P, N, 1]` (critic, actor, certainty equivalent) for a batch of
+    /// transitions (the arguments of [`Self::td_terms`], with log π and the actions).
     pub fn losses(
         &self,
         log_probs: Tensor<B, 3>,
         actions: Tensor<B, 3, Int>,
         value: Tensor<B, 3>,
-        next_value: Tensor<B, 3>,
-        reward: Tensor<B, 3>,
-        terminated: Tensor<B, 3, Bool>,
+        next_value: Tensor<B::InnerBackend, 3>,
+        reward: Tensor<B::InnerBackend, 3>,
+        terminated: Tensor<B::InnerBackend, 3, Bool>,
     ) -> (Tensor<B, 3>, Tensor<B, 3>, Tensor<B, 3>) {
         let terms = self.td_terms(value, next_value, reward, terminated);
         // actor loss = −A · log π(a|s) (negating the detached A: the same bits, one recorded
@@ -398,7 +439,7 @@ impl<B: AutodiffBackend> ActorCritic<B> {
         // V(s) with its graph, [P, 1, obs] → [P, 1, 1]; V(s') is only a (detached) target,
         // so it is computed on the inner backend, without a graph.
         let value = self.critic.forward(batch.obs);
-        let next_value = Tensor::from_inner(self.critic.valid().forward(batch.next_obs.inner()));
+        let next_value = self.critic.valid().forward(batch.next_obs);
         let (critic_loss, actor_loss, ce) = self.losses(
             batch.log_probs,
             batch.actions,
@@ -536,7 +577,7 @@ impl<B: AutodiffBackend> PopulationLearner<B> for ActorCritic<B> {
             actions: Tensor::from_data(TensorData::new(actions, [p, 1, 1]), &device),
             obs,
             next_obs: float_tensor(t.next_obs.to_vec(), [p, 1, t.obs_size], &device),
-            reward: column(t.rewards.to_vec()),
+            reward: float_tensor(t.rewards.to_vec(), [p, 1, 1], &device),
             terminated: Tensor::from_data(
                 TensorData::new(t.terminated.to_vec(), [p, 1, 1]),
                 &device,
