@@ -2,15 +2,18 @@
 //!
 //! Every learner trains a *population* of P independent agents as one tensor program:
 //! parameters carry a leading agent dimension (weights `[P, in, out]`, biases `[P, 1, out]`),
-//! the forward pass is a batched matmul, the loss is summed over agents, and Adam is
-//! element-wise with per-agent learning rates ([`optim`]). Agent k's trajectory is the one it
-//! would have alone with its own seed; one agent is a population of one.
+//! each layer is a batched matmul (a fused kernel on the CPU backends: [`fused`]), the loss is
+//! summed over agents, and Adam is element-wise with per-agent learning rates ([`optim`]).
+//! Agent k's trajectory is the one it would have alone with its own seed; one agent is a
+//! population of one.
 //!
 //! The modules, each importing only from those listed before it:
 //!
 //! - [`variant`]: the published code's departures, as settings;
 //! - [`spec`]: an agent's settings, episode records, errors, float-tensor helpers;
 //! - [`seeding`]: every agent's independent random streams;
+//! - [`fused`]: the networks' hot operations (the population layer, the log-softmax) as fused
+//!   host kernels on the CPU backends, each one autodiff node with the bits of Burn's own;
 //! - [`nn`]: population networks — the actor π_θ and the critic;
 //! - [`optim`]: per-agent Adam over a population's parameters;
 //! - [`learner`]: what the runners need of a learner (the trait, a step's transitions, an
