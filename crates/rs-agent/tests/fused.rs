@@ -69,6 +69,16 @@ fn zero_agents(v: &mut [f32], n: usize) {
     }
 }
 
+/// Whether this CPU runs the fused kernels (without AVX2+FMA they are not used, and there is
+/// nothing to compare).
+fn kernels_here() -> bool {
+    let here = fused_kernels_available();
+    if !here {
+        eprintln!("no AVX2+FMA here: the fused kernels are not used, nothing to compare");
+    }
+    here
+}
+
 fn tensor<B: Backend>(v: &[f32], shape: [usize; 3]) -> Tensor<B, 3> {
     Tensor::from_data(TensorData::new(v.to_vec(), shape), &Default::default())
 }
@@ -122,8 +132,7 @@ fn kernels_match<B: Backend>(arithmetic: Arithmetic) {
 
 #[test]
 fn the_kernels_give_the_bits_of_burns_matmul() {
-    if !fused_kernels_available() {
-        eprintln!("no AVX2+FMA here: the fused layer is not used, nothing to compare");
+    if !kernels_here() {
         return;
     }
     kernels_match::<Flex>(Arithmetic::Flex);
@@ -177,8 +186,7 @@ fn layer_matches<B: AutodiffBackend>() {
 
 #[test]
 fn the_fused_layer_and_its_gradients_are_burns() {
-    if !fused_kernels_available() {
-        eprintln!("no AVX2+FMA here: the fused layer is not used, nothing to compare");
+    if !kernels_here() {
         return;
     }
     layer_matches::<Autodiff<Flex>>();
@@ -339,8 +347,7 @@ fn log_softmax_matches<B: AutodiffBackend>() {
 
 #[test]
 fn the_fused_log_softmax_and_its_gradient_are_burns() {
-    if !fused_kernels_available() {
-        eprintln!("no AVX2+FMA here: the fused log-softmax is not used, nothing to compare");
+    if !kernels_here() {
         return;
     }
     log_softmax_matches::<Autodiff<Flex>>();

@@ -134,12 +134,11 @@ impl ActorCriticConfig {
 }
 
 /// The per-agent settings of a population, as tensors `[P, 1, 1]` where the update needs them
-/// (those of the targets on the inner backend: the targets are computed without a graph).
+/// (the targets, computed without a graph, take their inner tensors).
 #[derive(Debug, Clone)]
 struct AgentSettings<B: AutodiffBackend> {
+    /// β (1 for neutral agents when exponential ones share the population).
     beta: Tensor<B, 3>,
-    /// β on the inner backend (1 for neutral agents when exponential ones share the population).
-    beta_target: Tensor<B::InnerBackend, 3>,
     /// The factor of the advantage (β, or the `authors` sign rule).
     actor_scale: Tensor<B, 3>,
     /// β = 0 (the neutral learner).
@@ -150,9 +149,6 @@ struct AgentSettings<B: AutodiffBackend> {
     not_log: Tensor<B, 3, Bool>,
     /// Agents outside the linear-space branch (neutral or log).
     not_linear: Tensor<B, 3, Bool>,
-    /// `not_log` and `not_linear` on the inner backend, for the targets.
-    not_log_target: Tensor<B::InnerBackend, 3, Bool>,
-    not_linear_target: Tensor<B::InnerBackend, 3, Bool>,
     any_neutral: bool,
     any_log: bool,
     any_linear: bool,
@@ -189,10 +185,6 @@ impl<B: AutodiffBackend> AgentSettings<B> {
                 any,
             )
         };
-        let inner_flags = |f: &dyn Fn(usize) -> bool| -> Tensor<B::InnerBackend, 3, Bool> {
-            let v: Vec<bool> = (0..p).map(f).collect();
-            Tensor::from_data(TensorData::new(v, [p, 1, 1]), device)
-        };
         let neutral_k = |k: usize| agents[k].beta == 0.0;
         let linear_k = |k: usize| !neutral_k(k) && variants[k].critic_space == CriticSpace::Linear;
         let log_k = |k: usize| !neutral_k(k) && !linear_k(k);
@@ -223,8 +215,7 @@ impl<B: AutodiffBackend> AgentSettings<B> {
             PerAgent::from_values(&values, device)
         };
         AgentSettings {
-            beta: column(betas.clone()),
-            beta_target: float_tensor(betas, [p, 1, 1], device),
+            beta: column(betas),
             actor_scale: column(
                 agents
                     .iter()
@@ -236,8 +227,6 @@ impl<B: AutodiffBackend> AgentSettings<B> {
             linear,
             not_log,
             not_linear,
-            not_log_target: inner_flags(&|k| !log_k(k)),
-            not_linear_target: inner_flags(&|k| !linear_k(k)),
             any_neutral,
             any_log,
             any_linear,
@@ -337,11 +326,11 @@ impl<B: AutodiffBackend> ActorCritic<B> {
                 x.clone()
             }
         };
-        let only_next = |outside: &Tensor<B::InnerBackend, 3, Bool>, fill: f64| {
+        let only_next = |outside: &Tensor<B, 3, Bool>, fill: f64| {
             if mixed {
                 next_value
                     .clone()
-                    .mask_fill(outside.clone().expand(shape), fill)
+                    .mask_fill(outside.clone().inner().expand(shape), fill)
             } else {
                 next_value.clone()
             }
@@ -358,10 +347,10 @@ impl<B: AutodiffBackend> ActorCritic<B> {
         });
         let log_terms = st.any_log.then(|| {
             let tau = exponential_target(
-                only_next(&st.not_log_target, 0.0),
+                only_next(&st.not_log, 0.0),
                 reward.clone(),
                 terminated.clone(),
-                st.beta_target.clone(),
+                st.beta.clone().inner(),
                 gamma,
                 &st.terminal_log,
             );
@@ -375,10 +364,10 @@ impl<B: AutodiffBackend> ActorCritic<B> {
         });
         let linear_terms = st.any_linear.then(|| {
             let target = linear_target(
-                only_next(&st.not_linear_target, 1.0),
+                only_next(&st.not_linear, 1.0),
                 reward.clone(),
                 terminated.clone(),
-                st.beta_target.clone(),
+                st.beta.clone().inner(),
                 gamma,
                 &st.terminal_linear,
             );
