@@ -79,9 +79,9 @@ pub enum StopRule {
     /// Learn for the whole budget (the mathematics). Default.
     #[default]
     None,
-    /// The published code's rules for the environment ([`crate::runner::stopping`]):
-    /// Cart-Pole stops learning once its ten-episode means go flat, Acrobot cuts its learning
-    /// rate to 1% after every ten episodes whose mean reaches the goal.
+    /// The published code's rules for the environment ([`crate::runner::stopping`]): both
+    /// stop learning once their ten-episode means go flat, and Acrobot also once ten
+    /// consecutive ten-episode means past the twentieth reach the goal.
     Authors,
 }
 

@@ -113,9 +113,9 @@ fn flat_rule_stops_learning_after_episode_610_and_the_agent_keeps_playing() {
 }
 
 #[test]
-fn goal_rule_cuts_the_rates_after_each_loop_at_the_goal_and_a_resume_keeps_them() {
+fn goal_rule_stops_learning_once_ten_loops_past_the_twentieth_are_at_the_goal() {
     let agents = vec![AgentSpec::new(0, 0.0, 1e-3), AgentSpec::new(1, 0.0, 5e-4)];
-    let goal = AuthorsStopping::CutAtGoal { goal: -100.0 };
+    let goal = AuthorsStopping::FlatOrGoal { goal: -100.0 };
     let envs: Vec<Box<dyn Env + Send>> = (0..2)
         .map(|_| {
             Box::new(OneStep {
@@ -124,19 +124,36 @@ fn goal_rule_cuts_the_rates_after_each_loop_at_the_goal_and_a_resume_keeps_them(
             }) as Box<dyn Env + Send>
         })
         .collect();
-    let mut driver = PopulationDriver::new(learner(&agents), envs, 25);
+    let mut driver = PopulationDriver::new(learner(&agents), envs, 300);
     driver.set_stop_rules(vec![Some(goal), None]);
-    while !driver.is_done() {
-        driver.step().unwrap();
+    let mut snapshots = Vec::new();
+    for step in 0..300 {
+        let (finished, _) = driver.step().unwrap();
+        for e in &finished {
+            // every loop at −50 ≥ −100: the rule fires after loop 21 (0-based episode 209)
+            let no_update = e.mean_critic_loss == 0.0 && e.mean_actor_loss == 0.0;
+            assert_eq!(no_update, e.agent == 0 && e.episode >= 210, "{e:?}");
+        }
+        if [200, 210, 299].contains(&step) {
+            let l = driver.learner();
+            snapshots.push((params(l, 0), params(l, 1)));
+        }
     }
-    // Two loops of ten at −50 ≥ −100: agent 0's rates are 1e-3 · 0.01², agent 1's untouched.
+    assert_ne!(
+        snapshots[0].0, snapshots[1].0,
+        "agent 0 learned until episode 210"
+    );
+    assert_eq!(snapshots[1].0, snapshots[2].0, "agent 0 froze after it");
+    assert_ne!(
+        snapshots[1].1, snapshots[2].1,
+        "agent 1 (no rule) kept learning"
+    );
+    // no rate cut: the rates are the agents' own
     let l = driver.learner();
-    let want = (1e-3 * 0.01 * 0.01) as f32;
-    assert_eq!(l.actor_opt.learning_rates(), &[want, 5e-4]);
-    assert_eq!(l.critic_opt.learning_rates(), &[want, 5e-4]);
-    assert_eq!(driver.progress()[0].stop.rate_factor, 0.01 * 0.01);
+    assert_eq!(l.actor_opt.learning_rates(), &[1e-3, 5e-4]);
+    assert!(driver.progress()[0].stop.stopped && !driver.progress()[1].stop.stopped);
 
-    // A checkpointed driver (Cart-Pole can be saved) gets its cut rates back on resume.
+    // A checkpoint of the earlier reading of rule 2 (a rate cut) resumes with its cut rates.
     let env = EnvSpec::paper_cartpole();
     let envs = agents.iter().map(|_| env.make()).collect();
     let mut cp = PopulationDriver::new(learner(&agents), envs, 5);

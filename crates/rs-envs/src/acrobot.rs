@@ -134,6 +134,46 @@ impl AcrobotConfig {
         "max_episode_steps",
     ];
 
+    /// Check every constant as [`Self::set_param`] would, and the torques finite (a
+    /// configuration read from a file is held to the same rules as one built from the command
+    /// line).
+    pub fn validate(&self) -> Result<(), EnvError> {
+        let mut probe = self.clone();
+        for (name, value) in [
+            ("dt", self.dt),
+            ("link_length_1", self.link_length_1),
+            ("link_length_2", self.link_length_2),
+            ("link_mass_1", self.link_mass_1),
+            ("link_mass_2", self.link_mass_2),
+            ("link_com_pos_1", self.link_com_pos_1),
+            ("link_com_pos_2", self.link_com_pos_2),
+            ("link_moi", self.link_moi),
+            ("max_vel_1", self.max_vel_1),
+            ("max_vel_2", self.max_vel_2),
+            ("torque_noise_max", self.torque_noise_max),
+            ("gravity", self.gravity),
+        ]
+        .into_iter()
+        .chain(
+            self.max_episode_steps
+                .map(|m| ("max_episode_steps", f64::from(m))),
+        ) {
+            probe.set_param(name, value)?;
+        }
+        if let Some(&t) = self
+            .avail_torque
+            .iter()
+            .find(|t| !(t.is_finite() && t.abs() <= crate::MAX_PARAM))
+        {
+            return Err(EnvError::InvalidParameter {
+                name: "avail_torque".into(),
+                value: t,
+                reason: "must be finite and at most 1e6 in magnitude",
+            });
+        }
+        Ok(())
+    }
+
     /// Set a constant by name (see [`Self::PARAMS`]; Gymnasium's upper-case spellings such as
     /// `LINK_LENGTH_1` are accepted too), refusing non-physical values: non-finite, and
     /// non-positive for everything but `torque_noise_max` (≥ 0) and `gravity` (≥ 0).
@@ -243,6 +283,21 @@ impl Acrobot {
     /// The configuration.
     pub fn config(&self) -> &AcrobotConfig {
         &self.config
+    }
+
+    /// Check a saved environment (a checkpoint's) against the configuration its run declares:
+    /// the same constants, a finite state, and a reset already done.
+    pub(crate) fn check_saved(&self, spec: &AcrobotConfig) -> Result<(), String> {
+        if self.config != *spec || self.time.max != spec.max_episode_steps {
+            return Err("its constants differ from the run's environment".into());
+        }
+        if !self.ready || self.rng.is_none() {
+            return Err("it was never reset".into());
+        }
+        if !self.state.iter().all(|v| v.is_finite()) {
+            return Err("its state is not finite".into());
+        }
+        Ok(())
     }
 
     /// Reset with each state component uniform in `[low, high]` (Gymnasium's

@@ -147,6 +147,31 @@ impl CartPoleConfig {
         self.masspole + self.masscart
     }
 
+    /// Check every constant as [`Self::set_param`] would (a configuration read from a file is
+    /// held to the same rules as one built from the command line).
+    pub fn validate(&self) -> Result<(), EnvError> {
+        let mut probe = self.clone();
+        for (name, value) in [
+            ("gravity", self.gravity),
+            ("masscart", self.masscart),
+            ("masspole", self.masspole),
+            ("length", self.length),
+            ("force_mag", self.force_mag),
+            ("tau", self.tau),
+            ("theta_threshold_radians", self.theta_threshold_radians),
+            ("x_threshold", self.x_threshold),
+        ]
+        .into_iter()
+        .chain(self.polemass_length.map(|v| ("polemass_length", v)))
+        .chain(
+            self.max_episode_steps
+                .map(|m| ("max_episode_steps", f64::from(m))),
+        ) {
+            probe.set_param(name, value)?;
+        }
+        Ok(())
+    }
+
     /// Set a constant by its Gymnasium name (see [`Self::PARAMS`]), refusing values that are not
     /// physical (non-finite; masses, lengths, force, time step and thresholds must be positive;
     /// `max_episode_steps` a positive whole number).
@@ -235,6 +260,29 @@ impl CartPole {
     /// The configuration.
     pub fn config(&self) -> &CartPoleConfig {
         &self.config
+    }
+
+    /// Check a saved environment (a checkpoint's) against the configuration its run declares:
+    /// the same constants, the derived ones as [`CartPole::new`] computes them, a finite state,
+    /// and a reset already done.
+    pub(crate) fn check_saved(&self, spec: &CartPoleConfig) -> Result<(), String> {
+        let fresh = CartPole::new(spec.clone());
+        if self.config != *spec {
+            return Err("its constants differ from the run's environment".into());
+        }
+        if self.polemass_length.to_bits() != fresh.polemass_length.to_bits()
+            || self.total_mass.to_bits() != fresh.total_mass.to_bits()
+            || self.time.max != fresh.time.max
+        {
+            return Err("its derived constants differ from the run's environment".into());
+        }
+        if !self.ready || self.rng.is_none() {
+            return Err("it was never reset".into());
+        }
+        if !self.state.iter().all(|v| v.is_finite()) {
+            return Err("its state is not finite".into());
+        }
+        Ok(())
     }
 
     /// Reset with each state component uniform in `[low, high]` (Gymnasium's

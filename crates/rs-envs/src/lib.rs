@@ -155,7 +155,7 @@ pub enum EnvError {
         known: String,
     },
     /// A physical constant set to a value it cannot take.
-    #[error("invalid value {value} for '{name}': {reason}")]
+    #[error("invalid value {} for '{name}': {reason}", short_number(*value))]
     InvalidParameter {
         /// The parameter.
         name: String,
@@ -164,6 +164,16 @@ pub enum EnvError {
         /// Why it is refused.
         reason: &'static str,
     },
+}
+
+/// A number for a message: as Rust prints it where that is short (0 and magnitudes from 1e-4 to
+/// 1e15), in scientific notation otherwise, so that `1e-320` is not printed with 320 digits.
+pub fn short_number(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() || (1e-4..1e15).contains(&x.abs()) {
+        x.to_string()
+    } else {
+        format!("{x:e}")
+    }
 }
 
 /// A Gymnasium-style environment with a discrete action space.
@@ -222,6 +232,21 @@ impl EnvSnapshot {
         match self {
             EnvSnapshot::Cartpole(_) => "cartpole",
             EnvSnapshot::Acrobot(_) => "acrobot",
+        }
+    }
+
+    /// Check a saved environment against the environment its run declares (`spec`): the same
+    /// kind and constants, a finite state, a reset done. A checkpoint's environments that pass
+    /// continue without any panic or silent change of physics.
+    pub fn check_against(&self, spec: &crate::EnvSpec) -> Result<(), String> {
+        match (self, spec) {
+            (EnvSnapshot::Cartpole(e), crate::EnvSpec::Cartpole(c)) => e.check_saved(c),
+            (EnvSnapshot::Acrobot(e), crate::EnvSpec::Acrobot(c)) => e.check_saved(c),
+            _ => Err(format!(
+                "a {} environment in a {} run",
+                self.name(),
+                spec.name()
+            )),
         }
     }
 

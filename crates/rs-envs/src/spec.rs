@@ -118,6 +118,14 @@ impl EnvSpec {
         }
     }
 
+    /// Check every constant as [`EnvSpec::set_param`] would.
+    pub fn validate(&self) -> Result<(), EnvError> {
+        match self {
+            EnvSpec::Cartpole(c) => c.validate(),
+            EnvSpec::Acrobot(c) => c.validate(),
+        }
+    }
+
     /// The episode time limit.
     pub fn max_episode_steps(&self) -> Option<u32> {
         match self {

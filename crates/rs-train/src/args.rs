@@ -16,7 +16,12 @@ use std::path::PathBuf;
 /// combination of --seeds × --beta × --lr is one agent; all agents train together as one
 /// population on one backend.
 #[derive(Parser, Debug)]
-#[command(name = "rs-train", version, args_conflicts_with_subcommands = true)]
+#[command(
+    name = "rs-train",
+    version,
+    args_conflicts_with_subcommands = true,
+    allow_negative_numbers = true
+)]
 pub struct Cli {
     /// Command (default: train).
     #[command(subcommand)]
@@ -49,6 +54,7 @@ pub enum Command {
 
 /// Flags of `report`.
 #[derive(Args, Debug, Clone)]
+#[command(allow_negative_numbers = true)]
 pub struct ReportArgs {
     /// Experiment directories: one, or every shard of one experiment.
     #[arg(required = true)]
@@ -66,6 +72,7 @@ pub struct ReportArgs {
 
 /// Flags of `experiment`.
 #[derive(Args, Debug, Clone)]
+#[command(allow_negative_numbers = true)]
 pub struct ExperimentArgs {
     /// Preset: fig1, fig2, fig3, fig4, ablation, or all.
     pub preset: String,
@@ -129,6 +136,7 @@ pub enum VariantName {
 
 /// Flags of `train`.
 #[derive(Args, Debug, Clone)]
+#[command(allow_negative_numbers = true)]
 pub struct TrainArgs {
     /// Start from the `config.json` a run wrote (to repeat or edit a run); the flags given on
     /// the command line override it. Giving any of --seeds, --beta, --lr, --lr-actor or
@@ -149,6 +157,7 @@ pub struct TrainArgs {
         long,
         value_delimiter = ',',
         allow_hyphen_values = true,
+        action = clap::ArgAction::Set,
         default_value = "0"
     )]
     pub beta: Vec<f64>,
@@ -160,6 +169,7 @@ pub struct TrainArgs {
         long,
         value_delimiter = ',',
         allow_hyphen_values = true,
+        action = clap::ArgAction::Set,
         default_values_t = [paper::LR]
     )]
     pub lr: Vec<f64>,
@@ -173,7 +183,7 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = paper::GAMMA, allow_hyphen_values = true)]
     pub gamma: f64,
     /// Hidden layer sizes, e.g. `64` or `64,64` [default: 16 for Cart-Pole, 64 for Acrobot].
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', action = clap::ArgAction::Set)]
     pub hidden: Option<Vec<usize>>,
     /// Training episodes per agent (paper §IV: 2000).
     #[arg(long, default_value_t = paper::EPISODES)]
@@ -197,8 +207,8 @@ pub struct TrainArgs {
     #[arg(long, value_enum)]
     pub critic_space: Option<CriticSpace>,
     /// Override the variant's stopping rule: none (mathematics) or authors (the published
-    /// code's: Cart-Pole stops learning once its ten-episode means are flat, Acrobot cuts its
-    /// rate to 1% after each ten episodes at the goal).
+    /// code's: learning stops once the ten-episode means are flat, and on Acrobot also once
+    /// the last ten of more than twenty are at the goal).
     #[arg(long, value_enum)]
     pub stop_rule: Option<StopRule>,
     /// V(terminal) of the neutral learner (β = 0), e.g. `--terminal-value -100` for a failure
@@ -255,6 +265,7 @@ pub struct TrainArgs {
 
 /// Flags of `eval`.
 #[derive(Args, Debug, Clone)]
+#[command(allow_negative_numbers = true)]
 pub struct EvalArgs {
     /// A run directory (its latest checkpoint) or a checkpoint directory.
     pub path: PathBuf,
@@ -281,6 +292,7 @@ pub struct EvalArgs {
 
 /// Flags of `resume`.
 #[derive(Args, Debug, Clone)]
+#[command(allow_negative_numbers = true)]
 pub struct ResumeArgs {
     /// The run directory.
     pub run_dir: PathBuf,
@@ -293,6 +305,10 @@ pub struct ResumeArgs {
     /// Also keep every checkpoint whose episode count is a multiple of K [default: the run's].
     #[arg(long, value_name = "K")]
     pub keep_every: Option<u64>,
+    /// Train again from the start when every checkpoint of the run is damaged (incomplete),
+    /// instead of refusing.
+    #[arg(long)]
+    pub restart: bool,
     /// No progress output.
     #[arg(long)]
     pub quiet: bool,
@@ -303,6 +319,7 @@ pub struct ResumeArgs {
 
 /// Flags of `info`.
 #[derive(Args, Debug, Clone)]
+#[command(allow_negative_numbers = true)]
 pub struct InfoArgs {
     /// A run directory or a checkpoint directory.
     pub path: PathBuf,

@@ -118,8 +118,32 @@ pub fn checkpoint_order(name: &str) -> Option<(u64, u64)> {
 /// A checkpoint directory with all of its files (the last one written is `config.json`, and a
 /// directory only gets its `ep-` name once every file is synced, so this holds by construction
 /// for every checkpoint this program moved into place).
+/// Every file must be a regular file (not a link, a FIFO or a directory), `optimizer.mpk` too
+/// where there is one.
 pub fn is_complete(ckpt: &Path) -> bool {
-    CHECKPOINT_FILES.iter().all(|f| ckpt.join(f).is_file())
+    let regular =
+        |f: &str| std::fs::symlink_metadata(ckpt.join(f)).is_ok_and(|m| m.file_type().is_file());
+    std::fs::symlink_metadata(ckpt).is_ok_and(|m| m.file_type().is_dir())
+        && CHECKPOINT_FILES.iter().all(|f| regular(f))
+        && (std::fs::symlink_metadata(ckpt.join(OPTIMIZER_FILE)).is_err()
+            || regular(OPTIMIZER_FILE))
+}
+
+/// Why `ckpt` is not complete, for messages ("actor.mpk is missing").
+fn incompleteness(ckpt: &Path) -> String {
+    let mut why = Vec::new();
+    for f in CHECKPOINT_FILES.iter().copied().chain([OPTIMIZER_FILE]) {
+        match std::fs::symlink_metadata(ckpt.join(f)) {
+            Err(_) if f == OPTIMIZER_FILE => {}
+            Err(_) => why.push(format!("{f} is missing")),
+            Ok(m) => {
+                if let Err(e) = crate::files::check_regular(&m) {
+                    why.push(format!("{f} {}", e.split(';').next().unwrap_or("")));
+                }
+            }
+        }
+    }
+    why.join(", ")
 }
 
 /// The complete checkpoints under `run_dir/checkpoints`, oldest first.
@@ -253,7 +277,8 @@ pub fn mark_latest(run_dir: &Path, ckpt: &Path) -> anyhow::Result<()> {
         return Ok(());
     };
     let name = name.to_string_lossy();
-    let current = std::fs::read_to_string(root.join("latest")).unwrap_or_default();
+    let current =
+        crate::files::read_regular_text(&root.join("latest"), LATEST_LIMIT).unwrap_or_default();
     if current.trim() != name {
         write_atomic(&root.join("latest"), name.as_bytes())?;
     }
@@ -268,6 +293,33 @@ pub enum Resolved {
     /// A run directory whose run has not written its first checkpoint yet (it was stopped
     /// before its first save): `resume` starts it from its `config.json`.
     NotStarted(PathBuf),
+    /// A run directory that has checkpoints, none of them complete (`run_dir`, what is wrong):
+    /// `resume` refuses it unless told to `--restart`.
+    Damaged(PathBuf, String),
+}
+
+/// The most bytes `checkpoints/latest` may hold (a checkpoint's name).
+const LATEST_LIMIT: u64 = 4096;
+
+/// The checkpoint `checkpoints/latest` names: only the name of a checkpoint directory inside
+/// the run's own `checkpoints/` is accepted (no path, no `..`); `Err` says what it holds
+/// instead, `Ok(None)` when there is no `latest`.
+fn named_latest(root: &Path) -> Result<Option<PathBuf>, String> {
+    let path = root.join("latest");
+    if std::fs::symlink_metadata(&path).is_err() {
+        return Ok(None);
+    }
+    let text = crate::files::read_regular_text(&path, LATEST_LIMIT).map_err(|e| e.to_string())?;
+    let name = text.trim();
+    if checkpoint_order(name).is_none() || name.contains('/') {
+        return Err(format!(
+            "{} holds {:?}, which is not the name of a checkpoint in {}",
+            path.display(),
+            name.chars().take(80).collect::<String>(),
+            root.display()
+        ));
+    }
+    Ok(Some(root.join(name)))
 }
 
 /// The checkpoint a path names: a checkpoint directory itself, or a run directory (its
@@ -278,24 +330,39 @@ pub fn resolve(path: &Path) -> Result<(PathBuf, PathBuf), CliError> {
         Resolved::Checkpoint(run, ckpt) => Ok((run, ckpt)),
         Resolved::NotStarted(run) => Err(CliError::bad_run(
             run.clone(),
-            format!(
-                "no checkpoint yet (the run stopped before its first one); start it with \
-                 `rs-train resume {}`",
-                run.display()
-            ),
+            match crate::lock::holder(&run) {
+                Some(pid) => format!(
+                    "the run is training (pid {pid}) and has not written its first checkpoint \
+                     yet; try again once it has"
+                ),
+                None => format!(
+                    "no checkpoint yet (the run stopped before its first one); start it with \
+                     `{}`",
+                    crate::commands::quoted_command(&["rs-train", "resume"], &run)
+                ),
+            },
         )),
+        Resolved::Damaged(run, why) => Err(CliError::bad_run(run, why)),
     }
 }
 
-/// Like [`resolve`], but a run directory without any checkpoint is [`Resolved::NotStarted`].
+/// Like [`resolve`], but a run directory without any checkpoint is [`Resolved::NotStarted`],
+/// and one whose checkpoints are all incomplete [`Resolved::Damaged`].
 pub fn resolve_run(path: &Path) -> Result<Resolved, CliError> {
-    if !path.exists() {
+    let Ok(meta) = std::fs::metadata(path) else {
         return Err(CliError::bad_run(
             path,
             "no such run directory or checkpoint",
         ));
+    };
+    if !meta.is_dir() {
+        return Err(CliError::bad_run(
+            path,
+            "is a file; give a run directory (the one holding config.json) or a checkpoint \
+             directory",
+        ));
     }
-    if path.join("state.json").exists() {
+    if std::fs::symlink_metadata(path.join("state.json")).is_ok() {
         let run_dir = path
             .parent()
             .and_then(Path::parent)
@@ -306,10 +373,7 @@ pub fn resolve_run(path: &Path) -> Result<Resolved, CliError> {
         if !is_complete(path) {
             return Err(CliError::bad_run(
                 path,
-                format!(
-                    "incomplete checkpoint (it needs {})",
-                    CHECKPOINT_FILES.join(", ")
-                ),
+                format!("incomplete checkpoint: {}", incompleteness(path)),
             ));
         }
         return Ok(Resolved::Checkpoint(
@@ -318,29 +382,66 @@ pub fn resolve_run(path: &Path) -> Result<Resolved, CliError> {
         ));
     }
     let root = path.join("checkpoints");
-    let named = std::fs::read_to_string(root.join("latest"))
-        .ok()
-        .map(|n| root.join(n.trim()));
-    if let Some(ckpt) = named.as_ref().filter(|c| is_complete(c)) {
+    crate::files::check_run_subdir(&root)?;
+    let named = named_latest(&root);
+    if let Ok(Some(ckpt)) = &named
+        && is_complete(ckpt)
+    {
         return Ok(Resolved::Checkpoint(path.to_path_buf(), ckpt.clone()));
     }
     if let Some(newest) = complete_checkpoints(path).pop() {
+        let what = match &named {
+            Ok(Some(n)) => format!(
+                "{} names {}, which is missing or incomplete",
+                root.join("latest").display(),
+                n.display()
+            ),
+            Ok(None) => format!("{} is missing", root.join("latest").display()),
+            Err(e) => e.clone(),
+        };
         crate::errln!(
-            "warning: {} names {}, which is missing or incomplete; using the newest complete \
-             checkpoint, {}",
-            root.join("latest").display(),
-            named.map_or_else(|| "nothing".into(), |n| n.display().to_string()),
+            "warning: {what}; using the newest complete checkpoint, {}",
             newest.display()
         );
         return Ok(Resolved::Checkpoint(path.to_path_buf(), newest));
     }
-    if path.join("config.json").is_file() {
-        return Ok(Resolved::NotStarted(path.to_path_buf()));
+    if !path.join("config.json").is_file() {
+        return Err(CliError::bad_run(
+            path,
+            "not a run directory (no config.json, no checkpoints)",
+        ));
     }
-    Err(CliError::bad_run(
-        path,
-        "not a run directory (no config.json, no checkpoints)",
-    ))
+    // Checkpoints were written (or `latest` names one), but none is usable.
+    let damaged: Vec<String> = std::fs::read_dir(&root)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            checkpoint_order(&name)?;
+            Some(format!("{name}: {}", incompleteness(&e.path())))
+        })
+        .collect();
+    if !damaged.is_empty() || matches!(named, Ok(Some(_)) | Err(_)) {
+        let mut why = damaged;
+        if let Err(e) = named {
+            why.push(e);
+        } else if why.is_empty() {
+            why.push(format!(
+                "{} names a checkpoint that is missing",
+                root.join("latest").display()
+            ));
+        }
+        return Ok(Resolved::Damaged(
+            path.to_path_buf(),
+            format!(
+                "its checkpoints are damaged ({}); `{}` trains it again from the start",
+                why.join("; "),
+                crate::commands::quoted_command(&["rs-train", "resume", "--restart"], path)
+            ),
+        ));
+    }
+    Ok(Resolved::NotStarted(path.to_path_buf()))
 }
 
 /// Read a checkpoint's `state.json` and check all of it: its format version, the run's
@@ -350,6 +451,9 @@ pub fn resolve_run(path: &Path) -> Result<Resolved, CliError> {
 pub fn read_state(ckpt: &Path) -> Result<CheckpointState, CliError> {
     let path = ckpt.join("state.json");
     let bad = |r: String| CliError::bad_run(path.clone(), r);
+    if let Ok(meta) = std::fs::symlink_metadata(&path) {
+        crate::files::check_regular(&meta).map_err(bad)?;
+    }
     let state: CheckpointState = rs_agent::checkpoint::read_state_file(ckpt).map_err(cli_error)?;
     validate_state(&state).map_err(bad)?;
     Ok(state)
@@ -391,6 +495,39 @@ fn validate_state(s: &CheckpointState) -> Result<(), String> {
             "driver.envs holds a {} environment in a {} run",
             e.name(),
             c.env.name()
+        ));
+    }
+    for (k, e) in s.learner.driver.envs.iter().enumerate() {
+        e.check_against(&c.env)
+            .map_err(|why| format!("driver.envs[{k}]: {why}"))?;
+    }
+    if let Some(k) = s.learner.driver.obs.iter().position(|v| !v.is_finite()) {
+        return Err(format!("driver.obs[{k}] is not finite"));
+    }
+    let budgets = c.budgets();
+    for (k, (q, budget)) in s.learner.driver.progress.iter().zip(&budgets).enumerate() {
+        if q.episodes_done > *budget {
+            return Err(format!(
+                "driver.progress[{k}].episodes_done is {}, beyond the agent's {budget} episodes",
+                q.episodes_done
+            ));
+        }
+        if !q.episode_return.is_finite() {
+            return Err(format!("driver.progress[{k}].episode_return is not finite"));
+        }
+    }
+    let min_done = s
+        .learner
+        .driver
+        .progress
+        .iter()
+        .map(|q| q.episodes_done)
+        .min();
+    if min_done != Some(s.min_episodes) {
+        return Err(format!(
+            "min_episodes is {}, but the agents' least episodes_done is {}",
+            s.min_episodes,
+            min_done.unwrap_or(0)
         ));
     }
     let actor = expected_shapes(p, obs, &c.hidden, actions);

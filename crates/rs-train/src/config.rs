@@ -10,6 +10,7 @@ use rs_agent::{
     ActorCriticConfig, AgentSpec, CriticLoss, EnvKind, EnvSpec, Learner, MlpConfig,
     PopulationAdamConfig, ReinforceConfig, Variant,
 };
+use rs_envs::short_number;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -140,6 +141,29 @@ pub struct RunConfig {
 fn yes() -> bool {
     true
 }
+
+/// How a validation message names a value: by its command-line flag, or by its field in a
+/// file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Names {
+    /// `--gamma`.
+    Flags,
+    /// `field gamma`.
+    File,
+}
+
+impl Names {
+    fn name(self, flag: &str, field: &str) -> String {
+        match self {
+            Names::Flags => flag.to_string(),
+            Names::File => format!("field {field}"),
+        }
+    }
+}
+
+/// The most bytes a `config.json` may hold (a population of the most agents allowed, each
+/// with every override, is far below it).
+pub const CONFIG_LIMIT: u64 = 1 << 28;
 
 /// Which checkpoints a run keeps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -299,66 +323,128 @@ impl RunConfig {
 
     /// Check every value; the message names the offending flag.
     pub fn validate(&self) -> Result<(), CliError> {
-        let usage = |m: String| Err(CliError::Usage(m));
+        self.check(Names::Flags).map_err(CliError::Usage)
+    }
+
+    /// Check every value, naming the offending flag or, for a value read from a file, its
+    /// field: the same checks and limits either way, before anything is allocated.
+    pub fn check(&self, names: Names) -> Result<(), String> {
+        let n = |flag: &str, field: &str| names.name(flag, field);
         if self.episodes == 0 {
-            return usage("--episodes must be at least 1".into());
+            return Err(format!(
+                "{} must be at least 1",
+                n("--episodes", "episodes")
+            ));
         }
         if !(self.gamma > 0.0 && self.gamma <= 1.0) {
-            return usage(format!("--gamma must be in (0, 1], got {}", self.gamma));
+            return Err(format!(
+                "{} must be in (0, 1], got {}",
+                n("--gamma", "gamma"),
+                short_number(self.gamma)
+            ));
         }
         if self.hidden.is_empty() || self.hidden.contains(&0) {
-            return usage(format!(
-                "--hidden sizes must be positive, got {:?}",
+            return Err(format!(
+                "{} sizes must be positive, got {:?}",
+                n("--hidden", "hidden"),
                 self.hidden
             ));
         }
         if !(self.reward_scale.is_finite() && self.reward_scale != 0.0) {
-            return usage(format!(
-                "--reward-scale must be finite and non-zero, got {}",
-                self.reward_scale
+            return Err(format!(
+                "{} must be finite and non-zero, got {}",
+                n("--reward-scale", "reward_scale"),
+                short_number(self.reward_scale)
             ));
         }
         for t in std::iter::once(self.terminal_value)
             .chain(self.agents.iter().filter_map(|a| a.terminal_value))
         {
             if !(t.is_finite() && t.abs() <= 1e6) {
-                return usage(format!(
-                    "--terminal-value must be finite and at most 1e6 in size, got {t}"
+                return Err(format!(
+                    "{} must be finite and at most 1e6 in size, got {}",
+                    n("--terminal-value", "terminal_value"),
+                    short_number(t)
                 ));
             }
         }
+        self.env
+            .validate()
+            .map_err(|e| format!("{}: {e}", n("--set", "env")))?;
         if self.agents.is_empty() {
-            return usage("the population is empty (no seeds, betas or learning rates)".into());
+            return Err(format!(
+                "the population is empty ({})",
+                n("no seeds, betas or learning rates", "agents: []")
+            ));
         }
         for a in &self.agents {
             if !a.beta.is_finite() {
-                return usage(format!("--beta must be finite, got {}", a.beta));
+                return Err(format!(
+                    "{} must be finite, got {}",
+                    n("--beta", "agents[].beta"),
+                    a.beta
+                ));
             }
             if a.reward_scale.is_some_and(|s| !(s.is_finite() && s != 0.0)) || a.episodes == Some(0)
             {
-                return usage(format!(
-                    "agent {a:?}: its reward scale must be finite and non-zero and its episodes \
-                     at least 1"
+                return Err(format!(
+                    "agent (seed {}, beta {}): its reward scale must be finite and non-zero and \
+                     its episodes at least 1",
+                    a.seed, a.beta
                 ));
             }
-            for (flag, lr) in [("--lr-actor", a.lr_actor), ("--lr-critic", a.lr_critic)] {
+            for (flag, field, lr) in [
+                ("--lr-actor (or --lr)", "agents[].lr_actor", a.lr_actor),
+                ("--lr-critic (or --lr)", "agents[].lr_critic", a.lr_critic),
+            ] {
                 if !(lr.is_finite() && lr > 0.0) {
-                    return usage(format!(
-                        "{flag} (or --lr) must be positive and finite, got {lr}"
+                    return Err(format!(
+                        "{} must be positive and finite, got {}",
+                        n(flag, field),
+                        short_number(lr)
                     ));
                 }
             }
         }
+        // Identical agents would train identically and count as independent samples.
+        let mut seen = std::collections::HashSet::new();
+        for a in &self.agents {
+            let key = serde_json::to_string(a).unwrap_or_default();
+            if !seen.insert(key) {
+                return Err(format!(
+                    "the agent seed {}, beta {}, lr {} appears more than once ({}): identical \
+                     agents are not independent samples",
+                    a.seed,
+                    a.beta,
+                    short_number(a.lr_actor),
+                    n("repeated values in --seeds, --beta or --lr", "in agents")
+                ));
+            }
+        }
+        if self.baseline && self.algo != Algo::Reinforce {
+            return Err(format!(
+                "{} applies to --algo reinforce only",
+                n("--baseline", "baseline: true")
+            ));
+        }
         if self.eval_episodes == 0 {
-            return usage("--eval-episodes must be at least 1".into());
+            return Err(format!(
+                "{} must be at least 1",
+                n("--eval-episodes", "eval_episodes")
+            ));
         }
         if self.keep_every == Some(0) {
-            return usage("--keep-every must be at least 1".into());
+            return Err(format!(
+                "{} must be at least 1",
+                n("--keep-every", "keep_every")
+            ));
         }
-        limits::check_episodes("--episodes", self.episodes)?;
+        let err = |e: CliError| e.to_string();
+        limits::check_episodes(&n("--episodes", "episodes"), self.episodes).map_err(err)?;
         for a in &self.agents {
             if let Some(e) = a.episodes {
-                limits::check_episodes("an agent's episodes", e)?;
+                limits::check_episodes(&n("an agent's episodes", "agents[].episodes"), e)
+                    .map_err(err)?;
             }
         }
         limits::check_population(
@@ -366,8 +452,14 @@ impl RunConfig {
             self.env.observation_size(),
             &self.hidden,
             self.env.num_actions(),
-        )?;
-        limits::check_eval("--eval-episodes", self.agents.len(), self.eval_episodes)?;
+        )
+        .map_err(err)?;
+        limits::check_eval(
+            &n("--eval-episodes", "eval_episodes"),
+            self.agents.len(),
+            self.eval_episodes,
+        )
+        .map_err(err)?;
         Ok(())
     }
 
@@ -392,13 +484,16 @@ impl RunConfig {
     /// Read `config.json` from a run directory.
     pub fn load(run_dir: &Path) -> Result<Self, CliError> {
         let path = run_dir.join("config.json");
-        let text = std::fs::read_to_string(&path).map_err(|e| CliError::BadRun {
+        // never through a link, never blocking on a FIFO
+        let text = crate::files::read_regular_text(&path, CONFIG_LIMIT)?;
+        let config: RunConfig = serde_json::from_str(&text).map_err(|e| CliError::BadRun {
             path: path.clone(),
-            reason: e.to_string(),
-        })?;
-        serde_json::from_str(&text).map_err(|e| CliError::BadRun {
-            path,
             reason: format!("not a valid config.json: {e}"),
-        })
+        })?;
+        check_version(&config.exptd_version).map_err(|r| CliError::bad_run(path.clone(), r))?;
+        config
+            .check(Names::File)
+            .map_err(|r| CliError::bad_run(path, r))?;
+        Ok(config)
     }
 }

@@ -33,14 +33,36 @@ pub enum CliError {
         /// The command that continues the run.
         resume: String,
     },
+    /// A test (the final test, `eval`, the perturbation tests) was stopped by a signal before
+    /// it finished; nothing of it was written.
+    #[error("stopped by {} during {during}; nothing of it was written{}", signal.name(), resume.as_ref().map_or_else(String::new, |r| format!(". Continue with: {r}")))]
+    Stopped {
+        /// The signal.
+        signal: StopSignal,
+        /// What was running.
+        during: String,
+        /// The command that continues, where there is one.
+        resume: Option<String>,
+    },
 }
 
 impl CliError {
+    /// A test stopped by the signal received (see [`CliError::Stopped`]).
+    pub fn stopped(during: impl Into<String>) -> Self {
+        CliError::Stopped {
+            signal: crate::signals::received().unwrap_or(StopSignal::Interrupt),
+            during: during.into(),
+            resume: None,
+        }
+    }
+
     /// The process exit code for this error.
     pub fn exit_code(&self) -> i32 {
         match self {
             CliError::Usage(_) | CliError::BadRun { .. } | CliError::Busy { .. } => 2,
-            CliError::Interrupted { signal, .. } => signal.exit_code(),
+            CliError::Interrupted { signal, .. } | CliError::Stopped { signal, .. } => {
+                signal.exit_code()
+            }
         }
     }
 

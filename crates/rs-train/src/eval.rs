@@ -211,8 +211,12 @@ pub fn parse_set(s: &str) -> Result<(String, f64), String> {
 /// Apply `--set` pairs to an environment, as usage errors when refused.
 pub fn apply_sets(env: &mut EnvSpec, sets: &[(String, f64)]) -> Result<(), CliError> {
     for (name, value) in sets {
-        env.set_param(name, *value)
-            .map_err(|e| CliError::Usage(format!("--set {name}={value}: {e}")))?;
+        env.set_param(name, *value).map_err(|e| {
+            CliError::Usage(format!(
+                "--set {name}={}: {e}",
+                rs_envs::short_number(*value)
+            ))
+        })?;
     }
     Ok(())
 }
@@ -251,7 +255,8 @@ pub fn output_stem(ckpt: &Path, opts: &EvalOptions<'_>, seed: u64) -> String {
         stem.push_str(&format!("-perturb-{}", sw.spec));
     }
     // Only characters that are safe in a file name on every system.
-    stem.chars()
+    let safe: String = stem
+        .chars()
         .map(|c| {
             if c.is_ascii_alphanumeric() || "-_.=:,+".contains(c) {
                 c
@@ -259,7 +264,27 @@ pub fn output_stem(ckpt: &Path, opts: &EvalOptions<'_>, seed: u64) -> String {
                 '_'
             }
         })
-        .collect()
+        .collect();
+    // A name stays well within every file system's 255 bytes (with `.json`): many or long
+    // settings are replaced by a hash of them; the file itself holds every constant used.
+    if safe.len() <= MAX_STEM {
+        return safe;
+    }
+    let cut = safe
+        .char_indices()
+        .nth(MAX_STEM - 24)
+        .map_or(safe.len(), |(i, _)| i);
+    format!("{}-h{:016x}", &safe[..cut], fnv1a(safe.as_bytes()))
+}
+
+/// The longest [`output_stem`] before the settings are replaced by their hash.
+pub const MAX_STEM: usize = 160;
+
+/// 64-bit FNV-1a: a hash that is the same on every machine and in every version.
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
 }
 
 /// The `eval` command on backend B. Results go to their own files in the run directory (or
@@ -286,14 +311,17 @@ pub fn run<B: Backend>(
     apply_sets(&mut env, sets)?;
     let out_dir = if path == run_dir { run_dir } else { ckpt };
     let stem = output_stem(ckpt, opts, seed);
+    let stop = || crate::signals::token().is_cancelled();
 
     match opts.sweep {
         None => {
-            let returns =
-                rs_agent::runner::evaluation::evaluate(&actor, &env, &seeds, episodes, seed)?;
+            let returns = rs_agent::runner::evaluation::evaluate_until(
+                &actor, &env, &seeds, episodes, seed, &stop,
+            )?
+            .ok_or_else(|| CliError::stopped("the test"))?;
             let rep = report_env(config, &env, &returns, episodes, seed, ckpt);
             let file = out_dir.join(format!("{stem}.json"));
-            crate::files::write_atomic(&file, &serde_json::to_vec_pretty(&rep)?)?;
+            // The results first: a file that cannot be written loses nothing shown.
             if json {
                 crate::outln!("{}", serde_json::to_string_pretty(&rep)?);
             } else {
@@ -303,6 +331,9 @@ pub fn run<B: Backend>(
                     ckpt.display()
                 );
                 print_table(&rep.agents, &rep.pooled);
+            }
+            crate::files::write_atomic(&file, &serde_json::to_vec_pretty(&rep)?)?;
+            if !json {
                 crate::outln!("wrote {}", file.display());
             }
         }
@@ -313,15 +344,21 @@ pub fn run<B: Backend>(
                 .iter()
                 .map(|&v| {
                     let mut e = env.clone();
-                    e.set_param(&sw.name, v)
-                        .map(|()| (v, e))
-                        .map_err(|err| CliError::Usage(format!("--perturb {}={v}: {err}", sw.name)))
+                    e.set_param(&sw.name, v).map(|()| (v, e)).map_err(|err| {
+                        CliError::Usage(format!(
+                            "--perturb {}={}: {err}",
+                            sw.name,
+                            rs_envs::short_number(v)
+                        ))
+                    })
                 })
                 .collect::<Result<Vec<_>, _>>()?;
             let mut rows = Vec::new();
             for (v, e) in &envs {
-                let returns =
-                    rs_agent::runner::evaluation::evaluate(&actor, e, &seeds, episodes, seed)?;
+                let returns = rs_agent::runner::evaluation::evaluate_until(
+                    &actor, e, &seeds, episodes, seed, &stop,
+                )?
+                .ok_or_else(|| CliError::stopped("the sweep"))?;
                 rows.push((*v, report_env(config, e, &returns, episodes, seed, ckpt)));
             }
             let mut csv = String::from("value,mean,ci90_low,ci90_high,cvar10,var10,min,max\n");
@@ -332,18 +369,12 @@ pub fn run<B: Backend>(
                     s.mean, s.ci90_low, s.ci90_high, s.cvar10, s.var10, s.min, s.max
                 ));
             }
-            let csv_file = out_dir.join(format!("{stem}.csv"));
-            crate::files::write_atomic(&csv_file, csv.as_bytes())?;
             let json_rows: Vec<_> = rows
                 .iter()
                 .map(|(v, r)| serde_json::json!({ "value": v, "report": r }))
                 .collect();
             let body = serde_json::json!({ "parameter": sw.name, "rows": json_rows });
-            crate::files::write_atomic(
-                &out_dir.join(format!("{stem}.json")),
-                &serde_json::to_vec_pretty(&body)?,
-            )
-            .context("writing the sweep")?;
+            // The results first: a file that cannot be written loses nothing shown.
             if json {
                 crate::outln!("{}", serde_json::to_string_pretty(&body)?);
             } else {
@@ -356,6 +387,15 @@ pub fn run<B: Backend>(
                 for (v, r) in &rows {
                     crate::outln!("{v:>10} {:>9.2} {:>9.2}", r.pooled.mean, r.pooled.cvar10);
                 }
+            }
+            let csv_file = out_dir.join(format!("{stem}.csv"));
+            crate::files::write_atomic(&csv_file, csv.as_bytes())?;
+            crate::files::write_atomic(
+                &out_dir.join(format!("{stem}.json")),
+                &serde_json::to_vec_pretty(&body)?,
+            )
+            .context("writing the sweep")?;
+            if !json {
                 crate::outln!("wrote {}", csv_file.display());
             }
         }

@@ -25,13 +25,15 @@ impl DirLock {
     /// Take the lock of `dir` (which must exist), or say who holds it.
     pub fn acquire(dir: &Path) -> anyhow::Result<DirLock> {
         let path = dir.join(LOCK_FILE);
-        let mut file = OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .open(&path)
-            .with_context(|| format!("opening the lock file {}", path.display()))?;
+        // Never through a link: a lock symlinked to another file would overwrite that file.
+        let mut file = crate::files::open_regular(
+            &path,
+            OpenOptions::new()
+                .read(true)
+                .write(true)
+                .create(true)
+                .truncate(false),
+        )?;
         match file.try_lock() {
             Ok(()) => {}
             Err(TryLockError::WouldBlock) => {
@@ -57,6 +59,25 @@ impl DirLock {
             .and_then(|()| write!(file, "{}", std::process::id()))
             .with_context(|| format!("writing {}", path.display()))?;
         Ok(DirLock { _file: file })
+    }
+}
+
+/// The pid written in `dir`'s lock file while another process holds the lock; `None` when
+/// nobody does (or there is no lock file).
+pub fn holder(dir: &Path) -> Option<String> {
+    let path = dir.join(LOCK_FILE);
+    std::fs::symlink_metadata(&path).ok()?;
+    let mut file = crate::files::open_regular(&path, OpenOptions::new().read(true)).ok()?;
+    match file.try_lock_shared() {
+        Ok(()) => None,
+        Err(_) => {
+            let mut pid = String::new();
+            let _ = file.read_to_string(&mut pid);
+            Some(match pid.trim() {
+                "" => "unknown".to_string(),
+                p => p.to_string(),
+            })
+        }
     }
 }
 

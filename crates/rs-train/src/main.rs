@@ -11,11 +11,20 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() {
     let cli = Cli::parse_args();
-    if let Err(err) = rs_train::commands::dispatch(cli) {
+    let result = rs_train::commands::dispatch(cli);
+    if let Err(err) = &result {
+        rs_train::errln!("error: {err:#}");
+    }
+    if let Some(e) = rs_train::output::stdout_error() {
+        rs_train::errln!("error: writing standard output: {e}");
+        if result.is_ok() {
+            std::process::exit(1);
+        }
+    }
+    if let Err(err) = result {
         let code = err
             .downcast_ref::<CliError>()
             .map_or(1, CliError::exit_code);
-        rs_train::errln!("error: {err:#}");
         std::process::exit(code);
     }
 }

@@ -6,9 +6,12 @@
 //! prints goes through [`outln!`](crate::outln) and [`errln!`](crate::errln) instead: once a
 //! stream's reader has gone, what would have been printed on it is dropped and the command
 //! carries on — its files (checkpoints, `eval.json`, the report) are its real product — and
-//! exits as it would have.
+//! exits as it would have. Any other error on standard output (a full disk behind `> file`,
+//! an I/O error) is kept, and the command then exits 1 saying so: output must never be lost
+//! silently.
 
 use std::io::Write;
+use std::sync::OnceLock;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 static STDOUT_CLOSED: AtomicBool = AtomicBool::new(false);
@@ -16,22 +19,47 @@ static STDERR_CLOSED: AtomicBool = AtomicBool::new(false);
 
 /// Write formatted text to standard output, dropping it once the reader has gone.
 pub fn write_stdout(args: std::fmt::Arguments<'_>) {
-    write_to(&mut std::io::stdout().lock(), &STDOUT_CLOSED, args);
+    write_to(
+        &mut std::io::stdout().lock(),
+        &STDOUT_CLOSED,
+        Some(&STDOUT_ERROR),
+        args,
+    );
 }
 
 /// Write formatted text to standard error, dropping it once the reader has gone.
 pub fn write_stderr(args: std::fmt::Arguments<'_>) {
-    write_to(&mut std::io::stderr().lock(), &STDERR_CLOSED, args);
+    write_to(&mut std::io::stderr().lock(), &STDERR_CLOSED, None, args);
 }
 
-fn write_to(w: &mut impl Write, closed: &AtomicBool, args: std::fmt::Arguments<'_>) {
+/// The first error writing standard output other than a closed pipe (a full disk, an I/O
+/// error behind a redirection): the command must not exit 0 after losing its output.
+static STDOUT_ERROR: OnceLock<String> = OnceLock::new();
+
+/// Why standard output lost text, if it did for a reason other than its reader leaving.
+pub fn stdout_error() -> Option<&'static str> {
+    STDOUT_ERROR.get().map(String::as_str)
+}
+
+fn write_to(
+    w: &mut impl Write,
+    closed: &AtomicBool,
+    error: Option<&OnceLock<String>>,
+    args: std::fmt::Arguments<'_>,
+) {
     if closed.load(Ordering::Relaxed) {
         return;
     }
-    // Any write error (a broken pipe, a full disk behind a redirection) means the text cannot
-    // be delivered; there is nobody to tell, so stop writing to that stream.
-    if w.write_fmt(args).and_then(|()| w.flush()).is_err() {
+    // Any write error means the text cannot be delivered, so stop writing to that stream. A
+    // broken pipe is a reader that has gone (`| head`), which is fine; anything else on
+    // standard output (ENOSPC, EIO) is remembered so the command exits 1 and says so.
+    if let Err(e) = w.write_fmt(args).and_then(|()| w.flush()) {
         closed.store(true, Ordering::Relaxed);
+        if let Some(slot) = error
+            && e.kind() != std::io::ErrorKind::BrokenPipe
+        {
+            let _ = slot.set(e.to_string());
+        }
     }
 }
 

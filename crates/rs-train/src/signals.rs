@@ -1,8 +1,10 @@
 //! SIGINT (Ctrl-C), SIGTERM (Slurm preemption, `kill`) and SIGHUP (a closed terminal) all ask a
 //! run to stop cleanly: the training loop sees the request at its next step, writes a
 //! checkpoint, prints how to continue and exits with 128 + the signal's number (130, 143, 129).
-//! A second signal while the first is being handled changes nothing: the checkpoint is
-//! written once, atomically, and `kill -9` stays the way to stop at once.
+//! A second signal while the first is being handled changes nothing (the first decides the
+//! exit code and the message): the checkpoint is written once, atomically, and `kill -9` stays
+//! the way to stop at once. The final test, `eval` and the experiment's test stages see the
+//! same request between steps and stop promptly too.
 
 use rs_agent::CancelToken;
 use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
@@ -56,16 +58,24 @@ pub fn token() -> CancelToken {
 }
 
 /// Route SIGINT, SIGTERM and SIGHUP to the stop request and the process's [`token`]
-/// (idempotent).
+/// (idempotent). The signals are read in order by a thread of their own, which records the
+/// first one before it cancels the token, so the token never fires without its signal and a
+/// later signal never replaces the first.
 pub fn install() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
-        for sig in [SIGINT, SIGTERM, SIGHUP] {
-            // Registering can only fail for signals a program may not catch; these three it
-            // may. The signal's number first, so the token never fires without it.
-            let _ = signal_hook::flag::register_usize(sig, &RECEIVED, sig as usize);
-            let _ = signal_hook::flag::register(sig, token().flag().clone());
-        }
+        // Registering can only fail for signals a program may not catch; these three it may.
+        let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) else {
+            return;
+        };
+        let token = token();
+        std::thread::spawn(move || {
+            for sig in signals.forever() {
+                let _ =
+                    RECEIVED.compare_exchange(0, sig as usize, Ordering::SeqCst, Ordering::SeqCst);
+                token.cancel();
+            }
+        });
     });
 }
 

@@ -202,8 +202,13 @@ pub fn run<B: AutodiffBackend>(
         None => {
             let learner: Learner<B> = config.learner(&device);
             let envs = config.agents.iter().map(|_| config.env.make()).collect();
-            let mut f = std::fs::File::create(&metrics_path)
-                .with_context(|| format!("creating {}", metrics_path.display()))?;
+            let mut f = crate::files::open_regular(
+                &metrics_path,
+                std::fs::OpenOptions::new()
+                    .write(true)
+                    .create(true)
+                    .truncate(true),
+            )?;
             f.write_all(&csv_bytes(&[], true)?)
                 .with_context(|| format!("writing {}", metrics_path.display()))?;
             (Trainer::new(learner, envs, config.episodes), f)
@@ -214,13 +219,25 @@ pub fn run<B: AutodiffBackend>(
             let metrics_bytes = state.metrics_bytes;
             let trainer = checkpoint::load_trainer::<B>(ckpt, state, &device)?;
             // Rows written after the checkpoint are replayed by the resumed run.
-            let mut f = std::fs::OpenOptions::new()
-                .write(true)
-                .open(&metrics_path)
-                .map_err(|e| CliError::BadRun {
-                    path: metrics_path.clone(),
-                    reason: e.to_string(),
-                })?;
+            let mut f =
+                crate::files::open_regular(&metrics_path, std::fs::OpenOptions::new().write(true))?;
+            // Only ever cut back to the checkpoint's length: a shorter file lost rows the
+            // checkpoint's agents have trained past, and padding it would forge them.
+            let len = f
+                .metadata()
+                .map_err(|e| CliError::bad_run(&metrics_path, e.to_string()))?
+                .len();
+            if len < metrics_bytes {
+                return Err(CliError::bad_run(
+                    &metrics_path,
+                    format!(
+                        "holds {len} bytes, but the checkpoint {} was taken when it held \
+                         {metrics_bytes}: rows are missing, so the run cannot continue from it",
+                        ckpt.display()
+                    ),
+                )
+                .into());
+            }
             f.set_len(metrics_bytes)
                 .and_then(|()| std::io::Seek::seek(&mut f, std::io::SeekFrom::End(0)).map(drop))
                 .with_context(|| format!("truncating {}", metrics_path.display()))?;
@@ -336,7 +353,7 @@ pub fn run<B: AutodiffBackend>(
         bar.abandon();
         return Err(CliError::Interrupted {
             signal: crate::signals::received().unwrap_or(crate::signals::StopSignal::Interrupt),
-            resume: format!("rs-train resume {}", run_dir.display()),
+            resume: crate::commands::quoted_command(&["rs-train", "resume"], run_dir),
         }
         .into());
     }
@@ -416,19 +433,33 @@ fn final_test<B: AutodiffBackend>(
     if let Some(sh) = &out.shared {
         sh.testing.fetch_add(1, Ordering::Relaxed);
     }
-    let returns = rs_agent::runner::evaluation::evaluate(
+    let stop = || crate::signals::token().is_cancelled();
+    let returns = rs_agent::runner::evaluation::evaluate_until(
         &PopulationLearner::actor(trainer.learner()).valid(),
         &config.env,
         &config.agents.iter().map(|a| a.seed).collect::<Vec<_>>(),
         config.eval_episodes,
         config.eval_seed,
+        &stop,
     );
     if let Some(sh) = &out.shared {
         sh.testing.fetch_sub(1, Ordering::Relaxed);
     }
+    // Stopped by a signal: training is complete in its final checkpoint; `resume` tests again.
+    let Some(returns) = returns? else {
+        return Err(CliError::Stopped {
+            signal: crate::signals::received().unwrap_or(crate::signals::StopSignal::Interrupt),
+            during: "the final test (training is complete in its last checkpoint)".into(),
+            resume: Some(crate::commands::quoted_command(
+                &["rs-train", "resume"],
+                run_dir,
+            )),
+        }
+        .into());
+    };
     let evaluation = eval::report(
         config,
-        &returns?,
+        &returns,
         config.eval_episodes,
         config.eval_seed,
         ckpt,
@@ -455,7 +486,8 @@ fn explain(err: rs_agent::AgentError, config: &RunConfig) -> anyhow::Error {
         .fold(0.0f64, f64::max);
     if lr > 1e-2 {
         causes.push(format!(
-            "the learning rate {lr:e} is large (the paper uses 7e-4)"
+            "the learning rate {} is large (the paper uses 7e-4)",
+            rs_envs::short_number(lr)
         ));
     }
     let mut paper = match config.env.name() {
@@ -474,11 +506,15 @@ fn explain(err: rs_agent::AgentError, config: &RunConfig) -> anyhow::Error {
         .fold(0.0f64, f64::max);
     if exponent > 40.0 && config.critic_loss == rs_agent::CriticLoss::Paper {
         causes.push(format!(
-            "|beta| x reward scale x episode length reaches {exponent:.0}, so e^(beta*return)              overflows f32 in the paper's critic loss: try --critic-loss relative or a smaller              --reward-scale"
+            "|beta| x reward scale x episode length reaches {}, so e^(beta*return) overflows \
+             f32 in the paper's critic loss: try --critic-loss relative or a smaller \
+             --reward-scale",
+            rs_envs::short_number(exponent.round())
         ));
     }
     let hint = if causes.is_empty() {
-        "no setting of this run stands out (learning rate, physics and beta x reward scale          are ordinary)"
+        "no setting of this run stands out (learning rate, physics and beta x reward scale \
+         are ordinary)"
             .to_string()
     } else {
         format!("likely cause: {}", causes.join("; "))
@@ -491,7 +527,8 @@ fn explain(err: rs_agent::AgentError, config: &RunConfig) -> anyhow::Error {
             critic_loss,
             actor_loss,
         } => format!(
-            "non-finite loss for agent {agent} in episode {episode} at step {step} (critic              loss {critic_loss}, actor loss {actor_loss})"
+            "non-finite loss for agent {agent} in episode {episode} at step {step} (critic \
+             loss {critic_loss}, actor loss {actor_loss})"
         ),
         other => other.to_string(),
     };

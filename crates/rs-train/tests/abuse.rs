@@ -994,3 +994,846 @@ fn mixed_budgets_keep_their_newest_checkpoint() {
     let a = rs_train().arg("info").arg(&run).assert().success();
     assert!(a.get_output().stderr.is_empty(), "no fallback warning");
 }
+
+// ---------------------------------------------------------------------------------------
+// Every file rs-train reads is untrusted: no panic, no write outside the run, no silent damage.
+// `R` is the probes' run: 2 agents, 6 episodes, checkpoints at 2 and 4 (the one at 6 removed,
+// `latest` back at 4), so `resume` has two episodes left to train.
+
+/// Make `R` in `dir`.
+fn make_r(dir: &Path) {
+    rs_train()
+        .args(["--seeds", "0..2", "--episodes", "6", "--eval-episodes", "3"])
+        .args([
+            "--checkpoint-every",
+            "2",
+            "--keep-checkpoints",
+            "0",
+            "--quiet",
+            "--out",
+        ])
+        .arg(dir)
+        .assert()
+        .success();
+    std::fs::remove_dir_all(dir.join("checkpoints/ep-000006")).unwrap();
+    std::fs::write(dir.join("checkpoints/latest"), "ep-000004").unwrap();
+}
+
+/// A copy of the directory tree `from` at `to` (regular files and directories).
+fn copy_tree(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap().flatten() {
+        let (src, dst) = (e.path(), to.join(e.file_name()));
+        if e.file_type().unwrap().is_dir() {
+            copy_tree(&src, &dst);
+        } else {
+            std::fs::copy(&src, &dst).unwrap();
+        }
+    }
+}
+
+/// Every file under `dir` with its bytes, sorted by path (what "nothing touched" compares).
+fn tree_bytes(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+            let p = e.path();
+            let t = std::fs::symlink_metadata(&p).unwrap().file_type();
+            if t.is_dir() {
+                stack.push(p);
+            } else if t.is_file() {
+                out.push((p.clone(), std::fs::read(&p).unwrap()));
+            } else {
+                out.push((p, Vec::new()));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+/// Run `rs-train ARGS` with a time limit; (exit code, stderr). A panic fails the test.
+fn probe(args: &[&OsStr]) -> (Option<i32>, String) {
+    let a = rs_train()
+        .args(args)
+        .timeout(std::time::Duration::from_secs(60))
+        .assert();
+    let out = a.get_output();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    (out.status.code(), stderr)
+}
+
+/// [`tree_bytes`] without the lock file (which every writer takes, and writes its pid into).
+fn run_files(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut files = tree_bytes(dir);
+    files.retain(|(p, _)| !p.ends_with(".rs-train.lock"));
+    files
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
+}
+
+fn write_json(path: &Path, v: &serde_json::Value) {
+    std::fs::write(path, serde_json::to_vec_pretty(v).unwrap()).unwrap();
+}
+
+#[test]
+fn resume_holds_config_json_to_the_command_lines_checks() {
+    let tmp = tempfile::tempdir().unwrap();
+    let r = tmp.path().join("R");
+    make_r(&r);
+    let pristine = json(&r.join("config.json"));
+    type Edit = fn(&mut serde_json::Value);
+    let edits: [(Edit, &str); 10] = [
+        (
+            |c| c["hidden"] = serde_json::json!([0]),
+            "field hidden sizes must be positive",
+        ),
+        (
+            |c| c["hidden"] = serde_json::json!([]),
+            "field hidden sizes must be positive",
+        ),
+        (
+            |c| c["agents"] = serde_json::json!([]),
+            "the population is empty",
+        ),
+        (
+            |c| c["eval_episodes"] = 0.into(),
+            "field eval_episodes must be at least 1",
+        ),
+        (
+            |c| c["hidden"] = serde_json::json!([100000, 100000]),
+            "parameters; at most 50000000",
+        ),
+        (
+            |c| c["eval_episodes"] = serde_json::json!(1_000_000_000_000u64),
+            "at most 10000000 test episodes",
+        ),
+        (
+            |c| c["episodes"] = serde_json::json!(1_000_000_000_000_000u64),
+            "field episodes 1000000000000000: at most 1000000000 episodes",
+        ),
+        (
+            |c| c["gamma"] = 5.into(),
+            "field gamma must be in (0, 1], got 5",
+        ),
+        (
+            |c| c["agents"][0]["lr_actor"] = (-1).into(),
+            "field agents[].lr_actor must be positive and finite, got -1",
+        ),
+        (
+            |c| c["episodes"] = 0.into(),
+            "field episodes must be at least 1",
+        ),
+    ];
+    // With only config.json (a run stopped before its first checkpoint) and with R's
+    // checkpoint: refused before anything is trained or allocated, naming file and field.
+    for with_checkpoint in [false, true] {
+        for (edit, message) in &edits {
+            let run = tmp.path().join("probe");
+            let _ = std::fs::remove_dir_all(&run);
+            copy_tree(&r, &run);
+            if !with_checkpoint {
+                std::fs::remove_dir_all(run.join("checkpoints")).unwrap();
+            }
+            let mut c = pristine.clone();
+            edit(&mut c);
+            write_json(&run.join("config.json"), &c);
+            let before = run_files(&run);
+            let (code, stderr) = probe(&[OsStr::new("resume"), run.as_os_str()]);
+            assert_eq!(code, Some(2), "{message}: {stderr}");
+            assert!(stderr.contains("config.json"), "{stderr}");
+            assert!(stderr.contains(message), "{message}: {stderr}");
+            assert!(run_files(&run) == before, "{message}: nothing written");
+        }
+    }
+}
+
+#[test]
+fn a_short_metrics_csv_is_refused_and_never_padded() {
+    let tmp = tempfile::tempdir().unwrap();
+    let r = tmp.path().join("R");
+    make_r(&r);
+    let recorded = json(&r.join("checkpoints/ep-000004/state.json"))["metrics_bytes"]
+        .as_u64()
+        .unwrap();
+    let run = tmp.path().join("probe");
+    let fresh = || {
+        let _ = std::fs::remove_dir_all(&run);
+        copy_tree(&r, &run);
+    };
+    for len in [recorded - 40, 0] {
+        fresh();
+        let f = std::fs::OpenOptions::new()
+            .write(true)
+            .open(run.join("metrics.csv"))
+            .unwrap();
+        f.set_len(len).unwrap();
+        let (code, stderr) = probe(&[OsStr::new("resume"), run.as_os_str()]);
+        assert_eq!(code, Some(2), "{stderr}");
+        assert!(stderr.contains("rows are missing"), "{stderr}");
+        let bytes = std::fs::read(run.join("metrics.csv")).unwrap();
+        assert_eq!(bytes.len() as u64, len, "never made longer");
+        assert!(!bytes.contains(&0), "no NUL bytes");
+    }
+    for claimed in [
+        serde_json::json!(1_000_000_000_000u64),
+        serde_json::json!(u64::MAX),
+    ] {
+        fresh();
+        let len = std::fs::metadata(run.join("metrics.csv")).unwrap().len();
+        let path = run.join("checkpoints/ep-000004/state.json");
+        let mut s = json(&path);
+        s["metrics_bytes"] = claimed.clone();
+        write_json(&path, &s);
+        let (code, stderr) = probe(&[OsStr::new("resume"), run.as_os_str()]);
+        assert_eq!(code, Some(2), "{claimed}: {stderr}");
+        assert_eq!(
+            std::fs::metadata(run.join("metrics.csv")).unwrap().len(),
+            len
+        );
+    }
+}
+
+/// Start `rs-train ARGS`, wait `after` for it to get under way, send `signals` 200 ms apart,
+/// and return (exit code, stderr), failing if it is still running 20 s after the first.
+fn stopped_by(args: &[&OsStr], after: std::time::Duration, signals: &[&str]) -> (i32, String) {
+    let mut child = spawn(args);
+    std::thread::sleep(after);
+    assert!(child.try_wait().unwrap().is_none(), "{args:?} ended early");
+    for s in signals {
+        signal(&child, s);
+        std::thread::sleep(std::time::Duration::from_millis(200));
+    }
+    let t0 = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if t0.elapsed().as_secs() > 20 {
+            let _ = child.kill();
+            panic!("{args:?} did not stop within 20 s of {signals:?}");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let out = child.wait_with_output().unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[cfg(unix)]
+#[test]
+fn stop_signals_stop_the_final_test_and_eval_promptly_and_the_first_decides() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("S");
+    let wait = std::time::Duration::from_millis(2500);
+    let (code, stderr) = stopped_by(
+        &os(&[
+            "--seeds",
+            "0",
+            "--episodes",
+            "2",
+            "--eval-episodes",
+            "5000000",
+            "--out",
+        ])
+        .into_iter()
+        .chain([run.as_os_str()])
+        .collect::<Vec<_>>(),
+        wait,
+        &["-INT"],
+    );
+    assert_eq!(code, 130, "{stderr}");
+    assert!(
+        stderr.contains("stopped by SIGINT during the final test"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("Continue with: rs-train resume"),
+        "{stderr}"
+    );
+    assert!(!run.join("eval.json").exists(), "no partial test results");
+    // eval, stopped by TERM; a second TERM and an INT do not change what the first decided
+    let (code, stderr) = stopped_by(
+        &[
+            OsStr::new("eval"),
+            run.as_os_str(),
+            OsStr::new("--episodes"),
+            OsStr::new("5000000"),
+        ],
+        std::time::Duration::from_millis(1500),
+        &["-TERM", "-TERM", "-INT"],
+    );
+    assert_eq!(code, 143, "{stderr}");
+    assert!(
+        stderr.contains("stopped by SIGTERM during the test"),
+        "{stderr}"
+    );
+    // training: TERM, TERM, INT exits as TERM
+    let run2 = tmp.path().join("T");
+    let (code, stderr) = stopped_by(
+        &os(&[
+            "--episodes",
+            "1000000",
+            "--checkpoint-every",
+            "0",
+            "--quiet",
+            "--out",
+        ])
+        .into_iter()
+        .chain([run2.as_os_str()])
+        .collect::<Vec<_>>(),
+        std::time::Duration::from_millis(1500),
+        &["-TERM", "-TERM", "-INT"],
+    );
+    assert_eq!(code, 143, "{stderr}");
+    assert!(stderr.contains("stopped by SIGTERM"), "{stderr}");
+}
+
+#[cfg(unix)]
+#[test]
+fn links_in_the_run_directory_are_never_followed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let r = tmp.path().join("R");
+    make_r(&r);
+    let victim = tmp.path().join("victim.txt");
+    let big: Vec<u8> = (0..588_895u32).map(|i| b'a' + (i % 26) as u8).collect();
+    for (file, target) in [
+        (".rs-train.lock", "../victim.txt"),
+        ("metrics.csv", "../victim.txt"),
+    ] {
+        std::fs::write(&victim, &big).unwrap();
+        let run = tmp.path().join("probe");
+        let _ = std::fs::remove_dir_all(&run);
+        copy_tree(&r, &run);
+        let _ = std::fs::remove_file(run.join(file));
+        std::os::unix::fs::symlink(target, run.join(file)).unwrap();
+        let (code, stderr) = probe(&[
+            OsStr::new("resume"),
+            run.as_os_str(),
+            OsStr::new("--episodes"),
+            OsStr::new("8"),
+        ]);
+        assert_eq!(code, Some(2), "{file}: {stderr}");
+        assert!(stderr.contains("symbolic link"), "{file}: {stderr}");
+        assert_eq!(
+            std::fs::read(&victim).unwrap(),
+            big,
+            "{file}: the target is untouched"
+        );
+    }
+}
+
+/// Every file of a run replaced in turn by a link (to a file outside the run), a FIFO and a
+/// directory: `eval`, `info` and `resume` exit 0 or 2, never hang, never touch the outside.
+#[cfg(unix)]
+#[test]
+fn every_run_file_replaced_by_a_link_a_fifo_or_a_directory() {
+    let tmp = tempfile::tempdir().unwrap();
+    let r = tmp.path().join("R");
+    make_r(&r);
+    let outside = tmp.path().join("outside");
+    std::fs::create_dir(&outside).unwrap();
+    std::fs::write(outside.join("victim"), b"precious").unwrap();
+    std::fs::create_dir(outside.join("dir")).unwrap();
+    let files = [
+        "config.json",
+        "metrics.csv",
+        "summary.json",
+        "eval.json",
+        ".rs-train.lock",
+        "checkpoints",
+        "checkpoints/latest",
+        "checkpoints/ep-000004",
+        "checkpoints/ep-000004/state.json",
+        "checkpoints/ep-000004/actor.mpk",
+        "checkpoints/ep-000004/critic.mpk",
+        "checkpoints/ep-000004/optimizer.mpk",
+        "checkpoints/ep-000004/config.json",
+    ];
+    let before = tree_bytes(&outside);
+    let mut probes = 0;
+    for file in files {
+        for kind in ["link", "fifo", "dir"] {
+            for cmd in ["info", "eval", "resume"] {
+                let run = tmp.path().join("probe");
+                let _ = std::fs::remove_dir_all(&run);
+                copy_tree(&r, &run);
+                let path = run.join(file);
+                if path.is_dir() {
+                    std::fs::remove_dir_all(&path).unwrap();
+                } else {
+                    let _ = std::fs::remove_file(&path);
+                }
+                match kind {
+                    "link" => {
+                        let target = if file.ends_with("ep-000004") || file == "checkpoints" {
+                            outside.join("dir")
+                        } else {
+                            outside.join("victim")
+                        };
+                        std::os::unix::fs::symlink(target, &path).unwrap();
+                    }
+                    "fifo" => {
+                        assert!(
+                            std::process::Command::new("mkfifo")
+                                .arg(&path)
+                                .status()
+                                .unwrap()
+                                .success()
+                        );
+                    }
+                    _ => std::fs::create_dir(&path).unwrap(),
+                }
+                let mut args = vec![OsStr::new(cmd), run.as_os_str()];
+                if cmd == "eval" {
+                    args.extend(os(&["--episodes", "2"]));
+                }
+                let (code, stderr) = probe(&args);
+                assert!(
+                    matches!(code, Some(0 | 2)),
+                    "{cmd} with {file} a {kind}: exit {code:?}: {stderr}"
+                );
+                assert!(tree_bytes(&outside) == before, "{cmd} with {file} a {kind}");
+                probes += 1;
+            }
+        }
+    }
+    eprintln!(
+        "replaced run files: {probes} probes ({} files x link, FIFO, directory x info, eval, \
+         resume); hangs 0, panics 0, files outside the run touched 0",
+        files.len()
+    );
+}
+
+#[cfg(unix)]
+#[test]
+fn the_resume_hint_is_quoted_for_the_shell() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("my runs").join("run 1");
+    std::fs::create_dir_all(run.parent().unwrap()).unwrap();
+    let mut child = spawn(&[
+        OsStr::new("--episodes"),
+        OsStr::new("1000000"),
+        OsStr::new("--checkpoint-every"),
+        OsStr::new("0"),
+        OsStr::new("--quiet"),
+        OsStr::new("--out"),
+        run.as_os_str(),
+    ]);
+    wait_for_rows(&mut child, &run, 5);
+    signal(&child, "-TERM");
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    let hint = format!("Continue with: rs-train resume '{}'", run.display());
+    assert!(stderr.contains(&hint), "{stderr}");
+}
+
+#[test]
+fn many_eval_settings_give_a_bounded_file_name_and_the_table_first() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("ev");
+    tiny_run(&run, &[]);
+    let mut args = os(&["eval"]);
+    args.push(run.as_os_str());
+    args.extend(os(&["--episodes", "2"]));
+    for set in [
+        "masspole=0.30000000000000004",
+        "masscart=1.0000000000000002",
+        "length=0.50000000000000011",
+        "force_mag=10.000000000000002",
+        "tau=0.020000000000000004",
+        "gravity=9.8000000000000007",
+        "x_threshold=2.4000000000000004",
+        "theta_threshold_radians=0.20943951023931956",
+    ] {
+        args.extend([OsStr::new("--set"), OsStr::new(set)]);
+    }
+    let a = rs_train().args(&args).assert().success();
+    let stdout = String::from_utf8(a.get_output().stdout.clone()).unwrap();
+    assert!(stdout.contains("CVaR10"), "{stdout}");
+    let names: Vec<String> = std::fs::read_dir(&run)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("eval-"))
+        .collect();
+    assert_eq!(names.len(), 1, "{names:?}");
+    assert!(names[0].len() < 200, "{}", names[0]);
+    // the settings are in the file
+    let rep = json(&run.join(&names[0]));
+    assert_eq!(
+        rep["env"]["masspole"],
+        serde_json::json!(0.30000000000000004)
+    );
+}
+
+#[cfg(target_os = "linux")]
+#[test]
+fn a_full_stdout_exits_1_with_a_message() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("ev");
+    tiny_run(&run, &[]);
+    let full = std::fs::File::create("/dev/full").unwrap();
+    let out = std::process::Command::new(assert_cmd::cargo::cargo_bin("rs-train"))
+        .args(["eval", "--episodes", "20", "--json"])
+        .arg(&run)
+        .stdout(full)
+        .stderr(std::process::Stdio::piped())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("writing standard output"), "{stderr}");
+}
+
+#[test]
+fn state_json_is_checked_against_config_json() {
+    let tmp = tempfile::tempdir().unwrap();
+    let r = tmp.path().join("R");
+    make_r(&r);
+    type Edit = fn(&mut serde_json::Value);
+    let edits: [(Edit, &str); 5] = [
+        (
+            |s| s["driver"]["envs"][0]["config"]["length"] = 1e300.into(),
+            "driver.envs[0]: its constants differ",
+        ),
+        (
+            |s| s["driver"]["envs"][0]["config"]["masscart"] = 0.into(),
+            "driver.envs[0]: its constants differ",
+        ),
+        (|s| s["config"]["env"]["masscart"] = 0.into(), "masscart"),
+        (
+            |s| s["driver"]["progress"][0]["episodes_done"] = serde_json::json!(u64::MAX),
+            "beyond the agent's 6 episodes",
+        ),
+        (
+            |s| {
+                s["driver"]["envs"][0]["ready"] = false.into();
+                s["driver"]["envs"][0]["rng"] = serde_json::Value::Null;
+            },
+            "never reset",
+        ),
+    ];
+    for (edit, message) in edits {
+        let run = tmp.path().join("probe");
+        let _ = std::fs::remove_dir_all(&run);
+        copy_tree(&r, &run);
+        let path = run.join("checkpoints/ep-000004/state.json");
+        let mut s = json(&path);
+        edit(&mut s);
+        write_json(&path, &s);
+        for cmd in ["resume", "eval", "info"] {
+            let (code, stderr) = probe(&[OsStr::new(cmd), run.as_os_str()]);
+            assert_eq!(code, Some(2), "{cmd} {message}: {stderr}");
+            assert!(stderr.contains(message), "{cmd} {message}: {stderr}");
+            assert_eq!(
+                stderr.lines().filter(|l| l.starts_with("error:")).count(),
+                1,
+                "{stderr}"
+            );
+        }
+    }
+}
+
+#[cfg(unix)]
+#[test]
+fn latest_may_only_name_a_checkpoint_of_the_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (r, other) = (tmp.path().join("R"), tmp.path().join("other"));
+    make_r(&r);
+    make_r(&other);
+    let other_ckpt = other.join("checkpoints/ep-000004");
+    for (how, value) in [
+        ("relative", "../../other/checkpoints/ep-000004".to_string()),
+        ("absolute", other_ckpt.display().to_string()),
+    ] {
+        let run = tmp.path().join("probe");
+        let _ = std::fs::remove_dir_all(&run);
+        copy_tree(&r, &run);
+        std::fs::write(run.join("checkpoints/latest"), &value).unwrap();
+        let (code, stderr) = probe(&[OsStr::new("info"), run.as_os_str()]);
+        assert_eq!(code, Some(0), "{how}: {stderr}");
+        assert!(
+            stderr.contains("not the name of a checkpoint"),
+            "{how}: {stderr}"
+        );
+        let a = rs_train().arg("info").arg(&run).assert().success();
+        let stdout = String::from_utf8(a.get_output().stdout.clone()).unwrap();
+        assert!(!stdout.contains("other"), "{how}: {stdout}");
+    }
+    // a link to /dev/zero, a FIFO: no endless read, no hang
+    for special in ["zero", "fifo"] {
+        let run = tmp.path().join("probe");
+        let _ = std::fs::remove_dir_all(&run);
+        copy_tree(&r, &run);
+        let latest = run.join("checkpoints/latest");
+        std::fs::remove_file(&latest).unwrap();
+        if special == "zero" {
+            std::os::unix::fs::symlink("/dev/zero", &latest).unwrap();
+        } else {
+            assert!(
+                std::process::Command::new("mkfifo")
+                    .arg(&latest)
+                    .status()
+                    .unwrap()
+                    .success()
+            );
+        }
+        let (code, stderr) = probe(&[OsStr::new("info"), run.as_os_str()]);
+        assert_eq!(code, Some(0), "{special}: {stderr}");
+        assert!(
+            stderr.contains("using the newest complete checkpoint"),
+            "{stderr}"
+        );
+    }
+}
+
+#[test]
+fn damaged_checkpoints_are_refused_without_restart() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    tiny_run(&run, &[]);
+    std::fs::remove_file(latest(&run).join("actor.mpk")).unwrap();
+    for quiet in [false, true] {
+        let mut args = vec![OsStr::new("resume"), run.as_os_str()];
+        if quiet {
+            args.push(OsStr::new("--quiet"));
+        }
+        let (code, stderr) = probe(&args);
+        assert_eq!(code, Some(2), "{stderr}");
+        assert!(stderr.contains("checkpoints are damaged"), "{stderr}");
+        assert!(stderr.contains("actor.mpk is missing"), "{stderr}");
+        assert!(stderr.contains("--restart"), "{stderr}");
+    }
+    rs_train()
+        .args(["resume", "--restart", "--quiet"])
+        .arg(&run)
+        .assert()
+        .success();
+    assert!(run.join("eval.json").exists());
+    // `checkpoints` a file: refused at the start, before any training
+    let run2 = tmp.path().join("run2");
+    tiny_run(&run2, &[]);
+    std::fs::remove_dir_all(run2.join("checkpoints")).unwrap();
+    std::fs::write(run2.join("checkpoints"), b"x").unwrap();
+    let metrics = std::fs::read(run2.join("metrics.csv")).unwrap();
+    let (code, stderr) = probe(&[OsStr::new("resume"), run2.as_os_str()]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("is not a directory"), "{stderr}");
+    assert_eq!(std::fs::read(run2.join("metrics.csv")).unwrap(), metrics);
+    // a lock file that is a directory
+    let run3 = tmp.path().join("run3");
+    tiny_run(&run3, &[]);
+    std::fs::remove_file(run3.join(".rs-train.lock")).ok();
+    std::fs::create_dir(run3.join(".rs-train.lock")).unwrap();
+    let (code, stderr) = probe(&[OsStr::new("resume"), run3.as_os_str()]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("is a directory"), "{stderr}");
+}
+
+#[test]
+fn messages_are_short_and_say_what_is_wrong() {
+    let (_, stderr) = probe(&os(&[
+        "--set",
+        "length=1e-320",
+        "--quiet",
+        "--out",
+        "/nonexistent/x",
+    ]));
+    let line = stderr.lines().find(|l| l.starts_with("error:")).unwrap();
+    assert!(line.len() < 250, "{line}");
+    assert!(line.contains("1e-320"), "{line}");
+    let (code, stderr) = probe(&os(&["--episodes", "-0"]));
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("invalid value '-0'"), "{stderr}");
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("ev");
+    tiny_run(&run, &[]);
+    let cfg = run.join("config.json");
+    let (code, stderr) = probe(&[OsStr::new("eval"), cfg.as_os_str()]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains("is a file; give a run directory"),
+        "{stderr}"
+    );
+    // a run still training before its first checkpoint: said to be running, with its pid
+    let live = tmp.path().join("live");
+    let mut child = spawn(&[
+        OsStr::new("--episodes"),
+        OsStr::new("1000000"),
+        OsStr::new("--checkpoint-every"),
+        OsStr::new("0"),
+        OsStr::new("--quiet"),
+        OsStr::new("--out"),
+        live.as_os_str(),
+    ]);
+    wait_for_rows(&mut child, &live, 2);
+    let (code, stderr) = probe(&[OsStr::new("eval"), live.as_os_str()]);
+    let _ = child.kill();
+    let _ = child.wait();
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains(&format!("the run is training (pid {})", child.id())),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn duplicates_and_flags_that_do_not_apply_are_refused() {
+    train_refused(&["--seeds", "1,1,1"], "appears more than once");
+    train_refused(&["--beta", "0,0"], "appears more than once");
+    train_refused(&["--lr", "1e-3,1e-3"], "appears more than once");
+    train_refused(
+        &["--hidden", "5", "--hidden", "7"],
+        "cannot be used multiple times",
+    );
+    train_refused(
+        &["--beta", "0", "--beta", "1"],
+        "cannot be used multiple times",
+    );
+    train_refused(
+        &["--baseline"],
+        "--baseline applies to --algo reinforce only",
+    );
+    let tmp = tempfile::tempdir().unwrap();
+    let x = tmp.path().join("x");
+    refused(
+        &[
+            OsStr::new("experiment"),
+            OsStr::new("fig1"),
+            OsStr::new("--lrs"),
+            OsStr::new("1e-3,1e-3"),
+            OsStr::new("--out"),
+            x.as_os_str(),
+        ],
+        "--lrs lists 0.001 twice",
+    );
+}
+
+/// Every field of a real config.json and state.json, mutated (another type, NaN as text,
+/// huge, negative, zero, missing, an extra field): `resume` exits 0 or 2, never panics, never
+/// touches a file outside the run, and metrics.csv never grows beyond a straight run's.
+#[test]
+fn fuzzed_config_and_state_fields_exit_0_or_2() {
+    let tmp = tempfile::tempdir().unwrap();
+    let r = tmp.path().join("R");
+    make_r(&r);
+    let rows = |run: &Path| {
+        std::fs::read_to_string(run.join("metrics.csv")).map_or(0, |t| t.lines().count())
+    };
+    let full = {
+        let straight = tmp.path().join("straight");
+        copy_tree(&r, &straight);
+        rs_train()
+            .args(["resume", "--quiet"])
+            .arg(&straight)
+            .assert()
+            .success();
+        rows(&straight)
+    };
+    let outside = tmp.path().join("outside");
+    std::fs::create_dir(&outside).unwrap();
+    std::fs::write(outside.join("victim"), b"precious").unwrap();
+    let before = tree_bytes(&outside);
+
+    // every leaf path (arrays: their first element only)
+    fn leaves(
+        v: &serde_json::Value,
+        path: &mut Vec<serde_json::Value>,
+        out: &mut Vec<Vec<serde_json::Value>>,
+    ) {
+        match v {
+            serde_json::Value::Object(m) => {
+                for (k, x) in m {
+                    path.push(k.clone().into());
+                    leaves(x, path, out);
+                    path.pop();
+                }
+            }
+            serde_json::Value::Array(a) if !a.is_empty() => {
+                path.push(0.into());
+                leaves(&a[0], path, out);
+                path.pop();
+            }
+            _ => out.push(path.clone()),
+        }
+    }
+    fn at<'a>(
+        v: &'a mut serde_json::Value,
+        path: &[serde_json::Value],
+    ) -> &'a mut serde_json::Value {
+        path.iter().fold(v, |v, k| match k {
+            serde_json::Value::String(s) => &mut v[s.as_str()],
+            k => &mut v[k.as_u64().unwrap() as usize],
+        })
+    }
+    let mutations: [fn(&mut serde_json::Value, &[serde_json::Value]); 7] = [
+        |v, p| *at(v, p) = "x".into(),
+        |v, p| *at(v, p) = "NaN".into(),
+        |v, p| *at(v, p) = 1e308.into(),
+        |v, p| *at(v, p) = (-1).into(),
+        |v, p| *at(v, p) = 0.into(),
+        |v, p| {
+            let (last, parent) = p.split_last().unwrap();
+            let parent = at(v, parent);
+            match (parent, last) {
+                (serde_json::Value::Object(m), serde_json::Value::String(k)) => {
+                    m.remove(k);
+                }
+                (serde_json::Value::Array(a), _) => {
+                    a.pop();
+                }
+                _ => {}
+            }
+        },
+        |v, p| {
+            let (_, parent) = p.split_last().unwrap();
+            if let serde_json::Value::Object(m) = at(v, parent) {
+                m.insert("extra_field".into(), 1.into());
+            }
+        },
+    ];
+    let (mut probes, mut refused) = (0, 0);
+    for file in ["config.json", "checkpoints/ep-000004/state.json"] {
+        let pristine = json(&r.join(file));
+        let mut paths = Vec::new();
+        leaves(&pristine, &mut Vec::new(), &mut paths);
+        for (i, path) in paths.iter().enumerate() {
+            // two mutations per field, in turn, so that every kind meets every part
+            for m in [i % 7, (i + 3) % 7] {
+                let run = tmp.path().join("probe");
+                let _ = std::fs::remove_dir_all(&run);
+                copy_tree(&r, &run);
+                let mut v = pristine.clone();
+                mutations[m](&mut v, path);
+                write_json(&run.join(file), &v);
+                let (code, stderr) =
+                    probe(&[OsStr::new("resume"), run.as_os_str(), OsStr::new("--quiet")]);
+                assert!(
+                    matches!(code, Some(0 | 2)),
+                    "{file} {path:?} mutation {m}: {code:?} {stderr}"
+                );
+                let n = rows(&run);
+                assert!(
+                    n <= full,
+                    "{file} {path:?} mutation {m}: metrics.csv grew to {n} rows"
+                );
+                assert!(
+                    tree_bytes(&outside) == before,
+                    "{file} {path:?} mutation {m}"
+                );
+                probes += 1;
+                refused += usize::from(code == Some(2));
+            }
+        }
+    }
+    assert!(probes > 100, "{probes} probes");
+    eprintln!(
+        "fuzzed fields: {probes} probes ({refused} refused with exit 2, {} ran to exit 0); \
+         panics 0, files outside the run touched 0",
+        probes - refused
+    );
+}

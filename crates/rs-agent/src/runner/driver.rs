@@ -246,8 +246,9 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
     }
 
     /// Give each agent the published stopping rule it follows (`None`: learn for the whole
-    /// budget), and apply the learning-rate factors its statistics already hold (a resumed
-    /// run). Agents stopped by a rule keep playing their episodes without learning.
+    /// budget), and apply the learning-rate factors its statistics hold (only checkpoints of
+    /// the earlier reading of rule 2, a rate cut, have any). Agents stopped by a rule keep
+    /// playing their episodes without learning.
     pub fn set_stop_rules(&mut self, rules: Vec<Option<AuthorsStopping>>) {
         assert_eq!(rules.len(), self.progress.len(), "one rule per agent");
         self.merge_part();
@@ -334,7 +335,6 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
             obs_size: d,
         };
         let stats = learner.learn(pending, obs, &transitions)?;
-        let mut rate_changes = Vec::new();
 
         let mut finished = Vec::new();
         for (i, &k) in rows.iter().enumerate() {
@@ -370,11 +370,9 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
                     mean_critic_loss: prog.sums[1] / n,
                     mean_actor_loss: prog.sums[2] / n,
                 });
-                if let Some(rule) = self.stop_rules[k]
-                    && let Some(StopEvent::RateFactor(f)) =
-                        prog.stop.after_episode(rule, prog.episode_return)
-                {
-                    rate_changes.push((i, k, f));
+                if let Some(rule) = self.stop_rules[k] {
+                    // sets `stopped`: the agent learns no more from its next step on
+                    let _: Option<StopEvent> = prog.stop.after_episode(rule, prog.episode_return);
                 }
                 prog.episodes_done += 1;
                 prog.step_in_episode = 0;
@@ -388,14 +386,6 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
                 done[i],
                 &mut self.obs[k * d..(k + 1) * d],
             );
-        }
-        // Rule 2's rate cuts, in the learner that trains the agent and in the whole
-        // population's (which a part is written back into without its rates).
-        for (i, k, f) in rate_changes {
-            if let Some((part, _)) = &mut self.part {
-                part.set_rate_factor(i, f);
-            }
-            self.learner.set_rate_factor(k, f);
         }
         Ok((finished, actions))
     }

@@ -34,10 +34,37 @@ pub fn evaluate_each<B: Backend>(
     episodes: usize,
     seed: u64,
 ) -> Result<Vec<Vec<f64>>, EnvError> {
+    let returns = evaluate_each_until(actor, envs, agent_seeds, episodes, seed, &|| false)?;
+    Ok(returns.unwrap_or_default())
+}
+
+/// [`evaluate`], stopped early when `stop()` turns true (it is asked before every batch step,
+/// e.g. a cancellation token's `is_cancelled`): `Ok(None)` then, and no partial returns.
+pub fn evaluate_until<B: Backend>(
+    actor: &Actor<B>,
+    env: &EnvSpec,
+    agent_seeds: &[u64],
+    episodes: usize,
+    seed: u64,
+    stop: &dyn Fn() -> bool,
+) -> Result<Option<Vec<Vec<f64>>>, EnvError> {
+    let envs = vec![env.clone(); agent_seeds.len()];
+    evaluate_each_until(actor, &envs, agent_seeds, episodes, seed, stop)
+}
+
+/// [`evaluate_each`], stopped early when `stop()` turns true (see [`evaluate_until`]).
+pub fn evaluate_each_until<B: Backend>(
+    actor: &Actor<B>,
+    envs: &[EnvSpec],
+    agent_seeds: &[u64],
+    episodes: usize,
+    seed: u64,
+    stop: &dyn Fn() -> bool,
+) -> Result<Option<Vec<Vec<f64>>>, EnvError> {
     let p = agent_seeds.len();
     assert_eq!(envs.len(), p, "one environment per agent");
     let Some(first) = envs.first() else {
-        return Ok(Vec::new());
+        return Ok(Some(Vec::new()));
     };
     let d = first.observation_size();
     let n_act = first.num_actions();
@@ -73,6 +100,9 @@ pub fn evaluate_each<B: Backend>(
         if playing.is_empty() {
             break;
         }
+        if stop() {
+            return Ok(None);
+        }
         if playing.len() < live.len() && super::should_shrink(playing.len(), live.len()) {
             part = Some(actor.select(&playing));
             live = playing;
@@ -105,5 +135,5 @@ pub fn evaluate_each<B: Backend>(
             );
         }
     }
-    Ok(returns)
+    Ok(Some(returns))
 }

@@ -1,23 +1,24 @@
 //! The published code's stopping rules ([`crate::variant::StopRule::Authors`]), per agent.
 //!
-//! As `rsrl.py` (MavridisChristos/RiskSensitiveRL, commit 69629ca) reads: training runs in
-//! loops of 10 episodes; after each loop its mean return `avg` (the running mean
-//! `avg ← avg + (score − avg)/(i+1)`) is appended to `training_avg`. With L = max(10% of the
-//! 200 loops, 20) = 20 and the sensitivity int(2% of the return range 200) = 4:
+//! As `rsrl.py` of MavridisChristos/RiskSensitiveRL reads at ea1378e (2023-04-05, the commit
+//! that added the run scripts `run-cartpole-ac.py` and `run-acrobot-ac.py`) and at ae02430
+//! (the same for every argument the scripts pass): training runs in loops of 10 episodes;
+//! after each loop its mean return `avg` (the running mean `avg ← avg + (score − avg)/(i+1)`)
+//! is appended to `training_avg`. With L = max(10% of the 200 loops, 20) = 20 and the
+//! sensitivity int(2% of the return range 200) = 4:
 //!
 //! ```text
-//! rule 1 (cut_lr = 0, its Cart-Pole scripts):
+//! rule 1 (cut_lr >= 0: both run scripts, Cart-Pole cut_lr = 0 and Acrobot cut_lr = 1):
 //!     once len(training_avg) > 3L and max − min of the last L loop means < 4:
-//!     stop learning for good (no more updates; the agent keeps playing)
-//! rule 2 (cut_lr = 1, its Acrobot scripts):
-//!     after every loop whose mean reaches the goal (≥ −100 on Acrobot, ≥ 200 on Cart-Pole),
-//!     before it is appended: lr ← 0.01 · lr (so k such loops leave lr · 0.01^k)
+//!     stop learning for good
+//! rule 2 (cut_lr == 1: Acrobot's run script):
+//!     once len(training_avg) > L and the last L/2 loop means are all at the goal (≥ −100):
+//!     stop learning for good (the rate cut `lr = 0.01*lr` is commented out)
 //! ```
 //!
-//! The two rules are exclusive in that code (`cut_lr == 0` and `cut_lr == 1`). Rule 2 does not
-//! stop learning outright, it divides the rate by 100 for every loop at the goal; a reading in
-//! which it stops once the last L/2 loop means are all at the goal is not what commit 69629ca
-//! does, and this module follows the code.
+//! Both are checked after every loop, rule 1 first; an agent stopped by either keeps playing
+//! its episodes without updates. Earlier readings of the code (commit 69629ca) differ: there
+//! rule 1 was Cart-Pole's alone and rule 2 cut the rate instead of stopping.
 
 use rs_envs::EnvKind;
 use serde::{Deserialize, Serialize};
@@ -28,28 +29,26 @@ pub const LOOP_EPISODES: u32 = 10;
 pub const WINDOW: usize = 20;
 /// int(0.02 · |goal_max − goal_min|) for a 200-step episode cap.
 pub const SENSITIVITY: f64 = 4.0;
-/// The factor of rule 2.
-pub const RATE_CUT: f64 = 0.01;
 
-/// Which of the published rules an environment's scripts use.
+/// Which of the published rules an environment's run script applies.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum AuthorsStopping {
-    /// Rule 1: stop once the loop means are flat (Cart-Pole, `cut_lr = 0`).
+    /// Rule 1 alone: stop once the loop means are flat (Cart-Pole, `cut_lr = 0`).
     Flat,
-    /// Rule 2: cut the rate to 1% after each loop whose mean is at least `goal`
+    /// Rule 1, and rule 2: stop once the last L/2 loop means are all at least `goal`
     /// (Acrobot, `cut_lr = 1`, goal −100).
-    CutAtGoal {
+    FlatOrGoal {
         /// The goal.
         goal: f64,
     },
 }
 
 impl AuthorsStopping {
-    /// The rule the published scripts use on `env`.
+    /// The rules the published run script of `env` applies.
     pub fn for_env(env: EnvKind) -> Self {
         match env {
             EnvKind::Cartpole => AuthorsStopping::Flat,
-            EnvKind::Acrobot => AuthorsStopping::CutAtGoal { goal: -100.0 },
+            EnvKind::Acrobot => AuthorsStopping::FlatOrGoal { goal: -100.0 },
         }
     }
 }
@@ -57,10 +56,10 @@ impl AuthorsStopping {
 /// What a finished episode did to the agent's learning.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum StopEvent {
-    /// The agent stops learning from its next step on.
-    Stopped,
-    /// The agent's learning rates are now `factor` times its own.
-    RateFactor(f64),
+    /// The agent stops learning from its next step on, by rule 1 (flat loop means).
+    Flat,
+    /// The agent stops learning from its next step on, by rule 2 (at the goal).
+    AtGoal,
 }
 
 /// One agent's loop statistics under the published rules (saved in checkpoints).
@@ -72,10 +71,17 @@ pub struct StopState {
     pub loop_episodes: u32,
     /// The means of the finished loops (`training_avg`).
     pub loop_means: Vec<f64>,
-    /// Rule 1 has fired.
+    /// A rule has fired: the agent learns no more.
     pub stopped: bool,
-    /// The learning rates' factor (rule 2).
+    /// The learning rates' factor. Always 1 under the rules as the published run scripts
+    /// apply them; checkpoints written under the earlier reading (rule 2 as a rate cut) hold
+    /// their factor here and resume with it.
+    #[serde(default = "one")]
     pub rate_factor: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 impl Default for StopState {
@@ -91,7 +97,8 @@ impl Default for StopState {
 }
 
 impl StopState {
-    /// Record a finished episode's return; returns what changed, if anything.
+    /// Record a finished episode's return; returns the rule that stopped learning, if one
+    /// fired now.
     pub fn after_episode(
         &mut self,
         rule: AuthorsStopping,
@@ -104,27 +111,32 @@ impl StopState {
         if self.loop_episodes < LOOP_EPISODES {
             return None;
         }
-        let avg = self.loop_mean;
+        self.loop_means.push(self.loop_mean);
         self.loop_mean = 0.0;
         self.loop_episodes = 0;
-        let mut event = None;
-        if let AuthorsStopping::CutAtGoal { goal } = rule
-            && avg >= goal
-        {
-            self.rate_factor *= RATE_CUT;
-            event = Some(StopEvent::RateFactor(self.rate_factor));
+        if self.stopped {
+            return None;
         }
-        self.loop_means.push(avg);
-        if rule == AuthorsStopping::Flat && !self.stopped && self.loop_means.len() > 3 * WINDOW {
-            let last = &self.loop_means[self.loop_means.len() - WINDOW..];
+        let n = self.loop_means.len();
+        // rule 1: len(training_avg) > 3L and |max − min| of the last L < sensitivity
+        if n > 3 * WINDOW {
+            let last = &self.loop_means[n - WINDOW..];
             let max = last.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             let min = last.iter().copied().fold(f64::INFINITY, f64::min);
             if (max - min).abs() < SENSITIVITY {
                 self.stopped = true;
-                event = Some(StopEvent::Stopped);
+                return Some(StopEvent::Flat);
             }
         }
-        event
+        // rule 2: len(training_avg) > L and all of the last L/2 at the goal
+        if let AuthorsStopping::FlatOrGoal { goal } = rule
+            && n > WINDOW
+            && self.loop_means[n - WINDOW / 2..].iter().all(|&m| m >= goal)
+        {
+            self.stopped = true;
+            return Some(StopEvent::AtGoal);
+        }
+        None
     }
 }
 
@@ -147,6 +159,8 @@ mod tests {
         (s, events)
     }
 
+    const ACROBOT: AuthorsStopping = AuthorsStopping::FlatOrGoal { goal: -100.0 };
+
     #[test]
     fn flat_rule_fires_after_more_than_sixty_loops_of_flat_means() {
         // Rising means for 41 loops, then flat (spread 3.9 < 4): the last 20 are flat from
@@ -155,7 +169,7 @@ mod tests {
         let mut loops: Vec<f64> = (0..41).map(|l| 10.0 * l as f64).collect();
         loops.extend((0..30).map(|l| 500.0 + if l % 2 == 0 { 0.0 } else { 3.9 }));
         let (s, events) = run(AuthorsStopping::Flat, &loops);
-        assert_eq!(events, vec![(609, StopEvent::Stopped)]);
+        assert_eq!(events, vec![(609, StopEvent::Flat)]);
         assert!(s.stopped);
     }
 
@@ -167,7 +181,7 @@ mod tests {
         assert!(events.is_empty() && !s.stopped);
         // Constant from the start: fires at the end of loop 61 (the 61st loop, >60 loops done).
         let (_, events) = run(AuthorsStopping::Flat, &[200.0; 100]);
-        assert_eq!(events, vec![(609, StopEvent::Stopped)]);
+        assert_eq!(events, vec![(609, StopEvent::Flat)]);
     }
 
     #[test]
@@ -182,35 +196,62 @@ mod tests {
     }
 
     #[test]
-    fn goal_rule_cuts_the_rate_after_each_loop_at_the_goal() {
-        // Loop means −150, −100 (at the goal: ≥), −120, −90, −99.
-        let (s, events) = run(
-            AuthorsStopping::CutAtGoal { goal: -100.0 },
-            &[-150.0, -100.0, -120.0, -90.0, -99.0],
-        );
-        assert_eq!(
-            events,
-            vec![
-                (19, StopEvent::RateFactor(0.01)),
-                (39, StopEvent::RateFactor(0.01 * 0.01)),
-                (49, StopEvent::RateFactor(0.01 * 0.01 * 0.01)),
-            ]
-        );
-        assert!(!s.stopped, "rule 2 never stops learning outright");
-        // A loop at −100.1 does not reach the goal; the rate is untouched.
-        let (s, events) = run(AuthorsStopping::CutAtGoal { goal: -100.0 }, &[-100.1; 70]);
-        assert!(events.is_empty() && s.rate_factor == 1.0 && !s.stopped);
+    fn acrobot_stopped_by_rule_1_before_it_reaches_the_goal() {
+        // Stuck at −200 (the cap) with a spread under 4: rule 1 applies to Acrobot too and
+        // stops learning at loop 61, although no loop came near the goal.
+        let loops: Vec<f64> = (0..100).map(|l| -200.0 + (l % 3) as f64).collect();
+        let (s, events) = run(ACROBOT, &loops);
+        assert_eq!(events, vec![(609, StopEvent::Flat)]);
+        assert!(s.stopped && s.loop_means.iter().all(|&m| m < -100.0));
     }
 
     #[test]
-    fn each_environment_gets_its_scripts_rule() {
+    fn rule_2_fires_at_loop_21_not_at_loop_20() {
+        // Every loop at the goal from the first: after loop 20 there are 20 loops, not more
+        // than L = 20, so nothing; after loop 21 the last 10 are at the goal: stop (0-based
+        // episode 209).
+        let (_, events) = run(ACROBOT, &[-90.0; 21]);
+        assert_eq!(events, vec![(209, StopEvent::AtGoal)]);
+        let (s, events) = run(ACROBOT, &[-90.0; 20]);
+        assert!(events.is_empty() && !s.stopped);
+        // −100 counts as the goal (≥); −100.1 does not.
+        let (_, events) = run(ACROBOT, &[-100.0; 21]);
+        assert_eq!(events, vec![(209, StopEvent::AtGoal)]);
+        let (_, events) = run(ACROBOT, &[-100.1; 40]);
+        assert!(events.is_empty());
+        // Nine of the last ten at the goal is not enough.
+        // Loop 16 (0-based 15) off the goal keeps it in the last ten until loop 26.
+        let mut loops = vec![-90.0; 30];
+        loops[15] = -150.0;
+        let (_, events) = run(ACROBOT, &loops);
+        assert_eq!(events, vec![(259, StopEvent::AtGoal)]);
+    }
+
+    #[test]
+    fn an_acrobot_agent_at_the_goal_from_loop_3_stops_after_loop_21() {
+        // Two loops far off, then the goal from loop 3 on: rule 2 waits for more than 20
+        // loops, so the agent learns until the end of loop 21 (episode 210), not loop 12.
+        let mut loops = vec![-200.0, -180.0];
+        loops.extend([-80.0; 70]);
+        let (s, events) = run(ACROBOT, &loops);
+        assert_eq!(events, vec![(209, StopEvent::AtGoal)]);
+        assert!(s.stopped);
+        assert_eq!(
+            s.loop_means.len(),
+            72,
+            "it keeps playing and counting its loops"
+        );
+        // Cart-Pole has no rule 2: the same means never stop it before rule 1.
+        let (_, events) = run(AuthorsStopping::Flat, &loops);
+        assert_eq!(events, vec![(609, StopEvent::Flat)]);
+    }
+
+    #[test]
+    fn each_environment_gets_its_scripts_rules() {
         assert_eq!(
             AuthorsStopping::for_env(EnvKind::Cartpole),
             AuthorsStopping::Flat
         );
-        assert_eq!(
-            AuthorsStopping::for_env(EnvKind::Acrobot),
-            AuthorsStopping::CutAtGoal { goal: -100.0 }
-        );
+        assert_eq!(AuthorsStopping::for_env(EnvKind::Acrobot), ACROBOT);
     }
 }

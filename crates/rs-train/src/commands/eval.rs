@@ -11,6 +11,8 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         return Err(CliError::Usage("--episodes must be at least 1".into()).into());
     }
     let checked = checked_state(&args.path)?;
+    // A signal stops the test between steps (exit 128 + its number, nothing written).
+    crate::signals::install();
     crate::limits::check_eval(
         "--episodes",
         checked.state.config.agents.len(),

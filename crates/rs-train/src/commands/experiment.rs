@@ -66,6 +66,21 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
     if args.seeds == 0 || args.lrs.is_empty() {
         return Err(CliError::Usage("--seeds and --lrs must not be empty".into()).into());
     }
+    if let Some((i, l)) = args
+        .lrs
+        .iter()
+        .enumerate()
+        .find(|(i, l)| args.lrs[..*i].contains(l))
+    {
+        return Err(CliError::Usage(format!(
+            "--lrs lists {} twice (at positions {} and {}): identical agents are not \
+             independent samples",
+            rs_envs::short_number(*l),
+            args.lrs.iter().position(|x| x == l).unwrap_or(0) + 1,
+            i + 1
+        ))
+        .into());
+    }
     if let Some(bad) = args.lrs.iter().find(|l| !(l.is_finite() && **l > 0.0)) {
         return Err(
             CliError::Usage(format!("--lrs: {bad} is not a positive learning rate")).into(),

@@ -4,6 +4,9 @@ use crate::args::ReportArgs;
 
 /// Run `report`.
 pub fn run(args: ReportArgs) -> anyhow::Result<()> {
+    // A signal stops the perturbation tests between steps (exit 128 + its number); the
+    // report's files are written only at the end, each atomically.
+    crate::signals::install();
     crate::report::run(&crate::report::ReportOptions {
         out: args
             .out

@@ -12,14 +12,14 @@ use crate::train::Output;
 pub fn run(args: &ResumeArgs) -> anyhow::Result<()> {
     let resolved = checkpoint::resolve_run(&args.run_dir)?;
     let run_dir = match &resolved {
-        checkpoint::Resolved::Checkpoint(run, _) | checkpoint::Resolved::NotStarted(run) => {
-            run.clone()
-        }
+        checkpoint::Resolved::Checkpoint(run, _)
+        | checkpoint::Resolved::NotStarted(run)
+        | checkpoint::Resolved::Damaged(run, _) => run.clone(),
     };
     let _lock = crate::lock::DirLock::acquire(&run_dir)?;
+    crate::files::check_run_files(&run_dir)?;
+    // Every value of config.json passes the command line's checks and limits (exit 2).
     let mut config = RunConfig::load(&run_dir)?;
-    crate::config::check_version(&config.exptd_version)
-        .map_err(|r| CliError::bad_run(run_dir.join("config.json"), r))?;
     let state = match &resolved {
         checkpoint::Resolved::Checkpoint(_, ckpt) => {
             let state = checkpoint::read_state(ckpt)?;
@@ -27,6 +27,12 @@ pub fn run(args: &ResumeArgs) -> anyhow::Result<()> {
             Some((ckpt.clone(), state))
         }
         checkpoint::Resolved::NotStarted(_) => None,
+        checkpoint::Resolved::Damaged(run, why) => {
+            if !args.restart {
+                return Err(CliError::bad_run(run.clone(), why.clone()).into());
+            }
+            None
+        }
     };
     let mut changed = false;
     if let Some(e) = args.episodes {
@@ -83,8 +89,13 @@ pub fn run(args: &ResumeArgs) -> anyhow::Result<()> {
         None => {
             if !args.quiet {
                 crate::errln!(
-                    "{}: no checkpoint yet; starting the run from its config.json",
-                    run_dir.display()
+                    "{}: {}; starting the run from its config.json",
+                    run_dir.display(),
+                    if args.restart && matches!(resolved, checkpoint::Resolved::Damaged(..)) {
+                        "every checkpoint is damaged (--restart)"
+                    } else {
+                        "no checkpoint yet"
+                    }
                 );
             }
             train_on(&run_dir, &config, None, out)

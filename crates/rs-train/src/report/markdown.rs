@@ -21,11 +21,11 @@ pub(crate) fn stat(s: &AcrossSeeds) -> String {
 pub(crate) const AUTHORS_SCOPE: &str = "\
 - Reproduced (`--variant authors`): V̄(terminal) = 0 through ln(1e-15 + relu(V̄')), the |β| actor \
   sign rule (negated for β < 0 on Acrobot's negative rewards), γ^t weights on both losses \
-  (β = 0 included), a critic that outputs V̄ itself, and the stopping rules of `rsrl.py` \
-  (commit 69629ca): Cart-Pole (`cut_lr = 0`) stops learning once more than 60 ten-episode loops \
-  are done and the last 20 loop means span less than 4; Acrobot (`cut_lr = 1`) multiplies the \
-  learning rate by 0.01 after every loop whose mean is at least −100 (it never stops outright). \
-  A stopped agent keeps playing its episodes.
+  (β = 0 included), a critic that outputs V̄ itself, and the stopping rules of `rsrl.py` with \
+  its run scripts (ea1378e, the same at ae02430): learning stops for good once more than 60 \
+  ten-episode loops are done and the last 20 loop means span less than 4 (both environments), \
+  and on Acrobot (`cut_lr = 1`) also once more than 20 loops are done and the last 10 loop \
+  means are all at least −100. A stopped agent keeps playing its episodes.
 - Not reproduced: their pooled CVaR estimator is reported beside the per-seed one (column \
   *pooled CVaR10*) but never used for a verdict; their ±1 sd bands (the report draws 90% \
   Student-t bands of the mean); their 4-rate grid (this protocol tunes on 5 rates, on tuning \

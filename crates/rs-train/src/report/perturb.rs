@@ -110,14 +110,17 @@ pub(crate) fn perturb<B: Backend>(
         if sel.is_empty() {
             continue;
         }
-        let returns = rs_agent::runner::evaluation::evaluate_each(
+        let stop = || crate::signals::token().is_cancelled();
+        let returns = rs_agent::runner::evaluation::evaluate_each_until(
             &actor.select(&sel),
             &envs,
             &seeds,
             episodes,
             state.config.eval_seed,
+            &stop,
         )
-        .with_context(|| format!("testing {} under perturbations", pop.display()))?;
+        .with_context(|| format!("testing {} under perturbations", pop.display()))?
+        .ok_or_else(|| crate::error::CliError::stopped("the perturbation tests"))?;
         for ((tag, seed), r) in tags.into_iter().zip(returns) {
             let s = stats::summarize(&r);
             results
