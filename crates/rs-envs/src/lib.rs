@@ -30,6 +30,7 @@ pub mod f32trig;
 pub mod onehot;
 pub mod rng;
 pub mod spec;
+pub mod tabular;
 
 pub use acrobot::{Acrobot, AcrobotConfig, AcrobotDynamics};
 pub use cartpole::{CartPole, CartPoleConfig, Integrator};
