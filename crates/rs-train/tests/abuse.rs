@@ -427,6 +427,7 @@ fn non_physical_constants_are_refused_and_a_nan_names_its_cause() {
     let stderr = String::from_utf8(a.get_output().stderr.clone()).unwrap();
     assert!(stderr.contains("non-finite loss"), "{stderr}");
     assert!(stderr.contains("learning rate 1e30 is large"), "{stderr}");
+    assert!(!stderr.contains("  "), "no runs of spaces: {stderr}");
     assert!(!stderr.contains("relative critic loss"), "{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
     // the stranded run is restartable: resume starts it from its config (and meets the same
@@ -1646,6 +1647,13 @@ fn messages_are_short_and_say_what_is_wrong() {
     let line = stderr.lines().find(|l| l.starts_with("error:")).unwrap();
     assert!(line.len() < 250, "{line}");
     assert!(line.contains("1e-320"), "{line}");
+    let big = tempfile::tempdir().unwrap();
+    let out = big.path().join("r");
+    let mut args = os(&["--reward-scale", "1e308", "--beta", "1", "--episodes", "3"]);
+    args.extend([OsStr::new("--quiet"), OsStr::new("--out"), out.as_os_str()]);
+    let (_, stderr) = probe(&args);
+    assert!(stderr.contains("non-finite loss"), "{stderr}");
+    assert!(stderr.lines().all(|l| l.len() < 400), "{stderr}");
     let (code, stderr) = probe(&os(&["--episodes", "-0"]));
     assert_eq!(code, Some(2), "{stderr}");
     assert!(stderr.contains("invalid value '-0'"), "{stderr}");
