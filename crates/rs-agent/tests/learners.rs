@@ -352,9 +352,15 @@ struct Trained {
 }
 
 /// Train the `default` TD learner (the neutral one where β = 0) on `mdp` for every agent.
-fn train_tabular(mdp: &TabularMdp, gamma: f64, agents: Vec<AgentSpec>, episodes: u64) -> Trained {
+fn train_tabular(
+    mdp: &TabularMdp,
+    gamma: f64,
+    variant: Variant,
+    agents: Vec<AgentSpec>,
+    episodes: u64,
+) -> Trained {
     let (n, a) = (mdp.num_states(), mdp.num_actions());
-    let learner = small(16).with_gamma(gamma).init::<B>(
+    let learner = small(16).with_gamma(gamma).with_variant(variant).init::<B>(
         &agents,
         n,
         a,
@@ -512,7 +518,7 @@ fn the_default_learner_finds_the_beta_optimal_policy() {
             .iter()
             .flat_map(|&b| (0..10).map(move |s| AgentSpec::new(s, b, lr)))
             .collect();
-        let t = train_tabular(&mdp, gamma, agents, episodes);
+        let t = train_tabular(&mdp, gamma, Variant::default(), agents, episodes);
         for beta in betas {
             let (agree, total, gap) = agreement(&mdp, gamma, &t, beta);
             println!(
@@ -529,6 +535,38 @@ fn the_default_learner_finds_the_beta_optimal_policy() {
             if mdp.name.starts_with("gamble") {
                 assert!(gap < 0.15, "{} beta {beta}: critic gap {gap}", mdp.name);
             }
+        }
+    }
+}
+
+/// The published code's |β| sign rule on the gambles at β = −1, where the sure reward is
+/// optimal: on positive rewards it takes the lottery (risk-seeking, the wrong way), and on the
+/// costs version, where the rule negates the sign, it takes the sure reward as it should.
+#[test]
+fn the_authors_sign_rule_against_the_exact_optimum() {
+    let variant = Variant {
+        sign: SignRule::AbsBeta,
+        ..Variant::default()
+    };
+    for (mdp, want_optimal) in [
+        (TabularMdp::gamble_default(), false),
+        (TabularMdp::gamble_costs(), true),
+    ] {
+        let agents: Vec<AgentSpec> = (0..10).map(|s| AgentSpec::new(s, -1.0, 1e-2)).collect();
+        let t = train_tabular(&mdp, 0.99, variant, agents, 2000);
+        // P(sure) in the start state, per seed
+        let sure: Vec<f64> = t.pi.iter().map(|pi| pi[mdp.start][0]).collect();
+        println!("{} |beta| rule, beta -1: P(sure) {sure:.3?}", mdp.name);
+        let optimal = sure.iter().filter(|&&p| p >= 0.9).count();
+        let wrong = sure.iter().filter(|&&p| p <= 0.1).count();
+        if want_optimal {
+            assert!(
+                optimal >= 9,
+                "{}: {optimal} of 10 took the sure reward",
+                mdp.name
+            );
+        } else {
+            assert!(wrong >= 9, "{}: {wrong} of 10 took the lottery", mdp.name);
         }
     }
 }
