@@ -4,7 +4,7 @@
 //! (wrapped in `TimeLimit`) exactly: every f64 state bit, every f32 observation bit, every
 //! reward and both episode-end flags, for every seed, including changed physical constants,
 //! the semi-implicit integrator and the Sutton–Barto reward. The golden trajectories in
-//! `tests/data/` (recorded from the real Gymnasium) check it: `cargo test -p exptd --test golden`.
+//! `tests/data/` (recorded from the real Gymnasium) check it: `cargo test --release -p rs-envs --test it golden`.
 //!
 //! Acrobot's *reset* observation needs numpy's own float32 SIMD sine and cosine (f64
 //! trigonometry rounded to f32 is one ulp off on ~0.2% of seeds); [`f32trig`] reproduces them,

@@ -20,7 +20,7 @@
 //! **Bits.** Each kernel performs, element by element, the f32 operations of the library that
 //! the backend calls, in that library's order, so the layer gives exactly the bits of
 //! `x.matmul(W) + b` and of its autodiff gradients (tested against Burn on every shape class,
-//! signed zeros and underflowing products included, `tests/fused.rs`):
+//! signed zeros and underflowing products included, `tests/it/fused.rs`):
 //!
 //! - flex (`gemm` 0.19 with its AVX2+FMA kernels): the forward is gemm's column-major gemv,
 //!   y_j = x_0·W_0j then y_j = fma(x_i, W_ij, y_j) for i = 1, 2, …; for out = 1 and for ∂x

@@ -9,7 +9,7 @@
 //! in the autodiff graph and makes its own pass (or, for the batched matmul, P calls) — so
 //! fewer, fused operations are what makes it fast. The bits stay Burn's: each kernel performs,
 //! element by element, the f32 operations of the library that backend calls, in that library's
-//! order (the tests in `tests/fused.rs` compare every bit against Burn, signed zeros and
+//! order (the tests in `tests/it/fused.rs` compare every bit against Burn, signed zeros and
 //! underflow included), so a run with the fused kernels is the same run as without them.
 //! Anything a kernel does not reproduce — another backend, a shape outside the verified cases,
 //! a CPU without AVX2 and FMA, a non-contiguous tensor — goes through Burn's own operations.

@@ -2,8 +2,6 @@
 //! mid-run, a save, a resume that finishes exactly as a straight run does, and checkpoints
 //! that are refused when they are not the population's.
 
-mod common;
-
 use burn::backend::{Autodiff, NdArray};
 use rs_agent::checkpoint::CheckpointError;
 use rs_agent::{
@@ -230,11 +228,11 @@ fn checkpoints_that_are_not_the_populations_are_refused() {
 #[test]
 fn a_user_environment_trains_but_cannot_be_saved() {
     let agents = [AgentSpec::new(0, -0.5, 1e-2)];
-    let env = common::Bandit::new(0.0);
+    let env = crate::common::Bandit::new(0.0);
     let learner: Learner<B> = ActorCriticConfig::new()
         .init_for::<B>(&agents, &env, &Default::default())
         .into();
-    let envs: Vec<Box<dyn Env + Send>> = vec![Box::new(common::Bandit::new(0.0))];
+    let envs: Vec<Box<dyn Env + Send>> = vec![Box::new(crate::common::Bandit::new(0.0))];
     let mut t = Trainer::new(learner, envs, 5);
     let mut n = 0;
     assert_eq!(t.run_episodes(|_| n += 1).unwrap(), Outcome::Finished);

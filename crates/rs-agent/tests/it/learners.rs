@@ -1,10 +1,8 @@
 //! The learners in training (f32): risk attitude, critic fixed points, truncation, numerics.
 
-mod common;
-
+use crate::common::{Bandit, Chain};
 use burn::backend::{Autodiff, NdArray};
 use burn::tensor::Tensor;
-use common::{Bandit, Chain};
 use rs_agent::{
     ActorCriticConfig, AgentError, AgentSpec, CriticLoss, EnvSpec, MlpConfig, PopulationDriver,
     PopulationLearner, ReinforceConfig, SignRule, Variant, float_options, float_tensor,

@@ -1,10 +1,8 @@
 //! End-to-end tests through the `rs-train` binary: the README's quick start, resume
 //! equivalence, backend swap, and every bad input (one-line message, exit code 2).
 
-mod common;
-
+use crate::common::{actor_weights, rs_train, short_run, sorted_metrics};
 use burn::backend::{Flex, NdArray};
-use common::{actor_weights, rs_train, short_run, sorted_metrics};
 use predicates::prelude::*;
 use std::path::Path;
 

@@ -3,9 +3,9 @@
 //! signal, kills at every point of a checkpoint save, concurrent writers, retention and
 //! never deleting or overwriting what the program did not write.
 
-mod common;
-
-use common::{actor_weights, rs_train, short_run, signal, sorted_metrics, spawn, wait_for_rows};
+use crate::common::{
+    actor_weights, rs_train, short_run, signal, sorted_metrics, spawn, wait_for_rows,
+};
 use predicates::prelude::*;
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
@@ -563,7 +563,7 @@ fn kills_at_every_point_of_a_save_lose_nothing() {
         assert_eq!(eval, want, "{point}");
     }
     assert!(faults >= 5);
-    // The README's reliability figures: `cargo test --release -p rs-train --test abuse -- --nocapture kills`
+    // The README's reliability figures: `cargo test --release -p rs-train --test it -- --nocapture abuse::kills`
     println!("faults injected: {faults} crashes at 5 points; runs lost: 0");
 }
 
