@@ -31,16 +31,21 @@ pub enum Preset {
     /// single departure at the paper's β, the value-scale control (neutral learner, rewards
     /// × |β|) at every |β| and the failure-penalty control (neutral, V(terminal) = −K).
     Ablation,
+    /// The learners against the exact risk-sensitive optimum ([`crate::truth`]): small MDPs
+    /// solved by dynamic programming, every learner on a grid of β around each switching
+    /// point. It has no configurations of its own; it writes `truth.json`.
+    Truth,
 }
 
 impl Preset {
     /// Every preset, in order (`all`).
-    pub const ALL: [Preset; 5] = [
+    pub const ALL: [Preset; 6] = [
         Preset::Fig1,
         Preset::Fig2,
         Preset::Fig3,
         Preset::Fig4,
         Preset::Ablation,
+        Preset::Truth,
     ];
 
     /// The preset's name.
@@ -51,6 +56,7 @@ impl Preset {
             Preset::Fig3 => "fig3",
             Preset::Fig4 => "fig4",
             Preset::Ablation => "ablation",
+            Preset::Truth => "truth",
         }
     }
 }
@@ -259,6 +265,8 @@ pub fn setups(preset: Preset) -> Vec<Setup> {
             }
             out
         }
+        // trained apart, on its own seeds (`rs_train::truth`)
+        Preset::Truth => Vec::new(),
     }
 }
 

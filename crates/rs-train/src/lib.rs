@@ -23,6 +23,7 @@ pub mod report;
 pub mod signals;
 pub mod stats;
 pub mod train;
+pub mod truth;
 
 pub use config::{Algo, BackendKind, RunConfig};
 pub use error::CliError;

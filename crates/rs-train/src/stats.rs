@@ -179,6 +179,26 @@ pub fn p_below(stats: &[f64], threshold: f64) -> f64 {
     (1 + at_or_above) as f64 / (1 + stats.len()) as f64
 }
 
+/// P(X ≥ k) for X ~ Binomial(n, p), 0 < p < 1, summed term by term.
+pub fn binomial_at_least(n: usize, k: usize, p: f64) -> f64 {
+    (k..=n).map(|i| binomial_pmf(n, i, p)).sum::<f64>().min(1.0)
+}
+
+/// P(X ≤ k) for X ~ Binomial(n, p).
+pub fn binomial_at_most(n: usize, k: usize, p: f64) -> f64 {
+    (0..=k.min(n))
+        .map(|i| binomial_pmf(n, i, p))
+        .sum::<f64>()
+        .min(1.0)
+}
+
+/// P(X = i) for X ~ Binomial(n, p), through ln Γ.
+fn binomial_pmf(n: usize, i: usize, p: f64) -> f64 {
+    let (n, i) = (n as f64, i as f64);
+    let ln_choose = ln_gamma(n + 1.0) - ln_gamma(i + 1.0) - ln_gamma(n - i + 1.0);
+    (ln_choose + i * p.ln() + (n - i) * (1.0 - p).ln()).exp()
+}
+
 /// Holm's step-down adjustment of a family of p-values (same order as given):
 /// the i-th smallest becomes max over j ≤ i of min(1, (m − j + 1)·p_(j)).
 pub fn holm(p: &[f64]) -> Vec<f64> {
@@ -297,6 +317,15 @@ pub fn t_interval90(x: &[f64]) -> (f64, f64, f64) {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn binomial_tails_by_hand() {
+        // P(X ≥ 9 | 10, ½) = (10 + 1)/1024; P(X ≤ 10 | 30, ½) = Σ_{i ≤ 10} C(30, i)/2^30
+        assert!((super::binomial_at_least(10, 9, 0.5) - 11.0 / 1024.0).abs() < 1e-12);
+        assert!((super::binomial_at_most(30, 10, 0.5) - 0.049_368_573_352_694_51).abs() < 1e-12);
+        assert!((super::binomial_at_least(7, 0, 0.3) - 1.0).abs() < 1e-12);
+        assert!((super::binomial_at_most(4, 4, 0.3) - 1.0).abs() < 1e-12);
+    }
+
     #[test]
     fn holm_by_hand() {
         // m = 4: sorted 0.01, 0.02, 0.03, 0.5 → 0.04, max(0.04, 0.06), max(0.06, 0.06), 0.5.

@@ -58,7 +58,7 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
     } else {
         vec![Preset::from_str(&args.preset, true).map_err(|_| {
             CliError::Usage(format!(
-                "unknown preset '{}': fig1, fig2, fig3, fig4, ablation or all",
+                "unknown preset '{}': fig1, fig2, fig3, fig4, ablation, truth or all",
                 args.preset
             ))
         })?]
@@ -160,6 +160,10 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
         let chosen = crate::report::choose_rates(&tuned)?;
         let jobs = plan.eval_jobs(&chosen).map_err(CliError::Usage)?;
         agents += run_stage(args, &plan, Stage::Eval, jobs, chosen)?;
+        // The truth preset once per experiment: unsharded, or with the first shard.
+        if plan.presets.contains(&Preset::Truth) && args.shard.is_none_or(|s| s.index == 1) {
+            agents += run_truth(args, &plan)?;
+        }
     }
     if !args.quiet {
         crate::outln!(
@@ -169,6 +173,40 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// The truth preset ([`crate::truth`]) into `truth.json`, unless an earlier run wrote it;
+/// returns the number of agents trained.
+fn run_truth(args: &ExperimentArgs, plan: &crate::experiment::Plan) -> anyhow::Result<usize> {
+    use crate::truth::{self, TruthFile};
+    let path = args.out.join(TruthFile::NAME);
+    if path.exists() {
+        return Ok(0);
+    }
+    let _lock = crate::lock::DirLock::acquire(&args.out)?;
+    crate::signals::install();
+    let seeds: Vec<u64> = truth::SEEDS.collect();
+    let agents = truth::mdps()
+        .iter()
+        .map(|m| m.grid().len() * seeds.len() * truth::TruthLearner::ALL.len())
+        .sum();
+    if !args.quiet {
+        crate::errln!(
+            "[truth] {agents} agents on {} MDPs solved exactly",
+            truth::mdps().len()
+        );
+    }
+    let stop = || crate::signals::received().is_some();
+    let file = crate::on_backend!(plan.backend, B => {
+        truth::run_preset::<burn::backend::Autodiff<B>>(&seeds, plan.episodes, &stop)?
+    })
+    .ok_or_else(|| CliError::Stopped {
+        signal: crate::signals::received().unwrap_or(crate::signals::StopSignal::Interrupt),
+        during: "the truth preset".into(),
+        resume: Some(command_line()),
+    })?;
+    crate::files::write_atomic(&path, &serde_json::to_vec_pretty(&file)?)?;
+    Ok(agents)
 }
 
 /// Train one stage's jobs of this shard (skipping populations finished earlier); returns the

@@ -62,6 +62,7 @@ pub(crate) fn markdown(
     perturbs: &[PerturbResult],
     claims: &[Claim],
     figures: &[(String, String)],
+    truth: &str,
     report_seconds: f64,
     opts: &ReportOptions,
 ) -> String {
@@ -464,6 +465,7 @@ pub(crate) fn markdown(
             );
         }
     }
+    s.push_str(truth);
     let _ = writeln!(s, "\n## Plots\n");
     for (stem, caption) in figures {
         let _ = writeln!(

@@ -27,6 +27,7 @@ mod merge;
 mod options;
 mod perturb;
 pub mod plots;
+mod truth;
 
 pub use analysis::{AcrossSeeds, ConfigResult, LR_RULE};
 pub use claims::Claim;
@@ -63,6 +64,9 @@ pub struct ReportFile {
     pub perturbations: Vec<PerturbResult>,
     /// Every claim with its verdicts.
     pub claims: Vec<Claim>,
+    /// The learners against the exact optimum (the `truth` preset), where it ran.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub truth: Option<crate::truth::TruthFile>,
 }
 
 impl ReportFile {
@@ -106,8 +110,15 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
     let perturbs = crate::on_backend!(merged.plan.backend, B => {
         perturb::<B>(&merged, &configs, opts.perturb_episodes)?
     });
-    let claims = claims(&configs);
-    let figures = draw(&opts.out, &configs, &perturbs, &claims)?;
+    let truth = read_truth(&opts.dirs, &merged.plan)?;
+    let mut claims = claims(&configs);
+    if let Some(t) = &truth {
+        claims.extend(truth::truth_claims(t));
+    }
+    let mut figures = draw(&opts.out, &configs, &perturbs, &claims)?;
+    if let Some(t) = &truth {
+        figures.extend(truth::truth_figures(&opts.out, t)?);
+    }
     let file = ReportFile {
         plan: merged.plan.clone(),
         lr_rule: LR_RULE.into(),
@@ -116,6 +127,7 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
         configurations: configs,
         perturbations: perturbs,
         claims,
+        truth,
     };
     crate::files::write_atomic(
         &opts.out.join("report.json"),
@@ -128,6 +140,11 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
         &file.perturbations,
         &file.claims,
         &figures,
+        &file
+            .truth
+            .as_ref()
+            .map(|t| truth::truth_section(t, &file.claims))
+            .unwrap_or_default(),
         start.elapsed().as_secs_f64(),
         opts,
     );
@@ -141,6 +158,43 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// The experiment's `truth.json` where its plan has the truth preset: from whichever of
+/// `dirs` (the shards) holds it; every copy must agree.
+fn read_truth(
+    dirs: &[std::path::PathBuf],
+    plan: &Plan,
+) -> Result<Option<crate::truth::TruthFile>, CliError> {
+    use crate::truth::TruthFile;
+    if !plan.presets.contains(&crate::experiment::Preset::Truth) {
+        return Ok(None);
+    }
+    let mut found: Option<TruthFile> = None;
+    for dir in dirs {
+        let path = dir.join(TruthFile::NAME);
+        if !path.exists() {
+            continue;
+        }
+        let file = TruthFile::read(&path)?;
+        if found.as_ref().is_some_and(|f| *f != file) {
+            return Err(CliError::bad_run(
+                &path,
+                "differs from another shard's truth.json: not the same experiment",
+            ));
+        }
+        found = Some(file);
+    }
+    found.map(Some).ok_or_else(|| {
+        CliError::usage(format!(
+            "no truth.json in {}: the truth preset runs with the evaluation stage (unsharded, \
+             or shard 1); run that `rs-train experiment … --stage eval` again",
+            dirs.iter()
+                .map(|d| d.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ))
+    })
 }
 
 #[cfg(test)]

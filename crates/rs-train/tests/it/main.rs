@@ -6,3 +6,4 @@ mod agents;
 mod cli;
 mod common;
 mod report;
+mod truth;

@@ -165,8 +165,23 @@ fn shards_merge_into_the_unsharded_report() {
         assert_eq!((c.setup.preset, &c.setup.label), (c.preset, &c.label));
     }
     assert!(md.contains("**Every preset's training episodes were overridden to 20"));
-    // 20 headline claims, 216 at every β, 8 controls: every one judged (nothing "not run")
-    assert_eq!(file.claims.len(), 20 + 216 + 8);
+    // 20 headline claims, 216 at every β, 8 controls, 16 against the exact optimum (4 MDPs ×
+    // 4 learners): every one judged (nothing "not run")
+    assert_eq!(file.claims.len(), 20 + 216 + 8 + 16);
+    // The truth preset ran once, with the unsharded run and with shard 1 (not shard 2), and
+    // its section and plots are in the report.
+    assert!(whole.join("truth.json").is_file() && s1.join("truth.json").is_file());
+    assert!(!s2.join("truth.json").exists());
+    let truth = file.truth.as_ref().expect("the truth preset's results");
+    assert_eq!(truth.cases.len(), 4);
+    for case in &truth.cases {
+        assert_eq!(case.points.len(), 11, "{}", case.mdp);
+        for p in &case.points {
+            assert_eq!(p.cells.len(), 4, "{} {}", case.mdp, p.beta);
+        }
+        assert!(a.join(format!("truth-{}.svg", case.mdp)).is_file());
+    }
+    assert!(md.contains("## The learners against the exact optimum"));
     for c in &file.claims {
         for v in [&c.verdict, &c.holm_verdict] {
             assert!(
@@ -217,6 +232,12 @@ fn shards_merge_into_the_unsharded_report() {
         read(&a.join("report.json")),
         read(&t.join("r-again").join("report.json"))
     );
+    // Without the truth preset's file the report says which stage writes it.
+    std::fs::rename(whole.join("truth.json"), t.join("truth.json")).unwrap();
+    report(&[&whole], &t.join("r-bad"))
+        .code(2)
+        .stderr(predicate::str::contains("no truth.json"));
+    std::fs::rename(t.join("truth.json"), whole.join("truth.json")).unwrap();
     // Not an experiment directory at all.
     report(&[t], &t.join("r-bad"))
         .code(2)

@@ -1,0 +1,316 @@
+//! The report's "learners against the exact optimum" ([`crate::truth`]): the registered claims,
+//! the plot per MDP and the section of `report.md`, all from `truth.json`.
+//!
+//! Claim "`L` finds the β-optimal policy of M at every clear β of the grid": at each clear
+//! point, with k of n seeds finding it, the one-sided exact binomial p of "more than half of
+//! the seeds find it" is P(X ≥ k | n, ½). The claim holds only where every point's does, so
+//! its p is the largest of them (an intersection–union test, which needs no multiplicity
+//! correction). Its contrary, "at some clear β at most half find it", has the smallest point
+//! p of P(X ≤ k | n, ½), Bonferroni-corrected over the clear points. Verdicts as every
+//! claim's ([`super::claims::verdict`]), Holm over the family.
+
+use super::claims::{ALPHA, Claim, verdict};
+use super::plots::{self, CategoryChart, CategorySeries};
+use crate::stats;
+use crate::truth::{TruthCase, TruthFile, TruthLearner};
+use std::fmt::Write;
+use std::path::Path;
+
+/// The claims' family.
+pub(crate) const FAMILY: &str = "the learners against the exact optimum";
+
+/// Every learner × MDP claim, with verdicts and Holm-adjusted verdicts.
+pub(crate) fn truth_claims(file: &TruthFile) -> Vec<Claim> {
+    let mut out: Vec<(Claim, f64, f64)> = Vec::new();
+    for case in &file.cases {
+        for learner in TruthLearner::ALL {
+            let clear: Vec<(f64, usize, usize)> = case
+                .points
+                .iter()
+                .filter(|p| p.clear)
+                .filter_map(|p| {
+                    let c = p.cells.iter().find(|c| c.learner == learner)?;
+                    Some((p.beta, c.found(), file.seeds.len()))
+                })
+                .collect();
+            if clear.is_empty() {
+                continue;
+            }
+            let p = clear
+                .iter()
+                .map(|&(_, k, n)| stats::binomial_at_least(n, k, 0.5))
+                .fold(0.0, f64::max);
+            let p_contrary = clear
+                .iter()
+                .map(|&(_, k, n)| stats::binomial_at_most(n, k, 0.5))
+                .fold(1.0, f64::min)
+                * clear.len() as f64;
+            let p_contrary = p_contrary.min(1.0);
+            let worst = clear
+                .iter()
+                .min_by(|a, b| (a.1 * b.2).cmp(&(b.1 * a.2)))
+                .expect("non-empty");
+            let claim = Claim {
+                family: FAMILY.into(),
+                claim: format!(
+                    "`{}` finds the β-optimal policy of {} at every clear β of the grid",
+                    learner.name(),
+                    case.mdp
+                ),
+                learner: learner.name().into(),
+                beta: worst.0,
+                metric: "seeds that find the β-optimal policy".into(),
+                baseline: "exact optimum".into(),
+                comparison: format!(
+                    "{} of {} at β = {:.3} ({} clear points)",
+                    worst.1,
+                    worst.2,
+                    worst.0,
+                    clear.len()
+                ),
+                difference: None,
+                margin: None,
+                p: Some(p),
+                p_holm: None,
+                verdict: verdict(p, p_contrary).into(),
+                holm_verdict: String::new(),
+            };
+            out.push((claim, p, p_contrary));
+        }
+    }
+    let ps: Vec<f64> = out.iter().map(|c| c.1).collect();
+    let contraries: Vec<f64> = out.iter().map(|c| c.2).collect();
+    let (adj, adj_contrary) = (stats::holm(&ps), stats::holm(&contraries));
+    out.into_iter()
+        .enumerate()
+        .map(|(i, (mut c, _, _))| {
+            c.p_holm = Some(adj[i]);
+            c.holm_verdict = verdict(adj[i], adj_contrary[i]).into();
+            c
+        })
+        .collect()
+}
+
+/// The 90% Wilson interval of a proportion k/n.
+fn wilson90(k: usize, n: usize) -> (f64, f64) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    let z = 1.644_853_626_951_472_2f64;
+    let (n, p) = (n as f64, k as f64 / n as f64);
+    let centre = (p + z * z / (2.0 * n)) / (1.0 + z * z / n);
+    let half = z / (1.0 + z * z / n) * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt();
+    ((centre - half).max(0.0), (centre + half).min(1.0))
+}
+
+fn stem(case: &TruthCase) -> String {
+    format!("truth-{}", case.mdp)
+}
+
+/// Per MDP, the fraction of agents taking the risky action in the decision state against β,
+/// one series per learner (90% Wilson interval, each agent's π(risky) a dot) and the DP's
+/// optimal choice; returns (stem, caption) per plot.
+pub(crate) fn truth_figures(out: &Path, file: &TruthFile) -> anyhow::Result<Vec<(String, String)>> {
+    let mut figures = Vec::new();
+    for case in &file.cases {
+        let mut series: Vec<CategorySeries> = TruthLearner::ALL
+            .iter()
+            .map(|&l| CategorySeries {
+                label: format!("{} (share taking '{}')", l.name(), case.actions.1),
+                values: case
+                    .points
+                    .iter()
+                    .map(|p| {
+                        let c = p.cells.iter().find(|c| c.learner == l);
+                        // a diverged cell: no agents, the whole interval
+                        let (k, n) = c.map_or((0, 0), |c| (c.risky(), c.agents.len()));
+                        let (lo, hi) = wilson90(k, n);
+                        let dots = c.map_or_else(Vec::new, |c| {
+                            c.agents.iter().map(|a| a.p_risky).collect()
+                        });
+                        (k as f64 / n.max(1) as f64, lo, hi, dots)
+                    })
+                    .collect(),
+            })
+            .collect();
+        series.push(CategorySeries {
+            label: format!("DP optimum (switches at β* = {:.3})", case.beta_star),
+            values: case
+                .points
+                .iter()
+                .map(|p| {
+                    let v = f64::from(u8::from(p.optimal_risky));
+                    (v, v, v, Vec::new())
+                })
+                .collect(),
+        });
+        let stem = stem(case);
+        plots::category_chart(
+            out,
+            &stem,
+            &CategoryChart {
+                title: format!(
+                    "{}: share of agents taking '{}' against β (90% Wilson interval; dots: each agent's probability)",
+                    case.mdp, case.actions.1
+                ),
+                x_label: "β (categorical; multiples of β*)".into(),
+                y_label: format!("share taking '{}'", case.actions.1),
+                categories: case
+                    .points
+                    .iter()
+                    .map(|p| format!("{:.3}", p.beta))
+                    .collect(),
+                series,
+            },
+        )?;
+        figures.push((
+            stem,
+            format!(
+                "{}: the risky choice against β, per learner and the DP",
+                case.mdp
+            ),
+        ));
+    }
+    Ok(figures)
+}
+
+/// The section of `report.md`.
+pub(crate) fn truth_section(file: &TruthFile, claims: &[Claim]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "## The learners against the exact optimum\n");
+    let _ = writeln!(
+        s,
+        "Small MDPs of `rs_envs::tabular` (one-hot observations), solved exactly by value \
+         iteration on u*(s) = ext_a ln Σ p(s′|s,a) exp(β·r + γ·u*(s′)) (max for β > 0, min for \
+         β < 0; Bellman's equation at β = 0). Each learner trains {} seeds ({}–{}, disjoint from \
+         the seeds 0–9 its rates and budgets were chosen on) at every β = c·β* of a grid of \
+         {} multiples c of the MDP's switching point β*. An agent *finds* the β-optimal policy \
+         when it puts at least {} on the optimal actions in every state the optimal policy \
+         reaches. *Value gap*: CE*(start) − CE^π(start), the certainty equivalents u/β (V at \
+         β = 0) of the optimum and of the exact evaluation of the learned policy, in reward \
+         units. *Clear* points (|c − 1| ≥ ½, marked ✓) are those the claims are judged on; the \
+         others lie close to the switch, where the two actions' values nearly tie. `authors` \
+         is the published code's variant without its stopping rules (those are for Cart-Pole's \
+         and Acrobot's returns); `reinforce` is risk-sensitive REINFORCE (eq. 14). Claims: \
+         one-sided exact binomial tests of \"more than half the seeds find it\" at every clear \
+         point (intersection–union; the contrary Bonferroni-corrected over the points), level \
+         {ALPHA}, Holm over the family.\n",
+        file.seeds.len(),
+        file.seeds.first().copied().unwrap_or(0),
+        file.seeds.last().copied().unwrap_or(0),
+        crate::truth::MULTIPLES.len(),
+        file.found
+    );
+    let _ = writeln!(
+        s,
+        "| claim | fewest seeds | p | verdict | Holm |\n|---|---|---|---|---|"
+    );
+    for c in claims.iter().filter(|c| c.family == FAMILY) {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | **{}** | {} |",
+            c.claim,
+            c.comparison,
+            c.p.map_or("-".into(), |p| if p < 1e-3 {
+                format!("{p:.1e}")
+            } else {
+                format!("{p:.3}")
+            }),
+            c.verdict,
+            c.holm_verdict
+        );
+    }
+    let _ = writeln!(s);
+    for case in &file.cases {
+        let _ = writeln!(
+            s,
+            "### {} (γ = {}, {} episodes, rate {:e}, β* = {:.4}; risky action '{}')\n",
+            case.mdp, case.gamma, case.episodes, case.lr, case.beta_star, case.actions.1
+        );
+        let _ = writeln!(
+            s,
+            "Cells: seeds that find the β-optimal policy / seeds; mean value gap.\n"
+        );
+        let _ = writeln!(
+            s,
+            "| β | c | clear | DP takes '{}' | {} |",
+            case.actions.1,
+            TruthLearner::ALL
+                .iter()
+                .map(|l| format!("`{}`", l.name()))
+                .collect::<Vec<_>>()
+                .join(" | ")
+        );
+        let _ = writeln!(
+            s,
+            "|---|---|---|---|{}",
+            "---|".repeat(TruthLearner::ALL.len())
+        );
+        for p in &case.points {
+            let cells: Vec<String> = TruthLearner::ALL
+                .iter()
+                .map(|&l| {
+                    p.cells
+                        .iter()
+                        .find(|c| c.learner == l)
+                        .map_or("-".into(), |c| {
+                            if let Some(why) = &c.diverged {
+                                return format!("diverged: {why}");
+                            }
+                            let gaps: Vec<f64> = c.agents.iter().map(|a| a.value_gap).collect();
+                            format!(
+                                "{}/{}; {:.3}",
+                                c.found(),
+                                c.agents.len(),
+                                stats::mean(&gaps)
+                            )
+                        })
+                })
+                .collect();
+            let _ = writeln!(
+                s,
+                "| {:.3} | {} | {} | {} | {} |",
+                p.beta,
+                p.multiple,
+                if p.clear { "✓" } else { "" },
+                if p.optimal_risky { "yes" } else { "no" },
+                cells.join(" | ")
+            );
+        }
+        let critic: Vec<f64> = case
+            .points
+            .iter()
+            .flat_map(|p| p.cells.iter())
+            .filter(|c| c.learner == TruthLearner::Default)
+            .flat_map(|c| c.agents.iter().filter_map(|a| a.critic_gap))
+            .collect();
+        if !critic.is_empty() {
+            let _ = writeln!(
+                s,
+                "\n`default`'s critic at the start against the exact value of its own policy, \
+                 |u − u^π| / max(1, |u^π|): mean {:.3}, largest {:.3}.\n",
+                stats::mean(&critic),
+                critic.iter().copied().fold(0.0, f64::max)
+            );
+        }
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wilson_by_hand() {
+        // k = 5, n = 10, z = 1.6449: centre 0.5, half z/(1 + z²/10)·sqrt(0.025 + z²/400)
+        let (lo, hi) = wilson90(5, 10);
+        assert!(
+            (lo - 0.2693).abs() < 1e-3 && (hi - 0.7307).abs() < 1e-3,
+            "{lo} {hi}"
+        );
+        assert_eq!(wilson90(0, 0), (0.0, 1.0));
+        let (lo, hi) = wilson90(10, 10);
+        assert!(hi == 1.0 && (lo - 0.7870).abs() < 1e-3, "{lo}");
+    }
+}

@@ -1,0 +1,534 @@
+//! The learners against the exact risk-sensitive optimum (the `truth` preset): small MDPs of
+//! [`rs_envs::tabular`], solved by dynamic programming, and each learner trained on a grid of
+//! β values spanning the MDP's switching point β*.
+//!
+//! For an MDP with transition table p(s′|s,a), r(s,a,s′) the exponential critic learns the
+//! nested entropic value
+//!
+//! ```text
+//! u*(s) = ext_a ln Σ_{s′} p(s′|s,a) · exp(β·r + γ·u*(s′))     (ext = max for β > 0, min for β < 0)
+//! ```
+//!
+//! ([`rs_envs::tabular::solve`]); β = 0 is Bellman's optimality equation. An agent *finds the
+//! β-optimal policy* when it puts at least [`FOUND`] on the DP-optimal actions (any of them
+//! where they tie) in every state the optimal policy reaches from the start. Its *value gap* is
+//! CE*(start) − CE^π(start) ≥ 0, certainty equivalents u/β (V for β = 0) in reward units, with
+//! u^π the exact evaluation of the learned policy under the same recursion
+//! ([`rs_envs::tabular::evaluate`]).
+//!
+//! The grid is β = c·β* for the [`MULTIPLES`] c; the *clear* points (|c − 1| ≥ ½) are those
+//! far enough from the switch that the two actions' values differ clearly, and the registered
+//! claims are judged on them only. The seeds ([`SEEDS`]) are disjoint from the seeds 0–9 the
+//! learning rates and budgets were chosen on (the rs-train tests').
+
+use crate::error::CliError;
+use rs_agent::{
+    ActorCriticConfig, AgentError, AgentSpec, CriticSpace, Learner, MlpConfig, PopulationDriver,
+    PopulationLearner, ReinforceConfig, Variant, float_tensor,
+};
+use rs_envs::Env;
+use rs_envs::onehot::OneHot;
+use rs_envs::tabular::{TabularMdp, evaluate, solve, switching_points};
+use serde::{Deserialize, Serialize};
+
+/// The probability an agent must put on the optimal actions in every reached state.
+pub const FOUND: f64 = 0.9;
+
+/// The grid's β values as multiples of β*, from most risk-averse to risk-seeking.
+pub const MULTIPLES: [f64; 11] = [3.0, 2.0, 1.5, 1.25, 0.75, 0.5, 0.25, 0.0, -0.5, -1.0, -2.0];
+
+/// The preset's seeds: 30 agents per (MDP, learner, β), disjoint from the tuning seeds 0–9.
+pub const SEEDS: std::ops::Range<u64> = 1000..1030;
+
+/// Hidden units of the actor and critic (one layer each).
+pub const HIDDEN: usize = 16;
+
+/// Whether the grid point c·β* is clear of the switch (|c − 1| ≥ ½).
+pub fn is_clear(multiple: f64) -> bool {
+    (multiple - 1.0).abs() >= 0.5
+}
+
+/// One MDP of the preset with the settings it is learned under.
+#[derive(Debug, Clone)]
+pub struct TruthMdp {
+    /// The MDP.
+    pub mdp: TabularMdp,
+    /// Discount γ (the learners' and the solver's).
+    pub gamma: f64,
+    /// Training episodes per agent.
+    pub episodes: u64,
+    /// Learning rate (actor and critic, every learner).
+    pub lr: f64,
+    /// The switching point β* in the decision state (the one in the searched range).
+    pub beta_star: f64,
+}
+
+impl TruthMdp {
+    fn new(mdp: TabularMdp, gamma: f64, episodes: u64, lr: f64, range: (f64, f64)) -> Self {
+        let points = switching_points(&mdp, mdp.decision_state, gamma, range.0, range.1, 60, 1e-6);
+        let beta_star = points[0];
+        TruthMdp {
+            mdp,
+            gamma,
+            episodes,
+            lr,
+            beta_star,
+        }
+    }
+
+    /// The grid's β values (c·β* for every c of [`MULTIPLES`]).
+    pub fn grid(&self) -> Vec<f64> {
+        // c = 0 gives +0, not −0
+        MULTIPLES.iter().map(|c| c * self.beta_star + 0.0).collect()
+    }
+}
+
+/// The preset's MDPs: the gamble, the gamble in costs, the risky shortcut and the slippery
+/// cliff, each with its rate and budget.
+pub fn mdps() -> Vec<TruthMdp> {
+    vec![
+        TruthMdp::new(TabularMdp::gamble_default(), 0.99, 2000, 1e-2, (-2.0, 0.0)),
+        TruthMdp::new(TabularMdp::gamble_costs(), 0.99, 2000, 1e-2, (-2.0, 0.0)),
+        TruthMdp::new(
+            TabularMdp::risky_shortcut_default(),
+            0.99,
+            3000,
+            5e-3,
+            (-1.0, 0.0),
+        ),
+        TruthMdp::new(
+            TabularMdp::slippery_cliff_default(),
+            0.99,
+            3000,
+            5e-3,
+            (-2.0, 0.0),
+        ),
+    ]
+}
+
+/// The learners the preset compares.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TruthLearner {
+    /// The exponential TD actor-critic of the mathematics (the neutral one at β = 0).
+    Default,
+    /// Its critic in linear space, V̄ itself (one of the published code's departures).
+    Linear,
+    /// Every departure of the published code but its stopping rules (those are for Cart-Pole's
+    /// and Acrobot's returns).
+    Authors,
+    /// Risk-sensitive REINFORCE (eq. 14, no baseline).
+    Reinforce,
+}
+
+impl TruthLearner {
+    /// Every learner, in the report's order.
+    pub const ALL: [TruthLearner; 4] = [
+        TruthLearner::Default,
+        TruthLearner::Linear,
+        TruthLearner::Authors,
+        TruthLearner::Reinforce,
+    ];
+
+    /// The learner's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            TruthLearner::Default => "default",
+            TruthLearner::Linear => "linear",
+            TruthLearner::Authors => "authors",
+            TruthLearner::Reinforce => "reinforce",
+        }
+    }
+
+    /// The TD learner's variant (`None` for REINFORCE).
+    pub fn variant(self) -> Option<Variant> {
+        match self {
+            TruthLearner::Default => Some(Variant::default()),
+            TruthLearner::Linear => Some(Variant {
+                critic_space: CriticSpace::Linear,
+                ..Variant::default()
+            }),
+            TruthLearner::Authors => Some(Variant::authors()),
+            TruthLearner::Reinforce => None,
+        }
+    }
+}
+
+/// A trained population on a tabular MDP.
+#[derive(Debug, Clone)]
+pub struct Trained {
+    /// π(a|s), `[agent][state][action]`.
+    pub pi: Vec<Vec<Vec<f64>>>,
+    /// The critic's start-state output (u for β ≠ 0, V for β = 0), averaged every 10 steps
+    /// over the last fifth of training: a constant-step learner on noisy targets jitters
+    /// around its fixed point.
+    pub critic_start: Vec<f64>,
+}
+
+/// Train `agents` (a TD learner of `variant`, or REINFORCE where `variant` is `None`) on
+/// `mdp` with discount `gamma` for `episodes` each; `stop` is asked between steps.
+pub fn train<B: burn::tensor::backend::AutodiffBackend>(
+    mdp: &TabularMdp,
+    gamma: f64,
+    variant: Option<Variant>,
+    agents: &[AgentSpec],
+    episodes: u64,
+    stop: &dyn Fn() -> bool,
+) -> Result<Option<Trained>, AgentError> {
+    let (n, a) = (mdp.num_states(), mdp.num_actions());
+    let device = B::Device::default();
+    let net = MlpConfig::new().with_hidden(vec![HIDDEN]);
+    // no positive reward (the costs gamble, the shortcut, the cliff): what the published
+    // code's sign rule asks of the environment
+    let negative = mdp
+        .transitions
+        .iter()
+        .flatten()
+        .flatten()
+        .all(|o| o.reward <= 0.0);
+    let learner: Learner<B> = match variant {
+        Some(v) => ActorCriticConfig::new()
+            .with_actor(net.clone())
+            .with_critic(net)
+            .with_gamma(gamma)
+            .with_variant(v)
+            .init::<B>(agents, n, a, negative, &device)
+            .into(),
+        None => ReinforceConfig::new()
+            .with_actor(net.clone())
+            .with_critic(net)
+            .with_gamma(gamma)
+            .init::<B>(agents, n, a, &device)
+            .into(),
+    };
+    let p = agents.len();
+    let envs = (0..p)
+        .map(|_| Box::new(OneHot::new(mdp.clone())) as Box<dyn Env + Send>)
+        .collect();
+    let mut driver = PopulationDriver::new(learner, envs, episodes);
+    // every agent sees every state once: the identity, [P, n, n]
+    let eye: Vec<f32> = (0..p)
+        .flat_map(|_| (0..n * n).map(|i| f32::from(u8::from(i / n == i % n))))
+        .collect();
+    let x = float_tensor::<B, 3>(eye, [p, n, n], &device);
+    let start_values = |d: &mut PopulationDriver<B, Learner<B>>| -> Vec<f64> {
+        let v: Vec<f64> = d
+            .learner()
+            .parts()
+            .1
+            .forward(x.clone())
+            .into_data()
+            .iter::<f64>()
+            .collect();
+        (0..p).map(|k| v[k * n + mdp.start]).collect()
+    };
+    let (mut sums, mut samples, mut steps) = (vec![0.0f64; p], 0.0f64, 0u64);
+    while !driver.is_done() {
+        if stop() {
+            return Ok(None);
+        }
+        driver.step()?;
+        steps += 1;
+        let done = driver
+            .progress()
+            .iter()
+            .map(|q| q.episodes_done)
+            .min()
+            .unwrap_or(0);
+        if steps % 10 == 0 && done * 5 >= episodes * 4 {
+            for (sum, v) in sums.iter_mut().zip(start_values(&mut driver)) {
+                *sum += v;
+            }
+            samples += 1.0;
+        }
+    }
+    let probs: Vec<f64> = driver
+        .learner()
+        .actor()
+        .log_probs(x)
+        .exp()
+        .into_data()
+        .iter::<f64>()
+        .collect();
+    Ok(Some(Trained {
+        pi: (0..p)
+            .map(|k| {
+                (0..n)
+                    .map(|s| probs[(k * n + s) * a..(k * n + s + 1) * a].to_vec())
+                    .collect()
+            })
+            .collect(),
+        critic_start: sums.iter().map(|v| v / samples.max(1.0)).collect(),
+    }))
+}
+
+/// The states the deterministic policy `policy` reaches from the start with positive
+/// probability (terminal states excluded).
+pub fn reached(mdp: &TabularMdp, policy: &[usize]) -> Vec<usize> {
+    let mut seen = vec![false; mdp.num_states()];
+    let mut stack = vec![mdp.start];
+    while let Some(s) = stack.pop() {
+        if seen[s] || mdp.terminal[s] {
+            continue;
+        }
+        seen[s] = true;
+        stack.extend(mdp.transitions[s][policy[s]].iter().map(|o| o.next));
+    }
+    (0..seen.len()).filter(|&s| seen[s]).collect()
+}
+
+/// One agent judged against the exact optimum.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TruthAgent {
+    /// Its seed.
+    pub seed: u64,
+    /// π(risky action | decision state).
+    pub p_risky: f64,
+    /// The least probability it puts on the optimal actions over the states the optimal
+    /// policy reaches.
+    pub p_optimal: f64,
+    /// Whether it found the β-optimal policy (`p_optimal` ≥ [`FOUND`]).
+    pub optimal: bool,
+    /// CE*(start) − CE^π(start), reward units.
+    pub value_gap: f64,
+    /// |critic − u^π| / max(1, |u^π|) at the start (the log-space critic of `default` only).
+    pub critic_gap: Option<f64>,
+}
+
+/// Judge one agent's policy `pi` (`[state][action]`) on `mdp` at `beta`.
+pub fn judge(
+    mdp: &TabularMdp,
+    gamma: f64,
+    beta: f64,
+    pi: &[Vec<f64>],
+    critic_start: Option<f64>,
+    seed: u64,
+) -> TruthAgent {
+    let opt = solve(mdp, beta, gamma, 1e-13);
+    let on_optimal = |s: usize| -> f64 {
+        let best = opt.q[s][opt.policy[s]];
+        (0..opt.q[s].len())
+            .filter(|&a| (opt.q[s][a] - best).abs() <= 1e-9 * best.abs().max(1.0))
+            .map(|a| pi[s][a])
+            .sum()
+    };
+    let p_optimal = reached(mdp, &opt.policy)
+        .into_iter()
+        .map(on_optimal)
+        .fold(1.0f64, f64::min);
+    let mut policy = pi.to_vec();
+    for (row, &end) in policy.iter_mut().zip(&mdp.terminal) {
+        if end {
+            row.clear();
+        }
+    }
+    let u = evaluate(mdp, &policy, beta, gamma, 1e-12)[mdp.start];
+    let ce = if beta == 0.0 { u } else { u / beta };
+    TruthAgent {
+        seed,
+        p_risky: pi[mdp.decision_state][mdp.risky_action],
+        p_optimal,
+        optimal: p_optimal >= FOUND,
+        value_gap: opt.certainty_equivalent(mdp.start, beta) - ce,
+        critic_gap: critic_start.map(|c| (c - u).abs() / u.abs().max(1.0)),
+    }
+}
+
+/// One learner at one grid point: every seed judged.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TruthCell {
+    /// The learner.
+    pub learner: TruthLearner,
+    /// Its agents, in seed order (none where training diverged).
+    pub agents: Vec<TruthAgent>,
+    /// Why the cell has no agents: an agent's loss became non-finite, which stops its whole
+    /// population (every seed of the cell counts as not finding the optimum).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub diverged: Option<String>,
+}
+
+impl TruthCell {
+    /// Agents that found the β-optimal policy.
+    pub fn found(&self) -> usize {
+        self.agents.iter().filter(|a| a.optimal).count()
+    }
+
+    /// Agents whose decision-state action is more likely the risky one than not.
+    pub fn risky(&self) -> usize {
+        self.agents.iter().filter(|a| a.p_risky > 0.5).count()
+    }
+}
+
+/// One β of an MDP's grid.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TruthPoint {
+    /// β.
+    pub beta: f64,
+    /// β / β*.
+    pub multiple: f64,
+    /// Clear of the switch (|c − 1| ≥ ½): a point the claims are judged on.
+    pub clear: bool,
+    /// Whether the β-optimal action in the decision state is the risky one.
+    pub optimal_risky: bool,
+    /// CE*(start) at this β.
+    pub optimal_value: f64,
+    /// Every learner's agents.
+    pub cells: Vec<TruthCell>,
+}
+
+/// One MDP of the preset, learned.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TruthCase {
+    /// The MDP's name.
+    pub mdp: String,
+    /// The decision state's actions: (safe, risky).
+    pub actions: (String, String),
+    /// γ.
+    pub gamma: f64,
+    /// Training episodes per agent.
+    pub episodes: u64,
+    /// Learning rate.
+    pub lr: f64,
+    /// The switching point β*.
+    pub beta_star: f64,
+    /// The grid, in the order of [`MULTIPLES`].
+    pub points: Vec<TruthPoint>,
+}
+
+/// `truth.json`: the whole preset.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TruthFile {
+    /// The least probability on the optimal actions that counts as found.
+    pub found: f64,
+    /// The seeds of every cell.
+    pub seeds: Vec<u64>,
+    /// Every MDP.
+    pub cases: Vec<TruthCase>,
+}
+
+impl TruthFile {
+    /// The file's name in an experiment directory.
+    pub const NAME: &'static str = "truth.json";
+
+    /// Read an experiment's `truth.json`.
+    pub fn read(path: &std::path::Path) -> Result<Self, CliError> {
+        let text = crate::files::read_regular_text(path, 64 << 20)?;
+        serde_json::from_str(&text)
+            .map_err(|e| CliError::bad_run(path, format!("not a truth.json: {e}")))
+    }
+}
+
+/// Train and judge every learner on every MDP of [`mdps`] at every β of its grid, `seeds`
+/// agents per cell, with `episodes` overriding each MDP's budget; `None` when `stop` fired.
+pub fn run_preset<B: burn::tensor::backend::AutodiffBackend>(
+    seeds: &[u64],
+    episodes: Option<u64>,
+    stop: &dyn Fn() -> bool,
+) -> anyhow::Result<Option<TruthFile>> {
+    let mut cases = Vec::new();
+    for m in mdps() {
+        let episodes = episodes.unwrap_or(m.episodes);
+        let grid = m.grid();
+        let mut points: Vec<TruthPoint> = grid
+            .iter()
+            .zip(MULTIPLES)
+            .map(|(&beta, multiple)| {
+                let opt = solve(&m.mdp, beta, m.gamma, 1e-13);
+                TruthPoint {
+                    beta,
+                    multiple,
+                    clear: is_clear(multiple),
+                    optimal_risky: opt.policy[m.mdp.decision_state] == m.mdp.risky_action,
+                    optimal_value: opt.certainty_equivalent(m.mdp.start, beta),
+                    cells: Vec::new(),
+                }
+            })
+            .collect();
+        for learner in TruthLearner::ALL {
+            // Agents are independent, so a grid point whose agent diverges is dropped and the
+            // rest trained again: the others' results are the same bits either way.
+            let mut live: Vec<usize> = (0..grid.len()).collect();
+            let mut diverged: Vec<(usize, String)> = Vec::new();
+            let t = loop {
+                let agents: Vec<AgentSpec> = live
+                    .iter()
+                    .flat_map(|&i| {
+                        let (beta, lr) = (grid[i], m.lr);
+                        seeds.iter().map(move |&s| AgentSpec::new(s, beta, lr))
+                    })
+                    .collect();
+                if agents.is_empty() {
+                    break None;
+                }
+                match train::<B>(&m.mdp, m.gamma, learner.variant(), &agents, episodes, stop) {
+                    Ok(Some(t)) => break Some(t),
+                    Ok(None) => return Ok(None),
+                    Err(AgentError::NonFinite { agent, episode, .. }) => {
+                        let point = live.remove(agent / seeds.len());
+                        diverged.push((
+                            point,
+                            format!(
+                                "non-finite loss (seed {}, episode {episode})",
+                                seeds[agent % seeds.len()]
+                            ),
+                        ));
+                    }
+                    Err(e) => {
+                        return Err(anyhow::Error::new(e).context(format!(
+                            "the truth preset: {} on {}",
+                            learner.name(),
+                            m.mdp.name
+                        )));
+                    }
+                }
+            };
+            for (i, point) in points.iter_mut().enumerate() {
+                let cell = match (live.iter().position(|&l| l == i), &t) {
+                    (Some(slot), Some(t)) => TruthCell {
+                        learner,
+                        agents: (0..seeds.len())
+                            .map(|j| {
+                                let k = slot * seeds.len() + j;
+                                judge(
+                                    &m.mdp,
+                                    m.gamma,
+                                    point.beta,
+                                    &t.pi[k],
+                                    (learner == TruthLearner::Default).then_some(t.critic_start[k]),
+                                    seeds[j],
+                                )
+                            })
+                            .collect(),
+                        diverged: None,
+                    },
+                    _ => TruthCell {
+                        learner,
+                        agents: Vec::new(),
+                        diverged: diverged.iter().find(|d| d.0 == i).map(|d| d.1.clone()),
+                    },
+                };
+                point.cells.push(cell);
+            }
+        }
+        let safe = (0..m.mdp.num_actions())
+            .find(|&a| a != m.mdp.risky_action)
+            .unwrap_or(0);
+        cases.push(TruthCase {
+            mdp: m.mdp.name.clone(),
+            actions: (
+                m.mdp.action_names[safe].clone(),
+                m.mdp.action_names[m.mdp.risky_action].clone(),
+            ),
+            gamma: m.gamma,
+            episodes,
+            lr: m.lr,
+            beta_star: m.beta_star,
+            points,
+        });
+    }
+    Ok(Some(TruthFile {
+        found: FOUND,
+        seeds: seeds.to_vec(),
+        cases,
+    }))
+}

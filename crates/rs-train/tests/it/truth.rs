@@ -1,0 +1,177 @@
+//! The learners against the exact risk-sensitive optimum (`rs_train::truth`): on the gambles
+//! and the risky shortcut, at β on both sides of each switching point, ≥ 9 of 10 seeds of the
+//! `default` learner (the neutral one at β = 0) find the β-optimal policy, and the suite fails
+//! when V̄(terminal) = 0 or when the actor's sign flips for β < 0.
+
+use burn::backend::{Autodiff, NdArray};
+use rs_agent::{AgentSpec, SignRule, TerminalValue, Variant};
+use rs_envs::tabular::TabularMdp;
+use rs_train::truth::{judge, train};
+
+type B = Autodiff<NdArray<f32>>;
+
+/// One (MDP, β) cell of the suite: seeds that found the β-optimal policy (of 10), and the
+/// worst critic gap |critic − u^π| / max(1, |u^π|) at the start.
+struct Cell {
+    mdp: String,
+    beta: f64,
+    found: usize,
+    critic_gap: f64,
+}
+
+/// The suite's cases: (MDP, β values on both sides of β*, episodes, rate). The gambles'
+/// β* ≈ −0.405 and the shortcut's ≈ −0.082, so −1 and −0.5 are risk-averse enough to switch
+/// clearly and 0.5, 0.1 risk-seeking. The slippery cliff is not asserted: after 6,000
+/// episodes at rate 1e-2 the default learner finds its optimum in 0–7 of 10 seeds, 0 at
+/// β = 0 (`rs-train experiment --preset truth` records it).
+fn cases() -> [(TabularMdp, [f64; 3], u64, f64); 3] {
+    [
+        (TabularMdp::gamble_default(), [-1.0, 0.0, 0.5], 2000, 1e-2),
+        (TabularMdp::gamble_costs(), [-1.0, 0.0, 0.5], 2000, 1e-2),
+        (
+            TabularMdp::risky_shortcut_default(),
+            [-0.5, 0.0, 0.1],
+            3000,
+            5e-3,
+        ),
+    ]
+}
+
+/// Train `variant` on every case, 10 seeds (0–9, the tuning seeds) per β.
+fn suite(variant: Variant) -> Vec<Cell> {
+    let mut cells = Vec::new();
+    for (mdp, betas, episodes, lr) in cases() {
+        let agents: Vec<AgentSpec> = betas
+            .iter()
+            .flat_map(|&b| (0..10).map(move |s| AgentSpec::new(s, b, lr)))
+            .collect();
+        let t = train::<B>(&mdp, 0.99, Some(variant), &agents, episodes, &|| false)
+            .unwrap()
+            .unwrap();
+        for (i, &beta) in betas.iter().enumerate() {
+            let judged: Vec<_> = (0..10)
+                .map(|j| {
+                    let k = i * 10 + j;
+                    judge(
+                        &mdp,
+                        0.99,
+                        beta,
+                        &t.pi[k],
+                        Some(t.critic_start[k]),
+                        j as u64,
+                    )
+                })
+                .collect();
+            let cell = Cell {
+                mdp: mdp.name.clone(),
+                beta,
+                found: judged.iter().filter(|a| a.optimal).count(),
+                critic_gap: judged
+                    .iter()
+                    .filter_map(|a| a.critic_gap)
+                    .fold(0.0, f64::max),
+            };
+            println!(
+                "{} beta {beta}: {}/10 seeds optimal, critic gap {:.3}",
+                cell.mdp, cell.found, cell.critic_gap
+            );
+            cells.push(cell);
+        }
+    }
+    cells
+}
+
+/// ≥ 9 of 10 seeds find the β-optimal policy in every cell; on the gambles the critic's start
+/// value is within 15% (of max(1, |u^π|)) of the exact value of the policy learned (measured:
+/// at most 0.11). On the shortcut the critic's gap is printed only (0.10 and 0.18 at β = −0.5
+/// and 0 after 3,000 episodes, 0.30 at β = −0.5 after 6,000: three steps of bootstrapping at
+/// a constant step).
+#[test]
+fn the_default_learner_finds_the_beta_optimal_policy() {
+    for c in suite(Variant::default()) {
+        assert!(
+            c.found >= 9,
+            "{} beta {}: {} of 10 seeds optimal",
+            c.mdp,
+            c.beta,
+            c.found
+        );
+        if c.mdp.starts_with("gamble") {
+            assert!(
+                c.critic_gap < 0.15,
+                "{} beta {}: critic gap {}",
+                c.mdp,
+                c.beta,
+                c.critic_gap
+            );
+        }
+    }
+}
+
+/// The suite can fail: with either mutation of the mathematics some cell has fewer than 9
+/// optimal seeds — V̄(terminal) = 0 (the published code's terminal value), and the actor's
+/// sign flipped for β < 0 (the published code's |β| rule, which flips it on positive rewards).
+/// Measured: the first fails 6 of the 9 cells (every β ≠ 0), the second the gamble at β = −1
+/// (0 of 10).
+#[test]
+fn the_suite_fails_under_either_mutation() {
+    let mutants = [
+        (
+            "V(terminal) = 0",
+            Variant {
+                terminal: TerminalValue::Zero,
+                ..Variant::default()
+            },
+        ),
+        (
+            "actor sign flipped for beta < 0",
+            Variant {
+                sign: SignRule::AbsBeta,
+                ..Variant::default()
+            },
+        ),
+    ];
+    for (name, variant) in mutants {
+        let failing: Vec<String> = suite(variant)
+            .iter()
+            .filter(|c| c.found < 9)
+            .map(|c| format!("{} beta {} ({}/10)", c.mdp, c.beta, c.found))
+            .collect();
+        println!("{name}: failing cells {failing:?}");
+        assert!(!failing.is_empty(), "{name}: the suite passed");
+    }
+}
+
+/// The published code's |β| sign rule on the gambles at β = −1, where the sure reward is
+/// optimal: on positive rewards it takes the lottery (risk-seeking, the wrong way), and on the
+/// costs version, where the rule negates the sign, it takes the sure reward as it should.
+#[test]
+fn the_authors_sign_rule_against_the_exact_optimum() {
+    let variant = Variant {
+        sign: SignRule::AbsBeta,
+        ..Variant::default()
+    };
+    for (mdp, want_optimal) in [
+        (TabularMdp::gamble_default(), false),
+        (TabularMdp::gamble_costs(), true),
+    ] {
+        let agents: Vec<AgentSpec> = (0..10).map(|s| AgentSpec::new(s, -1.0, 1e-2)).collect();
+        let t = train::<B>(&mdp, 0.99, Some(variant), &agents, 2000, &|| false)
+            .unwrap()
+            .unwrap();
+        // P(sure) in the start state, per seed
+        let sure: Vec<f64> = t.pi.iter().map(|pi| pi[mdp.start][0]).collect();
+        println!("{} |beta| rule, beta -1: P(sure) {sure:.3?}", mdp.name);
+        let optimal = sure.iter().filter(|&&p| p >= 0.9).count();
+        let wrong = sure.iter().filter(|&&p| p <= 0.1).count();
+        if want_optimal {
+            assert!(
+                optimal >= 9,
+                "{}: {optimal} of 10 took the sure reward",
+                mdp.name
+            );
+        } else {
+            assert!(wrong >= 9, "{}: {wrong} of 10 took the lottery", mdp.name);
+        }
+    }
+}
