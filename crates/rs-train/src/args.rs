@@ -74,7 +74,7 @@ pub struct ReportArgs {
 #[derive(Args, Debug, Clone)]
 #[command(allow_negative_numbers = true)]
 pub struct ExperimentArgs {
-    /// Preset: fig1, fig2, fig3, fig4, ablation, or all.
+    /// Preset: fig1, fig2, fig3, fig4, ablation, truth, or all.
     pub preset: String,
     /// Number of tuning seeds (0..N): each configuration's rate is chosen on them.
     #[arg(long, default_value_t = paper::SEEDS)]
