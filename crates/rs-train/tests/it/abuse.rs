@@ -563,7 +563,7 @@ fn kills_at_every_point_of_a_save_lose_nothing() {
         assert_eq!(eval, want, "{point}");
     }
     assert!(faults >= 5);
-    // The README's reliability figures: `cargo test --release -p rs-train --test it -- --nocapture abuse::kills`
+    // docs/cli.md's reliability figures: `cargo test --release -p rs-train --test it -- --nocapture abuse::kills`
     println!("faults injected: {faults} crashes at 5 points; runs lost: 0");
 }
 
