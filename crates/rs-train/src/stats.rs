@@ -179,6 +179,40 @@ pub fn p_below(stats: &[f64], threshold: f64) -> f64 {
     (1 + at_or_above) as f64 / (1 + stats.len()) as f64
 }
 
+/// Random sign flips of the paired sign-flip test.
+pub const SIGN_FLIPS: usize = 9_999;
+
+/// The paired sign-flip permutation test of H0: the differences `d` are symmetric about
+/// `shift`. Returns the one-sided p-values (p of "the mean is above `shift`", p of "below"):
+/// with x = d − shift and T = Σx, (1 + #{Σ sᵢxᵢ ≥ T}) / (B + 1) and (1 + #{Σ sᵢxᵢ ≤ T}) /
+/// (B + 1) over B = [`SIGN_FLIPS`] random sign vectors s (SplitMix64 from `seed`). Its level
+/// holds for any n under the null's symmetry, which a paired difference of exchangeable
+/// seeds has. `d` must not be empty.
+pub fn sign_flip_p(d: &[f64], shift: f64, seed: u64) -> (f64, f64) {
+    assert!(!d.is_empty(), "statistics of an empty sample");
+    let x: Vec<f64> = d.iter().map(|v| v - shift).collect();
+    let t: f64 = x.iter().sum();
+    // a tolerance for ties reached through another order of additions
+    let eps = 1e-9 * x.iter().map(|v| v.abs()).sum::<f64>().max(1e-300);
+    let mut rng = rs_agent::seeding::SplitMix64::new(seed);
+    let (mut above, mut below) = (0usize, 0usize);
+    for _ in 0..SIGN_FLIPS {
+        let mut sum = 0.0;
+        let mut bits = 0u64;
+        for (i, v) in x.iter().enumerate() {
+            if i % 64 == 0 {
+                bits = rng.next_u64();
+            }
+            sum += if bits & 1 == 1 { *v } else { -*v };
+            bits >>= 1;
+        }
+        above += usize::from(sum >= t - eps);
+        below += usize::from(sum <= t + eps);
+    }
+    let b = (SIGN_FLIPS + 1) as f64;
+    ((1 + above) as f64 / b, (1 + below) as f64 / b)
+}
+
 /// P(X ≥ k) for X ~ Binomial(n, p), 0 < p < 1, summed term by term.
 pub fn binomial_at_least(n: usize, k: usize, p: f64) -> f64 {
     (k..=n).map(|i| binomial_pmf(n, i, p)).sum::<f64>().min(1.0)
@@ -317,6 +351,21 @@ pub fn t_interval90(x: &[f64]) -> (f64, f64, f64) {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn sign_flips_by_hand() {
+        // All differences positive: only the identity (and nothing else) reaches T, so
+        // p_above ≈ 1/(B + 1) + 2^-30·B and p_below = 1.
+        let up = vec![1.0; 30];
+        let (a, b) = super::sign_flip_p(&up, 0.0, 7);
+        assert!(a < 2e-4 && b == 1.0, "{a} {b}");
+        // Shifted by the mean they are all zero: every flip ties, both p-values are 1.
+        let (a, b) = super::sign_flip_p(&up, 1.0, 7);
+        assert_eq!((a, b), (1.0, 1.0));
+        // n = 1: a sign vector flips it half the time, so p_above ≈ ½.
+        let (a, _) = super::sign_flip_p(&[2.0], 0.0, 3);
+        assert!((a - 0.5).abs() < 0.02, "{a}");
+    }
+
     #[test]
     fn binomial_tails_by_hand() {
         // P(X ≥ 9 | 10, ½) = (10 + 1)/1024; P(X ≤ 10 | 30, ½) = Σ_{i ≤ 10} C(30, i)/2^30

@@ -1,13 +1,18 @@
 //! The paper's claims, each a paired comparison on the evaluation seeds with a one-sided
-//! bootstrap p-value, a verdict, and a Holm-adjusted verdict within its family.
+//! sign-flip permutation p-value ([`stats::sign_flip_p`]), a verdict, and a Holm-adjusted
+//! verdict within its family; the difference's interval is the 90% Student-t interval.
 //!
-//! A claim "a is better than b" is *supported* when its one-sided p < 0.05 (the 90% interval
-//! of the paired difference lies above 0), *contradicted* when the opposite one-sided p < 0.05,
-//! *not shown* otherwise. A claim of no difference ("does not improve", "learns like") needs
-//! the declared equivalence margin M: *supported* only when the difference is shown to lie
-//! inside (−M, M) (both one-sided tests, p < 0.05 each: the 90% interval inside the margin),
+//! A claim "a is better than b" is *supported* when its one-sided p < 0.05, *contradicted*
+//! when the opposite one-sided p < 0.05, *not shown* otherwise. A claim of no difference
+//! ("learns like") needs the declared equivalence margin M: *supported* only when the
+//! difference is shown to lie inside (−M, M) (both one-sided tests, p < 0.05 each),
 //! *contradicted* when it is shown to lie beyond it, *not shown* otherwise — an interval that
-//! straddles the margin is absence of evidence, not evidence of absence.
+//! straddles the margin is absence of evidence, not evidence of absence. "Does not improve" is
+//! one-sided: shown when the difference is shown to lie below +M, contradicted when shown to
+//! lie above it; a large decrease supports it.
+//!
+//! Holm's adjustment runs over every claim of a family *and* its contrary together (2m
+//! hypotheses), so that a directional verdict, either way, holds the family-wise level 0.05.
 
 use super::analysis::*;
 use crate::experiment::{ACROBOT_BETAS, CARTPOLE_BETAS, PENALTIES, Preset};
@@ -56,6 +61,11 @@ pub struct Claim {
     pub p_holm: Option<f64>,
     /// `supported`, `not shown`, `contradicted` or `not run`.
     pub verdict: String,
+    /// The minimum detectable effect: the true mean difference the one-sided test at level
+    /// [`ALPHA`] detects with 80% power, (t(0.95, n−1) + t(0.80, n−1))·s/√n from the paired
+    /// standard deviation s ([`mde`]). A "not shown" below it is no evidence of no effect.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mde: Option<f64>,
     /// The verdict with the Holm-adjusted p-values.
     pub holm_verdict: String,
 }
@@ -104,6 +114,8 @@ pub(crate) enum Kind {
     Better,
     /// |a − b| < M.
     Equivalent(f64),
+    /// a − b < M (not above by more than the margin).
+    NotAbove(f64),
 }
 
 /// One row of the claims table.
@@ -120,17 +132,20 @@ pub(crate) struct ClaimSpec {
     kind: Kind,
 }
 
-/// The p-values of a claim and of its contrary from the bootstrap distribution of the mean
-/// paired difference.
-pub(crate) fn p_values(dist: &[f64], kind: Kind) -> (f64, f64) {
+/// The p-values of a claim and of its contrary from the paired differences `d`, by sign-flip
+/// tests seeded with `seed`.
+pub(crate) fn p_values(d: &[f64], kind: Kind, seed: u64) -> (f64, f64) {
+    let above = |shift: f64| stats::sign_flip_p(d, shift, seed).0;
+    let below = |shift: f64| stats::sign_flip_p(d, shift, seed).1;
     match kind {
-        Kind::Better => (stats::p_above(dist, 0.0), stats::p_below(dist, 0.0)),
+        Kind::Better => stats::sign_flip_p(d, 0.0, seed),
         Kind::Equivalent(m) => (
             // inside: above −M and below +M, both shown
-            stats::p_above(dist, -m).max(stats::p_below(dist, m)),
+            above(-m).max(below(m)),
             // beyond: above +M or below −M, either shown
-            stats::p_above(dist, m).min(stats::p_below(dist, -m)),
+            above(m).min(below(-m)),
         ),
+        Kind::NotAbove(m) => (below(m), above(m)),
     }
 }
 
@@ -242,7 +257,7 @@ pub(crate) fn claim_table() -> Vec<ClaimSpec> {
         a: fig2("b0"),
         b: fig2("b0-at2000"),
         metric: Cvar,
-        kind: Kind::Equivalent(MARGIN),
+        kind: Kind::NotAbove(MARGIN),
     });
     // Every β of Figs 3 and 4, per environment and learner: each metric against the
     // learner's own neutral and against the value-scale control.
@@ -353,7 +368,7 @@ pub(crate) fn claims(configs: &[ConfigResult]) -> Vec<Claim> {
         .map(|spec| {
             let what = spec.metric.what();
             let margin = match spec.kind {
-                Kind::Equivalent(m) => Some(m),
+                Kind::Equivalent(m) | Kind::NotAbove(m) => Some(m),
                 Kind::Better => None,
             };
             let mut claim = Claim {
@@ -369,16 +384,17 @@ pub(crate) fn claims(configs: &[ConfigResult]) -> Vec<Claim> {
                 p: None,
                 p_holm: None,
                 verdict: "not run".into(),
+                mde: None,
                 holm_verdict: "not run".into(),
             };
             let (Some(a), Some(b)) = (find(&spec.a), find(&spec.b)) else {
                 return (claim, None);
             };
             let d = paired(a, b, spec.metric);
-            // Seeded by what is compared, so one comparison in two tables has one interval.
+            // Seeded by what is compared, so one comparison in two tables has one p-value.
             let seed = comparison_seed(&spec);
-            let dist = stats::bootstrap_stats(&d, stats::mean, seed);
-            let (p, p_contrary) = p_values(&dist, spec.kind);
+            let (p, p_contrary) = p_values(&d, spec.kind, seed);
+            let (mean, lo, hi) = stats::t_interval90(&d);
             claim.comparison = format!(
                 "{what}: {} {} − {} {}",
                 a.preset.name(),
@@ -387,34 +403,62 @@ pub(crate) fn claims(configs: &[ConfigResult]) -> Vec<Claim> {
                 b.label
             );
             claim.difference = Some(AcrossSeeds {
-                mean: stats::mean(&d),
+                mean,
                 iqm: stats::iqm(&d),
-                ci90: stats::interval90(&dist),
+                ci90: (lo, hi),
             });
             claim.p = Some(p);
+            claim.mde = mde(&d);
             claim.verdict = verdict(p, p_contrary).to_string();
             (claim, Some((p, p_contrary)))
         })
         .collect();
-    // Holm within each family, for the claims and (separately) for their contraries.
+    // Holm within each family, over the claims and their contraries together.
     let mut families: Vec<String> = out.iter().map(|(c, _)| c.family.clone()).collect();
     families.dedup();
     for family in families {
         let members: Vec<usize> = (0..out.len())
             .filter(|&i| out[i].0.family == family && out[i].1.is_some())
             .collect();
-        let ps: Vec<f64> = members.iter().map(|&i| out[i].1.unwrap().0).collect();
-        let contraries: Vec<f64> = members.iter().map(|&i| out[i].1.unwrap().1).collect();
-        let (adj, adj_contrary) = (stats::holm(&ps), stats::holm(&contraries));
-        for (j, &i) in members.iter().enumerate() {
-            out[i].0.p_holm = Some(adj[j]);
-            out[i].0.holm_verdict = verdict(adj[j], adj_contrary[j]).to_string();
+        let pairs: Vec<(f64, f64)> = members.iter().map(|&i| out[i].1.unwrap()).collect();
+        for (j, (p_holm, holm_verdict)) in holm_both_ways(&pairs).into_iter().enumerate() {
+            out[members[j]].0.p_holm = Some(p_holm);
+            out[members[j]].0.holm_verdict = holm_verdict;
         }
     }
     out.into_iter().map(|(c, _)| c).collect()
 }
 
-/// The bootstrap seed of a comparison: FNV-1a of its two configurations and its metric.
+/// The minimum detectable effect of a paired sample `d` (80% power, one-sided level
+/// [`ALPHA`]): (t(1 − α, n − 1) + t(0.80, n − 1))·s/√n; `None` below two seeds.
+pub(crate) fn mde(d: &[f64]) -> Option<f64> {
+    let s = stats::summarize(d);
+    if s.n < 2 {
+        return None;
+    }
+    let df = (s.n - 1) as f64;
+    Some(
+        (stats::t_quantile(1.0 - ALPHA, df) + stats::t_quantile(0.80, df)) * s.std
+            / (s.n as f64).sqrt(),
+    )
+}
+
+/// Holm over a family's claims and their contraries as one family of 2m hypotheses: per
+/// claim, its adjusted p and its verdict from the adjusted pair.
+pub(crate) fn holm_both_ways(pairs: &[(f64, f64)]) -> Vec<(f64, String)> {
+    let m = pairs.len();
+    let all: Vec<f64> = pairs
+        .iter()
+        .map(|p| p.0)
+        .chain(pairs.iter().map(|p| p.1))
+        .collect();
+    let adj = stats::holm(&all);
+    (0..m)
+        .map(|j| (adj[j], verdict(adj[j], adj[m + j]).to_string()))
+        .collect()
+}
+
+/// The sign-flip seed of a comparison: FNV-1a of its two configurations and its metric.
 fn comparison_seed(spec: &ClaimSpec) -> u64 {
     let key = format!(
         "{}|{}|{}|{}|{:?}",
@@ -445,23 +489,18 @@ fn paired(a: &ConfigResult, b: &ConfigResult, metric: Metric) -> Vec<f64> {
 mod tests {
     use super::*;
 
-    /// A bootstrap distribution of the mean of `d`.
-    fn dist(d: &[f64]) -> Vec<f64> {
-        stats::bootstrap_stats(d, stats::mean, 1)
-    }
-
     #[test]
     fn better_claims() {
         let up: Vec<f64> = (0..30).map(|i| 5.0 + f64::from(i % 3)).collect();
-        let (p, c) = p_values(&dist(&up), Kind::Better);
+        let (p, c) = p_values(&up, Kind::Better, 1);
         assert_eq!(verdict(p, c), "supported");
         let down: Vec<f64> = up.iter().map(|x| -x).collect();
-        let (p, c) = p_values(&dist(&down), Kind::Better);
+        let (p, c) = p_values(&down, Kind::Better, 1);
         assert_eq!(verdict(p, c), "contradicted");
         let noise: Vec<f64> = (0..30)
             .map(|i| if i % 2 == 0 { 3.0 } else { -3.0 })
             .collect();
-        let (p, c) = p_values(&dist(&noise), Kind::Better);
+        let (p, c) = p_values(&noise, Kind::Better, 1);
         assert_eq!(verdict(p, c), "not shown");
         assert!(p > 0.2 && c > 0.2);
     }
@@ -470,19 +509,99 @@ mod tests {
     fn equivalence_needs_the_interval_inside_the_margin() {
         // Small differences around 0: shown inside ±10.
         let small: Vec<f64> = (0..30).map(|i| f64::from(i % 5) - 2.0).collect();
-        let (p, c) = p_values(&dist(&small), Kind::Equivalent(10.0));
+        let (p, c) = p_values(&small, Kind::Equivalent(10.0), 1);
         assert_eq!(verdict(p, c), "supported");
         // The report's old case: a wide interval around 0 (≈ [−50, 45]) is not evidence of
         // no difference.
         let wide: Vec<f64> = (0..10)
             .map(|i| if i % 2 == 0 { 120.0 } else { -125.0 })
             .collect();
-        let (p, c) = p_values(&dist(&wide), Kind::Equivalent(10.0));
+        let (p, c) = p_values(&wide, Kind::Equivalent(10.0), 1);
         assert_eq!(verdict(p, c), "not shown");
         // A difference well beyond the margin contradicts it.
         let big: Vec<f64> = (0..30).map(|i| 40.0 + f64::from(i % 3)).collect();
-        let (p, c) = p_values(&dist(&big), Kind::Equivalent(10.0));
+        let (p, c) = p_values(&big, Kind::Equivalent(10.0), 1);
         assert_eq!(verdict(p, c), "contradicted");
+    }
+
+    #[test]
+    fn minimum_detectable_effect_by_hand() {
+        // n = 30, s = 40 (Cart-Pole's paired sd of the training mean): t(0.95, 29) = 1.6991,
+        // t(0.80, 29) = 0.8542, so (1.6991 + 0.8542)·40/√30 = 18.65.
+        let d: Vec<f64> = (0..30)
+            .map(|i| if i % 2 == 0 { 40.0 } else { -40.0 })
+            .collect();
+        let s = stats::summarize(&d).std;
+        let want = (1.699_127 + 0.854_192) * s / 30f64.sqrt();
+        assert!(
+            (mde(&d).unwrap() - want).abs() < 1e-3,
+            "{:?} {want}",
+            mde(&d)
+        );
+        assert!((s - 40.68).abs() < 0.01, "{s}");
+        assert_eq!(mde(&[1.0]), None);
+    }
+
+    #[test]
+    fn does_not_improve_is_one_sided() {
+        // A large decrease is no improvement: supported, not contradicted.
+        let down: Vec<f64> = (0..30).map(|i| -40.0 - f64::from(i % 3)).collect();
+        let (p, c) = p_values(&down, Kind::NotAbove(10.0), 1);
+        assert_eq!(verdict(p, c), "supported");
+        // An increase well beyond the margin contradicts it.
+        let up: Vec<f64> = (0..30).map(|i| 40.0 + f64::from(i % 3)).collect();
+        let (p, c) = p_values(&up, Kind::NotAbove(10.0), 1);
+        assert_eq!(verdict(p, c), "contradicted");
+    }
+
+    /// The level and power of a "better" verdict, by simulation: 2,000 paired samples of
+    /// n = 30 with zero mean difference, normal and bimodal like Cart-Pole's "200 or
+    /// collapse" (the difference of two independent such returns); "supported" at α = 0.05
+    /// must be declared at a rate in [0.035, 0.065]. Under a shift of half a standard
+    /// deviation the power must be within 4 points of the one-sided t-test's, 0.85 (the
+    /// normal approximation Φ(0.5·√30 − 1.645) gives 0.863).
+    #[test]
+    fn the_level_holds_and_the_power_is_the_tests() {
+        let mut rng = rs_agent::seeding::SplitMix64::new(2024);
+        let mut uniform = move || (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+        let normal = |u: &mut dyn FnMut() -> f64| {
+            // Box–Muller
+            let (a, b) = (u().max(1e-300), u());
+            (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
+        };
+        let rate = |make: &mut dyn FnMut() -> f64| -> f64 {
+            let sims = 2000;
+            let mut supported = 0;
+            for k in 0..sims {
+                let d: Vec<f64> = (0..30).map(|_| make()).collect();
+                let (p, c) = p_values(&d, Kind::Better, 100 + k);
+                supported += usize::from(verdict(p, c) == "supported");
+            }
+            supported as f64 / sims as f64
+        };
+        let cartpole = |u: &mut dyn FnMut() -> f64| {
+            if u() < 0.7 { 200.0 } else { 10.0 + 20.0 * u() }
+        };
+        let level_normal = rate(&mut || normal(&mut uniform));
+        let level_bimodal = rate(&mut || cartpole(&mut uniform) - cartpole(&mut uniform));
+        let power = rate(&mut || 0.5 + normal(&mut uniform));
+        println!("level: normal {level_normal}, bimodal {level_bimodal}; power {power}");
+        assert!((0.035..=0.065).contains(&level_normal), "{level_normal}");
+        assert!((0.035..=0.065).contains(&level_bimodal), "{level_bimodal}");
+        assert!((power - 0.85).abs() <= 0.04, "{power}");
+    }
+
+    #[test]
+    fn holm_runs_over_both_directions() {
+        // Two claims, p 0.02 and contrary 0.98; 0.03 and 0.97. Separately each direction's
+        // family of two gives 0.04 and 0.04; in one family of four the smallest becomes
+        // 4·0.02 = 0.08: not shown.
+        let out = holm_both_ways(&[(0.02, 0.98), (0.03, 0.97)]);
+        assert!((out[0].0 - 0.08).abs() < 1e-12, "{out:?}");
+        assert_eq!(out[0].1, "not shown");
+        // A very small p survives 2m = 4 (4·0.001 < 0.05).
+        let out = holm_both_ways(&[(0.001, 0.999), (0.5, 0.5)]);
+        assert_eq!(out[0].1, "supported");
     }
 
     #[test]

@@ -216,7 +216,7 @@ pub(crate) fn draw(
         plots::forest_plot(
             out,
             &stem,
-            &format!("{family}: paired differences, 90% bootstrap intervals"),
+            &format!("{family}: paired differences, 90% Student-t intervals"),
             "difference (a − b), return units",
             &rows,
             &groups,

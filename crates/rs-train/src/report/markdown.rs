@@ -44,10 +44,15 @@ fn pct(x: f64) -> String {
 fn claim_cells(c: &Claim) -> String {
     match (&c.difference, c.p) {
         (Some(d), Some(p)) => format!(
-            "{} | {} | **{}** | {}",
+            "{} | {} | **{}**{} | {}",
             stat(d),
             pct(p),
             c.verdict,
+            // an underpowered "not shown" is not evidence of no effect
+            match c.mde {
+                Some(m) if c.verdict == "not shown" => format!(" (MDE {m:.1})"),
+                _ => String::new(),
+            },
             c.holm_verdict
         ),
         _ => "- | - | not run | not run".into(),
@@ -207,13 +212,19 @@ pub(crate) fn markdown(
     let _ = writeln!(
         s,
         "- Claims: the paired (same evaluation seed, same test episodes) difference a − b with \
-         its 90% bootstrap interval and a one-sided bootstrap p-value, (1 + #resampled means on \
-         the wrong side) / (B + 1). \"a is better than b\" is *supported* when p < {ALPHA}, \
-         *contradicted* when the opposite one-sided p < {ALPHA}, else *not shown*. A claim of \
-         no difference (\"does not improve\", \"learns like\") uses the equivalence margin \
-         M = {:.0}% of the return range = {:.0} return units: *supported* only when both \
-         one-sided tests put the difference inside (−M, M) (the 90% interval inside the \
-         margin), *contradicted* when it is shown beyond the margin, else *not shown*.",
+         its 90% Student-t interval and a one-sided sign-flip permutation p-value, (1 + #sign \
+         vectors whose flipped sum is at least as far on the claim's side) / (B + 1), B = {} \
+         (a level that holds at n = 30 where the percentile bootstrap's does not). \"a is \
+         better than b\" is *supported* when p < {ALPHA}, *contradicted* when the opposite \
+         one-sided p < {ALPHA}, else *not shown*. A claim of no difference (\"learns like\") \
+         uses the equivalence margin M = {:.0}% of the return range = {:.0} return units: \
+         *supported* only when both one-sided tests put the difference inside (−M, M), \
+         *contradicted* when it is shown beyond the margin, else *not shown*. \"Does not \
+         improve\" is one-sided: supported when the difference is shown below +M (a large \
+         decrease included), contradicted when shown above it. Beside a *not shown*, the \
+         minimum detectable effect (MDE): the difference the test detects with 80% power, \
+         (t(0.95, n−1) + t(0.80, n−1))·s/√n from the paired standard deviation s.",
+        stats::SIGN_FLIPS,
         MARGIN_FRACTION * 100.0,
         MARGIN
     );
@@ -221,8 +232,8 @@ pub(crate) fn markdown(
         s,
         "- Multiplicity: beside each verdict, the verdict with Holm-adjusted p-values over the \
          claim's family (the paper's headline claims; each environment × learner's claims at \
-         every β; the controls). Holm controls the family-wise error rate at {ALPHA} per \
-         family.\n"
+         every β; the controls), its claims and their contraries adjusted together, so that a \
+         directional verdict either way holds the family-wise error rate at {ALPHA}.\n"
     );
     let _ = writeln!(
         s,

@@ -16,8 +16,9 @@
 //!   ([`crate::stats::bootstrap_ci`]) and the interquartile mean;
 //! - learning curves: 10-episode averages of the training return, mean over seeds with a
 //!   normal-approximation 90% band;
-//! - a claim is *supported* when the 90% bootstrap interval of the paired (same seed)
-//!   difference lies above zero, *contradicted* when it lies below, and *not shown* otherwise.
+//! - a claim is *supported* when the one-sided sign-flip p-value of the paired (same seed)
+//!   difference is below 0.05, *contradicted* when the opposite one is, and *not shown*
+//!   otherwise; Holm runs over each family's claims and contraries together.
 
 mod analysis;
 mod claims;

@@ -73,6 +73,7 @@ pub(crate) fn truth_claims(file: &TruthFile) -> Vec<Claim> {
                 p: Some(p),
                 p_holm: None,
                 verdict: verdict(p, p_contrary).into(),
+                mde: None,
                 holm_verdict: String::new(),
             };
             out.push((claim, p, p_contrary));
