@@ -429,6 +429,116 @@ pub(crate) fn claims(configs: &[ConfigResult]) -> Vec<Claim> {
     out.into_iter().map(|(c, _)| c).collect()
 }
 
+/// The family of the paper's CVaR claims judged on its own estimand, the pooled CVaR10.
+pub(crate) const POOLED_FAMILY: &str = "paper, pooled CVaR10 (the paper's estimand)";
+
+/// Bootstrap resamples (of evaluation seeds) behind each pooled-CVaR10 verdict.
+pub const POOLED_RESAMPLES: usize = 1_000;
+
+/// The paper's CVaR claims on the published code's estimand, the pooled CVaR10 (every seed's
+/// test returns together, [`stats::pooled_cvar`]): the difference of the two sides' pooled
+/// CVaR10, its 90% percentile interval and one-sided p-values from a paired bootstrap over
+/// evaluation seeds that recomputes both pooled CVaRs on each resample
+/// ([`POOLED_RESAMPLES`]), Holm over the family's claims and contraries together.
+pub(crate) fn pooled_claims(
+    configs: &[ConfigResult],
+    returns: &dyn Fn(usize) -> Vec<f64>,
+) -> Vec<Claim> {
+    let find = |(preset, label): &(Preset, String)| {
+        configs
+            .iter()
+            .find(|c| c.preset == *preset && c.label == *label)
+    };
+    let paper = claim_table()
+        .first()
+        .map(|c| c.family.clone())
+        .unwrap_or_default();
+    let mut out: Vec<(Claim, Option<(f64, f64)>)> = Vec::new();
+    for spec in claim_table()
+        .into_iter()
+        .filter(|c| c.family == paper && c.metric == Metric::Cvar)
+    {
+        let mut claim = Claim {
+            family: POOLED_FAMILY.into(),
+            claim: format!("{} (pooled CVaR10)", spec.claim),
+            learner: spec.learner.to_string(),
+            beta: spec.beta,
+            metric: "pooled test CVaR10".into(),
+            baseline: spec.baseline.clone(),
+            comparison: "pooled test CVaR10".into(),
+            difference: None,
+            margin: match spec.kind {
+                Kind::Equivalent(m) | Kind::NotAbove(m) => Some(m),
+                Kind::Better => None,
+            },
+            p: None,
+            p_holm: None,
+            verdict: "not run".into(),
+            mde: None,
+            holm_verdict: "not run".into(),
+        };
+        let (Some(a), Some(b)) = (find(&spec.a), find(&spec.b)) else {
+            out.push((claim, None));
+            continue;
+        };
+        let side =
+            |c: &ConfigResult| -> Vec<Vec<f64>> { c.agents.iter().map(|&i| returns(i)).collect() };
+        let (ra, rb) = (side(a), side(b));
+        let n = ra.len().min(rb.len());
+        if n == 0 || ra.iter().chain(&rb).any(|r| r.is_empty()) {
+            out.push((claim, None));
+            continue;
+        }
+        let pooled = |r: &[Vec<f64>], idx: &[usize]| -> f64 {
+            let all: Vec<f64> = idx.iter().flat_map(|&i| r[i].iter().copied()).collect();
+            stats::pooled_cvar(&all, 0.1)
+        };
+        let every: Vec<usize> = (0..n).collect();
+        let observed = pooled(&ra, &every) - pooled(&rb, &every);
+        let mut rng = rs_agent::seeding::SplitMix64::new(comparison_seed(&spec) ^ 0x9001);
+        let mut idx = vec![0usize; n];
+        let mut dist: Vec<f64> = (0..POOLED_RESAMPLES)
+            .map(|_| {
+                for i in idx.iter_mut() {
+                    *i = (rng.next_u64() % n as u64) as usize;
+                }
+                pooled(&ra, &idx) - pooled(&rb, &idx)
+            })
+            .collect();
+        dist.sort_by(f64::total_cmp);
+        let (p, p_contrary) = match spec.kind {
+            Kind::Better => (stats::p_above(&dist, 0.0), stats::p_below(&dist, 0.0)),
+            Kind::Equivalent(m) => (
+                stats::p_above(&dist, -m).max(stats::p_below(&dist, m)),
+                stats::p_above(&dist, m).min(stats::p_below(&dist, -m)),
+            ),
+            Kind::NotAbove(m) => (stats::p_below(&dist, m), stats::p_above(&dist, m)),
+        };
+        claim.comparison = format!(
+            "pooled test CVaR10: {} {} − {} {}",
+            a.preset.name(),
+            a.label,
+            b.preset.name(),
+            b.label
+        );
+        claim.difference = Some(AcrossSeeds {
+            mean: observed,
+            iqm: observed,
+            ci90: stats::interval90(&dist),
+        });
+        claim.p = Some(p);
+        claim.verdict = verdict(p, p_contrary).to_string();
+        out.push((claim, Some((p, p_contrary))));
+    }
+    let members: Vec<usize> = (0..out.len()).filter(|&i| out[i].1.is_some()).collect();
+    let pairs: Vec<(f64, f64)> = members.iter().map(|&i| out[i].1.unwrap()).collect();
+    for (j, (p_holm, holm_verdict)) in holm_both_ways(&pairs).into_iter().enumerate() {
+        out[members[j]].0.p_holm = Some(p_holm);
+        out[members[j]].0.holm_verdict = holm_verdict;
+    }
+    out.into_iter().map(|(c, _)| c).collect()
+}
+
 /// The minimum detectable effect of a paired sample `d` (80% power, one-sided level
 /// [`ALPHA`]): (t(1 − α, n − 1) + t(0.80, n − 1))·s/√n; `None` below two seeds.
 pub(crate) fn mde(d: &[f64]) -> Option<f64> {

@@ -26,8 +26,9 @@ pub(crate) const AUTHORS_SCOPE: &str = "\
   ten-episode loops are done and the last 20 loop means span less than 4 (both environments), \
   and on Acrobot (`cut_lr = 1`) also once more than 20 loops are done and the last 10 loop \
   means are all at least −100. A stopped agent keeps playing its episodes.
-- Not reproduced: their pooled CVaR estimator is reported beside the per-seed one (column \
-  *pooled CVaR10*) but never used for a verdict; their ±1 sd bands (the report draws 90% \
+- Not reproduced: their pooled CVaR estimator as the only one (it is reported beside the \
+  per-seed one, column *pooled CVaR10*, and the paper's CVaR claims are judged on it in a \
+  family of their own); their ±1 sd bands (the report draws 90% \
   Student-t bands of the mean); their 4-rate grid (this protocol tunes on 5 rates, on tuning \
   seeds only); their test seeding (one `env.reset(seed=rs)` then unseeded resets per agent; here \
   every agent tests on the same test seed's episodes); PyTorch's initialisation and float \
@@ -195,7 +196,8 @@ pub(crate) fn markdown(
          inf{{r : F(r) > 0.1}} (for 1,000 returns the 101st smallest). *Pooled CVaR10*: the \
          published code's estimator, every seed's test returns together, the mean of those at \
          or below their 10% quantile (ties included) — given so the paper's figures can be \
-         compared, never used for a verdict (it mixes seeds, so it is not a per-agent risk).",
+         compared, and the paper's CVaR claims are judged on it too, in a family of their own \
+         (it mixes seeds, so it is not a per-agent risk; the per-seed verdicts stay the main ones).",
         p.eval_episodes
     );
     let _ = writeln!(
@@ -264,6 +266,35 @@ pub(crate) fn markdown(
         );
     }
     let _ = writeln!(s);
+    let pooled: Vec<&Claim> = claims
+        .iter()
+        .filter(|c| c.family == POOLED_FAMILY)
+        .collect();
+    if !pooled.is_empty() {
+        let _ = writeln!(
+            s,
+            "The same CVaR claims on the paper's own estimand, the pooled CVaR10 (every seed's \
+             test returns together): the difference of the two sides' pooled CVaR10 with a 90% \
+             percentile interval and one-sided p-values from a paired bootstrap over evaluation \
+             seeds ({POOLED_RESAMPLES} resamples, both pooled CVaRs recomputed on each), Holm \
+             over these claims and their contraries.\n"
+        );
+        let _ = writeln!(
+            s,
+            "| claim | learner | comparison | difference [90% CI] | p | verdict | Holm |\n|---|---|---|---|---|---|---|"
+        );
+        for c in pooled {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} |",
+                c.claim,
+                c.learner,
+                c.comparison,
+                claim_cells(c)
+            );
+        }
+        let _ = writeln!(s);
+    }
     let _ = writeln!(s, "## Claims at every β\n");
     let _ = writeln!(
         s,

@@ -113,6 +113,9 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
     });
     let truth = read_truth(&opts.dirs, &merged.plan)?;
     let mut claims = claims(&configs);
+    claims.extend(claims::pooled_claims(&configs, &|i| {
+        merged.agents[i].test_returns.clone()
+    }));
     if let Some(t) = &truth {
         claims.extend(truth::truth_claims(t));
     }

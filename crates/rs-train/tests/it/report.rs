@@ -167,7 +167,22 @@ fn shards_merge_into_the_unsharded_report() {
     assert!(md.contains("**Every preset's training episodes were overridden to 20"));
     // 20 headline claims, 216 at every β, 8 controls, 16 against the exact optimum (4 MDPs ×
     // 4 learners): every one judged (nothing "not run")
-    assert_eq!(file.claims.len(), 20 + 216 + 8 + 16);
+    // and each of the paper's CVaR claims again on the pooled CVaR10 (the paper's estimand)
+    let paper_cvar = file
+        .claims
+        .iter()
+        .filter(|c| c.family == file.claims[0].family && c.metric == "test CVaR10")
+        .count();
+    let pooled = file
+        .claims
+        .iter()
+        .filter(|c| c.family.contains("pooled CVaR10"))
+        .count();
+    assert!(
+        paper_cvar > 0 && pooled == paper_cvar,
+        "{paper_cvar} {pooled}"
+    );
+    assert_eq!(file.claims.len(), 20 + 216 + 8 + 16 + pooled);
     // The truth preset ran once, with the unsharded run and with shard 1 (not shard 2), and
     // its section and plots are in the report.
     assert!(whole.join("truth.json").is_file() && s1.join("truth.json").is_file());
