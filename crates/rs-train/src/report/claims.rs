@@ -246,6 +246,34 @@ pub(crate) fn claim_table() -> Vec<ClaimSpec> {
         metric: Test,
         kind: Kind::Better,
     });
+    // Fig. 2 also against the tuned 2,000-episode neutral learner (Fig. 1's, at its own
+    // rate): the same agents at 2,000 were trained at the 5,000-episode rate.
+    t.push(ClaimSpec {
+        family: paper.clone(),
+        claim: "Cart-Pole: neutral trained 5,000 episodes has a higher test mean than the \
+                tuned 2,000-episode neutral learner (Fig. 2)"
+            .into(),
+        learner: "neutral",
+        beta: 0.0,
+        baseline: "tuned at 2,000".into(),
+        a: fig2("b0"),
+        b: (Preset::Fig1, "b0".into()),
+        metric: Test,
+        kind: Kind::Better,
+    });
+    t.push(ClaimSpec {
+        family: paper.clone(),
+        claim: "Cart-Pole: neutral test CVaR10 does not improve from the tuned 2,000-episode \
+                neutral learner to 5,000 episodes (Fig. 2)"
+            .into(),
+        learner: "neutral",
+        beta: 0.0,
+        baseline: "tuned at 2,000".into(),
+        a: fig2("b0"),
+        b: (Preset::Fig1, "b0".into()),
+        metric: Cvar,
+        kind: Kind::NotAbove(MARGIN),
+    });
     t.push(ClaimSpec {
         family: paper,
         claim: "Cart-Pole: neutral test CVaR10 does not improve from 2,000 to 5,000 episodes \
@@ -738,8 +766,9 @@ mod tests {
             assert!(setups.contains(&c.a), "{:?}", c.a);
             assert!(setups.contains(&c.b), "{:?}", c.b);
         }
-        // 3 learners × 6 headline rows + 2 Fig. 2 rows; 2 envs × 3 learners × 6 β × 3
-        // metrics × 2 baselines; 4 + 2 + 2 controls.
-        assert_eq!(table.len(), 18 + 2 + 216 + 8);
+        // 3 learners × 6 headline rows + 4 Fig. 2 rows (the same agents, and the tuned
+        // 2,000-episode learner); 2 envs × 3 learners × 6 β × 3 metrics × 2 baselines;
+        // 4 + 2 + 2 controls.
+        assert_eq!(table.len(), 18 + 4 + 216 + 8);
     }
 }

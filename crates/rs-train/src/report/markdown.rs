@@ -248,7 +248,9 @@ pub(crate) fn markdown(
         "Each learner against its own neutral learner (`default`: log-space critic with the \
          corrections; `linear`: the paper's eq. 19 critic outputting V̄, with the corrections; \
          `authors`: the published code, stopping rule included, against the published code's \
-         neutral learner). Fig. 2 compares the same agents at 5,000 and 2,000 episodes.\n"
+         neutral learner). Fig. 2 compares the same agents at 5,000 and 2,000 episodes (the \
+         2,000-episode agents trained at the 5,000-episode rate), and the 5,000-episode agents \
+         with the tuned 2,000-episode neutral learner (Fig. 1's, at its own rate).\n"
     );
     let _ = writeln!(
         s,

@@ -165,7 +165,7 @@ fn shards_merge_into_the_unsharded_report() {
         assert_eq!((c.setup.preset, &c.setup.label), (c.preset, &c.label));
     }
     assert!(md.contains("**Every preset's training episodes were overridden to 20"));
-    // 20 headline claims, 216 at every β, 8 controls, 16 against the exact optimum (4 MDPs ×
+    // 22 headline claims, 216 at every β, 8 controls, 16 against the exact optimum (4 MDPs ×
     // 4 learners): every one judged (nothing "not run")
     // and each of the paper's CVaR claims again on the pooled CVaR10 (the paper's estimand)
     let paper_cvar = file
@@ -182,7 +182,7 @@ fn shards_merge_into_the_unsharded_report() {
         paper_cvar > 0 && pooled == paper_cvar,
         "{paper_cvar} {pooled}"
     );
-    assert_eq!(file.claims.len(), 20 + 216 + 8 + 16 + pooled);
+    assert_eq!(file.claims.len(), 22 + 216 + 8 + 16 + pooled);
     // The truth preset ran once, with the unsharded run and with shard 1 (not shard 2), and
     // its section and plots are in the report.
     assert!(whole.join("truth.json").is_file() && s1.join("truth.json").is_file());
