@@ -233,60 +233,52 @@ pub(crate) fn claim_table() -> Vec<ClaimSpec> {
     }
     let cp = EnvKind::Cartpole;
     let fig2 = |label: &str| (Preset::Fig2, label.to_string());
-    t.push(ClaimSpec {
-        family: paper.clone(),
-        claim: "Cart-Pole: neutral trained 5,000 episodes has a higher test mean than the same \
-                agents at 2,000 (Fig. 2)"
-            .into(),
-        learner: "neutral",
-        beta: 0.0,
-        baseline: "same agents at 2,000".into(),
-        a: fig2("b0"),
-        b: fig2("b0-at2000"),
-        metric: Test,
-        kind: Kind::Better,
-    });
-    // Fig. 2 also against the tuned 2,000-episode neutral learner (Fig. 1's, at its own
-    // rate): the same agents at 2,000 were trained at the 5,000-episode rate.
-    t.push(ClaimSpec {
-        family: paper.clone(),
-        claim: "Cart-Pole: neutral trained 5,000 episodes has a higher test mean than the \
-                tuned 2,000-episode neutral learner (Fig. 2)"
-            .into(),
-        learner: "neutral",
-        beta: 0.0,
-        baseline: "tuned at 2,000".into(),
-        a: fig2("b0"),
-        b: (Preset::Fig1, "b0".into()),
-        metric: Test,
-        kind: Kind::Better,
-    });
-    t.push(ClaimSpec {
-        family: paper.clone(),
-        claim: "Cart-Pole: neutral test CVaR10 does not improve from the tuned 2,000-episode \
-                neutral learner to 5,000 episodes (Fig. 2)"
-            .into(),
-        learner: "neutral",
-        beta: 0.0,
-        baseline: "tuned at 2,000".into(),
-        a: fig2("b0"),
-        b: (Preset::Fig1, "b0".into()),
-        metric: Cvar,
-        kind: Kind::NotAbove(MARGIN),
-    });
-    t.push(ClaimSpec {
-        family: paper,
-        claim: "Cart-Pole: neutral test CVaR10 does not improve from 2,000 to 5,000 episodes \
-                (Fig. 2)"
-            .into(),
-        learner: "neutral",
-        beta: 0.0,
-        baseline: "same agents at 2,000".into(),
-        a: fig2("b0"),
-        b: fig2("b0-at2000"),
-        metric: Cvar,
-        kind: Kind::NotAbove(MARGIN),
-    });
+    // Fig. 2: the same agents at 5,000 and at 2,000 episodes (trained at the 5,000-episode
+    // rate), and against the tuned 2,000-episode neutral learner (Fig. 1's, at its own rate).
+    let same = (fig2("b0-at2000"), "same agents at 2,000");
+    let tuned = ((Preset::Fig1, "b0".to_string()), "tuned at 2,000");
+    for (claim, (b, baseline), metric, kind) in [
+        (
+            "Cart-Pole: neutral trained 5,000 episodes has a higher test mean than the same \
+             agents at 2,000 (Fig. 2)",
+            same.clone(),
+            Test,
+            Kind::Better,
+        ),
+        (
+            "Cart-Pole: neutral trained 5,000 episodes has a higher test mean than the tuned \
+             2,000-episode neutral learner (Fig. 2)",
+            tuned.clone(),
+            Test,
+            Kind::Better,
+        ),
+        (
+            "Cart-Pole: neutral test CVaR10 does not improve from the tuned 2,000-episode \
+             neutral learner to 5,000 episodes (Fig. 2)",
+            tuned,
+            Cvar,
+            Kind::NotAbove(MARGIN),
+        ),
+        (
+            "Cart-Pole: neutral test CVaR10 does not improve from 2,000 to 5,000 episodes \
+             (Fig. 2)",
+            same,
+            Cvar,
+            Kind::NotAbove(MARGIN),
+        ),
+    ] {
+        t.push(ClaimSpec {
+            family: paper.clone(),
+            claim: claim.into(),
+            learner: "neutral",
+            beta: 0.0,
+            baseline: baseline.into(),
+            a: fig2("b0"),
+            b,
+            metric,
+            kind,
+        });
+    }
     // Every β of Figs 3 and 4, per environment and learner: each metric against the
     // learner's own neutral and against the value-scale control.
     for (env, betas) in [
