@@ -419,6 +419,27 @@ pub(crate) fn markdown(
             cells.join(" | ")
         );
     }
+    // A rate at an edge of the grid may be held below the configuration's best.
+    let (lo, hi) = p
+        .lrs
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &l| {
+            (a.min(l), b.max(l))
+        });
+    let edge: Vec<String> = configs
+        .iter()
+        .filter(|c| !c.lr_scores.is_empty() && p.lrs.len() > 1 && (c.lr == lo || c.lr == hi))
+        .map(|c| format!("{} {} ({:e})", c.preset.name(), c.label, c.lr))
+        .collect();
+    let tuned = configs.iter().filter(|c| !c.lr_scores.is_empty()).count();
+    let _ = writeln!(
+        s,
+        "\n{} of {tuned} tuned configurations chose a rate at an edge of the grid, where their \
+         best may lie beyond it{}{}",
+        edge.len(),
+        if edge.is_empty() { "." } else { ": " },
+        edge.join("; ")
+    );
     let _ = writeln!(s, "\n### Per seed\n");
     let _ = writeln!(
         s,

@@ -165,6 +165,17 @@ fn shards_merge_into_the_unsharded_report() {
         assert_eq!((c.setup.preset, &c.setup.label), (c.preset, &c.label));
     }
     assert!(md.contains("**Every preset's training episodes were overridden to 20"));
+    // With a grid of two rates every tuned configuration's rate is at an edge, and the report
+    // lists them.
+    let tuned = file
+        .configurations
+        .iter()
+        .filter(|c| !c.lr_scores.is_empty())
+        .count();
+    assert!(tuned > 0);
+    assert!(md.contains(&format!(
+        "{tuned} of {tuned} tuned configurations chose a rate at an edge of the grid"
+    )));
     // 22 headline claims, 216 at every β, 8 controls, 16 against the exact optimum (4 MDPs ×
     // 4 learners): every one judged (nothing "not run")
     // and each of the paper's CVaR claims again on the pooled CVaR10 (the paper's estimand)
