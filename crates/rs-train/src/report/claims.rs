@@ -135,18 +135,35 @@ pub(crate) struct ClaimSpec {
 /// The p-values of a claim and of its contrary from the paired differences `d`, by sign-flip
 /// tests seeded with `seed`.
 pub(crate) fn p_values(d: &[f64], kind: Kind, seed: u64) -> (f64, f64) {
-    let above = |shift: f64| stats::sign_flip_p(d, shift, seed).0;
-    let below = |shift: f64| stats::sign_flip_p(d, shift, seed).1;
+    kind_p_values(kind, |shift| stats::sign_flip_p(d, shift, seed))
+}
+
+/// A claim's and its contrary's p-values from `tails(shift)`, the one-sided p-values (above,
+/// below) of the difference against `shift`; each shift is tested once.
+fn kind_p_values(kind: Kind, tails: impl Fn(f64) -> (f64, f64)) -> (f64, f64) {
     match kind {
-        Kind::Better => stats::sign_flip_p(d, 0.0, seed),
-        Kind::Equivalent(m) => (
-            // inside: above −M and below +M, both shown
-            above(-m).max(below(m)),
-            // beyond: above +M or below −M, either shown
-            above(m).min(below(-m)),
-        ),
-        Kind::NotAbove(m) => (below(m), above(m)),
+        Kind::Better => tails(0.0),
+        Kind::Equivalent(m) => {
+            let ((above_lo, below_lo), (above_hi, below_hi)) = (tails(-m), tails(m));
+            // inside: above −M and below +M, both shown; beyond: above +M or below −M
+            (above_lo.max(below_hi), above_hi.min(below_lo))
+        }
+        Kind::NotAbove(m) => {
+            let (above, below) = tails(m);
+            (below, above)
+        }
     }
+}
+
+/// "preset label − preset label", the comparison a claim makes.
+fn compared(a: &ConfigResult, b: &ConfigResult) -> String {
+    format!(
+        "{} {} − {} {}",
+        a.preset.name(),
+        a.label,
+        b.preset.name(),
+        b.label
+    )
 }
 
 /// The verdict of a claim from its p-value and its contrary's.
@@ -415,13 +432,7 @@ pub(crate) fn claims(configs: &[ConfigResult]) -> Vec<Claim> {
             let seed = comparison_seed(&spec);
             let (p, p_contrary) = p_values(&d, spec.kind, seed);
             let (mean, lo, hi) = stats::t_interval90(&d);
-            claim.comparison = format!(
-                "{what}: {} {} − {} {}",
-                a.preset.name(),
-                a.label,
-                b.preset.name(),
-                b.label
-            );
+            claim.comparison = format!("{what}: {}", compared(a, b));
             claim.difference = Some(AcrossSeeds {
                 mean,
                 iqm: stats::iqm(&d),
@@ -526,21 +537,10 @@ pub(crate) fn pooled_claims(
             })
             .collect();
         dist.sort_by(f64::total_cmp);
-        let (p, p_contrary) = match spec.kind {
-            Kind::Better => (stats::p_above(&dist, 0.0), stats::p_below(&dist, 0.0)),
-            Kind::Equivalent(m) => (
-                stats::p_above(&dist, -m).max(stats::p_below(&dist, m)),
-                stats::p_above(&dist, m).min(stats::p_below(&dist, -m)),
-            ),
-            Kind::NotAbove(m) => (stats::p_below(&dist, m), stats::p_above(&dist, m)),
-        };
-        claim.comparison = format!(
-            "pooled test CVaR10: {} {} − {} {}",
-            a.preset.name(),
-            a.label,
-            b.preset.name(),
-            b.label
-        );
+        let (p, p_contrary) = kind_p_values(spec.kind, |shift| {
+            (stats::p_above(&dist, shift), stats::p_below(&dist, shift))
+        });
+        claim.comparison = format!("pooled test CVaR10: {}", compared(a, b));
         claim.difference = Some(AcrossSeeds {
             mean: observed,
             iqm: observed,

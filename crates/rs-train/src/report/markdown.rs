@@ -60,6 +60,26 @@ fn claim_cells(c: &Claim) -> String {
     }
 }
 
+/// A table of claims: claim, learner, comparison and the verdict cells, then a blank line.
+fn claims_table<'a>(s: &mut String, claims: impl Iterator<Item = &'a Claim>) {
+    let _ = writeln!(
+        s,
+        "| claim | learner | comparison | difference [90% CI] | p | verdict | Holm |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+    for c in claims {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} |",
+            c.claim,
+            c.learner,
+            c.comparison,
+            claim_cells(c)
+        );
+    }
+    let _ = writeln!(s);
+}
+
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn markdown(
     tune: &Merged,
@@ -252,22 +272,7 @@ pub(crate) fn markdown(
          2,000-episode agents trained at the 5,000-episode rate), and the 5,000-episode agents \
          with the tuned 2,000-episode neutral learner (Fig. 1's, at its own rate).\n"
     );
-    let _ = writeln!(
-        s,
-        "| claim | learner | comparison | difference [90% CI] | p | verdict | Holm |"
-    );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
-    for c in claims.iter().filter(|c| c.family == families[0]) {
-        let _ = writeln!(
-            s,
-            "| {} | {} | {} | {} |",
-            c.claim,
-            c.learner,
-            c.comparison,
-            claim_cells(c)
-        );
-    }
-    let _ = writeln!(s);
+    claims_table(&mut s, claims.iter().filter(|c| c.family == families[0]));
     let pooled: Vec<&Claim> = claims
         .iter()
         .filter(|c| c.family == POOLED_FAMILY)
@@ -281,21 +286,7 @@ pub(crate) fn markdown(
              seeds ({POOLED_RESAMPLES} resamples, both pooled CVaRs recomputed on each), Holm \
              over these claims and their contraries.\n"
         );
-        let _ = writeln!(
-            s,
-            "| claim | learner | comparison | difference [90% CI] | p | verdict | Holm |\n|---|---|---|---|---|---|---|"
-        );
-        for c in pooled {
-            let _ = writeln!(
-                s,
-                "| {} | {} | {} | {} |",
-                c.claim,
-                c.learner,
-                c.comparison,
-                claim_cells(c)
-            );
-        }
-        let _ = writeln!(s);
+        claims_table(&mut s, pooled.into_iter());
     }
     let _ = writeln!(s, "## Claims at every β\n");
     let _ = writeln!(
