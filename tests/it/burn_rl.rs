@@ -2,14 +2,14 @@
 //! same states, rewards and ends as `rs_envs` itself, `done` for a terminal state and
 //! `truncated` for the time limit.
 
-use exptd::agent::burn_rl::{BurnRlEnv, Environment};
+use exptd::agent::burn_rl::{BurnRlEnv, BurnRlError, Environment};
 use exptd::envs::{EnvKind, EnvSpec};
 
 /// Steps `env` (through `burn_rl`) and a twin (directly) with the same actions; returns the
 /// steps until the first episode ended and how it ended (done, truncated).
 fn compare(kind: EnvKind, seed: u64, action: impl Fn(usize) -> usize) -> (usize, bool, bool) {
     let spec = EnvSpec::paper(kind);
-    let mut wrapped: BurnRlEnv = BurnRlEnv::new(spec.make(), Some(seed));
+    let mut wrapped: BurnRlEnv = BurnRlEnv::from_spec(&spec, Some(seed)).unwrap();
     let mut direct = spec.make();
     let first = direct.reset(Some(seed));
     assert_eq!(wrapped.state(), first.to_vec(), "seeded reset");
@@ -49,5 +49,30 @@ fn acrobot_without_swinging_is_truncated_at_its_limit() {
             .max_episode_steps()
             .unwrap() as usize
     );
-    assert_eq!(<BurnRlEnv as Environment>::MAX_STEPS, 500);
+    assert_eq!(<BurnRlEnv as Environment>::MAX_STEPS, 200);
+}
+
+#[test]
+fn a_wrong_step_limit_and_an_invalid_action_are_errors() {
+    let spec = EnvSpec::paper(EnvKind::Cartpole);
+    let err = BurnRlEnv::<500>::from_spec(&spec, Some(0)).err().unwrap();
+    assert!(
+        matches!(
+            err,
+            BurnRlError::StepLimit {
+                limit: Some(200),
+                max: 500
+            }
+        ),
+        "{err}"
+    );
+    let mut env: BurnRlEnv = BurnRlEnv::from_spec(&spec, Some(0)).unwrap();
+    let before = env.state();
+    let err = env.try_step(2).err().unwrap();
+    assert_eq!(
+        err.to_string(),
+        "invalid action 2: this environment takes actions 0..2"
+    );
+    assert_eq!(env.state(), before);
+    assert!(env.try_step(1).is_ok());
 }

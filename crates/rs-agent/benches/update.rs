@@ -8,7 +8,16 @@
 //! the hand-written reference (`rs_agent::reference`: plain Rust, f32, one thread, agents
 //! innermost) — how close Burn gets to what the machine can do.
 //!
-//! `cargo bench -p rs-agent --bench update` (`-- limit` for that group alone)
+//! Group `psweep`: one population step on flex at several P, Cart-Pole h = 16 and the mixed
+//! Acrobot h = 64 population, in time per agent-update: the population size that suits the
+//! cache (the experiment planner splits populations at it).
+//!
+//! Group `roofline`: this machine's memory bandwidth from a STREAM-like triad
+//! (a[i] = b[i] + s·c[i], f32, one thread) on arrays that fit L2, that fit L3 and that do
+//! not; `docs/roofline.py` turns those and the cases' times into the roofline table.
+//!
+//! `cargo bench -p rs-agent --bench update` (`-- limit`, `-- psweep`, `-- roofline` for one
+//! group alone)
 #![allow(missing_docs)] // criterion_group! generates undocumented items
 
 use burn::backend::{Autodiff, Flex, NdArray};
@@ -193,7 +202,91 @@ fn bench_limit_reference(c: &mut Criterion) {
     g.finish();
 }
 
+/// The Cart-Pole (h = 16, β = 0.001) or mixed Acrobot (h = 64, β ∈ {0, ±0.01}, a third
+/// `authors`) population of `p` agents, as a driver.
+fn case_driver<B: AutodiffBackend>(
+    acrobot: bool,
+    p: usize,
+) -> PopulationDriver<B, rs_agent::ActorCritic<B>> {
+    let (env, h, d, n_act) = if acrobot {
+        (EnvSpec::paper_acrobot(), 64, 6, 3)
+    } else {
+        (EnvSpec::paper_cartpole(), 16, 4, 2)
+    };
+    let variants = [None, None, Some(Variant::authors())];
+    let agents: Vec<AgentSpec> = (0..p as u64)
+        .map(|s| {
+            if acrobot {
+                AgentSpec {
+                    variant: variants[s as usize % 3],
+                    ..AgentSpec::new(s, [0.0, 0.01, -0.01][s as usize % 3], 7e-4)
+                }
+            } else {
+                AgentSpec::new(s, 0.001, 7e-4)
+            }
+        })
+        .collect();
+    let learner = ActorCriticConfig::new()
+        .with_actor(MlpConfig::new().with_hidden(vec![h]))
+        .with_critic(MlpConfig::new().with_hidden(vec![h]))
+        .init::<B>(&agents, d, n_act, acrobot, &Default::default());
+    let envs = agents.iter().map(|_| env.make()).collect();
+    PopulationDriver::new(learner, envs, u64::MAX)
+}
+
+fn bench_psweep(c: &mut Criterion) {
+    let mut g = c.benchmark_group("psweep");
+    g.sample_size(15)
+        .warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(2));
+    for (name, acrobot, sizes) in [
+        (
+            "cartpole-h16",
+            false,
+            &[25usize, 50, 100, 200, 350, 850][..],
+        ),
+        ("acrobot-h64-mixed", true, &[25, 50, 100, 200, 350, 850][..]),
+    ] {
+        for &p in sizes {
+            let mut driver = case_driver::<Autodiff<Flex>>(acrobot, p);
+            g.throughput(Throughput::Elements(p as u64));
+            g.bench_with_input(BenchmarkId::new(format!("{name}/flex"), p), &p, |b, _| {
+                b.iter(|| driver.step().unwrap())
+            });
+        }
+    }
+    g.finish();
+}
+
+/// STREAM's triad on f32 arrays of `n` elements each (3 arrays; 12·n bytes moved a pass: two
+/// read, one written).
+fn bench_roofline(c: &mut Criterion) {
+    let mut g = c.benchmark_group("roofline");
+    g.sample_size(15)
+        .warm_up_time(Duration::from_millis(500))
+        .measurement_time(Duration::from_secs(2));
+    // 3 × 128 KiB (L2 is 2 MiB a core), 3 × 32 MiB (beyond L2, inside a shared L3), and
+    // 3 × 512 MiB (beyond any L3)
+    for (level, n) in [("l2", 32usize << 10), ("l3", 8 << 20), ("dram", 128 << 20)] {
+        let b: Vec<f32> = (0..n).map(|i| i as f32).collect();
+        let cc: Vec<f32> = (0..n).map(|i| (n - i) as f32).collect();
+        let mut a = vec![0f32; n];
+        g.throughput(Throughput::Bytes(12 * n as u64));
+        g.bench_function(format!("triad-{level}"), |bench| {
+            bench.iter(|| {
+                for ((x, y), z) in a.iter_mut().zip(&b).zip(&cc) {
+                    *x = y + 3.0 * z;
+                }
+                std::hint::black_box(&mut a);
+            })
+        });
+    }
+    g.finish();
+}
+
 fn benches(c: &mut Criterion) {
+    bench_roofline(c);
+    bench_psweep(c);
     bench_backend::<Autodiff<NdArray<f32>>>(c, "ndarray");
     bench_backend::<Autodiff<Flex>>(c, "flex");
     bench_limit_burn::<Autodiff<Flex>>(c, "flex");

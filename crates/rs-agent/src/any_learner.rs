@@ -11,6 +11,7 @@ use burn::tensor::Tensor;
 use burn::tensor::backend::AutodiffBackend;
 
 /// Either learner, so one training loop serves both.
+#[derive(Debug, Clone)]
 pub enum Learner<B: AutodiffBackend> {
     /// TD actor-critic.
     Ac(ActorCritic<B>),

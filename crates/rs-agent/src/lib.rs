@@ -27,11 +27,46 @@
 //!   second implementation for the tests);
 //! - [`runner`]: P environments stepped with a learner ([`runner::driver`]) and test rollouts
 //!   ([`runner::evaluation`]), sharing the vectorised stepping and the shrink-to-active rule;
+//! - [`stats`]: the statistics of test returns (mean, 90% interval, CVaR, VaR);
 //! - [`checkpoint`]: Burn-native checkpoints (networks and Adam's moments as records,
-//!   metadata in `state.json`);
+//!   metadata, the learner's settings and the caller's payload in `state.json`) and a
+//!   [`checkpoint::CheckpointStore`] of them (`ep-NNNNNN`, `latest`, retention);
 //! - [`trainer`]: the training loop as an API — per-episode records through a callback or an
 //!   iterator, a cancellation token, checkpoint and resume;
-//! - `burn_rl` (feature `burn-rl`): the environments behind Burn's `burn_rl::Environment`.
+//! - `burn_rl` (feature `burn-rl`): the environments behind Burn's `burn_rl::Environment`;
+//! - [`prelude`]: what a program that trains needs, in one `use`.
+//!
+//! A population trained on a user's own environment, saved, loaded again from the checkpoint
+//! alone and evaluated (on whichever backend the crate's features enable, [`DefaultBackend`]):
+//!
+//! ```
+//! use rs_agent::prelude::*;
+//!
+//! let env = EnvSpec::paper_cartpole(); // or any type that implements `Env`
+//! let agents: Vec<AgentSpec> = (0..3).map(|s| AgentSpec::new(s, -0.01, 7e-4)).collect();
+//! let device = Default::default();
+//! let learner = ActorCriticConfig::new()
+//!     .with_actor(MlpConfig::new().with_hidden(vec![16]))
+//!     .with_critic(MlpConfig::new().with_hidden(vec![16]))
+//!     .init_for::<Autodiff<DefaultBackend>>(&agents, &*env.make(), &device);
+//! let mut trainer = Trainer::new(learner, boxed_envs(agents.iter().map(|_| env.make())), 3);
+//! trainer.run(|_, episodes| {
+//!     for e in episodes {
+//!         assert!(e.terminated || e.truncated);
+//!     }
+//! })?;
+//! let dir = tempfile::tempdir()?;
+//! trainer.save(&dir.path().join("ckpt"))?;
+//! let loaded = Trainer::<Autodiff<DefaultBackend>>::load(
+//!     &dir.path().join("ckpt"),
+//!     boxed_envs(agents.iter().map(|_| env.make())),
+//!     &device,
+//! )?;
+//! assert_eq!(loaded.episodes_range(), (3, 3));
+//! let eval = evaluate_policy(&loaded.policy(), boxed_envs((0..3).map(|_| env.make())), &[0, 1, 2], 2, 7)?;
+//! assert_eq!(eval.per_agent.len(), 3);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 //!
 //! The mathematics and its departures from the paper are in `docs/algorithm.md` (in this repository).
 
@@ -48,6 +83,7 @@ pub mod reinforce;
 pub mod runner;
 pub mod seeding;
 pub mod spec;
+pub mod stats;
 pub mod td;
 pub mod trainer;
 pub mod variant;
@@ -57,13 +93,53 @@ pub mod variant;
 pub use burn;
 
 pub use any_learner::{Learner, Pending};
+pub use checkpoint::{
+    CheckpointError, CheckpointLearner, CheckpointStore, LearnerSettings, Retention,
+};
 pub use learner::{PopulationLearner, Transitions, UpdateStats};
 pub use nn::{Actor, Critic, MlpConfig, PopulationMlp};
 pub use optim::{AdamSnapshot, PopulationAdam, PopulationAdamConfig};
 pub use reinforce::{Reinforce, ReinforceConfig};
 pub use rs_envs::{EnvKind, EnvSpec};
 pub use runner::driver::{AgentProgress, DriverState, PopulationDriver};
+pub use runner::evaluation::{Evaluation, evaluate_envs, evaluate_policy};
 pub use spec::{AgentError, AgentSpec, EpisodeRecord, float_options, float_tensor};
 pub use td::{ActorCritic, ActorCriticConfig, CriticLoss, TdBatch};
-pub use trainer::{CancelToken, Outcome, Trainer, TrainerConfig};
+pub use trainer::{CancelToken, Outcome, StepControl, Trainer, TrainerConfig};
+
+/// The backend the doc examples and a quick program use: the first of the CPU backends the
+/// crate's features enable (`NdArray<f32>`, else `Flex`). Wrap it in `Autodiff` to train.
+#[cfg(feature = "ndarray")]
+pub type DefaultBackend = burn::backend::NdArray<f32>;
+/// The backend the doc examples and a quick program use: the first of the CPU backends the
+/// crate's features enable (`NdArray<f32>`, else `Flex`). Wrap it in `Autodiff` to train.
+#[cfg(all(not(feature = "ndarray"), feature = "flex"))]
+pub type DefaultBackend = burn::backend::Flex;
+/// The backend the doc examples and a quick program use (here the only one enabled, `Wgpu`).
+#[cfg(all(not(feature = "ndarray"), not(feature = "flex"), feature = "wgpu"))]
+pub type DefaultBackend = burn::backend::Wgpu;
+
+/// What a program that trains, saves, loads and evaluates populations needs, in one `use`:
+/// the environment trait and its types (no second dependency on `rs-envs`), the learners'
+/// configs, the trainer, checkpoints, evaluation, and the backends the features enable.
+pub mod prelude {
+    #[cfg(any(feature = "ndarray", feature = "flex", feature = "wgpu"))]
+    pub use crate::DefaultBackend;
+    pub use crate::burn::backend::Autodiff;
+    #[cfg(feature = "flex")]
+    pub use crate::burn::backend::Flex;
+    #[cfg(feature = "ndarray")]
+    pub use crate::burn::backend::NdArray;
+    pub use crate::checkpoint::{
+        CheckpointError, CheckpointLearner, CheckpointStore, LearnerSettings, Retention,
+    };
+    pub use crate::runner::evaluation::{Evaluation, evaluate_envs, evaluate_policy};
+    pub use crate::stats::Summary;
+    pub use crate::trainer::{CancelToken, Outcome, Trainer, TrainerConfig};
+    pub use crate::{
+        ActorCriticConfig, AgentError, AgentSpec, EpisodeRecord, Learner, MlpConfig,
+        PopulationAdamConfig, PopulationLearner, ReinforceConfig, Variant,
+    };
+    pub use rs_envs::{Env, EnvError, EnvSpec, Observation, SavedEnv, Step, boxed, boxed_envs};
+}
 pub use variant::{CriticSpace, SignRule, TerminalValue, Variant};

@@ -239,6 +239,14 @@ pub struct Actor<B: Backend> {
 }
 
 impl<B: Backend> Actor<B> {
+    /// The observation size and the number of actions of the network.
+    pub fn spaces(&self) -> (usize, usize) {
+        let layers = &self.net.layers;
+        let first = layers.first().map_or(0, |l| l.weight.dims()[1]);
+        let last = layers.last().map_or(0, |l| l.weight.dims()[2]);
+        (first, last)
+    }
+
     /// log π(·|s): `[P, N, obs] → [P, N, actions]`.
     pub fn log_probs(&self, obs: Tensor<B, 3>) -> Tensor<B, 3> {
         population_log_softmax(self.net.forward(obs))
@@ -250,6 +258,58 @@ impl<B: Backend> Actor<B> {
             net: self.net.select(agents),
         }
     }
+
+    /// π(·|s) of every agent for its own observation: `obs` holds agent k's observation at
+    /// `k·d..(k+1)·d` (d = the observation size); the result agent k's action probabilities
+    /// at `k·n..(k+1)·n`.
+    pub fn action_probs(&self, obs: &[f32]) -> Vec<f32> {
+        let (d, _) = self.spaces();
+        let p = self.net.layers[0].weight.dims()[0];
+        assert_eq!(obs.len(), p * d, "one observation of {d} values per agent");
+        let device = self.net.layers[0].weight.device();
+        let x: Tensor<B, 3> = crate::spec::float_tensor(obs.to_vec(), [p, 1, d], &device);
+        self.log_probs(x).exp().into_data().iter::<f32>().collect()
+    }
+
+    /// Every agent's action for its own observation (laid out as in [`Self::action_probs`]):
+    /// the most probable one (the lowest on ties) for [`Prediction::Greedy`], or one drawn
+    /// from π(·|s) with agent k's generator `rngs[k]` for [`Prediction::Sampled`] (as the
+    /// training and the evaluation draw them).
+    pub fn predict(&self, obs: &[f32], how: Prediction<'_>) -> Vec<usize> {
+        let (_, n) = self.spaces();
+        let probs = self.action_probs(obs);
+        let rows = probs.chunks(n.max(1));
+        match how {
+            Prediction::Greedy => rows
+                .map(|r| {
+                    r.iter()
+                        .enumerate()
+                        .fold((0, f32::NEG_INFINITY), |best, (i, &p)| {
+                            if p > best.1 { (i, p) } else { best }
+                        })
+                        .0
+                })
+                .collect(),
+            Prediction::Sampled(rngs) => {
+                assert_eq!(
+                    rngs.len(),
+                    probs.len() / n.max(1),
+                    "one generator per agent"
+                );
+                rows.zip(rngs.iter_mut())
+                    .map(|(r, rng)| crate::seeding::sample_categorical(r, rng))
+                    .collect()
+            }
+        }
+    }
+}
+
+/// How [`Actor::predict`] chooses actions.
+pub enum Prediction<'a> {
+    /// The most probable action.
+    Greedy,
+    /// An action drawn from π(·|s) with each agent's own generator.
+    Sampled(&'a mut [rs_envs::NumpyRng]),
 }
 
 /// The critic of P agents: an MLP with one output, `[P, N, obs] → [P, N, 1]`.

@@ -109,7 +109,7 @@ pub struct Episode {
 }
 
 /// A population of risk-sensitive REINFORCE agents.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct Reinforce<B: AutodiffBackend> {
     /// The actors of all agents.
     pub actor: Actor<B>,

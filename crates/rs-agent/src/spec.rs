@@ -95,6 +95,10 @@ pub struct EpisodeRecord {
     pub mean_critic_loss: f64,
     /// Mean actor loss over the episode.
     pub mean_actor_loss: f64,
+    /// The episode ended in a terminal state (the pole fell; the Acrobot reached the goal).
+    pub terminated: bool,
+    /// The time limit cut the episode (not terminal).
+    pub truncated: bool,
 }
 
 /// Errors of the learners.

@@ -2,20 +2,19 @@
 //! checkpoints, with nothing printed.
 //!
 //! ```no_run
-//! # use rs_agent::burn::backend::{Autodiff, NdArray};
-//! # use rs_agent::{ActorCriticConfig, AgentSpec, EnvSpec, trainer::{Trainer, Outcome}};
+//! use rs_agent::prelude::*;
 //! let env = EnvSpec::paper_cartpole();
 //! let agents: Vec<AgentSpec> = (0..4).map(|s| AgentSpec::new(s, -0.01, 7e-4)).collect();
-//! let learner = ActorCriticConfig::new().init_for::<Autodiff<NdArray>>(
+//! let learner = ActorCriticConfig::new().init_for::<Autodiff<DefaultBackend>>(
 //!     &agents, &*env.make(), &Default::default());
-//! let envs = agents.iter().map(|_| env.make()).collect();
-//! let mut trainer = Trainer::new(learner.into(), envs, 100);
+//! let envs = boxed_envs(agents.iter().map(|_| env.make()));
+//! let mut trainer = Trainer::new(learner, envs, 100);
 //! let stop = trainer.cancel_token(); // hand it to another thread, a signal handler, a UI…
 //! let outcome = trainer.run_episodes(|e| {
 //!     if e.episode_return > 150.0 { stop.cancel() }
 //! })?;
 //! if outcome == Outcome::Cancelled {
-//!     trainer.save("ckpt".as_ref())?; // continue later with Trainer::resume
+//!     trainer.save("ckpt".as_ref())?; // continue later with Trainer::load
 //! }
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
@@ -25,15 +24,19 @@
 //! alone, and so are its final parameters.
 
 use crate::any_learner::Learner;
-use crate::checkpoint::{self, CheckpointError, CheckpointFile, FORMAT_VERSION};
+use crate::checkpoint::{
+    self, CheckpointError, CheckpointFile, CheckpointLearner, CheckpointStore, LearnerState,
+    NoPayload, atomic, settings,
+};
 use crate::learner::PopulationLearner;
-use crate::runner::driver::{AgentProgress, PopulationDriver};
+use crate::runner::driver::{AgentProgress, DriverState, PopulationDriver};
 use crate::runner::stopping::AuthorsStopping;
 use crate::spec::{AgentError, EpisodeRecord};
 use burn::tensor::backend::AutodiffBackend;
 use rs_envs::Env;
+use std::borrow::Cow;
 use std::collections::VecDeque;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -61,6 +64,29 @@ impl CancelToken {
     /// The flag itself, for APIs that set an `Arc<AtomicBool>` (`signal_hook::flag::register`).
     pub fn flag(&self) -> &Arc<AtomicBool> {
         &self.0
+    }
+}
+
+/// What a [`Trainer::run`] callback returns: `()` (it cannot fail; the run's errors are
+/// [`AgentError`]s), or `Result<(), E>` for any `E: From<AgentError>`.
+pub trait StepControl {
+    /// The run's error type.
+    type Error: From<AgentError>;
+    /// The callback's outcome as a result.
+    fn into_result(self) -> Result<(), Self::Error>;
+}
+
+impl StepControl for () {
+    type Error = AgentError;
+    fn into_result(self) -> Result<(), AgentError> {
+        Ok(())
+    }
+}
+
+impl<E: From<AgentError>> StepControl for Result<(), E> {
+    type Error = E;
+    fn into_result(self) -> Result<(), E> {
+        self
     }
 }
 
@@ -154,14 +180,39 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> Trainer<B, L> {
         checkpoint::checkpoint_episodes(self.progress())
     }
 
+    /// The fewest and the most episodes any agent has completed: how far the run is.
+    pub fn episodes_range(&self) -> (u64, u64) {
+        let done = self.progress().iter().map(|q| q.episodes_done);
+        (done.clone().min().unwrap_or(0), done.max().unwrap_or(0))
+    }
+
     /// Environment steps taken by all agents together.
     pub fn total_steps(&self) -> u64 {
         self.progress().iter().map(|q| q.total_steps).sum()
     }
 
-    /// The learner, up to date.
-    pub fn learner(&mut self) -> &L {
-        self.driver.learner()
+    /// The learner, up to date: borrowed, or (while part of the population trains alone, late
+    /// in a run) a copy with that part written in.
+    pub fn learner(&self) -> Cow<'_, L>
+    where
+        L: Clone,
+    {
+        self.driver.learner_view()
+    }
+
+    /// The learner, up to date and mutable.
+    pub fn learner_mut(&mut self) -> &mut L {
+        self.driver.learner_mut()
+    }
+
+    /// The trained policies without autodiff, for [`crate::evaluate_policy`] and
+    /// [`crate::Actor::predict`].
+    pub fn policy(&self) -> crate::nn::Actor<B::InnerBackend>
+    where
+        L: Clone,
+    {
+        use burn::module::AutodiffModule;
+        self.learner().actor().valid()
     }
 
     /// The learner, by value.
@@ -182,11 +233,12 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> Trainer<B, L> {
 
     /// Step until every agent is done or the token is cancelled, calling `on_step` after
     /// every step with the trainer (to save it, read its progress, cancel it) and the episodes
-    /// that ended in that step (often none). An error of `on_step` ends the run with it.
-    pub fn run<E: From<AgentError>>(
+    /// that ended in that step (often none). `on_step` returns `()`, or a `Result` whose
+    /// error ends the run with it (any error type that an [`AgentError`] converts into).
+    pub fn run<R: StepControl>(
         &mut self,
-        mut on_step: impl FnMut(&mut Self, &[EpisodeRecord]) -> Result<(), E>,
-    ) -> Result<Outcome, E> {
+        mut on_step: impl FnMut(&mut Self, &[EpisodeRecord]) -> R,
+    ) -> Result<Outcome, R::Error> {
         loop {
             if self.cancel.is_cancelled() {
                 return Ok(Outcome::Cancelled);
@@ -195,7 +247,7 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> Trainer<B, L> {
                 return Ok(Outcome::Finished);
             }
             let finished = self.step()?;
-            on_step(self, &finished)?;
+            on_step(self, &finished).into_result()?;
         }
     }
 
@@ -204,10 +256,7 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> Trainer<B, L> {
         &mut self,
         mut on_episode: impl FnMut(&EpisodeRecord),
     ) -> Result<Outcome, AgentError> {
-        self.run(|_, finished| {
-            finished.iter().for_each(&mut on_episode);
-            Ok::<(), AgentError>(())
-        })
+        self.run(|_, finished| finished.iter().for_each(&mut on_episode))
     }
 
     /// The finished episodes as an iterator, stepping as it is pulled; it ends when every
@@ -251,11 +300,12 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> Iterator for Episodes<'_, B, L
     }
 }
 
-impl<B: AutodiffBackend> Trainer<B, Learner<B>> {
+impl<B: AutodiffBackend, L: CheckpointLearner<B>> Trainer<B, L> {
     /// Save the run into the new directory `dir` (created; an existing non-empty one is
     /// refused): the files are written into a temporary directory beside it, synced, and
     /// renamed into place, so `dir` either holds a complete checkpoint or does not exist.
-    /// The environments must be able to save themselves (the built-in ones can).
+    /// The environments must be able to save themselves ([`rs_envs::Env::save`]; the
+    /// built-in ones can).
     pub fn save(&mut self, dir: &Path) -> Result<(), CheckpointError> {
         if std::fs::read_dir(dir).is_ok_and(|mut d| d.next().is_some()) {
             return Err(CheckpointError::Exists {
@@ -263,65 +313,125 @@ impl<B: AutodiffBackend> Trainer<B, Learner<B>> {
             });
         }
         let driver = self.snapshot()?;
-        let (parent, name) = checkpoint::parent_and_name(dir, "checkpoint");
-        let tmp = parent.join(format!(".tmp-{name}.{}", std::process::id()));
-        if tmp.exists() {
-            std::fs::remove_dir_all(&tmp).map_err(checkpoint::io(&tmp))?;
-        }
-        std::fs::create_dir_all(&tmp).map_err(checkpoint::io(&tmp))?;
-        let learner = checkpoint::write_learner(&tmp, self.driver.learner(), driver)?;
-        let file = CheckpointFile {
-            format: FORMAT_VERSION,
-            learner,
-        };
-        let state = tmp.join("state.json");
-        let bytes = serde_json::to_vec(&file).expect("the state serializes");
-        std::fs::write(&state, bytes).map_err(checkpoint::io(&state))?;
-        checkpoint::sync_file(&state)?;
-        checkpoint::sync_dir(&tmp)?;
-        if dir.exists() {
-            // empty (checked above): rename cannot replace a directory on every platform
-            std::fs::remove_dir(dir).map_err(checkpoint::io(dir))?;
-        }
-        std::fs::rename(&tmp, dir).map_err(checkpoint::io(dir))?;
-        checkpoint::sync_dir(parent)
+        let tmp = atomic::temp_dir_for(dir, &format!(".{}", std::process::id()))?;
+        checkpoint::write_checkpoint(&tmp, self.driver.learner(), driver, &NoPayload {}, &[])?;
+        atomic::rename_dir_into_place(&tmp, dir)
+    }
+
+    /// Save the run as a new checkpoint of `store` (named after
+    /// [`Self::episodes_range`]'s slowest agent still training), switch the store's `latest`
+    /// to it and prune by the store's retention; returns its directory.
+    pub fn save_to(&mut self, store: &CheckpointStore) -> Result<PathBuf, CheckpointError> {
+        self.save_to_with(store, &NoPayload {}, &[])
+    }
+
+    /// [`Self::save_to`] with the caller's `payload` (its fields in `state.json`, read back
+    /// with [`checkpoint::read_state_file`]) and files of its own (name, contents; name them
+    /// in [`CheckpointStore::with_extra_files`]).
+    pub fn save_to_with<P: serde::Serialize>(
+        &mut self,
+        store: &CheckpointStore,
+        payload: &P,
+        extra_files: &[(&str, Vec<u8>)],
+    ) -> Result<PathBuf, CheckpointError> {
+        let driver = self.snapshot()?;
+        let episodes = checkpoint::checkpoint_episodes(&driver.progress);
+        let learner = self.driver.learner();
+        store.save_with(episodes, |tmp| {
+            checkpoint::write_checkpoint(tmp, learner, driver, payload, extra_files)
+        })
     }
 
     /// The driver's state (environments, streams, counters), or why it cannot be saved.
-    pub fn snapshot(&self) -> Result<crate::runner::driver::DriverState, CheckpointError> {
+    pub fn snapshot(&self) -> Result<DriverState, CheckpointError> {
         self.driver.snapshot().ok_or_else(|| {
             let agent = self.driver.first_unsaveable().unwrap_or(0);
             CheckpointError::Unsaveable { agent }
         })
     }
 
-    /// Continue a run saved by [`Self::save`] (or by `rs-train`, whose checkpoints are of
-    /// the same format) with `learner`: a fresh learner of the saved population's settings
-    /// (the same agents and networks), which gets the saved parameters and optimizer state.
-    /// Episode budgets are those saved; stopping rules are set again with
-    /// [`Self::with_stop_rules`], as on a fresh trainer.
+    /// Continue a run saved by [`Self::save`] or [`Self::save_to`] (or by `rs-train`, whose
+    /// checkpoints are of the same format) with `learner`, a fresh learner of the saved
+    /// settings, and `envs`, fresh environments of the run's (each restored to its saved
+    /// state; one of another kind or other constants is refused). A learner whose settings
+    /// differ from the checkpoint's (β, a rate, γ, the variant, a seed, the architecture) is
+    /// refused with [`CheckpointError::Settings`], naming the fields; see
+    /// [`Self::resume_changing`]. Episode budgets are those saved; stopping rules are set
+    /// again with [`Self::with_stop_rules`], as on a fresh trainer.
     pub fn resume(
         dir: &Path,
-        learner: Learner<B>,
+        learner: L,
+        envs: Vec<Box<dyn Env + Send>>,
         device: &B::Device,
     ) -> Result<Self, CheckpointError> {
-        let file: CheckpointFile = checkpoint::read_state_file(dir)?;
-        Self::resume_from(dir, file.format, file.learner, learner, device)
+        Self::resume_changing(dir, learner, envs, device, &[])
     }
 
-    /// [`Self::resume`] with a state already read (a program that keeps its own
-    /// `state.json`, of which a [`crate::checkpoint::LearnerState`] is a part).
+    /// [`Self::resume`], allowing the settings named in `allowed` to differ (e.g.
+    /// `&["lr_actor", "lr_critic"]` to continue with new rates): an entry names a field's
+    /// full path (`agents[3].lr_actor`), its path without indices (`agents.lr_actor`) or its
+    /// last name (`lr_actor`). The networks and optimizer state are the checkpoint's.
+    pub fn resume_changing(
+        dir: &Path,
+        learner: L,
+        envs: Vec<Box<dyn Env + Send>>,
+        device: &B::Device,
+        allowed: &[&str],
+    ) -> Result<Self, CheckpointError> {
+        let file: CheckpointFile = checkpoint::read_state_file(dir)?;
+        if let Some(saved) = &file.settings {
+            let fields: Vec<String> = saved
+                .differences(&learner.settings())
+                .into_iter()
+                .filter(|f| !settings::is_allowed(f, allowed))
+                .collect();
+            if !fields.is_empty() {
+                return Err(CheckpointError::Settings {
+                    path: dir.join(checkpoint::STATE_FILE),
+                    fields,
+                });
+            }
+        }
+        Self::resume_from(dir, file.format, file.learner, learner, envs, device)
+    }
+
+    /// [`Self::resume`] with a state already read and checked by the caller (a program that
+    /// keeps a payload of its own in `state.json`).
     pub fn resume_from(
         dir: &Path,
         format: u32,
-        state: checkpoint::LearnerState,
-        learner: Learner<B>,
+        state: LearnerState,
+        learner: L,
+        mut envs: Vec<Box<dyn Env + Send>>,
         device: &B::Device,
     ) -> Result<Self, CheckpointError> {
         let learner = checkpoint::read_learner(dir, format, &state, learner, device)?;
+        checkpoint::restore_envs(dir, &state.driver, &mut envs)?;
         Ok(Self::from_driver(PopulationDriver::from_state(
             learner,
             state.driver,
+            envs,
         )))
+    }
+}
+
+impl<B: AutodiffBackend> Trainer<B, Learner<B>> {
+    /// Continue a run from its checkpoint `dir` alone: the learner is rebuilt from the
+    /// settings saved in it ([`crate::checkpoint::LearnerSettings::init`]), then given the saved parameters and
+    /// optimizer state; `envs` are fresh environments of the run's (as for
+    /// [`Self::resume`]). Checkpoints of formats 1 and 2 do not record their settings
+    /// ([`CheckpointError::NoSettings`]): resume those with a learner.
+    pub fn load(
+        dir: &Path,
+        envs: Vec<Box<dyn Env + Send>>,
+        device: &B::Device,
+    ) -> Result<Self, CheckpointError> {
+        let file: CheckpointFile = checkpoint::read_state_file(dir)?;
+        let settings = file.settings.ok_or(CheckpointError::NoSettings {
+            path: dir.join(checkpoint::STATE_FILE),
+            format: file.format,
+        })?;
+        let learner = settings.init::<B>(device);
+        Self::resume_from(dir, file.format, file.learner, learner, envs, device)
     }
 }

@@ -435,8 +435,14 @@ impl Env for Acrobot {
         Ok(())
     }
 
-    fn snapshot(&self) -> Option<crate::EnvSnapshot> {
-        Some(crate::EnvSnapshot::Acrobot(self.clone()))
+    fn save(&self) -> Option<crate::SavedEnv> {
+        crate::SavedEnv::of("acrobot", self).ok()
+    }
+
+    fn restore(&mut self, saved: crate::SavedEnv) -> Result<(), EnvError> {
+        crate::restore_checked(self, saved, "acrobot", |env, fresh| {
+            env.check_saved(&fresh.config)
+        })
     }
 
     fn observation(&self) -> Observation {

@@ -411,8 +411,14 @@ impl Env for CartPole {
         Ok(())
     }
 
-    fn snapshot(&self) -> Option<crate::EnvSnapshot> {
-        Some(crate::EnvSnapshot::Cartpole(self.clone()))
+    fn save(&self) -> Option<crate::SavedEnv> {
+        crate::SavedEnv::of("cartpole", self).ok()
+    }
+
+    fn restore(&mut self, saved: crate::SavedEnv) -> Result<(), EnvError> {
+        crate::restore_checked(self, saved, "cartpole", |env, fresh| {
+            env.check_saved(&fresh.config)
+        })
     }
 
     fn observation(&self) -> Observation {

@@ -37,6 +37,9 @@ pub use cartpole::{CartPole, CartPoleConfig, Integrator};
 pub use rng::NumpyRng;
 pub use spec::{EnvKind, EnvSpec};
 
+/// serde_json, whose map holds a [`SavedEnv`]'s fields.
+pub use serde_json;
+
 use std::fmt;
 use std::ops::Deref;
 
@@ -131,6 +134,19 @@ pub enum EnvError {
         /// The number of actions of the environment.
         num_actions: usize,
     },
+    /// The environment cannot be saved ([`Env::save`] returns `None`) or restored.
+    #[error(
+        "this environment cannot be saved or restored (it does not implement Env::save and Env::restore)"
+    )]
+    Unsaveable,
+    /// A saved environment that cannot become this one.
+    #[error("cannot restore a saved environment into `{env}`: {reason}")]
+    Restore {
+        /// The environment restored into.
+        env: String,
+        /// Why it cannot be restored.
+        reason: String,
+    },
     /// `set_state` was given a state of the wrong length.
     #[error("state has {got} values, the environment's state has {expected}")]
     StateLength {
@@ -210,54 +226,120 @@ pub trait Env {
         false
     }
     /// A serialisable copy of the whole environment (constants, state, generator, counters),
-    /// from which [`EnvSnapshot::restore`] continues bit for bit; `None` for environments that
-    /// cannot be saved.
-    fn snapshot(&self) -> Option<EnvSnapshot> {
+    /// from which [`Env::restore`] continues bit for bit; `None` for environments that cannot
+    /// be saved (the default). A user environment that derives `serde::Serialize` returns
+    /// `SavedEnv::of("name", self).ok()`.
+    fn save(&self) -> Option<SavedEnv> {
         None
     }
+    /// Become the environment `saved` describes (one [`Env::save`] returned, perhaps in
+    /// another process), refusing a saved environment of another kind or other constants
+    /// than this one's: a checkpoint resumes into fresh environments of the run's own
+    /// settings. A user environment that derives `serde::Deserialize` writes
+    /// `*self = saved.into_env("name")?; Ok(())`. Default: [`EnvError::Unsaveable`].
+    fn restore(&mut self, saved: SavedEnv) -> Result<(), EnvError> {
+        let _ = saved;
+        Err(EnvError::Unsaveable)
+    }
 }
 
-/// A saved environment, for checkpoints.
+/// `env` as the boxed trait object populations are built from.
+pub fn boxed<E: Env + Send + 'static>(env: E) -> Box<dyn Env + Send> {
+    Box::new(env)
+}
+
+/// An environment, or a box of one, as a `Box<dyn Env + Send>` (see [`boxed_envs`]).
+pub trait IntoBoxedEnv {
+    /// The box.
+    fn into_boxed(self) -> Box<dyn Env + Send>;
+}
+
+impl<E: Env + Send + 'static> IntoBoxedEnv for E {
+    fn into_boxed(self) -> Box<dyn Env + Send> {
+        Box::new(self)
+    }
+}
+
+impl IntoBoxedEnv for Box<dyn Env + Send> {
+    fn into_boxed(self) -> Box<dyn Env + Send> {
+        self
+    }
+}
+
+/// Environments (values of a type that implements [`Env`], or boxes already, e.g. from
+/// [`EnvSpec::make`]) as the `Vec<Box<dyn Env + Send>>` a population takes, one per agent.
+pub fn boxed_envs<E: IntoBoxedEnv>(envs: impl IntoIterator<Item = E>) -> Vec<Box<dyn Env + Send>> {
+    envs.into_iter().map(IntoBoxedEnv::into_boxed).collect()
+}
+
+/// A saved environment, for checkpoints: its name and its whole state as the fields of one
+/// JSON object (`{"env": "cartpole", "config": …, "state": […], "rng": …}`), so that any
+/// environment that implements serde can be saved, and a checkpoint names what it holds.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(tag = "env", rename_all = "kebab-case")]
-pub enum EnvSnapshot {
-    /// A Cart-Pole.
-    Cartpole(CartPole),
-    /// An Acrobot.
-    Acrobot(Acrobot),
+pub struct SavedEnv {
+    /// The environment's name: `cartpole`, `acrobot`, or a user environment's own.
+    pub env: String,
+    /// The environment's serde fields.
+    #[serde(flatten)]
+    pub fields: serde_json::Map<String, serde_json::Value>,
 }
 
-impl EnvSnapshot {
-    /// The environment's name: `cartpole` or `acrobot`.
-    pub fn name(&self) -> &'static str {
-        match self {
-            EnvSnapshot::Cartpole(_) => "cartpole",
-            EnvSnapshot::Acrobot(_) => "acrobot",
+impl SavedEnv {
+    /// Save `env` (any type that serializes to a struct, its fields beside `"env"`) under
+    /// `name`.
+    pub fn of<T: serde::Serialize>(name: &str, env: &T) -> Result<Self, EnvError> {
+        let bad = |reason: String| EnvError::Restore {
+            env: name.to_string(),
+            reason,
+        };
+        match serde_json::to_value(env).map_err(|e| bad(e.to_string()))? {
+            serde_json::Value::Object(mut fields) => {
+                if fields.remove("env").is_some() {
+                    return Err(bad(
+                        "a saved environment cannot have a field named `env`".into()
+                    ));
+                }
+                Ok(SavedEnv {
+                    env: name.to_string(),
+                    fields,
+                })
+            }
+            _ => Err(bad("a saved environment must serialize to a struct".into())),
         }
     }
 
-    /// Check a saved environment against the environment its run declares (`spec`): the same
-    /// kind and constants, a finite state, a reset done. A checkpoint's environments that pass
-    /// continue without any panic or silent change of physics.
-    pub fn check_against(&self, spec: &crate::EnvSpec) -> Result<(), String> {
-        match (self, spec) {
-            (EnvSnapshot::Cartpole(e), crate::EnvSpec::Cartpole(c)) => e.check_saved(c),
-            (EnvSnapshot::Acrobot(e), crate::EnvSpec::Acrobot(c)) => e.check_saved(c),
-            _ => Err(format!(
-                "a {} environment in a {} run",
-                self.name(),
-                spec.name()
-            )),
+    /// The environment `self` holds, if it is one named `name`.
+    pub fn into_env<T: serde::de::DeserializeOwned>(self, name: &str) -> Result<T, EnvError> {
+        if self.env != name {
+            return Err(EnvError::Restore {
+                env: name.to_string(),
+                reason: format!("it is a `{}` environment, not `{name}`", self.env),
+            });
         }
+        serde_json::from_value(serde_json::Value::Object(self.fields)).map_err(|e| {
+            EnvError::Restore {
+                env: name.to_string(),
+                reason: format!("its saved fields do not parse: {e}"),
+            }
+        })
     }
+}
 
-    /// The environment again, exactly as it was saved.
-    pub fn restore(self) -> Box<dyn Env + Send> {
-        match self {
-            EnvSnapshot::Cartpole(e) => Box::new(e),
-            EnvSnapshot::Acrobot(e) => Box::new(e),
-        }
-    }
+/// Restore a built-in environment of type `T` named `name` into `target`, after `check`
+/// (the saved one against `target`'s constants).
+fn restore_checked<T: serde::de::DeserializeOwned>(
+    target: &mut T,
+    saved: SavedEnv,
+    name: &str,
+    check: impl FnOnce(&T, &T) -> Result<(), String>,
+) -> Result<(), EnvError> {
+    let env: T = saved.into_env(name)?;
+    check(&env, target).map_err(|reason| EnvError::Restore {
+        env: name.to_string(),
+        reason,
+    })?;
+    *target = env;
+    Ok(())
 }
 
 /// Steps since the last reset and the time limit, as Gymnasium's `TimeLimit` wrapper keeps them.

@@ -1,55 +1,61 @@
 //! Checkpoints: everything needed to continue a run bit-identically.
 //!
-//! A checkpoint is a directory `checkpoints/ep-NNNNNN/` (NNNNNN = episodes completed by the
-//! slowest agent still training; `ep-NNNNNN.K` for a later one of the same count) holding
-//! `actor.mpk`, `critic.mpk` and `optimizer.mpk` (Adam's moments, an [`OptimizerRecord`]; all
-//! three with Burn's named MessagePack file recorder, full precision) and `state.json` (format
-//! version, Adam's step counts, every random stream,
-//! every environment, episode and step counters, REINFORCE's episodes in progress, the length
-//! of `metrics.csv` at that moment, and the run's config). It is written into a temporary
-//! directory and renamed into place; `checkpoints/latest` (itself replaced by rename) names the
-//! newest complete one, and older ones are pruned only after that (see [`save`]).
-//!
-//! The network files and most of `state.json` are `rs_agent::checkpoint`'s (the library's
-//! checkpoint format, which `rs_agent::Trainer::resume` reads); this module adds the run's
-//! config, the metrics length, the directory layout, `latest` and the retention.
+//! A run's checkpoints are a library [`CheckpointStore`] in `RUN_DIR/checkpoints/`
+//! (`ep-NNNNNN`, `ep-NNNNNN.K` for a later one of the same count, `latest`, the run's
+//! retention; see `rs_agent::checkpoint::store` for the crash-safety of a save). Each is a
+//! library checkpoint (`actor.mpk`, `critic.mpk`, `optimizer.mpk`, `state.json` with the
+//! learner's settings) whose payload ([`RunPayload`]) is the run's config and the length of
+//! `metrics.csv` at that moment, plus a copy of the run's `config.json`. So
+//! `rs_agent::Trainer::load` reads the command line's checkpoints, and `info` and `eval` read
+//! the library's (a checkpoint directory saved by `Trainer::save`, of a built-in
+//! environment: [`library_config`]).
 
-use crate::config::{Algo, Retention, RunConfig};
+use crate::config::{Algo, RunConfig};
 use crate::error::CliError;
-use crate::files::{sync_dir, sync_file, write_atomic};
-use anyhow::Context;
 use burn::tensor::backend::{AutodiffBackend, Backend};
-use rs_agent::checkpoint::{CheckpointError, LearnerState};
+use rs_agent::checkpoint::{
+    CheckpointError, CheckpointFile, CheckpointStore, LearnerConfig, LearnerSettings,
+};
 use rs_agent::nn::Actor;
 use rs_agent::{DriverState, Learner};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-pub use rs_agent::checkpoint::{FORMAT_VERSION, OPTIMIZER_FILE, OptimizerRecord};
+pub use rs_agent::checkpoint::{FORMAT_VERSION, OPTIMIZER_FILE, OptimizerRecord, checkpoint_order};
 
-fn format_v1() -> u32 {
-    1
-}
-
-/// `state.json` of a checkpoint: the library's [`LearnerState`] (flattened, so this is a
-/// checkpoint of `rs_agent::checkpoint`'s format that `Trainer::resume` reads too) and what the
-/// command line keeps beside it.
+/// What the command line keeps in a checkpoint's `state.json` beside the library's fields.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct CheckpointState {
-    /// Checkpoint layout version ([`FORMAT_VERSION`]; absent in the first checkpoints, which
-    /// are version 1). Version 1 kept the optimizer's moments in this file; version 2 keeps
-    /// them in [`OPTIMIZER_FILE`]. Both are read.
-    #[serde(default = "format_v1")]
-    pub format: u32,
+pub struct RunPayload {
     /// The run's config.
     pub config: RunConfig,
     /// Episodes completed by the slowest agent.
     pub min_episodes: u64,
     /// Length in bytes of `metrics.csv` when the checkpoint was taken.
     pub metrics_bytes: u64,
-    /// Environments, streams, counters, Adam's step counts, parameter shapes.
-    #[serde(flatten)]
-    pub learner: LearnerState,
+}
+
+/// `state.json` of a checkpoint: the library's part and the run's payload.
+pub type CheckpointState = CheckpointFile<RunPayload>;
+
+/// The payload as read: absent in a library checkpoint.
+#[derive(Debug, Deserialize)]
+struct ReadPayload {
+    #[serde(default)]
+    config: Option<RunConfig>,
+    #[serde(default)]
+    min_episodes: Option<u64>,
+    #[serde(default)]
+    metrics_bytes: Option<u64>,
+}
+
+/// A failed save: an I/O error (exit 1, `writing FILE: why`) or the command line's error.
+fn save_error(e: CheckpointError) -> anyhow::Error {
+    match e {
+        CheckpointError::Io { path, source } => {
+            anyhow::Error::new(source).context(format!("writing {}", path.display()))
+        }
+        other => cli_error(other).into(),
+    }
 }
 
 /// A library checkpoint error as the command line's (naming the file).
@@ -77,145 +83,38 @@ pub fn expected_shapes(
         .collect()
 }
 
-/// The files of a checkpoint directory, all written by [`save`]. Nothing else in it is ever
-/// deleted or overwritten.
-pub const CHECKPOINT_FILES: [&str; 4] = ["actor.mpk", "critic.mpk", "state.json", "config.json"];
+/// The copy of the run's config each checkpoint holds beside the library's files.
+pub const CONFIG_FILE: &str = "config.json";
 
-/// The name a new checkpoint of `episodes` gets in `root`: `ep-NNNNNN`, or `ep-NNNNNN.K` when
-/// checkpoints of that many episodes exist already (a run stopped and resumed before its
-/// slowest agent finished another episode), K one above the largest there. A new checkpoint
-/// therefore always sorts after every existing one, and saving never touches an existing
-/// checkpoint — not even one whose name was freed by retention.
-fn fresh_name(root: &Path, episodes: u64) -> String {
-    let base = format!("ep-{episodes:06}");
-    let taken: Vec<u64> = std::fs::read_dir(root)
-        .into_iter()
-        .flatten()
-        .flatten()
-        .filter_map(|e| checkpoint_order(&e.file_name().to_string_lossy()))
-        .filter(|&(n, _)| n == episodes)
-        .map(|(_, k)| k)
-        .collect();
-    match taken.iter().max() {
-        None if !root.join(&base).exists() => base,
-        None => format!("{base}.1"),
-        Some(k) => format!("{base}.{}", k + 1),
-    }
+/// The run's checkpoint store: `RUN_DIR/checkpoints`, the run's retention, `config.json` in
+/// every checkpoint, and the fault-injection points.
+pub fn store(run_dir: &Path, config: &RunConfig) -> CheckpointStore {
+    CheckpointStore::new(run_dir.join("checkpoints"))
+        .with_retention(config.retention())
+        .with_extra_files(&[CONFIG_FILE])
+        .with_hook(crate::fault::point)
+}
+
+/// The store of `run_dir` for reading (retention does not matter there).
+fn reader(run_dir: &Path) -> CheckpointStore {
+    CheckpointStore::new(run_dir.join("checkpoints")).with_extra_files(&[CONFIG_FILE])
 }
 
 pub use rs_agent::checkpoint::checkpoint_episodes;
 
-/// (episodes, suffix) of a checkpoint directory name, for ordering; `None` for other names.
-pub fn checkpoint_order(name: &str) -> Option<(u64, u64)> {
-    let rest = name.strip_prefix("ep-")?;
-    let (n, k) = match rest.split_once('.') {
-        Some((n, k)) => (n, k.parse().ok()?),
-        None => (rest, 0),
-    };
-    (n.len() >= 6 && n.bytes().all(|b| b.is_ascii_digit())).then_some((n.parse().ok()?, k))
-}
-
-/// A checkpoint directory with all of its files (the last one written is `config.json`, and a
-/// directory only gets its `ep-` name once every file is synced, so this holds by construction
-/// for every checkpoint this program moved into place).
-/// Every file must be a regular file (not a link, a FIFO or a directory), `optimizer.mpk` too
-/// where there is one.
+/// A checkpoint directory of a run with all of its files, each a regular file.
 pub fn is_complete(ckpt: &Path) -> bool {
-    let regular =
-        |f: &str| std::fs::symlink_metadata(ckpt.join(f)).is_ok_and(|m| m.file_type().is_file());
-    std::fs::symlink_metadata(ckpt).is_ok_and(|m| m.file_type().is_dir())
-        && CHECKPOINT_FILES.iter().all(|f| regular(f))
-        && (std::fs::symlink_metadata(ckpt.join(OPTIMIZER_FILE)).is_err()
-            || regular(OPTIMIZER_FILE))
-}
-
-/// Why `ckpt` is not complete, for messages ("actor.mpk is missing").
-fn incompleteness(ckpt: &Path) -> String {
-    let mut why = Vec::new();
-    for f in CHECKPOINT_FILES.iter().copied().chain([OPTIMIZER_FILE]) {
-        match std::fs::symlink_metadata(ckpt.join(f)) {
-            Err(_) if f == OPTIMIZER_FILE => {}
-            Err(_) => why.push(format!("{f} is missing")),
-            Ok(m) => {
-                if let Err(e) = crate::files::check_regular(&m) {
-                    why.push(format!("{f} {}", e.split(';').next().unwrap_or("")));
-                }
-            }
-        }
-    }
-    why.join(", ")
+    reader(Path::new("")).is_complete(ckpt)
 }
 
 /// The complete checkpoints under `run_dir/checkpoints`, oldest first.
 pub fn complete_checkpoints(run_dir: &Path) -> Vec<PathBuf> {
-    let root = run_dir.join("checkpoints");
-    let mut found: Vec<((u64, u64), PathBuf)> = std::fs::read_dir(&root)
-        .into_iter()
-        .flatten()
-        .flatten()
-        .filter_map(|e| {
-            let name = e.file_name().to_string_lossy().into_owned();
-            let order = checkpoint_order(&name)?;
-            let path = e.path();
-            is_complete(&path).then_some((order, path))
-        })
-        .collect();
-    found.sort();
-    found.into_iter().map(|(_, p)| p).collect()
+    reader(run_dir).checkpoints()
 }
 
-/// Delete the checkpoints `retention` does not keep. A checkpoint directory holding anything
-/// besides its own files (an `eval` sweep written there, a user's notes) is kept whole: this
-/// program deletes only what it wrote.
-fn prune(run_dir: &Path, retention: Retention) -> anyhow::Result<()> {
-    if retention.keep_last == 0 {
-        return Ok(());
-    }
-    let all = complete_checkpoints(run_dir);
-    // The newest checkpoint (the one `latest` names) is never pruned, whatever the setting.
-    let keep_last = retention.keep_last.max(1);
-    let Some(cut) = all.len().checked_sub(keep_last) else {
-        return Ok(());
-    };
-    for ckpt in &all[..cut] {
-        let name = ckpt.file_name().map(|n| n.to_string_lossy().into_owned());
-        let episodes = name.as_deref().and_then(checkpoint_order).map(|o| o.0);
-        if let (Some(every), Some(ep)) = (retention.keep_every, episodes)
-            && every > 0
-            && ep % every == 0
-        {
-            continue;
-        }
-        let foreign = std::fs::read_dir(ckpt)
-            .with_context(|| format!("reading {}", ckpt.display()))?
-            .flatten()
-            .any(|e| {
-                let name = e.file_name().to_string_lossy().into_owned();
-                !CHECKPOINT_FILES.contains(&name.as_str()) && name != OPTIMIZER_FILE
-            });
-        if foreign {
-            continue;
-        }
-        // config.json last: a directory left half-pruned by a crash is incomplete, never used.
-        if ckpt.join(OPTIMIZER_FILE).exists() {
-            let f = ckpt.join(OPTIMIZER_FILE);
-            std::fs::remove_file(&f).with_context(|| format!("removing {}", f.display()))?;
-        }
-        for f in ["state.json", "actor.mpk", "critic.mpk", "config.json"] {
-            std::fs::remove_file(ckpt.join(f))
-                .with_context(|| format!("removing {}", ckpt.join(f).display()))?;
-        }
-        std::fs::remove_dir(ckpt).with_context(|| format!("removing {}", ckpt.display()))?;
-    }
-    Ok(())
-}
-
-/// Save a checkpoint of `learner` and `driver` state under `run_dir/checkpoints/`.
-///
-/// The files are written into `checkpoints/.tmp-NAME`, each synced, the directory renamed to
-/// its own new name (an existing checkpoint is never replaced) and synced, then
-/// `checkpoints/latest` switched to it by an atomic rename, and finally checkpoints beyond
-/// `retention` pruned. A crash at any point leaves `latest` naming a complete checkpoint.
+/// Save a checkpoint of `learner` and `driver` state in the run's store (see
+/// `rs_agent::checkpoint::store`): a crash at any point leaves `latest` naming a complete
+/// checkpoint.
 pub fn save<B: AutodiffBackend>(
     run_dir: &Path,
     config: &RunConfig,
@@ -229,59 +128,31 @@ pub fn save<B: AutodiffBackend>(
         .map(|p| p.episodes_done)
         .min()
         .unwrap_or(0);
-    let root = run_dir.join("checkpoints");
-    std::fs::create_dir_all(&root).with_context(|| format!("creating {}", root.display()))?;
-    let name = fresh_name(&root, checkpoint_episodes(&driver.progress));
-    // A `.tmp-` directory is this program's own unfinished save (of a crashed run).
-    let tmp = root.join(format!(".tmp-{name}"));
-    if tmp.exists() {
-        std::fs::remove_dir_all(&tmp).with_context(|| format!("removing {}", tmp.display()))?;
-    }
-    std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-    let learner = rs_agent::checkpoint::write_learner(&tmp, learner, driver).map_err(cli_error)?;
-    let state = CheckpointState {
-        format: FORMAT_VERSION,
+    let payload = RunPayload {
         config: config.clone(),
         min_episodes,
         metrics_bytes,
-        learner,
     };
-    for (file, bytes) in [
-        ("state.json", serde_json::to_vec(&state)?),
-        ("config.json", serde_json::to_vec_pretty(config)?),
-    ] {
-        let path = tmp.join(file);
-        std::fs::write(&path, bytes).with_context(|| format!("writing {}", path.display()))?;
-    }
-    // (the network files were synced as they were written)
-    for file in ["state.json", "config.json"] {
-        sync_file(&tmp.join(file))?;
-    }
-    sync_dir(&tmp)?;
-    crate::fault::point("checkpoint-files");
-    let dest = root.join(&name);
-    std::fs::rename(&tmp, &dest).with_context(|| format!("renaming into {}", dest.display()))?;
-    sync_dir(&root)?;
-    crate::fault::point("checkpoint-renamed");
-    write_atomic(&root.join("latest"), name.as_bytes())?;
-    crate::fault::point("checkpoint-latest");
-    prune(run_dir, config.retention())?;
+    let episodes = checkpoint_episodes(&driver.progress);
+    let config_json = serde_json::to_vec_pretty(config)?;
+    let dest = store(run_dir, config)
+        .save_with(episodes, |tmp| {
+            rs_agent::checkpoint::write_checkpoint(
+                tmp,
+                learner,
+                driver,
+                &payload,
+                &[(CONFIG_FILE, config_json)],
+            )
+        })
+        .map_err(save_error)?;
     Ok(dest)
 }
 
 /// Make `checkpoints/latest` name `ckpt` (a run resumed from the newest complete checkpoint
 /// after `latest` was lost repairs it before anything else).
 pub fn mark_latest(run_dir: &Path, ckpt: &Path) -> anyhow::Result<()> {
-    let root = run_dir.join("checkpoints");
-    let Some(name) = ckpt.file_name() else {
-        return Ok(());
-    };
-    let name = name.to_string_lossy();
-    let current =
-        crate::files::read_regular_text(&root.join("latest"), LATEST_LIMIT).unwrap_or_default();
-    if current.trim() != name {
-        write_atomic(&root.join("latest"), name.as_bytes())?;
-    }
+    reader(run_dir).mark_latest(ckpt).map_err(save_error)?;
     Ok(())
 }
 
@@ -296,30 +167,6 @@ pub enum Resolved {
     /// A run directory that has checkpoints, none of them complete (`run_dir`, what is wrong):
     /// `resume` refuses it unless told to `--restart`.
     Damaged(PathBuf, String),
-}
-
-/// The most bytes `checkpoints/latest` may hold (a checkpoint's name).
-const LATEST_LIMIT: u64 = 4096;
-
-/// The checkpoint `checkpoints/latest` names: only the name of a checkpoint directory inside
-/// the run's own `checkpoints/` is accepted (no path, no `..`); `Err` says what it holds
-/// instead, `Ok(None)` when there is no `latest`.
-fn named_latest(root: &Path) -> Result<Option<PathBuf>, String> {
-    let path = root.join("latest");
-    if std::fs::symlink_metadata(&path).is_err() {
-        return Ok(None);
-    }
-    let text = crate::files::read_regular_text(&path, LATEST_LIMIT).map_err(|e| e.to_string())?;
-    let name = text.trim();
-    if checkpoint_order(name).is_none() || name.contains('/') {
-        return Err(format!(
-            "{} holds {:?}, which is not the name of a checkpoint in {}",
-            path.display(),
-            name.chars().take(80).collect::<String>(),
-            root.display()
-        ));
-    }
-    Ok(Some(root.join(name)))
 }
 
 /// The checkpoint a path names: a checkpoint directory itself, or a run directory (its
@@ -363,17 +210,34 @@ pub fn resolve_run(path: &Path) -> Result<Resolved, CliError> {
         ));
     }
     if std::fs::symlink_metadata(path.join("state.json")).is_ok() {
-        let run_dir = path
+        let in_run = path
             .parent()
             .and_then(Path::parent)
-            .filter(|r| r.join("config.json").exists())
-            .ok_or_else(|| {
-                CliError::bad_run(path, "a checkpoint must lie in RUN_DIR/checkpoints/")
-            })?;
+            .filter(|r| r.join("config.json").exists());
+        let Some(run_dir) = in_run else {
+            if std::fs::symlink_metadata(path.join(CONFIG_FILE)).is_err() {
+                // A library checkpoint (`Trainer::save`, a store of its own): its own run.
+                let library = CheckpointStore::new("");
+                if !library.is_complete(path) {
+                    return Err(CliError::bad_run(
+                        path,
+                        format!("incomplete checkpoint: {}", library.incompleteness(path)),
+                    ));
+                }
+                return Ok(Resolved::Checkpoint(path.to_path_buf(), path.to_path_buf()));
+            }
+            return Err(CliError::bad_run(
+                path,
+                "a checkpoint must lie in RUN_DIR/checkpoints/",
+            ));
+        };
         if !is_complete(path) {
             return Err(CliError::bad_run(
                 path,
-                format!("incomplete checkpoint: {}", incompleteness(path)),
+                format!(
+                    "incomplete checkpoint: {}",
+                    reader(run_dir).incompleteness(path)
+                ),
             ));
         }
         return Ok(Resolved::Checkpoint(
@@ -383,7 +247,8 @@ pub fn resolve_run(path: &Path) -> Result<Resolved, CliError> {
     }
     let root = path.join("checkpoints");
     crate::files::check_run_subdir(&root)?;
-    let named = named_latest(&root);
+    let store = reader(path);
+    let named = store.named_latest();
     if let Ok(Some(ckpt)) = &named
         && is_complete(ckpt)
     {
@@ -419,7 +284,7 @@ pub fn resolve_run(path: &Path) -> Result<Resolved, CliError> {
         .filter_map(|e| {
             let name = e.file_name().to_string_lossy().into_owned();
             checkpoint_order(&name)?;
-            Some(format!("{name}: {}", incompleteness(&e.path())))
+            Some(format!("{name}: {}", store.incompleteness(&e.path())))
         })
         .collect();
     if !damaged.is_empty() || matches!(named, Ok(Some(_)) | Err(_)) {
@@ -454,19 +319,142 @@ pub fn read_state(ckpt: &Path) -> Result<CheckpointState, CliError> {
     if let Ok(meta) = std::fs::symlink_metadata(&path) {
         crate::files::check_regular(&meta).map_err(bad)?;
     }
-    let state: CheckpointState = rs_agent::checkpoint::read_state_file(ckpt).map_err(cli_error)?;
-    validate_state(&state).map_err(bad)?;
+    let read: CheckpointFile<ReadPayload> =
+        rs_agent::checkpoint::read_state_file(ckpt).map_err(cli_error)?;
+    let library = read.payload.config.is_none();
+    let payload = match read.payload {
+        ReadPayload {
+            config: Some(config),
+            min_episodes: Some(min_episodes),
+            metrics_bytes: Some(metrics_bytes),
+        } => RunPayload {
+            config,
+            min_episodes,
+            metrics_bytes,
+        },
+        ReadPayload {
+            config: Some(_), ..
+        } => {
+            return Err(bad(
+                "truncated or corrupt: missing field `min_episodes` or `metrics_bytes`".into(),
+            ));
+        }
+        ReadPayload { config: None, .. } => {
+            // A library checkpoint: the run's config from its learner's settings.
+            let settings = read.settings.as_ref().ok_or_else(|| {
+                bad("truncated or corrupt: missing field `config` (and no learner settings)".into())
+            })?;
+            RunPayload {
+                config: library_config(settings, &read.learner.driver).map_err(bad)?,
+                min_episodes: read
+                    .learner
+                    .driver
+                    .progress
+                    .iter()
+                    .map(|q| q.episodes_done)
+                    .min()
+                    .unwrap_or(0),
+                metrics_bytes: 0,
+            }
+        }
+    };
+    let state = CheckpointState {
+        format: read.format,
+        settings: read.settings,
+        learner: read.learner,
+        payload,
+    };
+    validate_state(&state, library).map_err(bad)?;
     Ok(state)
 }
 
-fn validate_state(s: &CheckpointState) -> Result<(), String> {
+/// Whether `ckpt` is a library checkpoint (its own run directory, no `config.json` of a run).
+pub fn is_library(run_dir: &Path, ckpt: &Path) -> bool {
+    run_dir == ckpt
+}
+
+/// The run config of a library checkpoint, for `info` and `eval`: its learner's settings and
+/// its environment, which must be a built-in one (a user's own environment is evaluated with
+/// `rs_agent::evaluate_policy`).
+pub fn library_config(
+    settings: &LearnerSettings,
+    driver: &DriverState,
+) -> Result<RunConfig, String> {
+    use rs_envs::{Acrobot, CartPole, EnvSpec};
+    let saved = driver
+        .envs
+        .first()
+        .ok_or("the checkpoint holds no environments")?;
+    let env = match saved.env.as_str() {
+        "cartpole" => EnvSpec::Cartpole(
+            saved
+                .clone()
+                .into_env::<CartPole>("cartpole")
+                .map_err(|e| format!("driver.envs[0]: {e}"))?
+                .config()
+                .clone(),
+        ),
+        "acrobot" => EnvSpec::Acrobot(
+            saved
+                .clone()
+                .into_env::<Acrobot>("acrobot")
+                .map_err(|e| format!("driver.envs[0]: {e}"))?
+                .config()
+                .clone(),
+        ),
+        other => {
+            return Err(format!(
+                "its environment `{other}` is not one of rs-train's (cartpole, acrobot); \
+                 evaluate it with rs_agent::evaluate_policy"
+            ));
+        }
+    };
+    let mut c = RunConfig::paper(env.kind(), settings.agents.clone());
+    c.env = env;
+    c.episodes = driver
+        .progress
+        .iter()
+        .map(|q| q.episode_budget)
+        .max()
+        .unwrap_or(0);
+    let same_nets = |a: &rs_agent::MlpConfig, b: &rs_agent::MlpConfig| {
+        if a.hidden == b.hidden {
+            Ok(a.hidden.clone())
+        } else {
+            Err("its actor and critic have different hidden layers, which rs-train does not run")
+        }
+    };
+    match &settings.config {
+        LearnerConfig::ActorCritic(a) => {
+            c.algo = Algo::Ac;
+            c.hidden = same_nets(&a.actor, &a.critic)?;
+            c.gamma = a.gamma;
+            c.reward_scale = a.reward_scale;
+            c.critic_loss = a.critic_loss;
+            c.variant = a.variant;
+            c.terminal_value = a.terminal_value;
+        }
+        LearnerConfig::Reinforce(r) => {
+            c.algo = Algo::Reinforce;
+            c.hidden = same_nets(&r.actor, &r.critic)?;
+            c.gamma = r.gamma;
+            c.reward_scale = r.reward_scale;
+            c.baseline = r.baseline;
+        }
+    }
+    c.checkpoint_every = 0;
+    Ok(c)
+}
+
+fn validate_state(s: &CheckpointState, library: bool) -> Result<(), String> {
+    let min_episodes = s.payload.min_episodes;
     if !(1..=FORMAT_VERSION).contains(&s.format) {
         return Err(format!(
             "checkpoint format version {} (this rs-train reads versions 1 to {FORMAT_VERSION})",
             s.format
         ));
     }
-    let c = &s.config;
+    let c = &s.payload.config;
     crate::config::check_version(&c.exptd_version)?;
     c.validate()
         .map_err(|e| format!("its config is invalid: {e}"))?;
@@ -484,22 +472,19 @@ fn validate_state(s: &CheckpointState) -> Result<(), String> {
     sized("driver.progress", s.learner.driver.progress.len(), p)?;
     sized("driver.envs", s.learner.driver.envs.len(), p)?;
     sized("driver.obs", s.learner.driver.obs.len(), p * obs)?;
-    if let Some(e) = s
-        .learner
-        .driver
-        .envs
-        .iter()
-        .find(|e| e.name() != c.env.name())
-    {
+    if let Some(e) = s.learner.driver.envs.iter().find(|e| e.env != c.env.name()) {
         return Err(format!(
             "driver.envs holds a {} environment in a {} run",
-            e.name(),
+            e.env,
             c.env.name()
         ));
     }
     for (k, e) in s.learner.driver.envs.iter().enumerate() {
-        e.check_against(&c.env)
-            .map_err(|why| format!("driver.envs[{k}]: {why}"))?;
+        // restored into a fresh environment of the run's: the same checks as on resume
+        c.env.make().restore(e.clone()).map_err(|why| match why {
+            rs_envs::EnvError::Restore { reason, .. } => format!("driver.envs[{k}]: {reason}"),
+            other => format!("driver.envs[{k}]: {other}"),
+        })?;
     }
     if let Some(k) = s.learner.driver.obs.iter().position(|v| !v.is_finite()) {
         return Err(format!("driver.obs[{k}] is not finite"));
@@ -523,10 +508,10 @@ fn validate_state(s: &CheckpointState) -> Result<(), String> {
         .iter()
         .map(|q| q.episodes_done)
         .min();
-    if min_done != Some(s.min_episodes) {
+    if min_done != Some(min_episodes) {
         return Err(format!(
             "min_episodes is {}, but the agents' least episodes_done is {}",
-            s.min_episodes,
+            min_episodes,
             min_done.unwrap_or(0)
         ));
     }
@@ -553,9 +538,12 @@ fn validate_state(s: &CheckpointState) -> Result<(), String> {
             return Err(format!("{what} does not match the networks"));
         }
     }
-    match (&s.learner.reinforce, c.algo) {
+    match (&s.learner.learner_state, c.algo) {
         (None, Algo::Ac) => {}
-        (Some((eps, idx)), Algo::Reinforce) => {
+        (Some(v), Algo::Reinforce) => {
+            let (eps, idx): (Vec<rs_agent::reinforce::Episode>, Vec<u64>) =
+                serde_json::from_value(v.clone())
+                    .map_err(|e| format!("REINFORCE's episodes in progress do not parse: {e}"))?;
             sized("reinforce episodes", eps.len(), p)?;
             sized("reinforce counters", idx.len(), p)?;
         }
@@ -565,7 +553,36 @@ fn validate_state(s: &CheckpointState) -> Result<(), String> {
             ));
         }
     }
+    if let (Some(saved), false) = (&s.settings, library) {
+        let own = run_settings(c);
+        let differs = saved.differences(&own);
+        if !differs.is_empty() {
+            return Err(format!(
+                "its learner settings differ from its config in {}",
+                differs.join(", ")
+            ));
+        }
+    }
     Ok(())
+}
+
+/// The learner settings a run's config gives (what its checkpoints record).
+fn run_settings(c: &RunConfig) -> LearnerSettings {
+    let (observation_size, num_actions) = (c.env.observation_size(), c.env.num_actions());
+    let (config, negative_rewards) = match c.algo {
+        Algo::Ac => (
+            LearnerConfig::ActorCritic(c.actor_critic()),
+            c.env.negative_rewards(),
+        ),
+        Algo::Reinforce => (LearnerConfig::Reinforce(c.reinforce()), false),
+    };
+    LearnerSettings {
+        config,
+        agents: c.agents.clone(),
+        observation_size,
+        num_actions,
+        negative_rewards,
+    }
 }
 
 /// A checkpoint found, read, validated and checked against its run (see [`check_belongs`]).
@@ -589,7 +606,7 @@ pub fn check_belongs(
     state: &CheckpointState,
     run: &RunConfig,
 ) -> Result<(), CliError> {
-    let c = &state.config;
+    let c = &state.payload.config;
     let what = if c.algo != run.algo {
         Some("algorithm")
     } else if c.env != run.env {
@@ -623,7 +640,7 @@ pub fn load_actor<B: Backend>(
     state: &CheckpointState,
     device: &B::Device,
 ) -> Result<Actor<B>, CliError> {
-    let c = &state.config;
+    let c = &state.payload.config;
     let seeds: Vec<u64> = c.agents.iter().map(|a| a.seed).collect();
     let actor = Actor {
         net: rs_agent::MlpConfig::new()
@@ -652,7 +669,9 @@ pub fn load_trainer<B: AutodiffBackend>(
     state: CheckpointState,
     device: &B::Device,
 ) -> Result<rs_agent::Trainer<B>, CliError> {
-    let learner: Learner<B> = state.config.learner(device);
-    rs_agent::Trainer::resume_from(ckpt, state.format, state.learner, learner, device)
+    let config = &state.payload.config;
+    let learner: Learner<B> = config.learner(device);
+    let envs = config.agents.iter().map(|_| config.env.make()).collect();
+    rs_agent::Trainer::resume_from(ckpt, state.format, state.learner, learner, envs, device)
         .map_err(cli_error)
 }

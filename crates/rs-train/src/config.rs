@@ -165,14 +165,8 @@ impl Names {
 /// with every override, is far below it).
 pub const CONFIG_LIMIT: u64 = 1 << 28;
 
-/// Which checkpoints a run keeps.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Retention {
-    /// Keep the newest this many (0: keep every checkpoint).
-    pub keep_last: usize,
-    /// Also keep every checkpoint whose episode count is a multiple of this.
-    pub keep_every: Option<u64>,
-}
+/// Which checkpoints a run keeps (the library store's strategy).
+pub use rs_agent::checkpoint::Retention;
 
 /// The default of `--keep-checkpoints`: the newest three checkpoints of a run.
 pub const DEFAULT_KEEP_CHECKPOINTS: usize = 3;

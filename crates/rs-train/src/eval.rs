@@ -302,7 +302,7 @@ pub fn run<B: Backend>(
         state,
         ..
     } = checked;
-    let config = &state.config;
+    let config = &state.payload.config;
     let seed = opts.seed.unwrap_or(config.eval_seed);
     let device = B::Device::default();
     let actor = checkpoint::load_actor::<B>(ckpt, state, &device)?;

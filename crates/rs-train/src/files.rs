@@ -15,29 +15,16 @@ pub fn sync_dir(dir: &Path) -> anyhow::Result<()> {
     rs_agent::checkpoint::sync_dir(dir).context("syncing a directory")
 }
 
-/// Write `bytes` to `path` atomically and durably: a temporary file beside it, synced, renamed
-/// over `path`, and the directory synced. A crash at any moment leaves either the old file or
-/// the new one, never a part; every error names the file.
+/// Write `bytes` to `path` atomically and durably (`rs_agent::checkpoint::write_atomic`: a
+/// temporary file beside it, synced, renamed over `path`, the directory synced). A crash at any
+/// moment leaves either the old file or the new one, never a part; every error names the file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let (dir, name) = rs_agent::checkpoint::parent_and_name(path, "file");
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
-    let write = || -> std::io::Result<()> {
-        use std::io::Write;
-        // Never through whatever a stale temporary name points at: remove it, then create anew.
-        let _ = std::fs::remove_file(&tmp);
-        let mut f = std::fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()
-    };
-    if let Err(e) = write() {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e).with_context(|| format!("writing {}", path.display()));
-    }
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming into {}", path.display()))?;
-    sync_dir(dir)
+    rs_agent::checkpoint::write_atomic(path, bytes).map_err(|e| match e {
+        rs_agent::checkpoint::CheckpointError::Io { path, source } => {
+            anyhow::Error::new(source).context(format!("writing {}", path.display()))
+        }
+        other => anyhow::Error::new(other),
+    })
 }
 
 /// Make an output directory (`experiment --out`, `report --out`), as a usage error when it

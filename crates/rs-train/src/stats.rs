@@ -14,54 +14,7 @@
 //!   [`iqm`] the interquartile mean (the mean of the middle 50%, fractional weights at the
 //!   cuts).
 
-use serde::{Deserialize, Serialize};
-
-/// z for a two-sided 90% interval.
-const Z90: f64 = 1.644_853_626_951_472_2;
-
-/// The summary of one sample of returns.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Summary {
-    /// Sample size.
-    pub n: usize,
-    /// Mean.
-    pub mean: f64,
-    /// Sample standard deviation.
-    pub std: f64,
-    /// Lower end of the 90% confidence interval of the mean (normal approximation).
-    pub ci90_low: f64,
-    /// Upper end of the 90% confidence interval of the mean.
-    pub ci90_high: f64,
-    /// CVaR at 10%.
-    pub cvar10: f64,
-    /// VaR at 10%.
-    pub var10: f64,
-    /// Minimum.
-    pub min: f64,
-    /// Maximum.
-    pub max: f64,
-}
-
-/// CVaR_p of `x` (see the module documentation). `x` must not be empty.
-pub fn cvar(x: &[f64], p: f64) -> f64 {
-    let s = sorted(x);
-    let m = p * s.len() as f64;
-    if m <= 1.0 {
-        return s[0];
-    }
-    let k = m.floor() as usize;
-    let head: f64 = s[..k].iter().sum();
-    let frac = m - k as f64;
-    let boundary = if frac > 0.0 { frac * s[k] } else { 0.0 };
-    (head + boundary) / m
-}
-
-/// VaR_p of `x`: inf{r : F(r) > p}, the (⌊p·n⌋+1)-th smallest value. `x` must not be empty.
-pub fn var(x: &[f64], p: f64) -> f64 {
-    let s = sorted(x);
-    let idx = ((p * s.len() as f64).floor() as usize).min(s.len() - 1);
-    s[idx]
-}
+pub use rs_agent::stats::{Summary, Z90, cvar, sorted, summarize, var};
 
 /// The published code's pooled CVaR_p: the mean of every value at or below the p-quantile of
 /// `x` (numpy's default, linear interpolation between order statistics at (n−1)·p), ties
@@ -74,36 +27,6 @@ pub fn pooled_cvar(x: &[f64], p: f64) -> f64 {
     let q = s[lo] + (h - lo as f64) * (s[hi] - s[lo]);
     let tail: Vec<f64> = s.iter().copied().take_while(|&v| v <= q).collect();
     mean(&tail)
-}
-
-fn sorted(x: &[f64]) -> Vec<f64> {
-    assert!(!x.is_empty(), "statistics of an empty sample");
-    let mut s = x.to_vec();
-    s.sort_by(f64::total_cmp);
-    s
-}
-
-/// Every statistic of `x`. `x` must not be empty.
-pub fn summarize(x: &[f64]) -> Summary {
-    let n = x.len();
-    let mean = x.iter().sum::<f64>() / n as f64;
-    let std = if n > 1 {
-        (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
-    } else {
-        0.0
-    };
-    let half = Z90 * std / (n as f64).sqrt();
-    Summary {
-        n,
-        mean,
-        std,
-        ci90_low: mean - half,
-        ci90_high: mean + half,
-        cvar10: cvar(x, 0.1),
-        var10: var(x, 0.1),
-        min: x.iter().copied().fold(f64::INFINITY, f64::min),
-        max: x.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-    }
 }
 
 /// The interquartile mean: the mean of the sorted values between the 25% and 75% quantile

@@ -216,7 +216,7 @@ pub fn run<B: AutodiffBackend>(
         Some(ckpt) => {
             checkpoint::mark_latest(run_dir, ckpt)?;
             let state = checkpoint::read_state(ckpt)?;
-            let metrics_bytes = state.metrics_bytes;
+            let metrics_bytes = state.payload.metrics_bytes;
             let trainer = checkpoint::load_trainer::<B>(ckpt, state, &device)?;
             // Rows written after the checkpoint are replayed by the resumed run.
             let mut f =
@@ -435,7 +435,7 @@ fn final_test<B: AutodiffBackend>(
     }
     let stop = || crate::signals::token().is_cancelled();
     let returns = rs_agent::runner::evaluation::evaluate_until(
-        &PopulationLearner::actor(trainer.learner()).valid(),
+        &PopulationLearner::actor(trainer.learner_mut()).valid(),
         &config.env,
         &config.agents.iter().map(|a| a.seed).collect::<Vec<_>>(),
         config.eval_episodes,
@@ -558,7 +558,7 @@ fn save<B: AutodiffBackend>(
     metrics_bytes: u64,
 ) -> anyhow::Result<std::path::PathBuf> {
     let state = trainer.snapshot()?;
-    checkpoint::save(run_dir, config, trainer.learner(), state, metrics_bytes)
+    checkpoint::save(run_dir, config, trainer.learner_mut(), state, metrics_bytes)
 }
 
 #[cfg(test)]

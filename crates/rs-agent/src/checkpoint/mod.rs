@@ -1,5 +1,5 @@
 //! Burn-native checkpoints of a training population: everything needed to continue it bit for
-//! bit.
+//! bit, and to rebuild its learner from the file alone.
 //!
 //! A checkpoint is a directory holding
 //!
@@ -7,26 +7,37 @@
 //!   full precision;
 //! - `optimizer.mpk` — Adam's moments as an [`OptimizerRecord`] (four `[P, n]` tensors, f32
 //!   bits with infinities), with the same recorder;
-//! - `state.json` — metadata only: the format version, Adam's per-agent step counts, every
-//!   random stream and environment, the episode and step counters, REINFORCE's episodes in
-//!   progress and the parameter shapes ([`LearnerState`]).
+//! - `state.json` — a [`CheckpointFile`]: the format version, the learner's settings
+//!   ([`LearnerSettings`]: algorithm, config, every agent), Adam's per-agent step counts, every
+//!   random stream and environment ([`rs_envs::SavedEnv`], so a user's environment saves
+//!   itself), the episode and step counters, the learner's own state (REINFORCE's episodes in
+//!   progress, through [`CheckpointLearner::save_state`]), the parameter shapes, and the
+//!   caller's payload (fields of its own beside these).
 //!
-//! [`crate::trainer::Trainer::save`] and [`crate::trainer::Trainer::resume`] write and read
-//! such a directory. A program that keeps more in its checkpoints (the command line keeps its
-//! run's config and the length of its metrics file) writes the network files with
-//! [`write_learner`] and puts the [`LearnerState`] it returns into its own `state.json`
-//! (flattened), so its checkpoints are checkpoints of this format too.
+//! [`crate::Trainer::save`] writes one such directory, [`crate::Trainer::save_to`] a new one
+//! in a [`CheckpointStore`] (`ep-NNNNNN`, `latest`, retention); [`crate::Trainer::load`]
+//! rebuilds the learner from it and [`crate::Trainer::resume`] continues with a learner of the
+//! same settings. The command line's checkpoints are checkpoints of this format whose payload
+//! is its run's config and the length of its metrics file.
 //!
 //! Every file is checked before Burn reads it (structure and every tensor's shape, see
 //! [`mpk`]): a truncated file, or one of another architecture, is an error, never a panic.
 
+pub mod atomic;
+mod learners;
 pub mod mpk;
+pub mod settings;
+pub mod store;
 
-use crate::any_learner::Learner;
-use crate::nn::PopulationMlp;
-use crate::optim::AdamSnapshot;
-use crate::reinforce::Episode;
+pub use atomic::{parent_and_name, sync_dir, sync_file, write_atomic};
+pub use settings::{LearnerConfig, LearnerSettings};
+pub use store::{CheckpointStore, Retention, checkpoint_order};
+
+use crate::learner::PopulationLearner;
+use crate::nn::{Actor, Critic, PopulationMlp};
+use crate::optim::{AdamSnapshot, PopulationAdam};
 use crate::runner::driver::DriverState;
+use atomic::io;
 use burn::module::Module;
 use burn::record::{FullPrecisionSettings, NamedMpkFileRecorder};
 use burn::tensor::Tensor;
@@ -35,9 +46,13 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// The version of the checkpoint layout this build writes. Versions 1 (Adam's moments as JSON
-/// numbers in `state.json`) and 2 (moments in [`OPTIMIZER_FILE`]) are read; any other is
-/// refused with [`CheckpointError::Version`], never misread.
-pub const FORMAT_VERSION: u32 = 2;
+/// numbers in `state.json`), 2 (moments in [`OPTIMIZER_FILE`]) and 3 (the learner's settings
+/// in `state.json`) are read; any other is refused with [`CheckpointError::Version`], never
+/// misread.
+pub const FORMAT_VERSION: u32 = 3;
+
+/// The metadata file of a checkpoint.
+pub const STATE_FILE: &str = "state.json";
 
 /// The file of Adam's moments (format 2 on).
 pub const OPTIMIZER_FILE: &str = "optimizer.mpk";
@@ -67,8 +82,10 @@ pub struct LearnerState {
     pub actor_adam: AdamSnapshot,
     /// Adam state of the critics.
     pub critic_adam: AdamSnapshot,
-    /// REINFORCE: episodes in progress and per-agent episode counters.
-    pub reinforce: Option<(Vec<Episode>, Vec<u64>)>,
+    /// The learner's own state beside its networks ([`CheckpointLearner::save_state`]:
+    /// REINFORCE's episodes in progress and episode counters; none for the TD learner).
+    #[serde(default, rename = "learner_state", alias = "reinforce")]
+    pub learner_state: Option<serde_json::Value>,
     /// Parameter shapes of the actor and the critic (checked on load).
     pub shapes: (Vec<[usize; 3]>, Vec<[usize; 3]>),
 }
@@ -77,15 +94,26 @@ fn format_v1() -> u32 {
     1
 }
 
-/// `state.json` of a checkpoint written by [`crate::trainer::Trainer::save`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct CheckpointFile {
+/// No payload: the `state.json` of a checkpoint that keeps nothing beside the library's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct NoPayload {}
+
+/// `state.json` of a checkpoint: the library's part and the caller's payload `P` (its fields
+/// beside the library's, so every checkpoint reads as a `CheckpointFile<NoPayload>`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct CheckpointFile<P = NoPayload> {
     /// Layout version ([`FORMAT_VERSION`]; absent in the first checkpoints, which are 1).
     #[serde(default = "format_v1")]
     pub format: u32,
+    /// The learner's settings (format 3 on).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub settings: Option<LearnerSettings>,
     /// The population's state.
     #[serde(flatten)]
     pub learner: LearnerState,
+    /// The caller's fields.
+    #[serde(flatten)]
+    pub payload: P,
 }
 
 /// Why a checkpoint could not be written or read.
@@ -115,11 +143,46 @@ pub enum CheckpointError {
         /// The version it says.
         found: u32,
     },
-    /// An environment of the population cannot be saved (only the built-in ones can).
-    #[error("environment of agent {agent} cannot be saved (only the built-in environments can)")]
+    /// An environment of the population cannot be saved: it does not implement
+    /// `Env::save` (see [`rs_envs::SavedEnv`]).
+    #[error(
+        "the environment of agent {agent} cannot be saved: implement Env::save and \
+         Env::restore for it (rs_envs::SavedEnv::of and into_env do the work for a serde type)"
+    )]
     Unsaveable {
         /// The agent.
         agent: usize,
+    },
+    /// A saved environment could not be restored into the environment given for its agent.
+    #[error("{}: agent {agent}: {source}", path.display())]
+    Env {
+        /// The checkpoint's `state.json`.
+        path: PathBuf,
+        /// The agent.
+        agent: usize,
+        /// Why.
+        source: rs_envs::EnvError,
+    },
+    /// The learner given to resume has other settings than the checkpoint's.
+    #[error(
+        "{}: the learner's settings differ from the checkpoint's in {}; resume with the \
+         saved settings (Trainer::load), or allow the change (Trainer::resume_changing)",
+        path.display(), fields.join(", ")
+    )]
+    Settings {
+        /// The checkpoint's `state.json`.
+        path: PathBuf,
+        /// The fields that differ (`agents[3].beta`, `config.gamma`).
+        fields: Vec<String>,
+    },
+    /// The checkpoint does not record its learner's settings (format 1 or 2, before they were
+    /// saved): it resumes only with a learner given ([`crate::Trainer::resume`]).
+    #[error("{}: the checkpoint (format {format}) does not record its learner's settings; resume it with Trainer::resume and a learner", path.display())]
+    NoSettings {
+        /// The checkpoint's `state.json`.
+        path: PathBuf,
+        /// Its format.
+        format: u32,
     },
     /// [`crate::trainer::Trainer::save`] never replaces a directory that holds files.
     #[error("{} exists and is not empty: a checkpoint is saved into a new directory", path.display())]
@@ -136,6 +199,9 @@ impl CheckpointError {
             CheckpointError::Io { path, .. }
             | CheckpointError::Invalid { path, .. }
             | CheckpointError::Version { path, .. }
+            | CheckpointError::Env { path, .. }
+            | CheckpointError::Settings { path, .. }
+            | CheckpointError::NoSettings { path, .. }
             | CheckpointError::Exists { path } => Some(path),
             CheckpointError::Unsaveable { .. } => None,
         }
@@ -147,6 +213,9 @@ impl CheckpointError {
             CheckpointError::Io { source, .. } => source.to_string(),
             CheckpointError::Invalid { reason, .. } => reason.clone(),
             CheckpointError::Version { found, .. } => version_text(*found),
+            CheckpointError::Env { agent, source, .. } => {
+                format!("driver.envs[{agent}]: {}", restore_reason(source))
+            }
             other => other.to_string(),
         }
     }
@@ -154,13 +223,6 @@ impl CheckpointError {
 
 fn version_text(found: u32) -> String {
     format!("checkpoint format version {found} (this build reads versions 1 to {FORMAT_VERSION})")
-}
-
-pub(crate) fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CheckpointError + '_ {
-    move |source| CheckpointError::Io {
-        path: path.to_path_buf(),
-        source,
-    }
 }
 
 fn invalid(path: &Path, reason: String) -> CheckpointError {
@@ -192,41 +254,67 @@ pub fn checkpoint_episodes(progress: &[crate::runner::driver::AgentProgress]) ->
         .unwrap_or(0)
 }
 
-/// The directory `path` is in (`.` for a bare name) and its file name (`fallback` if it has
-/// none): where a temporary sibling of `path` goes, and what it is called after.
-pub fn parent_and_name<'a>(path: &'a Path, fallback: &str) -> (&'a Path, String) {
-    let parent = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    let name = path
-        .file_name()
-        .map_or_else(|| fallback.into(), |n| n.to_string_lossy().into_owned());
-    (parent, name)
+/// What a checkpoint needs of a learner beyond [`PopulationLearner`]: its networks and
+/// optimizers, its settings, and any state of its own (implemented by the TD actor-critic,
+/// REINFORCE and [`Learner`]).
+pub trait CheckpointLearner<B: AutodiffBackend>: PopulationLearner<B> + Sized {
+    /// The actors, the critics and their optimizers.
+    #[allow(clippy::type_complexity)]
+    fn networks(
+        &self,
+    ) -> (
+        &Actor<B>,
+        &Critic<B>,
+        &PopulationAdam<B::InnerBackend>,
+        &PopulationAdam<B::InnerBackend>,
+    );
+
+    /// The same, mutably (for restoring).
+    #[allow(clippy::type_complexity)]
+    fn networks_mut(
+        &mut self,
+    ) -> (
+        &mut Actor<B>,
+        &mut Critic<B>,
+        &mut PopulationAdam<B::InnerBackend>,
+        &mut PopulationAdam<B::InnerBackend>,
+    );
+
+    /// The settings the learner was built from.
+    fn settings(&self) -> LearnerSettings;
+
+    /// The learner's state beside its networks and optimizers, if it has any (REINFORCE: its
+    /// episodes in progress). Default: none.
+    fn save_state(&self) -> Option<serde_json::Value> {
+        None
+    }
+
+    /// Restore what [`Self::save_state`] returned, refusing a state of another learner or
+    /// population size. Default: only "no state" is accepted.
+    fn restore_state(&mut self, state: Option<&serde_json::Value>) -> Result<(), String> {
+        match state {
+            None => Ok(()),
+            Some(_) => Err("the state is not that of the learner's algorithm".into()),
+        }
+    }
 }
 
-/// Flush a file's data to the disk.
-pub fn sync_file(path: &Path) -> Result<(), CheckpointError> {
-    std::fs::File::open(path)
-        .and_then(|f| f.sync_all())
-        .map_err(io(path))
-}
-
-/// Flush a directory's entries (a rename inside it) to the disk.
-pub fn sync_dir(dir: &Path) -> Result<(), CheckpointError> {
-    sync_file(dir)
+/// A saved environment's refusal as a checkpoint message: the reason alone.
+fn restore_reason(e: &rs_envs::EnvError) -> String {
+    match e {
+        rs_envs::EnvError::Restore { reason, .. } => reason.clone(),
+        other => other.to_string(),
+    }
 }
 
 /// Write the networks and Adam's moments of `learner` into the directory `dir` (which must
-/// exist) as [`NETWORK_FILES`], each synced, and return the rest of the population's state,
-/// for the caller's `state.json`.
-pub fn write_learner<B: AutodiffBackend>(
+/// exist) as [`NETWORK_FILES`], each synced, and return the rest of the population's state.
+pub fn write_learner<B: AutodiffBackend, L: CheckpointLearner<B>>(
     dir: &Path,
-    learner: &Learner<B>,
+    learner: &L,
     driver: DriverState,
 ) -> Result<LearnerState, CheckpointError> {
-    let (actor, critic) = learner.parts();
-    let (actor_opt, critic_opt) = learner.optimizers();
+    let (actor, critic, actor_opt, critic_opt) = learner.networks();
     let (mut actor_adam, mut critic_adam) = (actor_opt.snapshot(), critic_opt.snapshot());
     let p = driver.progress.len();
     let moments = |m: Vec<f32>| {
@@ -269,12 +357,35 @@ pub fn write_learner<B: AutodiffBackend>(
         driver,
         actor_adam,
         critic_adam,
-        reinforce: match learner {
-            Learner::Reinforce(l) => Some(l.pending()),
-            Learner::Ac(_) => None,
-        },
+        learner_state: learner.save_state(),
         shapes: (shapes(&actor.net), shapes(&critic.net)),
     })
+}
+
+/// Write a whole checkpoint into the directory `dir` (which must exist, and is not yet in
+/// place): the network files, `state.json` with the learner's settings and `payload`'s
+/// fields, then each of `extra_files` (name, contents), every file synced.
+pub fn write_checkpoint<B: AutodiffBackend, L: CheckpointLearner<B>, P: Serialize>(
+    dir: &Path,
+    learner: &L,
+    driver: DriverState,
+    payload: &P,
+    extra_files: &[(&str, Vec<u8>)],
+) -> Result<(), CheckpointError> {
+    let state = write_learner(dir, learner, driver)?;
+    let file = CheckpointFile {
+        format: FORMAT_VERSION,
+        settings: Some(learner.settings()),
+        learner: state,
+        payload,
+    };
+    let bytes = serde_json::to_vec(&file)
+        .map_err(|e| invalid(&dir.join(STATE_FILE), format!("cannot serialize: {e}")))?;
+    atomic::write_synced(&dir.join(STATE_FILE), &bytes)?;
+    for (name, bytes) in extra_files {
+        atomic::write_synced(&dir.join(name), bytes)?;
+    }
+    Ok(())
 }
 
 /// Load a saved network into `module`'s architecture, refusing a file of another shape. The
@@ -363,22 +474,22 @@ fn load_moments<B: Backend>(
 
 /// Restore `learner` (a fresh learner of the saved population's settings: its agents and
 /// architecture) from the checkpoint directory `dir` of layout `format` and its `state`:
-/// networks, Adam's moments and step counts, REINFORCE's episodes in progress.
-pub fn read_learner<B: AutodiffBackend>(
+/// networks, Adam's moments and step counts, the learner's own state.
+pub fn read_learner<B: AutodiffBackend, L: CheckpointLearner<B>>(
     dir: &Path,
     format: u32,
     state: &LearnerState,
-    mut learner: Learner<B>,
+    mut learner: L,
     device: &B::Device,
-) -> Result<Learner<B>, CheckpointError> {
-    let bad = |r: String| invalid(&dir.join("state.json"), r);
+) -> Result<L, CheckpointError> {
+    let bad = |r: String| invalid(&dir.join(STATE_FILE), r);
     if !(1..=FORMAT_VERSION).contains(&format) {
         return Err(CheckpointError::Version {
-            path: dir.join("state.json"),
+            path: dir.join(STATE_FILE),
             found: format,
         });
     }
-    let p = crate::learner::PopulationLearner::agents(&learner).len();
+    let p = learner.agents().len();
     if state.driver.envs.len() != p || state.driver.progress.len() != p {
         return Err(bad(format!(
             "the checkpoint holds {} agents, the learner {p}",
@@ -393,18 +504,10 @@ pub fn read_learner<B: AutodiffBackend>(
             p * obs_size
         )));
     }
-    match (&mut learner, &state.reinforce) {
-        (Learner::Reinforce(l), Some((eps, idx))) if eps.len() == p && idx.len() == p => {
-            l.set_pending(eps.clone(), idx.clone());
-        }
-        (Learner::Ac(_), None) => {}
-        _ => {
-            return Err(bad(
-                "the state is not that of the learner's algorithm".into()
-            ));
-        }
-    }
-    let (actor, critic, actor_opt, critic_opt) = learner.parts_mut();
+    learner
+        .restore_state(state.learner_state.as_ref())
+        .map_err(bad)?;
+    let (actor, critic, actor_opt, critic_opt) = learner.networks_mut();
     *actor = load_net(
         actor.clone(),
         dir.join("actor"),
@@ -429,10 +532,43 @@ pub fn read_learner<B: AutodiffBackend>(
     Ok(learner)
 }
 
-/// Read and parse `dir/state.json` as `T` (a [`CheckpointFile`], or a program's own
-/// `state.json` that flattens a [`LearnerState`] into it).
+/// Restore each saved environment of `state` into `envs` (fresh environments of the run's
+/// settings, agent k's in `envs[k]`), refusing one of another kind or other constants.
+pub fn restore_envs(
+    dir: &Path,
+    state: &DriverState,
+    envs: &mut [Box<dyn rs_envs::Env + Send>],
+) -> Result<(), CheckpointError> {
+    if envs.len() != state.envs.len() {
+        return Err(invalid(
+            &dir.join(STATE_FILE),
+            format!(
+                "the checkpoint holds {} environments, {} were given",
+                state.envs.len(),
+                envs.len()
+            ),
+        ));
+    }
+    for (agent, (env, saved)) in envs.iter_mut().zip(&state.envs).enumerate() {
+        env.restore(saved.clone())
+            .map_err(|source| CheckpointError::Env {
+                path: dir.join(STATE_FILE),
+                agent,
+                source,
+            })?;
+    }
+    Ok(())
+}
+
+/// Read and parse `dir/state.json` as `T` (a [`CheckpointFile`] of the caller's payload).
 pub fn read_state_file<T: serde::de::DeserializeOwned>(dir: &Path) -> Result<T, CheckpointError> {
-    let path = dir.join("state.json");
+    let path = dir.join(STATE_FILE);
     let text = std::fs::read_to_string(&path).map_err(io(&path))?;
     serde_json::from_str(&text).map_err(|e| invalid(&path, format!("truncated or corrupt: {e}")))
+}
+
+/// The learner settings saved in the checkpoint `dir` (none for formats 1 and 2).
+pub fn saved_settings(dir: &Path) -> Result<Option<LearnerSettings>, CheckpointError> {
+    let file: CheckpointFile = read_state_file(dir)?;
+    Ok(file.settings)
 }

@@ -14,7 +14,7 @@ use crate::seeding::{Stream, sample_categorical, stream};
 use crate::spec::{AgentError, EpisodeRecord, float_tensor};
 use burn::tensor::Tensor;
 use burn::tensor::backend::AutodiffBackend;
-use rs_envs::{Env, EnvSnapshot, NumpyRng};
+use rs_envs::{Env, NumpyRng, SavedEnv};
 use serde::{Deserialize, Serialize};
 
 /// Where one agent is in its training.
@@ -63,7 +63,7 @@ pub struct DriverState {
     /// Per-agent progress (streams, counters, episode sums).
     pub progress: Vec<AgentProgress>,
     /// The environments.
-    pub envs: Vec<EnvSnapshot>,
+    pub envs: Vec<SavedEnv>,
 }
 
 /// P environments and a population learner, stepped together.
@@ -129,24 +129,18 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
         Some(DriverState {
             obs: self.obs.clone(),
             progress: self.progress.clone(),
-            envs: self
-                .envs
-                .iter()
-                .map(|e| e.snapshot())
-                .collect::<Option<_>>()?,
+            envs: self.envs.iter().map(|e| e.save()).collect::<Option<_>>()?,
         })
     }
 
     /// The first agent whose environment cannot be saved (a user-defined one), if any.
     pub fn first_unsaveable(&self) -> Option<usize> {
-        self.envs.iter().position(|e| e.snapshot().is_none())
+        self.envs.iter().position(|e| e.save().is_none())
     }
 
-    /// A driver continuing from a saved state with `learner` (restored from the same
-    /// checkpoint).
-    pub fn from_state(learner: L, state: DriverState) -> Self {
-        let envs: Vec<Box<dyn Env + Send>> =
-            state.envs.into_iter().map(EnvSnapshot::restore).collect();
+    /// A driver continuing from a saved state with `learner` and `envs`, both restored from
+    /// the same checkpoint (`crate::checkpoint::read_learner`, `restore_envs`).
+    pub fn from_state(learner: L, state: DriverState, envs: Vec<Box<dyn Env + Send>>) -> Self {
         assert_eq!(
             envs.len(),
             learner.agents().len(),
@@ -171,6 +165,22 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
     pub fn learner(&mut self) -> &L {
         self.merge_part();
         &self.learner
+    }
+
+    /// The learner of the whole population without `&mut self`: borrowed when no part of it
+    /// trains alone, else a copy with the part written in (see [`Self::learner`]).
+    pub fn learner_view(&self) -> std::borrow::Cow<'_, L>
+    where
+        L: Clone,
+    {
+        match &self.part {
+            None => std::borrow::Cow::Borrowed(&self.learner),
+            Some((part, keep)) => {
+                let mut whole = self.learner.clone();
+                whole.absorb(part.clone(), keep);
+                std::borrow::Cow::Owned(whole)
+            }
+        }
     }
 
     /// The learner, mutably (see [`Self::learner`]).
@@ -300,6 +310,7 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
         let mut action_ids = vec![0usize; q];
         let mut rewards = vec![0f32; q];
         let mut terminated = vec![false; q];
+        let mut truncated = vec![false; q];
         let mut next_obs = obs_rows.clone();
         let mut done = vec![false; q];
         let steps_in_episode: Vec<u64> = rows
@@ -317,6 +328,7 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
             action_ids[i] = a;
             rewards[i] = (step.reward * scales[i]) as f32;
             terminated[i] = step.terminated;
+            truncated[i] = step.truncated;
             next_obs[i * d..(i + 1) * d].copy_from_slice(&step.observation);
             done[i] = step.terminated || step.truncated;
             prog.episode_return += step.reward;
@@ -369,6 +381,8 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
                     mean_certainty_equivalent: prog.sums[0] / n,
                     mean_critic_loss: prog.sums[1] / n,
                     mean_actor_loss: prog.sums[2] / n,
+                    terminated: terminated[i],
+                    truncated: truncated[i],
                 });
                 if let Some(rule) = self.stop_rules[k] {
                     // sets `stopped`: the agent learns no more from its next step on

@@ -1,13 +1,33 @@
 //! Evaluation rollouts: the learned stochastic policies of a population played for a number
 //! of test episodes, through the actor's inner (non-autodiff) module, so no graph is built.
+//!
+//! [`evaluate_envs`] plays any environments (a user's own too) and [`evaluate_policy`] adds the
+//! statistics the command line prints (mean, 90% interval, CVaR10, VaR10, per agent and
+//! pooled); [`evaluate`] and its relatives take built-in environments by their [`EnvSpec`].
+//!
+//! ```
+//! use rs_agent::prelude::*;
+//! use rs_agent::runner::evaluation::evaluate_policy;
+//!
+//! let env = EnvSpec::paper_cartpole();
+//! let agents: Vec<AgentSpec> = (0..2).map(|s| AgentSpec::new(s, -0.01, 7e-4)).collect();
+//! let learner = ActorCriticConfig::new()
+//!     .init_for::<Autodiff<DefaultBackend>>(&agents, &*env.make(), &Default::default());
+//! let trainer = Trainer::new(learner, agents.iter().map(|_| env.make()).collect(), 1);
+//! let policy = trainer.policy(); // the actors without autodiff
+//! let envs = agents.iter().map(|_| env.make()).collect();
+//! let eval = evaluate_policy(&policy, envs, &[0, 1], 5, 123).unwrap();
+//! assert_eq!(eval.returns[1].len(), 5);
+//! assert!(eval.per_agent[0].mean >= 1.0 && eval.pooled.n == 10);
+//! ```
 
 use crate::nn::Actor;
 use crate::seeding::{Stream, sample_categorical, stream};
 use crate::spec::float_tensor;
+use crate::stats::{Summary, summarize};
 use burn::tensor::Tensor;
 use burn::tensor::backend::Backend;
-use rs_envs::EnvError;
-use rs_envs::EnvSpec;
+use rs_envs::{Env, EnvError, EnvSpec};
 
 /// Play `episodes` test episodes for each agent of `actor` (a `valid()` module). Every
 /// agent's environment is first reset with `seed`, so all agents face the same sequence of
@@ -61,20 +81,106 @@ pub fn evaluate_each_until<B: Backend>(
     seed: u64,
     stop: &dyn Fn() -> bool,
 ) -> Result<Option<Vec<Vec<f64>>>, EnvError> {
+    let envs = envs.iter().map(EnvSpec::make).collect();
+    evaluate_envs_until(actor, envs, agent_seeds, episodes, seed, stop)
+}
+
+/// The test returns of [`evaluate`] in any environments, agent k's in `envs[k]` (fresh or
+/// not: each is reset with `seed` first). Agent k's returns depend only on its parameters,
+/// `envs[k]`, `agent_seeds[k]` and `seed`. Environments whose spaces differ from each other
+/// or from the actor's are an error.
+pub fn evaluate_envs<B: Backend>(
+    actor: &Actor<B>,
+    envs: Vec<Box<dyn Env + Send>>,
+    agent_seeds: &[u64],
+    episodes: usize,
+    seed: u64,
+) -> Result<Vec<Vec<f64>>, EnvError> {
+    let returns = evaluate_envs_until(actor, envs, agent_seeds, episodes, seed, &|| false)?;
+    Ok(returns.unwrap_or_default())
+}
+
+/// One agent's test returns and their statistics, and all agents' pooled.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Evaluation {
+    /// The returns, per agent, in episode order.
+    pub returns: Vec<Vec<f64>>,
+    /// The statistics of each agent's returns.
+    pub per_agent: Vec<Summary>,
+    /// The statistics of all agents' returns together.
+    pub pooled: Summary,
+}
+
+impl Evaluation {
+    /// The statistics of `returns` (per agent; at least one agent with at least one return).
+    pub fn of(returns: Vec<Vec<f64>>) -> Self {
+        let per_agent = returns.iter().map(|r| summarize(r)).collect();
+        let all: Vec<f64> = returns.iter().flatten().copied().collect();
+        Evaluation {
+            pooled: summarize(&all),
+            per_agent,
+            returns,
+        }
+    }
+}
+
+/// [`evaluate_envs`] and the statistics the command line reports: per agent and pooled, the
+/// mean, its 90% interval, CVaR10 and VaR10 ([`crate::stats`]). `episodes` must be at least 1.
+pub fn evaluate_policy<B: Backend>(
+    actor: &Actor<B>,
+    envs: Vec<Box<dyn Env + Send>>,
+    agent_seeds: &[u64],
+    episodes: usize,
+    seed: u64,
+) -> Result<Evaluation, EnvError> {
+    if episodes == 0 || agent_seeds.is_empty() {
+        return Err(EnvError::InvalidParameter {
+            name: "episodes".into(),
+            value: episodes as f64,
+            reason: "an evaluation needs at least one agent and one episode",
+        });
+    }
+    Ok(Evaluation::of(evaluate_envs(
+        actor,
+        envs,
+        agent_seeds,
+        episodes,
+        seed,
+    )?))
+}
+
+/// [`evaluate_envs`], stopped early when `stop()` turns true (see [`evaluate_until`]).
+pub fn evaluate_envs_until<B: Backend>(
+    actor: &Actor<B>,
+    mut envs: Vec<Box<dyn Env + Send>>,
+    agent_seeds: &[u64],
+    episodes: usize,
+    seed: u64,
+    stop: &dyn Fn() -> bool,
+) -> Result<Option<Vec<Vec<f64>>>, EnvError> {
     let p = agent_seeds.len();
-    assert_eq!(envs.len(), p, "one environment per agent");
-    let Some(first) = envs.first() else {
+    if p == 0 && envs.is_empty() {
         return Ok(Some(Vec::new()));
-    };
-    let d = first.observation_size();
-    let n_act = first.num_actions();
-    assert!(
-        envs.iter()
-            .all(|e| e.observation_size() == d && e.num_actions() == n_act),
-        "the agents' environments must have the same spaces"
-    );
+    }
+    let (d, n_act) = actor.spaces();
+    if envs.len() != p || actor.net.layers[0].weight.dims()[0] != p {
+        return Err(EnvError::InvalidParameter {
+            name: "agents".into(),
+            value: envs.len() as f64,
+            reason: "one environment and one seed per agent of the actor are needed",
+        });
+    }
+    if let Some(e) = envs
+        .iter()
+        .find(|e| e.observation_size() != d || e.num_actions() != n_act)
+    {
+        return Err(EnvError::InvalidParameter {
+            name: "observation_size".into(),
+            value: e.observation_size() as f64,
+            reason: "the environments' spaces must be the actor's",
+        });
+    }
     let device = actor.net.layers[0].weight.device();
-    let mut envs: Vec<_> = envs.iter().map(EnvSpec::make).collect();
     let mut rngs: Vec<_> = agent_seeds
         .iter()
         .map(|&s| stream(s ^ seed.rotate_left(32), Stream::Evaluation))

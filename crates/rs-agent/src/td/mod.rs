@@ -73,14 +73,13 @@ impl ActorCriticConfig {
     /// A learner for `agents` on `env`'s observation size, action count and reward sign.
     ///
     /// ```
-    /// use burn::backend::{Autodiff, NdArray};
-    /// use rs_agent::{ActorCriticConfig, AgentSpec};
+    /// use rs_agent::prelude::*;
     /// use rs_envs::{Acrobot, AcrobotConfig};
     ///
     /// let env = Acrobot::new(AcrobotConfig::default());
     /// let agents = [AgentSpec::new(0, -0.01, 7e-4)];
     /// let learner = ActorCriticConfig::new()
-    ///     .init_for::<Autodiff<NdArray<f32>>>(&agents, &env, &Default::default());
+    ///     .init_for::<Autodiff<DefaultBackend>>(&agents, &env, &Default::default());
     /// assert_eq!(learner.actor.net.layers[0].weight.dims(), [1, 6, 64]);
     /// ```
     pub fn init_for<B: AutodiffBackend>(
@@ -266,7 +265,7 @@ pub struct TdBatch<B: AutodiffBackend> {
 }
 
 /// A population of TD actor-critic agents: modules, optimizers and per-agent settings.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct ActorCritic<B: AutodiffBackend> {
     /// The actors of all agents.
     pub actor: Actor<B>,
@@ -292,6 +291,11 @@ impl<B: AutodiffBackend> ActorCritic<B> {
     /// The agents.
     pub fn agents(&self) -> &[AgentSpec] {
         &self.agents
+    }
+
+    /// Whether the environment's rewards are never positive (the `authors` sign rule).
+    pub fn negative_rewards(&self) -> bool {
+        self.negative_rewards
     }
 
     /// The device the modules live on.

@@ -159,7 +159,11 @@ fn goal_rule_stops_learning_once_ten_loops_past_the_twentieth_are_at_the_goal() 
     let mut cp = PopulationDriver::new(learner(&agents), envs, 5);
     let mut state = cp.snapshot().unwrap();
     state.progress[0].stop.rate_factor = 0.01;
-    let mut resumed = PopulationDriver::from_state(learner(&agents), state);
+    let mut restored: Vec<_> = agents.iter().map(|_| env.make()).collect();
+    for (e, saved) in restored.iter_mut().zip(&state.envs) {
+        e.restore(saved.clone()).unwrap();
+    }
+    let mut resumed = PopulationDriver::from_state(learner(&agents), state, restored);
     resumed.set_stop_rules(vec![Some(goal), None]);
     let rates = resumed.learner().actor_opt.learning_rates().to_vec();
     assert_eq!(rates, vec![(1e-3 * 0.01) as f32, 5e-4]);

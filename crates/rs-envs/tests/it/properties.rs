@@ -168,10 +168,13 @@ fn snapshots_continue_bit_for_bit() {
     for t in 0..7 {
         a.step(t % 3).unwrap();
     }
-    let json = serde_json::to_string(&a.snapshot().unwrap()).unwrap();
-    let mut b = serde_json::from_str::<rs_envs::EnvSnapshot>(&json)
-        .unwrap()
-        .restore();
+    let json = serde_json::to_string(&a.save().unwrap()).unwrap();
+    let mut b = Acrobot::new(AcrobotConfig {
+        torque_noise_max: 0.1,
+        ..AcrobotConfig::default()
+    });
+    b.restore(serde_json::from_str::<rs_envs::SavedEnv>(&json).unwrap())
+        .unwrap();
     for t in 0..50 {
         let (x, y) = (a.step(t % 3).unwrap(), b.step(t % 3).unwrap());
         assert_eq!(x, y);
@@ -180,4 +183,34 @@ fn snapshots_continue_bit_for_bit() {
         }
     }
     assert_eq!(a.state(), b.state());
+}
+
+#[test]
+fn a_saved_environment_is_refused_by_another_kind_or_other_constants() {
+    let mut a = CartPole::new(CartPoleConfig::default());
+    a.reset(Some(1));
+    let saved = a.save().unwrap();
+    assert_eq!(saved.env, "cartpole");
+    let err = Acrobot::new(AcrobotConfig::default())
+        .restore(saved.clone())
+        .unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "cannot restore a saved environment into `acrobot`: it is a `cartpole` environment, not `acrobot`"
+    );
+    let mut heavier = CartPole::new(CartPoleConfig {
+        masspole: 0.2,
+        ..CartPoleConfig::default()
+    });
+    let err = heavier.restore(saved.clone()).unwrap_err();
+    assert!(err.to_string().contains("its constants differ"), "{err}");
+    let never_reset = CartPole::new(CartPoleConfig::default()).save().unwrap();
+    let err = CartPole::new(CartPoleConfig::default())
+        .restore(never_reset)
+        .unwrap_err();
+    assert!(err.to_string().contains("never reset"), "{err}");
+    // the fields are the environment's own serde fields beside its name
+    let json = serde_json::to_value(&saved).unwrap();
+    assert_eq!(json["env"], "cartpole");
+    assert!(json.get("config").is_some() && json.get("state").is_some());
 }

@@ -15,7 +15,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     crate::signals::install();
     crate::limits::check_eval(
         "--episodes",
-        checked.state.config.agents.len(),
+        checked.state.payload.config.agents.len(),
         args.episodes,
     )?;
     let backend = args.backend.unwrap_or(checked.run.backend);

@@ -15,7 +15,7 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
         state,
         ..
     } = checked_state(&args.path)?;
-    let c = &state.config;
+    let c = &state.payload.config;
     let v = &c.variant;
     crate::outln!("run         {}", run_dir.display());
     crate::outln!("checkpoint  {} (format {})", ckpt.display(), state.format);

@@ -11,6 +11,17 @@ use crate::train::Output;
 /// Run `resume`.
 pub fn run(args: &ResumeArgs) -> anyhow::Result<()> {
     let resolved = checkpoint::resolve_run(&args.run_dir)?;
+    if let checkpoint::Resolved::Checkpoint(run, ckpt) = &resolved
+        && checkpoint::is_library(run, ckpt)
+    {
+        return Err(CliError::usage(format!(
+            "{} is a library checkpoint (rs_agent::Trainer::save), not a run of rs-train: \
+             `rs-train info` and `rs-train eval` read it; continue its training with \
+             rs_agent::Trainer::load",
+            ckpt.display()
+        ))
+        .into());
+    }
     let run_dir = match &resolved {
         checkpoint::Resolved::Checkpoint(run, _)
         | checkpoint::Resolved::NotStarted(run)

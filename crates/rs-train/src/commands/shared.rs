@@ -55,7 +55,11 @@ pub(crate) fn train_on(
 pub(crate) fn checked_state(path: &Path) -> anyhow::Result<checkpoint::Checked> {
     let (run_dir, ckpt) = checkpoint::resolve(path)?;
     let state = checkpoint::read_state(&ckpt)?;
-    let run = RunConfig::load(&run_dir)?;
+    let run = if checkpoint::is_library(&run_dir, &ckpt) {
+        state.payload.config.clone()
+    } else {
+        RunConfig::load(&run_dir)?
+    };
     checkpoint::check_belongs(&ckpt, &state, &run)?;
     Ok(checkpoint::Checked {
         run_dir,

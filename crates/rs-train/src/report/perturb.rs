@@ -99,7 +99,7 @@ pub(crate) fn perturb<B: Backend>(
                         let a = &m.agents[i];
                         if a.pop_dir == pop {
                             sel.push(a.pop_index);
-                            envs.push(perturbed(&state.config.env, kind, v));
+                            envs.push(perturbed(&state.payload.config.env, kind, v));
                             seeds.push(a.job.seed);
                             tags.push(((ci, kind.to_string(), v.to_bits()), a.job.seed));
                         }
@@ -116,7 +116,7 @@ pub(crate) fn perturb<B: Backend>(
             &envs,
             &seeds,
             episodes,
-            state.config.eval_seed,
+            state.payload.config.eval_seed,
             &stop,
         )
         .with_context(|| format!("testing {} under perturbations", pop.display()))?

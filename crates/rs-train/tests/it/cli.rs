@@ -142,11 +142,11 @@ fn a_checkpoint_evaluates_the_same_on_either_backend() {
     short_run(&run, &[]);
     let ckpt = run.join("checkpoints/ep-000030");
     let state = rs_train::checkpoint::read_state(&ckpt).unwrap();
-    let seeds: Vec<u64> = state.config.agents.iter().map(|a| a.seed).collect();
+    let seeds: Vec<u64> = state.payload.config.agents.iter().map(|a| a.seed).collect();
     let nd = rs_train::checkpoint::load_actor::<NdArray<f32>>(&ckpt, &state, &Default::default())
         .unwrap();
     let fx = rs_train::checkpoint::load_actor::<Flex>(&ckpt, &state, &Default::default()).unwrap();
-    let env = &state.config.env;
+    let env = &state.payload.config.env;
     let r_nd = rs_agent::runner::evaluation::evaluate(&nd, env, &seeds, 200, 7).unwrap();
     let r_fx = rs_agent::runner::evaluation::evaluate(&fx, env, &seeds, 200, 7).unwrap();
     // Same weights; the two backends' f32 kernels agreed on every sampled action here.
@@ -590,18 +590,19 @@ fn checkpoints_of_both_formats_resume_alike() {
     assert!(ckpt.join("optimizer.mpk").is_file());
     // Rewrite `old`'s checkpoint as format 1: the moments back into state.json.
     let state = rs_train::checkpoint::read_state(&ckpt).unwrap();
-    assert_eq!(state.format, 2);
+    assert_eq!(state.format, rs_train::checkpoint::FORMAT_VERSION);
     assert!(
         state.learner.actor_adam.m.is_empty(),
         "format 2 keeps no moments in JSON"
     );
-    let mut trainer = rs_train::checkpoint::load_trainer::<Autodiff<NdArray<f32>>>(
+    let trainer = rs_train::checkpoint::load_trainer::<Autodiff<NdArray<f32>>>(
         &ckpt,
         state,
         &Default::default(),
     )
     .unwrap();
-    let (actor_opt, critic_opt) = trainer.learner().optimizers();
+    let learner = trainer.learner();
+    let (actor_opt, critic_opt) = learner.optimizers();
     let mut json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(ckpt.join("state.json")).unwrap()).unwrap();
     json["format"] = 1.into();
@@ -670,17 +671,28 @@ fn the_library_resumes_a_command_line_checkpoint() {
     let ckpt = run.join("checkpoints").join("ep-000006");
     let state = rs_train::checkpoint::read_state(&ckpt).unwrap();
     let device = Default::default();
-    let learner = state.config.learner::<Autodiff<NdArray<f32>>>(&device);
-    let mut trainer = rs_agent::Trainer::resume(&ckpt, learner, &device)
+    let learner = state
+        .payload
+        .config
+        .learner::<Autodiff<NdArray<f32>>>(&device);
+    let envs = rs_envs::boxed_envs(
+        state
+            .payload
+            .config
+            .agents
+            .iter()
+            .map(|_| state.payload.config.env.make()),
+    );
+    let mut trainer = rs_agent::Trainer::resume(&ckpt, learner, envs, &device)
         .unwrap()
-        .with_episode_budgets(&state.config.budgets())
-        .with_stop_rules(state.config.stop_rules());
+        .with_episode_budgets(&state.payload.config.budgets())
+        .with_stop_rules(state.payload.config.stop_rules());
     let mut got = Vec::new();
     trainer.run_episodes(|e| got.push(*e)).unwrap();
     let bytes = std::fs::read(run.join("metrics.csv")).unwrap();
     let after: Vec<rs_train::train::MetricsRow> = csv::ReaderBuilder::new()
         .has_headers(false)
-        .from_reader(&bytes[state.metrics_bytes as usize..])
+        .from_reader(&bytes[state.payload.metrics_bytes as usize..])
         .deserialize()
         .collect::<Result<_, _>>()
         .unwrap();
@@ -695,4 +707,78 @@ fn the_library_resumes_a_command_line_checkpoint() {
         .map(|r| key(r.agent, r.episode, r.episode_return, r.length))
         .collect();
     assert_eq!(got, want);
+}
+
+/// A library checkpoint (`rs_agent::Trainer::save`, no run around it) is read by `info` and
+/// `eval`, whose test returns are `rs_agent::evaluate_envs`'s; `resume` refuses it; and the
+/// library's `Trainer::load` continues a command-line checkpoint from the file alone.
+#[test]
+fn the_command_line_and_the_library_read_each_others_checkpoints() {
+    use burn::backend::Autodiff;
+    use rs_agent::prelude::*;
+    type B = Autodiff<NdArray<f32>>;
+    let tmp = tempfile::tempdir().unwrap();
+    let env = EnvSpec::paper_acrobot();
+    let agents: Vec<AgentSpec> = (0..2).map(|s| AgentSpec::new(s, -0.01, 7e-4)).collect();
+    let learner = ActorCriticConfig::new()
+        .with_actor(MlpConfig::new().with_hidden(vec![8]))
+        .with_critic(MlpConfig::new().with_hidden(vec![8]))
+        .init_for::<B>(&agents, &*env.make(), &Default::default());
+    let mut t = Trainer::new(learner, boxed_envs((0..2).map(|_| env.make())), 2);
+    t.run(|_, _| {}).unwrap();
+    let ckpt = tmp.path().join("lib-ckpt");
+    t.save(&ckpt).unwrap();
+
+    let out = rs_train().arg("info").arg(&ckpt).assert().success();
+    let text = String::from_utf8(out.get_output().stdout.clone()).unwrap();
+    assert!(text.contains("acrobot") && text.contains("8"), "{text}");
+    let out = rs_train()
+        .arg("eval")
+        .arg(&ckpt)
+        .args(["--episodes", "3", "--json"])
+        .assert()
+        .success();
+    let report: serde_json::Value = serde_json::from_slice(&out.get_output().stdout).unwrap();
+    let want = evaluate_envs(
+        &t.policy(),
+        boxed_envs((0..2).map(|_| env.make())),
+        &[0, 1],
+        3,
+        12_345,
+    )
+    .unwrap();
+    for (k, returns) in want.iter().enumerate() {
+        let got: Vec<f64> = report["agents"][k]["returns"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        assert_eq!(&got, returns, "agent {k}");
+    }
+    rs_train()
+        .arg("resume")
+        .arg(&ckpt)
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("library checkpoint"));
+    assert!(
+        !ckpt.join(".rs-train.lock").exists(),
+        "resume wrote nothing there"
+    );
+
+    // the other way: a command-line checkpoint loaded by the library alone
+    let run = tmp.path().join("run");
+    short_run(&run, &[]);
+    let ckpt = run.join("checkpoints/ep-000020");
+    let state = rs_train::checkpoint::read_state(&ckpt).unwrap();
+    let c = &state.payload.config;
+    let loaded = Trainer::<B>::load(
+        &ckpt,
+        boxed_envs(c.agents.iter().map(|_| c.env.make())),
+        &Default::default(),
+    )
+    .unwrap();
+    assert_eq!(loaded.learner().agents(), &c.agents[..]);
+    assert_eq!(loaded.episodes_range(), (20, 20));
 }

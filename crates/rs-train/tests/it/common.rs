@@ -52,7 +52,7 @@ pub fn actor_weights(ckpt: &Path) -> Vec<Vec<f32>> {
     let state = rs_train::checkpoint::read_state(ckpt).unwrap();
     let actor = rs_train::checkpoint::load_actor::<NdArray<f32>>(ckpt, &state, &Default::default())
         .unwrap();
-    (0..state.config.agents.len())
+    (0..state.payload.config.agents.len())
         .map(|k| actor.net.agent_parameters(k))
         .collect()
 }

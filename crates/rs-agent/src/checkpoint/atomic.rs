@@ -1,0 +1,92 @@
+//! Files and directories that are never half-written: each is written under a temporary name
+//! beside its place, synced, and renamed into place, and the directory synced, so a crash at
+//! any moment leaves the old one or the new one, never a part.
+
+use super::CheckpointError;
+use std::path::Path;
+
+pub(crate) fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CheckpointError + '_ {
+    move |source| CheckpointError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// The directory `path` is in (`.` for a bare name) and its file name (`fallback` if it has
+/// none): where a temporary sibling of `path` goes, and what it is called after.
+pub fn parent_and_name<'a>(path: &'a Path, fallback: &str) -> (&'a Path, String) {
+    let parent = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let name = path
+        .file_name()
+        .map_or_else(|| fallback.into(), |n| n.to_string_lossy().into_owned());
+    (parent, name)
+}
+
+/// Flush a file's data to the disk.
+pub fn sync_file(path: &Path) -> Result<(), CheckpointError> {
+    std::fs::File::open(path)
+        .and_then(|f| f.sync_all())
+        .map_err(io(path))
+}
+
+/// Flush a directory's entries (a rename inside it) to the disk.
+pub fn sync_dir(dir: &Path) -> Result<(), CheckpointError> {
+    sync_file(dir)
+}
+
+/// Write `bytes` to `path` atomically and durably: a temporary file beside it (created anew,
+/// never through whatever a stale temporary name points at), synced, renamed over `path`, and
+/// the directory synced.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError> {
+    let (dir, name) = parent_and_name(path, "file");
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    let write = || -> std::io::Result<()> {
+        use std::io::Write;
+        let _ = std::fs::remove_file(&tmp);
+        let mut f = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()
+    };
+    if let Err(e) = write() {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(io(path)(e));
+    }
+    std::fs::rename(&tmp, path).map_err(io(path))?;
+    sync_dir(dir)
+}
+
+/// Write `bytes` as the new file `path` (in a directory not yet in place) and sync it.
+pub fn write_synced(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError> {
+    std::fs::write(path, bytes).map_err(io(path))?;
+    sync_file(path)
+}
+
+/// A fresh temporary directory `.tmp-NAME` beside `dest` (one left by a crashed save of the
+/// same name is removed first).
+pub fn temp_dir_for(dest: &Path, suffix: &str) -> Result<std::path::PathBuf, CheckpointError> {
+    let (parent, name) = parent_and_name(dest, "checkpoint");
+    let tmp = parent.join(format!(".tmp-{name}{suffix}"));
+    if std::fs::symlink_metadata(&tmp).is_ok() {
+        std::fs::remove_dir_all(&tmp).map_err(io(&tmp))?;
+    }
+    std::fs::create_dir_all(&tmp).map_err(io(&tmp))?;
+    Ok(tmp)
+}
+
+/// Move the complete, synced directory `tmp` to `dest` (which must not exist, or be empty)
+/// and sync the parent.
+pub fn rename_dir_into_place(tmp: &Path, dest: &Path) -> Result<(), CheckpointError> {
+    sync_dir(tmp)?;
+    if std::fs::symlink_metadata(dest).is_ok() {
+        // empty (checked by the callers): rename cannot replace a directory everywhere
+        std::fs::remove_dir(dest).map_err(io(dest))?;
+    }
+    std::fs::rename(tmp, dest).map_err(io(dest))?;
+    sync_dir(parent_and_name(dest, "checkpoint").0)
+}

@@ -1,0 +1,162 @@
+//! [`CheckpointLearner`] for the crate's learners: the TD actor-critic, REINFORCE (whose
+//! episodes in progress are its own state) and [`Learner`].
+
+use super::{CheckpointLearner, LearnerConfig, LearnerSettings};
+use crate::any_learner::Learner;
+use crate::learner::PopulationLearner;
+use crate::nn::{Actor, Critic};
+use crate::optim::PopulationAdam;
+use crate::reinforce::Reinforce;
+use crate::td::ActorCritic;
+use burn::tensor::backend::AutodiffBackend;
+
+impl<B: AutodiffBackend> CheckpointLearner<B> for ActorCritic<B> {
+    fn networks(
+        &self,
+    ) -> (
+        &Actor<B>,
+        &Critic<B>,
+        &PopulationAdam<B::InnerBackend>,
+        &PopulationAdam<B::InnerBackend>,
+    ) {
+        (&self.actor, &self.critic, &self.actor_opt, &self.critic_opt)
+    }
+
+    fn networks_mut(
+        &mut self,
+    ) -> (
+        &mut Actor<B>,
+        &mut Critic<B>,
+        &mut PopulationAdam<B::InnerBackend>,
+        &mut PopulationAdam<B::InnerBackend>,
+    ) {
+        (
+            &mut self.actor,
+            &mut self.critic,
+            &mut self.actor_opt,
+            &mut self.critic_opt,
+        )
+    }
+
+    fn settings(&self) -> LearnerSettings {
+        let (observation_size, num_actions) = self.actor.spaces();
+        LearnerSettings {
+            config: LearnerConfig::ActorCritic(self.config().clone()),
+            agents: self.agents().to_vec(),
+            observation_size,
+            num_actions,
+            negative_rewards: self.negative_rewards(),
+        }
+    }
+}
+
+impl<B: AutodiffBackend> CheckpointLearner<B> for Reinforce<B> {
+    fn networks(
+        &self,
+    ) -> (
+        &Actor<B>,
+        &Critic<B>,
+        &PopulationAdam<B::InnerBackend>,
+        &PopulationAdam<B::InnerBackend>,
+    ) {
+        (&self.actor, &self.critic, &self.actor_opt, &self.critic_opt)
+    }
+
+    fn networks_mut(
+        &mut self,
+    ) -> (
+        &mut Actor<B>,
+        &mut Critic<B>,
+        &mut PopulationAdam<B::InnerBackend>,
+        &mut PopulationAdam<B::InnerBackend>,
+    ) {
+        (
+            &mut self.actor,
+            &mut self.critic,
+            &mut self.actor_opt,
+            &mut self.critic_opt,
+        )
+    }
+
+    fn settings(&self) -> LearnerSettings {
+        let (observation_size, num_actions) = self.actor.spaces();
+        LearnerSettings {
+            config: LearnerConfig::Reinforce(self.config().clone()),
+            agents: PopulationLearner::agents(self).to_vec(),
+            observation_size,
+            num_actions,
+            negative_rewards: false,
+        }
+    }
+
+    fn save_state(&self) -> Option<serde_json::Value> {
+        Some(serde_json::to_value(self.pending()).expect("episodes serialize"))
+    }
+
+    fn restore_state(&mut self, state: Option<&serde_json::Value>) -> Result<(), String> {
+        let p = PopulationLearner::agents(self).len();
+        let wrong = || "the state is not that of the learner's algorithm".to_string();
+        let (episodes, index): (Vec<crate::reinforce::Episode>, Vec<u64>) =
+            serde_json::from_value(state.ok_or_else(wrong)?.clone())
+                .map_err(|e| format!("REINFORCE's episodes in progress do not parse: {e}"))?;
+        if episodes.len() != p || index.len() != p {
+            return Err(format!(
+                "REINFORCE's episodes in progress are for {} agents, the learner has {p}",
+                episodes.len()
+            ));
+        }
+        self.set_pending(episodes, index);
+        Ok(())
+    }
+}
+
+impl<B: AutodiffBackend> CheckpointLearner<B> for Learner<B> {
+    fn networks(
+        &self,
+    ) -> (
+        &Actor<B>,
+        &Critic<B>,
+        &PopulationAdam<B::InnerBackend>,
+        &PopulationAdam<B::InnerBackend>,
+    ) {
+        match self {
+            Learner::Ac(l) => l.networks(),
+            Learner::Reinforce(l) => l.networks(),
+        }
+    }
+
+    fn networks_mut(
+        &mut self,
+    ) -> (
+        &mut Actor<B>,
+        &mut Critic<B>,
+        &mut PopulationAdam<B::InnerBackend>,
+        &mut PopulationAdam<B::InnerBackend>,
+    ) {
+        match self {
+            Learner::Ac(l) => l.networks_mut(),
+            Learner::Reinforce(l) => l.networks_mut(),
+        }
+    }
+
+    fn settings(&self) -> LearnerSettings {
+        match self {
+            Learner::Ac(l) => l.settings(),
+            Learner::Reinforce(l) => l.settings(),
+        }
+    }
+
+    fn save_state(&self) -> Option<serde_json::Value> {
+        match self {
+            Learner::Ac(l) => l.save_state(),
+            Learner::Reinforce(l) => l.save_state(),
+        }
+    }
+
+    fn restore_state(&mut self, state: Option<&serde_json::Value>) -> Result<(), String> {
+        match self {
+            Learner::Ac(l) => l.restore_state(state),
+            Learner::Reinforce(l) => l.restore_state(state),
+        }
+    }
+}
