@@ -29,7 +29,7 @@ fi
 start=$(date +%s)
 "${timed[@]}" "$bin" experiment all --out "$out" --quiet
 trained=$(date +%s)
-"$bin" report "$out" --out "$out/report" --quiet
+"$bin" report "$out" --out "$out/report" --published results/published-code/runs.jsonl --quiet
 done_at=$(date +%s)
 echo "experiment all (10 tuning seeds x 5 rates, 30 evaluation seeds): $((trained - start)) s; report: $((done_at - trained)) s"
 echo "per population: $out/report/report.md (section 'Time and machine')"

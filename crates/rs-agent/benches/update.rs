@@ -265,9 +265,9 @@ fn bench_roofline(c: &mut Criterion) {
     g.sample_size(15)
         .warm_up_time(Duration::from_millis(500))
         .measurement_time(Duration::from_secs(2));
-    // 3 × 128 KiB (L2 is 2 MiB a core), 3 × 32 MiB (beyond L2, inside a shared L3), and
-    // 3 × 512 MiB (beyond any L3)
-    for (level, n) in [("l2", 32usize << 10), ("l3", 8 << 20), ("dram", 128 << 20)] {
+    // 3 × 128 KiB (L2 is 2 MiB a core), 3 × 4 MiB (beyond L2, inside L3), and 3 × 512 MiB
+    // (beyond any L3)
+    for (level, n) in [("l2", 32usize << 10), ("l3", 1 << 20), ("dram", 128 << 20)] {
         let b: Vec<f32> = (0..n).map(|i| i as f32).collect();
         let cc: Vec<f32> = (0..n).map(|i| (n - i) as f32).collect();
         let mut a = vec![0f32; n];

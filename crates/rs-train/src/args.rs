@@ -65,6 +65,11 @@ pub struct ReportArgs {
     /// Test episodes per agent under each perturbed physical constant.
     #[arg(long, default_value_t = paper::EVAL_EPISODES)]
     pub perturb_episodes: usize,
+    /// The published code's runs (JSON lines of `scripts/published-code.sh`, e.g.
+    /// `results/published-code/runs.jsonl`), compared with the `authors` variant's tuning
+    /// agents in the section "The `authors` variant beside the published code".
+    #[arg(long, value_name = "FILE")]
+    pub published: Option<PathBuf>,
     /// No progress output.
     #[arg(long)]
     pub quiet: bool,

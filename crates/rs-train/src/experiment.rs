@@ -550,16 +550,34 @@ impl Shard {
 /// a run directory's layout, do not depend on the machine.
 pub const POPULATIONS_PER_ENV: usize = 2;
 
-/// Jobs grouped into populations: [`POPULATIONS_PER_ENV`] per environment and learner (one
-/// network architecture), variant, reward scale, episodes, β, learning rate and seed varying
-/// within them (each agent carries its own). Every population step costs a fixed overhead
-/// besides its per-agent work, and a population runs as long as its slowest agent, so few
-/// large populations beat many small ones. Groups keep the order of their first job.
+/// The most agents a population of `env` holds: the size past which a population step costs
+/// more per agent, measured by `cargo bench -p rs-agent --bench update -- psweep` (flex, this
+/// project's 2-vCPU Xeon; `docs/performance.md`). Cart-Pole's h = 16 agents keep getting
+/// cheaper up to the largest size measured (1.37 M agent-updates/s at P = 850 against 0.70 M at
+/// 100: the per-step overhead is shared); Acrobot's h = 64 agents are cheapest at P = 200–350
+/// (345 k/s at 350, 263 k/s at 850: the population's parameters and optimizer state, 74 kB an
+/// agent, leave the L2 cache).
+pub fn max_population(env: EnvKind) -> usize {
+    match env {
+        EnvKind::Cartpole => 1000,
+        EnvKind::Acrobot => 350,
+    }
+}
+
+/// Jobs grouped into populations: per environment and learner (one network architecture),
+/// [`POPULATIONS_PER_ENV`] populations, or more where that many would exceed
+/// [`max_population`]; variant, reward scale, episodes, β, learning rate and seed vary within
+/// them (each agent carries its own). Every population step costs a fixed overhead besides
+/// its per-agent work, and a population runs as long as its slowest agent, so few large
+/// populations beat many small ones until a population's state leaves the cache. Jobs are
+/// dealt alternately, in job order; groups keep the order of their first job. Agents are
+/// independent, so the grouping changes no agent's bits.
 pub fn populations(jobs: &[Job]) -> Vec<Vec<Job>> {
     architectures(jobs)
         .into_iter()
         .flat_map(|g| {
-            let parts = POPULATIONS_PER_ENV.min(g.len());
+            let cap = max_population(g[0].setup.env);
+            let parts = POPULATIONS_PER_ENV.max(g.len().div_ceil(cap)).min(g.len());
             (0..parts)
                 .map(|i| g.iter().skip(i).step_by(parts).cloned().collect::<Vec<_>>())
                 .collect::<Vec<_>>()
@@ -731,5 +749,25 @@ mod tests {
                 .iter()
                 .all(|g| g.iter().all(|j| j.setup.env == g[0].setup.env))
         );
+    }
+
+    #[test]
+    fn populations_are_split_at_the_cache_size() {
+        // the tuning stage of Fig. 4: 7 configurations × 5 rates × 10 seeds = 350 Acrobot jobs,
+        // and with 30 seeds 1,050: three populations of 350
+        let seeds: Vec<u64> = (0..10).collect();
+        let groups = populations(&jobs(&[Preset::Fig4], &seeds, &LRS));
+        assert_eq!(groups.iter().map(Vec::len).collect::<Vec<_>>(), [175, 175]);
+        let seeds: Vec<u64> = (0..30).collect();
+        let groups = populations(&jobs(&[Preset::Fig4], &seeds, &LRS));
+        assert_eq!(
+            groups.iter().map(Vec::len).collect::<Vec<_>>(),
+            [350, 350, 350]
+        );
+        // dealt alternately: every third job
+        assert!(groups[1].iter().all(|j| j.index % 3 == 1));
+        // Cart-Pole keeps two populations up to 2 × 1000 agents
+        let groups = populations(&jobs(&[Preset::Fig3], &seeds, &LRS));
+        assert_eq!(groups.len(), 2);
     }
 }

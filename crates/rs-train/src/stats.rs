@@ -272,8 +272,51 @@ pub fn t_interval90(x: &[f64]) -> (f64, f64, f64) {
     (s.mean, s.mean - half, s.mean + half)
 }
 
+/// Random relabellings of [`permutation_p`].
+pub const RELABELLINGS: usize = 20_000;
+
+/// The two-sided p-value of mean(a) − mean(b) under random relabelling of the pooled values
+/// (two independent samples): (1 + #{|d*| ≥ |d|}) / (1 + [`RELABELLINGS`]), Fisher–Yates
+/// shuffles from SplitMix64 `seed`. Both samples must be non-empty.
+pub fn permutation_p(a: &[f64], b: &[f64], seed: u64) -> f64 {
+    assert!(!a.is_empty() && !b.is_empty(), "two non-empty samples");
+    let observed = (mean(a) - mean(b)).abs();
+    let mut pooled: Vec<f64> = a.iter().chain(b).copied().collect();
+    let n = a.len();
+    let mut rng = rs_agent::seeding::SplitMix64::new(seed);
+    let mut hits = 0usize;
+    for _ in 0..RELABELLINGS {
+        for i in (1..pooled.len()).rev() {
+            let j = (rng.next_u64() % (i as u64 + 1)) as usize;
+            pooled.swap(i, j);
+        }
+        let d = (mean(&pooled[..n]) - mean(&pooled[n..])).abs();
+        if d >= observed - 1e-12 * observed.abs().max(1.0) {
+            hits += 1;
+        }
+    }
+    (hits + 1) as f64 / (RELABELLINGS + 1) as f64
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn permutation_p_by_hand() {
+        // Identical samples: every relabelling is at least as extreme, p = 1.
+        assert_eq!(super::permutation_p(&[1.0, 1.0], &[1.0, 1.0], 3), 1.0);
+        // 5 + 5 values fully separated: of the C(10, 5) = 252 labellings only 2 are as
+        // extreme (the observed one and its mirror), so p ≈ 2/252 ≈ 0.0079.
+        let p = super::permutation_p(
+            &[10.0, 11.0, 12.0, 13.0, 14.0],
+            &[0.0, 1.0, 2.0, 3.0, 4.0],
+            3,
+        );
+        assert!((p - 2.0 / 252.0).abs() < 0.003, "{p}");
+        // Overlapping samples of equal means: large p.
+        let p = super::permutation_p(&[1.0, 3.0, 5.0], &[2.0, 3.0, 4.0], 3);
+        assert!(p > 0.9, "{p}");
+    }
+
     #[test]
     fn sign_flips_by_hand() {
         // All differences positive: only the identity (and nothing else) reaches T, so

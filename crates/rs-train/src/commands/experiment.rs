@@ -13,11 +13,12 @@ use clap::ValueEnum;
 use rs_agent::AgentSpec;
 use std::path::Path;
 
-/// The run configuration of one population of experiment jobs.
+/// The run configuration of one population of experiment jobs. Both stages test their agents
+/// (the evaluation stage's tests are the report's numbers; the tuning stage's are compared
+/// with the published code's runs).
 fn population_config(
     jobs: &[crate::experiment::Job],
     args: &ExperimentArgs,
-    final_test: bool,
 ) -> Result<RunConfig, CliError> {
     let s = &jobs[0].setup;
     // The first job's settings are the run's; an agent whose job differs carries its own.
@@ -43,7 +44,6 @@ fn population_config(
         backend: args.backend,
         eval_episodes: args.eval_episodes,
         terminal_value: s.terminal_value,
-        final_test,
         ..RunConfig::paper(s.env, agents)
     };
     config.validate()?;
@@ -246,7 +246,7 @@ fn run_stage(
     // Every population's config is checked before anything is written.
     let configs: Vec<RunConfig> = groups
         .iter()
-        .map(|g| population_config(g, args, stage == Stage::Eval))
+        .map(|g| population_config(g, args))
         .collect::<Result<_, _>>()?;
     let manifest_path = args.out.join(stage.manifest());
     if manifest_path.exists() {
@@ -285,7 +285,7 @@ fn run_stage(
     crate::files::write_atomic(&manifest_path, &serde_json::to_vec_pretty(&manifest)?)?;
     crate::signals::install();
     let n = groups.len();
-    let todo: Vec<usize> = (0..n)
+    let mut todo: Vec<usize> = (0..n)
         .filter(|&i| {
             // finished earlier (a re-run of a killed shard skips it)
             !args
@@ -295,6 +295,9 @@ fn run_stage(
                 .exists()
         })
         .collect();
+    // The largest populations first (episodes × parameters an agent, a proxy for their
+    // time), so that the workers finish together; the order changes no result.
+    todo.sort_by_key(|&i| std::cmp::Reverse(population_work(&configs[i])));
     let workers = args
         .workers
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |c| c.get()))
@@ -451,4 +454,22 @@ fn train_population(run_dir: &Path, config: &RunConfig, out: Output) -> anyhow::
             train_on(run_dir, config, None, out)
         }
     }
+}
+
+/// A population's training work, for ordering: its agents' episodes times the parameters of
+/// one agent's actor and critic.
+fn population_work(config: &RunConfig) -> u64 {
+    let (d, a) = (config.env.observation_size(), config.env.num_actions());
+    let layers = |out: usize| {
+        let mut widths = vec![d];
+        widths.extend_from_slice(&config.hidden);
+        widths.push(out);
+        widths.windows(2).map(|w| w[0] * w[1] + w[1]).sum::<usize>()
+    };
+    let per_agent = (layers(a) + layers(1)) as u64;
+    config
+        .budgets()
+        .iter()
+        .sum::<u64>()
+        .saturating_mul(per_agent)
 }

@@ -14,6 +14,7 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
             .unwrap_or_else(|| args.dirs[0].join("report")),
         dirs: args.dirs,
         perturb_episodes: args.perturb_episodes,
+        published: args.published,
         quiet: args.quiet,
     })
 }

@@ -165,6 +165,7 @@ pub(crate) fn markdown(
         );
     }
     let _ = writeln!(s);
+    s.push_str(&super::findings::section(claims));
 
     let _ = writeln!(s, "## Time and machine\n");
     let _ = writeln!(

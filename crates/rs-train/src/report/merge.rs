@@ -268,12 +268,16 @@ pub(crate) fn merge(dirs: &[PathBuf], stage: Stage) -> Result<Merged, CliError> 
                 }
             }
             let train = read_training_returns(&dir, &config.budgets())?;
-            let test = match stage {
-                Stage::Tune => vec![(None, Vec::new()); pop.jobs.len()],
-                Stage::Eval => read_test_summaries(&dir, pop.jobs.len(), m.plan.eval_episodes)?
+            // The tuning stage is tested too (its tests are compared with the published
+            // code's); one trained before that has no eval.json.
+            let tested = stage == Stage::Eval || dir.join("eval.json").exists();
+            let test = if tested {
+                read_test_summaries(&dir, pop.jobs.len(), m.plan.eval_episodes)?
                     .into_iter()
                     .map(|(s, r)| (Some(s), r))
-                    .collect(),
+                    .collect()
+            } else {
+                vec![(None, Vec::new()); pop.jobs.len()]
             };
             for (pos, ((&ji, train), (test, test_returns))) in
                 pop.jobs.iter().zip(train).zip(test).enumerate()

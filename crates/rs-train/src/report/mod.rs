@@ -23,11 +23,13 @@
 mod analysis;
 mod claims;
 mod figures;
+mod findings;
 mod markdown;
 mod merge;
 mod options;
 mod perturb;
 pub mod plots;
+pub mod published;
 mod truth;
 
 pub use analysis::{AcrossSeeds, ConfigResult, LR_RULE};
@@ -68,6 +70,9 @@ pub struct ReportFile {
     /// The learners against the exact optimum (the `truth` preset), where it ran.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub truth: Option<crate::truth::TruthFile>,
+    /// The `authors` variant beside the published code, where its runs were given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub published: Option<Vec<published::PublishedRow>>,
 }
 
 impl ReportFile {
@@ -112,6 +117,11 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
         perturb::<B>(&merged, &configs, opts.perturb_episodes)?
     });
     let truth = read_truth(&opts.dirs, &merged.plan)?;
+    let compared = opts
+        .published
+        .as_deref()
+        .map(|p| published::compare(p, &tuned))
+        .transpose()?;
     let mut claims = claims(&configs);
     claims.extend(claims::pooled_claims(&configs, &|i| {
         merged.agents[i].test_returns.clone()
@@ -132,6 +142,7 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
         perturbations: perturbs,
         claims,
         truth,
+        published: compared,
     };
     crate::files::write_atomic(
         &opts.out.join("report.json"),
@@ -144,11 +155,15 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
         &file.perturbations,
         &file.claims,
         &figures,
-        &file
+        &(file
             .truth
             .as_ref()
             .map(|t| truth::truth_section(t, &file.claims))
-            .unwrap_or_default(),
+            .unwrap_or_default()
+            + &published::section(
+                file.published.as_deref().unwrap_or_default(),
+                opts.published.as_deref(),
+            )),
         start.elapsed().as_secs_f64(),
         opts,
     );

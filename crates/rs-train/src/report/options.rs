@@ -11,6 +11,8 @@ pub struct ReportOptions {
     pub out: PathBuf,
     /// Test episodes per agent under each perturbed constant.
     pub perturb_episodes: usize,
+    /// The published code's runs, if given.
+    pub published: Option<PathBuf>,
     /// No progress output.
     pub quiet: bool,
 }

@@ -411,22 +411,21 @@ fn experiment_shards_partition_the_preset() {
     let run = |out: &Path, extra: &[&str]| {
         command(out, extra).assert().success();
     };
-    // The evaluation agents (the only ones tested) of a directory: seed, β, rate, test mean.
+    // The evaluation agents of a directory: seed, β, rate, test mean (both stages test their
+    // agents; the tuning stage's tests are compared with the published code's).
     let agents_of = |out: &Path| -> Vec<String> {
         let mut rows = Vec::new();
         for entry in std::fs::read_dir(out).unwrap() {
             let dir = entry.unwrap().path();
-            if !dir.is_dir() {
+            if !dir.is_dir() || dir.file_name().is_some_and(|n| n == "report") {
                 continue;
             }
-            let tested = dir.join("eval.json").exists();
             let name = dir.file_name().unwrap().to_string_lossy().to_string();
-            assert_eq!(
-                tested,
-                name.starts_with("eval-"),
-                "{name}: only evaluation agents test"
+            assert!(
+                dir.join("eval.json").exists(),
+                "{name}: every population tests"
             );
-            if !tested {
+            if !name.starts_with("eval-") {
                 continue;
             }
             let eval: serde_json::Value =

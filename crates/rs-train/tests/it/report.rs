@@ -221,6 +221,84 @@ fn shards_merge_into_the_unsharded_report() {
     // The rule section names both seed sets and the margin.
     assert!(md.contains("Tuning seeds: 2 (0..2). Evaluation seeds: 2 (2..4)."));
     assert!(md.contains("equivalence margin"));
+    assert!(md.contains("No published runs given"));
+    // The summary of findings is written from the paper family's verdicts, one sentence each.
+    let summary = md
+        .split("## Summary of findings")
+        .nth(1)
+        .and_then(|rest| rest.split("\n## ").next())
+        .expect("a summary of findings");
+    for c in file
+        .claims
+        .iter()
+        .filter(|c| c.family == file.claims[0].family)
+    {
+        let line = summary
+            .lines()
+            .find(|l| l.contains(&format!("**{}** — {}", c.claim, c.verdict)))
+            .unwrap_or_else(|| panic!("no sentence for {} ({})", c.claim, c.verdict));
+        if c.verdict == "not shown" && c.mde.is_some() {
+            assert!(line.contains("neither shown nor ruled out"), "{line}");
+        }
+    }
+    assert!(
+        summary
+            .lines()
+            .filter(|l| l.starts_with("- "))
+            .all(|l| !l.contains("no effect")),
+        "{summary}"
+    );
+
+    // The published code's runs beside the `authors` variant's tuning agents (which are
+    // tested too): two configurations of this plan, one that is not in it.
+    let runs = t.join("runs.jsonl");
+    let line = |game: &str, beta: f64, lr: f64, seed: u64, v: f64| {
+        format!(
+            "{{\"game\": \"{game}\", \"beta\": {beta}, \"lr\": {lr}, \"seed\": {seed}, \
+             \"train_mean\": {v}, \"train_last10_mean\": {v}, \"test_mean\": {v}, \
+             \"test_cvar10\": {v}, \"loop_means\": [{v}]}}\n"
+        )
+    };
+    let text = [
+        line("cartpole", 0.001, 0.001, 0, 15.0),
+        line("cartpole", 0.001, 0.001, 1, 25.0),
+        line("acrobot", -0.01, 0.0003, 0, -150.0),
+        line("cartpole", 0.001, 0.0007, 0, 30.0),
+    ]
+    .concat();
+    std::fs::write(&runs, text).unwrap();
+    rs_train()
+        .arg("report")
+        .arg(&whole)
+        .args(["--perturb-episodes", "5", "--quiet", "--published"])
+        .arg(&runs)
+        .arg("--out")
+        .arg(t.join("r-published"))
+        .assert()
+        .success();
+    let with = rs_train::report::ReportFile::read(&t.join("r-published/report.json")).unwrap();
+    let rows = with.published.expect("the comparison");
+    assert_eq!(rows.len(), 2, "{rows:?}");
+    let (acrobot, cartpole) = (&rows[0], &rows[1]);
+    assert_eq!((acrobot.env.as_str(), acrobot.beta), ("acrobot", -0.01));
+    assert_eq!(acrobot.published.runs.len(), 1);
+    assert_eq!(acrobot.variant.runs.len(), 1, "seed 0 only");
+    assert_eq!(cartpole.published.intervals[0].0, 20.0);
+    assert_eq!(cartpole.published.collapsed, 1, "last 10% below 20");
+    assert_eq!(cartpole.variant.runs.len(), 2);
+    for r in &rows {
+        assert!(r.p_values.iter().all(|&p| 0.0 < p && p <= 1.0), "{r:?}");
+        for run in &r.variant.runs {
+            // every tested agent's CVaR10 is at most its test mean
+            assert!(run.values[3] <= run.values[2], "{run:?}");
+        }
+    }
+    let md = read(&t.join("r-published/report.md"));
+    assert!(md.contains("## The `authors` variant beside the published code"));
+    assert!(
+        md.contains("| cartpole β=0.001 lr=0.001 | published | 2 |"),
+        "{md}"
+    );
 
     // A shard alone is incomplete.
     report(&[&s1], &t.join("r-bad"))

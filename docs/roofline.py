@@ -1,0 +1,80 @@
+#!/usr/bin/env python3
+"""The roofline table of docs/performance.md, from the update bench's own output.
+
+Reads criterion's estimates under $CARGO_TARGET_DIR/criterion (written by
+`cargo bench -p rs-agent --bench update`): the triad bandwidths of group `roofline` and the
+times of the cases of groups `update_flex`, `psweep` and `limit`. For each case it states the
+bytes one agent-update moves and the flops it does (a model, below), the cache level its
+population's state fits in, the time that level's bandwidth allows, and the measured time as a
+ratio to it.
+
+Model, per agent with n parameters (actor n_a, critic n_c):
+  bytes = 28 n  (Adam: read θ, g, m, v; write θ, m, v; f32)
+        + 4 (n_a + 2 n_c)  (forward: the actor once, the critic at s and s')
+        + 8 n  (backward: read the weights, write the gradients)
+  flops = 2 n_a + 4 n_c (forward) + 4 n (backward) + 12 n (Adam)
+The population's state (θ, g, m, v: 16 n bytes an agent) decides the level: up to 2 MiB L2,
+up to 32 MiB L3, beyond that DRAM. Activations (a few hundred bytes an agent) are left out, so
+the roofline is a lower bound on the time: the ratio says how far a case is from it.
+
+python3 docs/roofline.py [CRITERION_DIR]
+"""
+
+import json
+import os
+import sys
+
+ROOT = sys.argv[1] if len(sys.argv) > 1 else os.path.join(
+    os.environ.get("CARGO_TARGET_DIR", "target"), "criterion")
+
+
+def mean_ns(*parts):
+    path = os.path.join(ROOT, *parts, "new", "estimates.json")
+    with open(path) as f:
+        return json.load(f)["mean"]["point_estimate"]
+
+
+def params(d, h, a):
+    actor = d * h + h + h * a + a
+    critic = d * h + h + h + 1
+    return actor, critic
+
+
+TRIAD = {}
+for level, n in [("l2", 32 << 10), ("l3", 1 << 20), ("dram", 128 << 20)]:
+    TRIAD[level] = 12 * n / mean_ns("roofline", f"triad-{level}")  # bytes per ns = GB/s
+
+# (label, criterion path parts, P, obs, hidden, actions)
+CASES = [
+    ("update, Cart-Pole h16, P = 100", ("update_flex", "h16", "100"), 100, 4, 16, 2),
+    ("update, Cart-Pole h64, P = 100", ("update_flex", "h64", "100"), 100, 4, 64, 2),
+    ("update, Acrobot h64 mixed, P = 350", ("update_flex", "acrobot-h64-mixed_350"), 350, 6, 64, 3),
+    ("limit, Cart-Pole h16, P = 100 (learning alone)", ("limit", "cartpole-h16_100_burn-flex"), 100, 4, 16, 2),
+    ("limit, Acrobot h64, P = 350 (learning alone)", ("limit", "acrobot-h64_350_burn-flex"), 350, 6, 64, 3),
+    ("reference, Cart-Pole h16, P = 100", ("limit", "cartpole-h16_100_reference"), 100, 4, 16, 2),
+    ("reference, Acrobot h64, P = 350", ("limit", "acrobot-h64_350_reference"), 350, 6, 64, 3),
+]
+for p in [25, 50, 100, 200, 350, 850]:
+    CASES.append((f"psweep, Cart-Pole h16, P = {p}", ("psweep", "cartpole-h16_flex", str(p)), p, 4, 16, 2))
+for p in [25, 50, 100, 200, 350, 850]:
+    CASES.append((f"psweep, Acrobot h64 mixed, P = {p}", ("psweep", "acrobot-h64-mixed_flex", str(p)), p, 6, 64, 3))
+
+print(f"triad bandwidth (one thread): L2 {TRIAD['l2']:.1f} GB/s, L3 {TRIAD['l3']:.1f} GB/s, "
+      f"DRAM {TRIAD['dram']:.1f} GB/s")
+print()
+print("| case | bytes / agent-update | flops / agent-update | state fits | roofline | measured | ratio |")
+print("|---|---|---|---|---|---|---|")
+for label, parts, p, d, h, a in CASES:
+    try:
+        t = mean_ns(*parts) / p
+    except FileNotFoundError:
+        continue
+    na, nc = params(d, h, a)
+    n = na + nc
+    bytes_ = 28 * n + 4 * (na + 2 * nc) + 8 * n
+    flops = 2 * na + 4 * nc + 4 * n + 12 * n
+    state = 16 * n * p
+    level = "l2" if state <= 2 << 20 else "l3" if state <= 32 << 20 else "dram"
+    roof = bytes_ / TRIAD[level]
+    print(f"| {label} | {bytes_ / 1e3:.1f} kB | {flops / 1e3:.1f} k | {level.upper()} "
+          f"({state / (1 << 20):.2f} MiB) | {roof * 1e-3:.3f} µs | {t * 1e-3:.3f} µs | {t / roof:.1f}× |")
