@@ -296,6 +296,31 @@ pub(crate) fn claim_table() -> Vec<ClaimSpec> {
             kind,
         });
     }
+    // The statements of equivalence the summary makes, each a registered claim: the
+    // published code's neutral learner (`authors` at β = 0) trains and tests like the
+    // mathematics' (`default` at β = 0), within the margin.
+    let equivalences =
+        "equivalence: the published code's neutral learner and the mathematics'".to_string();
+    for env in [EnvKind::Cartpole, EnvKind::Acrobot] {
+        for metric in [Train, Test, Cvar] {
+            t.push(ClaimSpec {
+                family: equivalences.clone(),
+                claim: format!(
+                    "{}: the published code's neutral learner (`authors`, β = 0) has the \
+                     {} of the mathematics' (`default`, β = 0), within ±{MARGIN}",
+                    env_name(env),
+                    metric.what()
+                ),
+                learner: "authors",
+                beta: 0.0,
+                baseline: "default".into(),
+                a: config_of(env, "authors", 0.0),
+                b: config_of(env, "default", 0.0),
+                metric,
+                kind: Kind::Equivalent(MARGIN),
+            });
+        }
+    }
     // Every β of Figs 3 and 4, per environment and learner: each metric against the
     // learner's own neutral and against the value-scale control.
     for (env, betas) in [
@@ -759,8 +784,8 @@ mod tests {
             assert!(setups.contains(&c.b), "{:?}", c.b);
         }
         // 3 learners × 6 headline rows + 4 Fig. 2 rows (the same agents, and the tuned
-        // 2,000-episode learner); 2 envs × 3 learners × 6 β × 3 metrics × 2 baselines;
-        // 4 + 2 + 2 controls.
-        assert_eq!(table.len(), 18 + 4 + 216 + 8);
+        // 2,000-episode learner); 2 envs × 3 metrics of equivalence; 2 envs × 3 learners × 6 β
+        // × 3 metrics × 2 baselines; 4 + 2 + 2 controls.
+        assert_eq!(table.len(), 18 + 4 + 6 + 216 + 8);
     }
 }

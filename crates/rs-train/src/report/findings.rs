@@ -47,29 +47,43 @@ pub(crate) fn sentence(c: &Claim) -> String {
     }
 }
 
-/// The section: the paper's claims (the first family) as sentences, grouped by learner.
+/// The section: the paper's claims (the first family) and the statements of equivalence as
+/// sentences, grouped by learner.
 pub(crate) fn section(claims: &[Claim]) -> String {
     let mut s = String::from("## Summary of findings\n\n");
     let Some(first) = claims.first() else {
         return s;
     };
+    let mut families = vec![first.family.as_str()];
+    families.extend(
+        claims
+            .iter()
+            .map(|c| c.family.as_str())
+            .find(|f| f.starts_with("equivalence:")),
+    );
     let _ = writeln!(
         s,
-        "Written from the registered verdicts of the family \"{}\" (one-sided sign-flip tests at \
-         level 0.05; intervals are 90% bootstrap intervals of the paired difference over the \
-         evaluation seeds). \"Not shown\" means the data do not decide, not that there is no \
-         effect.\n",
-        first.family
+        "Written from the registered verdicts of the families {} (one-sided sign-flip tests at \
+         level 0.05, equivalence by two one-sided tests within the margin; intervals are 90% \
+         bootstrap intervals of the paired difference over the evaluation seeds). \"Not \
+         shown\" means the data do not decide, not that there is no effect.\n",
+        families
+            .iter()
+            .map(|f| format!("\"{f}\""))
+            .collect::<Vec<_>>()
+            .join(" and ")
     );
-    let of: Vec<&Claim> = claims.iter().filter(|c| c.family == first.family).collect();
-    let mut learners: Vec<&str> = of.iter().map(|c| c.learner.as_str()).collect();
-    learners.dedup();
-    for l in learners {
-        let _ = writeln!(s, "Under `{l}`:\n");
-        for c in of.iter().filter(|c| c.learner == l) {
-            let _ = writeln!(s, "- {}", sentence(c));
+    for family in families {
+        let of: Vec<&Claim> = claims.iter().filter(|c| c.family == family).collect();
+        let mut learners: Vec<&str> = of.iter().map(|c| c.learner.as_str()).collect();
+        learners.dedup();
+        for l in learners {
+            let _ = writeln!(s, "Under `{l}` ({family}):\n");
+            for c in of.iter().filter(|c| c.learner == l) {
+                let _ = writeln!(s, "- {}", sentence(c));
+            }
+            let _ = writeln!(s);
         }
-        let _ = writeln!(s);
     }
     s
 }

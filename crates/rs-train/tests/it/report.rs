@@ -193,7 +193,15 @@ fn shards_merge_into_the_unsharded_report() {
         paper_cvar > 0 && pooled == paper_cvar,
         "{paper_cvar} {pooled}"
     );
-    assert_eq!(file.claims.len(), 22 + 216 + 8 + 16 + pooled);
+    // and 6 statements of equivalence (the published neutral learner against the
+    // mathematics' on both environments and all three metrics)
+    let equivalences = file
+        .claims
+        .iter()
+        .filter(|c| c.family.starts_with("equivalence:"))
+        .count();
+    assert_eq!(equivalences, 6);
+    assert_eq!(file.claims.len(), 22 + 216 + 8 + 16 + 6 + pooled);
     // The truth preset ran once, with the unsharded run and with shard 1 (not shard 2), and
     // its section and plots are in the report.
     assert!(whole.join("truth.json").is_file() && s1.join("truth.json").is_file());
@@ -231,7 +239,7 @@ fn shards_merge_into_the_unsharded_report() {
     for c in file
         .claims
         .iter()
-        .filter(|c| c.family == file.claims[0].family)
+        .filter(|c| c.family == file.claims[0].family || c.family.starts_with("equivalence:"))
     {
         let line = summary
             .lines()
