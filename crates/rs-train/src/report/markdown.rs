@@ -32,7 +32,9 @@ pub(crate) const AUTHORS_SCOPE: &str = "\
   Student-t bands of the mean); their 4-rate grid (this protocol tunes on 5 rates, on tuning \
   seeds only); their test seeding (one `env.reset(seed=rs)` then unseeded resets per agent; here \
   every agent tests on the same test seed's episodes); PyTorch's initialisation and float \
-  arithmetic (Burn's, bit for bit reproducible here).";
+  arithmetic (Burn's, bit for bit reproducible here). The published code itself, run \
+  unmodified, is compared with the variant in the section \"The `authors` variant beside the \
+  published code\".";
 
 fn pct(x: f64) -> String {
     if x < 1e-3 {
@@ -93,15 +95,31 @@ pub(crate) fn markdown(
     opts: &ReportOptions,
 ) -> String {
     let mut s = String::new();
-    let p = &m.plan;
-    let range = |x: &[u64]| {
-        format!(
-            "{} ({}..{})",
-            x.len(),
-            x.first().copied().unwrap_or(0),
-            x.last().map_or(0, |v| v + 1)
-        )
-    };
+    header(&mut s, &m.plan, m, opts);
+    verdict_counts(&mut s, claims);
+    s.push_str(&super::findings::section(claims));
+    time_and_machine(&mut s, tune, m, report_seconds);
+    rules(&mut s, &m.plan);
+    claim_sections(&mut s, claims);
+    configurations(&mut s, &m.plan, configs);
+    perturbations(&mut s, perturbs);
+    s.push_str(truth);
+    plots(&mut s, figures);
+    s
+}
+
+/// `N (first..end)` of a seed list.
+fn seed_range(x: &[u64]) -> String {
+    format!(
+        "{} ({}..{})",
+        x.len(),
+        x.first().copied().unwrap_or(0),
+        x.last().map_or(0, |v| v + 1)
+    )
+}
+
+/// The title and the plan.
+fn header(s: &mut String, p: &crate::experiment::Plan, m: &Merged, opts: &ReportOptions) {
     let _ = writeln!(s, "# exptd experiment report\n");
     let _ = writeln!(
         s,
@@ -113,8 +131,8 @@ pub(crate) fn markdown(
             .map(|x| x.name())
             .collect::<Vec<_>>()
             .join(", "),
-        range(&p.seeds),
-        range(&p.eval_seeds),
+        seed_range(&p.seeds),
+        seed_range(&p.eval_seeds),
         p.lrs
             .iter()
             .map(|l| format!("{l:e}"))
@@ -132,7 +150,10 @@ pub(crate) fn markdown(
             "**Every preset's training episodes were overridden to {e} (`--episodes`): a quick trial, not the paper's protocol.**\n"
         );
     }
-    // Verdict counts per family.
+}
+
+/// Verdict counts per family.
+fn verdict_counts(s: &mut String, claims: &[Claim]) {
     let _ = writeln!(s, "## Verdicts at a glance\n");
     let _ = writeln!(
         s,
@@ -165,15 +186,17 @@ pub(crate) fn markdown(
         );
     }
     let _ = writeln!(s);
-    s.push_str(&super::findings::section(claims));
+}
 
+/// Where the time went, and on what machine.
+fn time_and_machine(s: &mut String, tune: &Merged, m: &Merged, report_seconds: f64) {
     let _ = writeln!(s, "## Time and machine\n");
     let _ = writeln!(
         s,
         "{} tuning agents and {} evaluation agents ({} environment steps) trained in {:.0} s \
          and tested in {:.0} s (sums over populations of the last invocation of each: \
          populations trained side by side, by `--workers` threads or shards on other machines, \
-         add up; tuning agents are not tested: the rate rule reads training returns only), \
+         add up; both stages test their agents, and the rate rule reads training returns), \
          this report in {:.0} s. Machine: {}.\n",
         tune.agents.len(),
         m.agents.len(),
@@ -199,6 +222,10 @@ pub(crate) fn markdown(
         );
     }
     let _ = writeln!(s);
+}
+
+/// The rules every number follows.
+fn rules(s: &mut String, p: &crate::experiment::Plan) {
     let _ = writeln!(s, "## Rules\n");
     let _ = writeln!(s, "- Learning rate: {LR_RULE}.");
     let _ = writeln!(
@@ -206,8 +233,8 @@ pub(crate) fn markdown(
         "- Seeds: tuning seeds {} (× the rate grid) choose the rates; evaluation seeds {} \
          (disjoint) are trained at the chosen rates and give every number below except the \
          rate grid and the tuning column of the per-seed table.",
-        range(&p.seeds),
-        range(&p.eval_seeds)
+        seed_range(&p.seeds),
+        seed_range(&p.eval_seeds)
     );
     let _ = writeln!(
         s,
@@ -262,7 +289,13 @@ pub(crate) fn markdown(
         s,
         "### What the `authors` variant reproduces\n\n{AUTHORS_SCOPE}\n"
     );
+}
 
+/// The claims of the paper, their pooled-CVaR twins, the statements of equivalence, the
+/// claims at every β and the controls.
+fn claim_sections(s: &mut String, claims: &[Claim]) {
+    let mut families: Vec<&str> = claims.iter().map(|c| c.family.as_str()).collect();
+    families.dedup();
     let _ = writeln!(s, "## Claims of the paper\n");
     let _ = writeln!(
         s,
@@ -273,7 +306,7 @@ pub(crate) fn markdown(
          2,000-episode agents trained at the 5,000-episode rate), and the 5,000-episode agents \
          with the tuned 2,000-episode neutral learner (Fig. 1's, at its own rate).\n"
     );
-    claims_table(&mut s, claims.iter().filter(|c| c.family == families[0]));
+    claims_table(s, claims.iter().filter(|c| c.family == families[0]));
     let pooled: Vec<&Claim> = claims
         .iter()
         .filter(|c| c.family == POOLED_FAMILY)
@@ -287,7 +320,22 @@ pub(crate) fn markdown(
              seeds ({POOLED_RESAMPLES} resamples, both pooled CVaRs recomputed on each), Holm \
              over these claims and their contraries.\n"
         );
-        claims_table(&mut s, pooled.into_iter());
+        claims_table(s, pooled.into_iter());
+    }
+    let equivalences: Vec<&Claim> = claims
+        .iter()
+        .filter(|c| c.family.starts_with("equivalence:"))
+        .collect();
+    if let Some(first) = equivalences.first() {
+        let _ = writeln!(s, "## Statements of equivalence\n");
+        let _ = writeln!(
+            s,
+            "Family \"{}\": what the summary would otherwise say in words, each a claim of no \
+             difference within the margin (supported only when the 90% interval lies inside \
+             it).\n",
+            first.family
+        );
+        claims_table(s, equivalences.into_iter());
     }
     let _ = writeln!(s, "## Claims at every β\n");
     let _ = writeln!(
@@ -335,7 +383,10 @@ pub(crate) fn markdown(
         }
         let _ = writeln!(s);
     }
+}
 
+/// Every configuration, the rate grid, per-seed numbers and learning curves.
+fn configurations(s: &mut String, p: &crate::experiment::Plan, configs: &[ConfigResult]) {
     let _ = writeln!(s, "## Configurations\n");
     let _ = writeln!(
         s,
@@ -501,6 +552,10 @@ pub(crate) fn markdown(
         }
         let _ = writeln!(s);
     }
+}
+
+/// The chosen agents under perturbed physics.
+fn perturbations(s: &mut String, perturbs: &[PerturbResult]) {
     if !perturbs.is_empty() {
         let _ = writeln!(s, "\n## Perturbed physics\n");
         let _ = writeln!(
@@ -522,7 +577,10 @@ pub(crate) fn markdown(
             );
         }
     }
-    s.push_str(truth);
+}
+
+/// The list of plots.
+fn plots(s: &mut String, figures: &[(String, String)]) {
     let _ = writeln!(s, "\n## Plots\n");
     for (stem, caption) in figures {
         let _ = writeln!(
@@ -530,7 +588,6 @@ pub(crate) fn markdown(
             "- {caption}: [{stem}.svg]({stem}.svg), [{stem}.png]({stem}.png)"
         );
     }
-    s
 }
 
 /// The machine, in words: CPU model, cores, memory (Linux), OS and architecture.

@@ -230,6 +230,7 @@ fn shards_merge_into_the_unsharded_report() {
     assert!(md.contains("Tuning seeds: 2 (0..2). Evaluation seeds: 2 (2..4)."));
     assert!(md.contains("equivalence margin"));
     assert!(md.contains("No published runs given"));
+    assert!(md.contains("## Statements of equivalence"));
     // The summary of findings is written from the paper family's verdicts, one sentence each.
     let summary = md
         .split("## Summary of findings")
