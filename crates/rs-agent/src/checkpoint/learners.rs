@@ -1,42 +1,34 @@
 //! [`CheckpointLearner`] for the crate's learners: the TD actor-critic, REINFORCE (whose
 //! episodes in progress are its own state) and [`Learner`].
 
-use super::{CheckpointLearner, LearnerConfig, LearnerSettings};
+use super::{CheckpointLearner, LearnerConfig, LearnerSettings, Networks, NetworksMut};
 use crate::any_learner::Learner;
 use crate::learner::PopulationLearner;
-use crate::nn::{Actor, Critic};
-use crate::optim::PopulationAdam;
 use crate::reinforce::Reinforce;
 use crate::td::ActorCritic;
 use burn::tensor::backend::AutodiffBackend;
 
-impl<B: AutodiffBackend> CheckpointLearner<B> for ActorCritic<B> {
-    fn networks(
-        &self,
-    ) -> (
-        &Actor<B>,
-        &Critic<B>,
-        &PopulationAdam<B::InnerBackend>,
-        &PopulationAdam<B::InnerBackend>,
-    ) {
-        (&self.actor, &self.critic, &self.actor_opt, &self.critic_opt)
-    }
+/// `networks` and `networks_mut` of a learner whose fields are `actor`, `critic`,
+/// `actor_opt` and `critic_opt`.
+macro_rules! networks_of_fields {
+    () => {
+        fn networks(&self) -> Networks<'_, B> {
+            (&self.actor, &self.critic, &self.actor_opt, &self.critic_opt)
+        }
 
-    fn networks_mut(
-        &mut self,
-    ) -> (
-        &mut Actor<B>,
-        &mut Critic<B>,
-        &mut PopulationAdam<B::InnerBackend>,
-        &mut PopulationAdam<B::InnerBackend>,
-    ) {
-        (
-            &mut self.actor,
-            &mut self.critic,
-            &mut self.actor_opt,
-            &mut self.critic_opt,
-        )
-    }
+        fn networks_mut(&mut self) -> NetworksMut<'_, B> {
+            (
+                &mut self.actor,
+                &mut self.critic,
+                &mut self.actor_opt,
+                &mut self.critic_opt,
+            )
+        }
+    };
+}
+
+impl<B: AutodiffBackend> CheckpointLearner<B> for ActorCritic<B> {
+    networks_of_fields!();
 
     fn settings(&self) -> LearnerSettings {
         let (observation_size, num_actions) = self.actor.spaces();
@@ -51,32 +43,7 @@ impl<B: AutodiffBackend> CheckpointLearner<B> for ActorCritic<B> {
 }
 
 impl<B: AutodiffBackend> CheckpointLearner<B> for Reinforce<B> {
-    fn networks(
-        &self,
-    ) -> (
-        &Actor<B>,
-        &Critic<B>,
-        &PopulationAdam<B::InnerBackend>,
-        &PopulationAdam<B::InnerBackend>,
-    ) {
-        (&self.actor, &self.critic, &self.actor_opt, &self.critic_opt)
-    }
-
-    fn networks_mut(
-        &mut self,
-    ) -> (
-        &mut Actor<B>,
-        &mut Critic<B>,
-        &mut PopulationAdam<B::InnerBackend>,
-        &mut PopulationAdam<B::InnerBackend>,
-    ) {
-        (
-            &mut self.actor,
-            &mut self.critic,
-            &mut self.actor_opt,
-            &mut self.critic_opt,
-        )
-    }
+    networks_of_fields!();
 
     fn settings(&self) -> LearnerSettings {
         let (observation_size, num_actions) = self.actor.spaces();
@@ -111,28 +78,14 @@ impl<B: AutodiffBackend> CheckpointLearner<B> for Reinforce<B> {
 }
 
 impl<B: AutodiffBackend> CheckpointLearner<B> for Learner<B> {
-    fn networks(
-        &self,
-    ) -> (
-        &Actor<B>,
-        &Critic<B>,
-        &PopulationAdam<B::InnerBackend>,
-        &PopulationAdam<B::InnerBackend>,
-    ) {
+    fn networks(&self) -> Networks<'_, B> {
         match self {
             Learner::Ac(l) => l.networks(),
             Learner::Reinforce(l) => l.networks(),
         }
     }
 
-    fn networks_mut(
-        &mut self,
-    ) -> (
-        &mut Actor<B>,
-        &mut Critic<B>,
-        &mut PopulationAdam<B::InnerBackend>,
-        &mut PopulationAdam<B::InnerBackend>,
-    ) {
+    fn networks_mut(&mut self) -> NetworksMut<'_, B> {
         match self {
             Learner::Ac(l) => l.networks_mut(),
             Learner::Reinforce(l) => l.networks_mut(),

@@ -254,31 +254,31 @@ pub fn checkpoint_episodes(progress: &[crate::runner::driver::AgentProgress]) ->
         .unwrap_or(0)
 }
 
+/// A learner's actors, critics and their optimizers, borrowed.
+pub type Networks<'a, B> = (
+    &'a Actor<B>,
+    &'a Critic<B>,
+    &'a PopulationAdam<<B as AutodiffBackend>::InnerBackend>,
+    &'a PopulationAdam<<B as AutodiffBackend>::InnerBackend>,
+);
+
+/// [`Networks`], mutably.
+pub type NetworksMut<'a, B> = (
+    &'a mut Actor<B>,
+    &'a mut Critic<B>,
+    &'a mut PopulationAdam<<B as AutodiffBackend>::InnerBackend>,
+    &'a mut PopulationAdam<<B as AutodiffBackend>::InnerBackend>,
+);
+
 /// What a checkpoint needs of a learner beyond [`PopulationLearner`]: its networks and
 /// optimizers, its settings, and any state of its own (implemented by the TD actor-critic,
 /// REINFORCE and [`Learner`]).
 pub trait CheckpointLearner<B: AutodiffBackend>: PopulationLearner<B> + Sized {
     /// The actors, the critics and their optimizers.
-    #[allow(clippy::type_complexity)]
-    fn networks(
-        &self,
-    ) -> (
-        &Actor<B>,
-        &Critic<B>,
-        &PopulationAdam<B::InnerBackend>,
-        &PopulationAdam<B::InnerBackend>,
-    );
+    fn networks(&self) -> Networks<'_, B>;
 
     /// The same, mutably (for restoring).
-    #[allow(clippy::type_complexity)]
-    fn networks_mut(
-        &mut self,
-    ) -> (
-        &mut Actor<B>,
-        &mut Critic<B>,
-        &mut PopulationAdam<B::InnerBackend>,
-        &mut PopulationAdam<B::InnerBackend>,
-    );
+    fn networks_mut(&mut self) -> NetworksMut<'_, B>;
 
     /// The settings the learner was built from.
     fn settings(&self) -> LearnerSettings;
