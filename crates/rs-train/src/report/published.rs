@@ -64,11 +64,12 @@ pub struct PublishedRow {
     pub p_values: Vec<f64>,
 }
 
-fn collapsed(env: &str, last10: f64, train: &[f64]) -> bool {
+/// The collapse rule, from the last-10% training return and the ten-episode loop means.
+fn collapsed(env: &str, last10: f64, mut loop_means: impl Iterator<Item = f64>) -> bool {
     if env == "cartpole" {
         return last10 < 20.0;
     }
-    !train.chunks_exact(10).any(|loop_| mean(loop_) >= -100.0)
+    !loop_means.any(|m| m >= -100.0)
 }
 
 fn side(runs: Vec<RunStats>) -> Side {
@@ -110,11 +111,7 @@ fn read_runs(path: &Path) -> Result<Vec<(Key, RunStats)>, CliError> {
             .map(|a| a.iter().filter_map(serde_json::Value::as_f64).collect())
             .unwrap_or_default();
         let last10 = num("train_last10_mean")?;
-        let collapsed = if env == "cartpole" {
-            last10 < 20.0
-        } else {
-            !loops.iter().any(|&m| m >= -100.0)
-        };
+        let collapsed = collapsed(&env, last10, loops.iter().copied());
         out.push((
             (env, num("beta")?, num("lr")?),
             RunStats {
@@ -147,7 +144,7 @@ fn agent_stats(env: &str, a: &Agent) -> Option<RunStats> {
             mean(&a.test_returns),
             cvar(&a.test_returns, 0.1),
         ],
-        collapsed: collapsed(env, last10, &a.train),
+        collapsed: collapsed(env, last10, a.train.chunks_exact(10).map(mean)),
     })
 }
 
