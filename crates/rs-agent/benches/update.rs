@@ -25,8 +25,8 @@ use burn::tensor::backend::AutodiffBackend;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use rs_agent::reference::{ReferenceBatch, ReferencePopulation};
 use rs_agent::{
-    ActorCriticConfig, AgentSpec, EnvSpec, MlpConfig, PopulationDriver, PopulationLearner,
-    Transitions, Variant, float_tensor,
+    ActorCriticConfig, AgentSpec, EnvSpec, LossPath, MlpConfig, PopulationDriver,
+    PopulationLearner, Transitions, Variant, float_tensor,
 };
 use std::time::Duration;
 
@@ -137,11 +137,17 @@ const LIMIT_CASES: [LimitCase; 2] = [
     ("acrobot-h64", 350, 6, 3, 64, &[0.0, 0.01, -0.01]),
 ];
 
-fn bench_limit_burn<B: AutodiffBackend>(c: &mut Criterion, name: &str) {
+/// `path`: the summed loss as one fused node (the default) or as Burn's composed operations
+/// (`-composed` in the case's name): the same bits.
+fn bench_limit_burn<B: AutodiffBackend>(c: &mut Criterion, name: &str, path: LossPath) {
     let mut g = c.benchmark_group("limit");
     g.sample_size(20)
         .warm_up_time(Duration::from_millis(500))
         .measurement_time(Duration::from_secs(2));
+    let name = match path {
+        LossPath::Fused => name.to_string(),
+        LossPath::Composed => format!("{name}-composed"),
+    };
     for (case, p, d, n_act, h, betas) in LIMIT_CASES {
         let device = Default::default();
         let agents = agents_of(p, betas);
@@ -149,6 +155,7 @@ fn bench_limit_burn<B: AutodiffBackend>(c: &mut Criterion, name: &str) {
             .with_actor(MlpConfig::new().with_hidden(vec![h]))
             .with_critic(MlpConfig::new().with_hidden(vec![h]))
             .init::<B>(&agents, d, n_act, true, &device);
+        learner.set_loss_path(path);
         let f = fixed(p, d, n_act);
         let t = Transitions {
             obs: &f.obs,
@@ -289,8 +296,9 @@ fn benches(c: &mut Criterion) {
     bench_psweep(c);
     bench_backend::<Autodiff<NdArray<f32>>>(c, "ndarray");
     bench_backend::<Autodiff<Flex>>(c, "flex");
-    bench_limit_burn::<Autodiff<Flex>>(c, "flex");
-    bench_limit_burn::<Autodiff<NdArray<f32>>>(c, "ndarray");
+    bench_limit_burn::<Autodiff<Flex>>(c, "flex", LossPath::Fused);
+    bench_limit_burn::<Autodiff<Flex>>(c, "flex", LossPath::Composed);
+    bench_limit_burn::<Autodiff<NdArray<f32>>>(c, "ndarray", LossPath::Fused);
     bench_limit_reference(c);
 }
 

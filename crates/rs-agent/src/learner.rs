@@ -19,6 +19,17 @@ pub struct UpdateStats {
     pub certainty_equivalent: f32,
 }
 
+impl From<[f32; 3]> for UpdateStats {
+    /// (critic loss, actor loss, certainty equivalent).
+    fn from([critic_loss, actor_loss, certainty_equivalent]: [f32; 3]) -> Self {
+        UpdateStats {
+            critic_loss,
+            actor_loss,
+            certainty_equivalent,
+        }
+    }
+}
+
 /// One environment step of the whole population, on the CPU (agent-major vectors).
 #[derive(Debug, Clone, Copy)]
 pub struct Transitions<'a> {

@@ -104,7 +104,7 @@ pub use rs_envs::{EnvKind, EnvSpec};
 pub use runner::driver::{AgentProgress, DriverState, PopulationDriver};
 pub use runner::evaluation::{Evaluation, evaluate_envs, evaluate_policy};
 pub use spec::{AgentError, AgentSpec, EpisodeRecord, float_options, float_tensor};
-pub use td::{ActorCritic, ActorCriticConfig, CriticLoss, TdBatch};
+pub use td::{ActorCritic, ActorCriticConfig, CriticLoss, LossPath, Targets, TdBatch};
 pub use trainer::{CancelToken, Outcome, StepControl, Trainer, TrainerConfig};
 
 /// The backend the doc examples and a quick program use: the first of the CPU backends the

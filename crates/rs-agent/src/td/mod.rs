@@ -25,6 +25,7 @@ pub mod terms;
 
 pub use exponential::CriticLoss;
 
+use crate::fused::td_loss::{Branch, TdLossPlan, TdLossStep, try_fused_td_loss};
 use crate::learner::{PopulationLearner, Transitions, UpdateStats};
 use crate::nn::{Actor, Critic, MlpConfig, init_actor_critic};
 use crate::optim::{self, PopulationAdam, PopulationAdamConfig};
@@ -37,6 +38,7 @@ use burn::tensor::backend::AutodiffBackend;
 use burn::tensor::{Bool, Int, Tensor, TensorData};
 use exponential::{exponential_target, exponential_td};
 use neutral::{neutral_target, neutral_td};
+use std::sync::Arc;
 use terms::{PerAgent, TdTerms};
 
 /// Everything that defines a TD actor-critic learner except the agents.
@@ -128,6 +130,7 @@ impl ActorCriticConfig {
             agents: agents.to_vec(),
             negative_rewards,
             device: device.clone(),
+            loss_path: LossPath::Fused,
         }
     }
 }
@@ -161,9 +164,20 @@ struct AgentSettings<B: AutodiffBackend> {
     discount_weighting: Vec<bool>,
     /// Reward scale, per agent.
     reward_scale: Vec<f64>,
+    /// The same description for the fused loss.
+    plan: Arc<TdLossPlan>,
 }
 
 impl<B: AutodiffBackend> AgentSettings<B> {
+    /// More than one critic branch has agents.
+    fn mixed(&self) -> bool {
+        [self.any_neutral, self.any_log, self.any_linear]
+            .iter()
+            .filter(|&&b| b)
+            .count()
+            > 1
+    }
+
     fn new(
         config: &ActorCriticConfig,
         agents: &[AgentSpec],
@@ -213,15 +227,26 @@ impl<B: AutodiffBackend> AgentSettings<B> {
                 .collect();
             PerAgent::from_values(&values, device)
         };
+        let actor_scale: Vec<f32> = agents
+            .iter()
+            .zip(&variants)
+            .map(|(a, v)| v.sign.actor_scale(a.beta, negative_rewards) as f32)
+            .collect();
+        let plan = TdLossPlan::new(
+            (0..p)
+                .map(|k| match (neutral_k(k), linear_k(k)) {
+                    (true, _) => Branch::Neutral,
+                    (false, true) => Branch::Linear,
+                    (false, false) => Branch::Log,
+                })
+                .collect(),
+            betas.clone(),
+            actor_scale.clone(),
+            config.critic_loss,
+        );
         AgentSettings {
             beta: column(betas),
-            actor_scale: column(
-                agents
-                    .iter()
-                    .zip(&variants)
-                    .map(|(a, v)| v.sign.actor_scale(a.beta, negative_rewards) as f32)
-                    .collect(),
-            ),
+            actor_scale: column(actor_scale),
             neutral,
             linear,
             not_log,
@@ -239,6 +264,7 @@ impl<B: AutodiffBackend> AgentSettings<B> {
                 .iter()
                 .map(|a| a.reward_scale.unwrap_or(config.reward_scale))
                 .collect(),
+            plan: Arc::new(plan),
         }
     }
 }
@@ -248,8 +274,8 @@ impl<B: AutodiffBackend> AgentSettings<B> {
 pub struct TdBatch<B: AutodiffBackend> {
     /// log π(·|s) from the forward pass that chose the actions (with its graph), `[P, 1, A]`.
     pub log_probs: Tensor<B, 3>,
-    /// The actions taken, `[P, 1, 1]`.
-    pub actions: Tensor<B, 3, Int>,
+    /// The actions taken, one per agent.
+    pub actions: Vec<usize>,
     /// s, `[P, 1, obs]`.
     pub obs: Tensor<B, 3>,
     /// s', `[P, 1, obs]` (the last observation of the episode when it ended); it only enters
@@ -259,9 +285,9 @@ pub struct TdBatch<B: AutodiffBackend> {
     pub reward: Tensor<B::InnerBackend, 3>,
     /// True where s' is terminal (not merely truncated), `[P, 1, 1]`.
     pub terminated: Tensor<B::InnerBackend, 3, Bool>,
-    /// Loss weights w_k (γ^t under the `authors` weighting), `[P, 1, 1]`; `None` when every
+    /// Loss weights w_k (γ^t under the `authors` weighting), one per agent; `None` when every
     /// w_k is 1 (the product is then skipped: w·x = x exactly, forward and backward).
-    pub weight: Option<Tensor<B, 3>>,
+    pub weight: Option<Vec<f32>>,
 }
 
 /// A population of TD actor-critic agents: modules, optimizers and per-agent settings.
@@ -280,9 +306,17 @@ pub struct ActorCritic<B: AutodiffBackend> {
     settings: AgentSettings<B>,
     negative_rewards: bool,
     device: B::Device,
+    loss_path: LossPath,
 }
 
 impl<B: AutodiffBackend> ActorCritic<B> {
+    /// How [`Self::update`] builds the summed loss: [`LossPath::Fused`] by default;
+    /// [`LossPath::Composed`] gives the same bits through Burn's operations (to compare and
+    /// to time them).
+    pub fn set_loss_path(&mut self, path: LossPath) {
+        self.loss_path = path;
+    }
+
     /// The learner's configuration.
     pub fn config(&self) -> &ActorCriticConfig {
         &self.config
@@ -303,6 +337,63 @@ impl<B: AutodiffBackend> ActorCritic<B> {
         &self.device
     }
 
+    /// Each branch's target for a batch (`[P, N, 1]` each, on the inner backend, without a
+    /// graph): r + γV' for the neutral agents, τ = βr + γu' for the log-space ones, the
+    /// `authors` target for the linear-space ones; `None` for a branch without agents.
+    /// `next_value` is the critic's output on s'.
+    pub fn targets(
+        &self,
+        next_value: Tensor<B::InnerBackend, 3>,
+        reward: Tensor<B::InnerBackend, 3>,
+        terminated: Tensor<B::InnerBackend, 3, Bool>,
+    ) -> Targets<B> {
+        let gamma = self.config.gamma;
+        let st = &self.settings;
+        let shape = next_value.dims();
+        // Each branch sees only its own agents' values: the others' are replaced by a
+        // harmless constant (no neutral value V ≈ 50 reaches an exponential).
+        let only_next = |outside: &Tensor<B, 3, Bool>, fill: f64| {
+            if st.mixed() {
+                next_value
+                    .clone()
+                    .mask_fill(outside.clone().inner().expand(shape), fill)
+            } else {
+                next_value.clone()
+            }
+        };
+        Targets {
+            neutral: st.any_neutral.then(|| {
+                neutral_target(
+                    next_value.clone(),
+                    reward.clone(),
+                    terminated.clone(),
+                    gamma,
+                    &st.terminal_neutral,
+                )
+            }),
+            log: st.any_log.then(|| {
+                exponential_target(
+                    only_next(&st.not_log, 0.0),
+                    reward.clone(),
+                    terminated.clone(),
+                    st.beta.clone().inner(),
+                    gamma,
+                    &st.terminal_log,
+                )
+            }),
+            linear: st.any_linear.then(|| {
+                linear_target(
+                    only_next(&st.not_linear, 1.0),
+                    reward.clone(),
+                    terminated.clone(),
+                    st.beta.clone().inner(),
+                    gamma,
+                    &st.terminal_linear,
+                )
+            }),
+        }
+    }
+
     /// The critic terms of every agent for a batch (`[P, N, 1]` each): the neutral ones where
     /// β = 0, the exponential ones elsewhere. `value` is the critic's output on s (with its
     /// graph); `next_value` (on s'), `reward` and `terminated` only enter the targets, which are
@@ -314,15 +405,18 @@ impl<B: AutodiffBackend> ActorCritic<B> {
         reward: Tensor<B::InnerBackend, 3>,
         terminated: Tensor<B::InnerBackend, 3, Bool>,
     ) -> TdTerms<B> {
-        let gamma = self.config.gamma;
+        let targets = self.targets(next_value, reward, terminated);
+        self.terms_of(value, &targets)
+    }
+
+    /// The critic terms for a batch from the critic's output on s and the branches' targets.
+    fn terms_of(&self, value: Tensor<B, 3>, targets: &Targets<B>) -> TdTerms<B> {
         let st = &self.settings;
         let shape = value.dims();
         let mask = |m: &Tensor<B, 3, Bool>| m.clone().expand(shape);
-        let branches = [st.any_neutral, st.any_log, st.any_linear];
-        let mixed = branches.iter().filter(|&&b| b).count() > 1;
-        // Each branch sees only its own agents' values: the others' are replaced by a
-        // harmless constant (no neutral value V ≈ 50 reaches an exponential, forward or
-        // backward), and its per-agent results are merged below.
+        let mixed = st.mixed();
+        // Each branch sees only its own agents' values (the others' are replaced by a
+        // harmless constant, forward and backward), and its per-agent results are merged.
         let only = |x: &Tensor<B, 3>, outside: &Tensor<B, 3, Bool>, fill: f64| {
             if mixed {
                 x.clone().mask_fill(mask(outside), fill)
@@ -330,34 +424,11 @@ impl<B: AutodiffBackend> ActorCritic<B> {
                 x.clone()
             }
         };
-        let only_next = |outside: &Tensor<B, 3, Bool>, fill: f64| {
-            if mixed {
-                next_value
-                    .clone()
-                    .mask_fill(outside.clone().inner().expand(shape), fill)
-            } else {
-                next_value.clone()
-            }
-        };
-        let neutral_terms = st.any_neutral.then(|| {
-            let target = neutral_target(
-                next_value.clone(),
-                reward.clone(),
-                terminated.clone(),
-                gamma,
-                &st.terminal_neutral,
-            );
-            neutral_td(value.clone(), Tensor::from_inner(target))
-        });
-        let log_terms = st.any_log.then(|| {
-            let tau = exponential_target(
-                only_next(&st.not_log, 0.0),
-                reward.clone(),
-                terminated.clone(),
-                st.beta.clone().inner(),
-                gamma,
-                &st.terminal_log,
-            );
+        let neutral_terms = targets
+            .neutral
+            .clone()
+            .map(|target| neutral_td(value.clone(), Tensor::from_inner(target)));
+        let log_terms = targets.log.clone().map(|tau| {
             exponential_td(
                 only(&value, &st.not_log, 0.0),
                 Tensor::from_inner(tau),
@@ -366,15 +437,7 @@ impl<B: AutodiffBackend> ActorCritic<B> {
                 self.config.critic_loss,
             )
         });
-        let linear_terms = st.any_linear.then(|| {
-            let target = linear_target(
-                only_next(&st.not_linear, 1.0),
-                reward.clone(),
-                terminated.clone(),
-                st.beta.clone().inner(),
-                gamma,
-                &st.terminal_linear,
-            );
+        let linear_terms = targets.linear.clone().map(|target| {
             linear_exponential_td(
                 only(&value, &st.not_linear, 1.0),
                 Tensor::from_inner(target),
@@ -419,6 +482,15 @@ impl<B: AutodiffBackend> ActorCritic<B> {
         terminated: Tensor<B::InnerBackend, 3, Bool>,
     ) -> (Tensor<B, 3>, Tensor<B, 3>, Tensor<B, 3>) {
         let terms = self.td_terms(value, next_value, reward, terminated);
+        Self::with_actor_loss(terms, log_probs, actions)
+    }
+
+    /// The critic loss, the actor loss −A · log π(a|s) and the certainty equivalent.
+    fn with_actor_loss(
+        terms: TdTerms<B>,
+        log_probs: Tensor<B, 3>,
+        actions: Tensor<B, 3, Int>,
+    ) -> (Tensor<B, 3>, Tensor<B, 3>, Tensor<B, 3>) {
         // actor loss = −A · log π(a|s) (negating the detached A: the same bits, one recorded
         // operation fewer)
         let log_pi_a = log_probs.gather(2, actions);
@@ -426,53 +498,117 @@ impl<B: AutodiffBackend> ActorCritic<B> {
         (terms.critic_loss, actor_loss, terms.certainty_equivalent)
     }
 
-    /// One update of every active agent on one transition each; returns each agent's numbers.
-    pub fn update(&mut self, batch: TdBatch<B>, active: &[bool]) -> Vec<UpdateStats> {
+    /// The summed loss of one update and each agent's numbers, for one transition per agent:
+    /// `value` is the critic's output on s (with its graph), `next_value` on s'.
+    ///
+    /// ```text
+    /// loss = Σ_k [frozen_k ? 0 : w_k · (critic loss_k + actor loss_k)]
+    /// ```
+    ///
+    /// [`LossPath::Fused`] builds it as one node of the graph ([`crate::fused::td_loss`])
+    /// where that applies, [`LossPath::Composed`] from Burn's operations; both give the same
+    /// bits of the per-agent numbers and of the gradients.
+    pub fn loss(
+        &self,
+        value: Tensor<B, 3>,
+        next_value: Tensor<B::InnerBackend, 3>,
+        batch: TdBatch<B>,
+        active: &[bool],
+        path: LossPath,
+    ) -> (Tensor<B, 1>, Vec<UpdateStats>) {
         let p = self.agents.len();
-        // V(s) with its graph, [P, 1, obs] → [P, 1, 1]; V(s') is only a (detached) target,
-        // so it is computed on the inner backend, without a graph.
-        let value = self.critic.forward(batch.obs);
-        let next_value = self.critic.valid().forward(batch.next_obs);
-        let (critic_loss, actor_loss, ce) = self.losses(
-            batch.log_probs,
-            batch.actions,
-            value,
-            next_value,
-            batch.reward,
-            batch.terminated,
-        );
+        let targets = self.targets(next_value, batch.reward, batch.terminated);
+        let frozen = active
+            .iter()
+            .any(|a| !a)
+            .then(|| active.iter().map(|a| !a).collect::<Vec<bool>>());
+        let (value, log_probs) = match path {
+            LossPath::Composed => (value, batch.log_probs),
+            LossPath::Fused => {
+                let host = |t: &Option<Tensor<B::InnerBackend, 3>>| {
+                    t.as_ref()
+                        .map(|t| t.clone().into_data().iter::<f32>().collect::<Vec<f32>>())
+                };
+                let step = TdLossStep {
+                    neutral_target: host(&targets.neutral),
+                    log_target: host(&targets.log),
+                    linear_target: host(&targets.linear),
+                    actions: batch.actions.clone(),
+                    weight: batch.weight.clone(),
+                    frozen: frozen.clone(),
+                };
+                match try_fused_td_loss(value, batch.log_probs, &self.settings.plan, &step) {
+                    Ok((loss, terms)) => {
+                        let stats = terms.iter().map(|&t| UpdateStats::from(t)).collect();
+                        return (loss, stats);
+                    }
+                    Err(args) => args,
+                }
+            }
+        };
+        let actions: Vec<i64> = batch.actions.iter().map(|&a| a as i64).collect();
+        let actions = Tensor::from_data(TensorData::new(actions, [p, 1, 1]), &self.device);
+        let terms = self.terms_of(value, &targets);
+        let (critic_loss, actor_loss, ce) = Self::with_actor_loss(terms, log_probs, actions);
         // loss = Σ_k w_k (critic_k + actor_k), frozen agents contributing nothing.
         let mut per_agent = critic_loss.clone() + actor_loss.clone();
         if let Some(weight) = batch.weight {
-            per_agent = per_agent * weight;
+            per_agent = per_agent * float_tensor::<B, 3>(weight, [p, 1, 1], &self.device);
         }
-        if active.iter().any(|a| !a) {
-            let frozen: Vec<bool> = active.iter().map(|a| !a).collect();
+        if let Some(frozen) = frozen {
             let frozen =
                 Tensor::<B, 3, Bool>::from_data(TensorData::new(frozen, [p, 1, 1]), &self.device);
             per_agent = per_agent.mask_fill(frozen, 0.0);
         }
-        let loss = per_agent.sum();
+        let stats = Tensor::cat(vec![critic_loss.inner(), actor_loss.inner(), ce.inner()], 2)
+            .into_data()
+            .iter::<f32>()
+            .collect::<Vec<_>>();
+        let stats = stats
+            .chunks_exact(3)
+            .map(|c| UpdateStats::from([c[0], c[1], c[2]]))
+            .collect();
+        (per_agent.sum(), stats)
+    }
+
+    /// One update of every active agent on one transition each; returns each agent's numbers.
+    pub fn update(&mut self, batch: TdBatch<B>, active: &[bool]) -> Vec<UpdateStats> {
+        // V(s) with its graph, [P, 1, obs] → [P, 1, 1]; V(s') is only a (detached) target,
+        // so it is computed on the inner backend, without a graph.
+        let value = self.critic.forward(batch.obs.clone());
+        let next_value = self.critic.valid().forward(batch.next_obs.clone());
+        // loss = Σ_k w_k (critic_k + actor_k), frozen agents contributing nothing.
+        let (loss, stats) = self.loss(value, next_value, batch, active, self.loss_path);
         // backward: gradients of every agent's parameters at once.
         let mut grads = loss.backward();
         // optimizer steps: element-wise Adam, each agent with its own rates.
         self.actor_opt.step(&mut self.actor.net, &mut grads, active);
         self.critic_opt
             .step(&mut self.critic.net, &mut grads, active);
-
-        let stats = Tensor::cat(vec![critic_loss.inner(), actor_loss.inner(), ce.inner()], 2)
-            .into_data()
-            .iter::<f32>()
-            .collect::<Vec<_>>();
         stats
-            .chunks_exact(3)
-            .map(|c| UpdateStats {
-                critic_loss: c[0],
-                actor_loss: c[1],
-                certainty_equivalent: c[2],
-            })
-            .collect()
     }
+}
+
+/// How [`ActorCritic::loss`] builds the summed loss.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LossPath {
+    /// One fused node where it applies (autodiff over flex or ndarray), Burn's operations
+    /// otherwise.
+    Fused,
+    /// Burn's composed operations.
+    Composed,
+}
+
+/// Each critic branch's target for a batch, `[P, N, 1]` on the inner backend; `None` for a
+/// branch without agents.
+#[derive(Debug, Clone)]
+pub struct Targets<B: AutodiffBackend> {
+    /// r + γV' (neutral agents).
+    pub neutral: Option<Tensor<B::InnerBackend, 3>>,
+    /// τ = βr + γu' (log-space agents).
+    pub log: Option<Tensor<B::InnerBackend, 3>>,
+    /// The `authors` target (linear-space agents).
+    pub linear: Option<Tensor<B::InnerBackend, 3>>,
 }
 
 /// The loss weights w_k: γ^t (t = the step's 0-based index in its episode, the published
@@ -508,6 +644,7 @@ impl<B: AutodiffBackend> PopulationLearner<B> for ActorCritic<B> {
             agents,
             negative_rewards: self.negative_rewards,
             device: self.device.clone(),
+            loss_path: self.loss_path,
         })
     }
 
@@ -563,11 +700,9 @@ impl<B: AutodiffBackend> PopulationLearner<B> for ActorCritic<B> {
         let device = self.device.clone();
         let gamma = self.config.gamma;
         let weights = loss_weights(t.step_in_episode, &self.settings.discount_weighting, gamma);
-        let column = |v: Vec<f32>| float_tensor::<B, 3>(v, [p, 1, 1], &device);
-        let actions: Vec<i64> = t.actions.iter().map(|&a| a as i64).collect();
         let batch = TdBatch {
             log_probs,
-            actions: Tensor::from_data(TensorData::new(actions, [p, 1, 1]), &device),
+            actions: t.actions.to_vec(),
             obs,
             next_obs: float_tensor(t.next_obs.to_vec(), [p, 1, t.obs_size], &device),
             reward: float_tensor(t.rewards.to_vec(), [p, 1, 1], &device),
@@ -575,7 +710,7 @@ impl<B: AutodiffBackend> PopulationLearner<B> for ActorCritic<B> {
                 TensorData::new(t.terminated.to_vec(), [p, 1, 1]),
                 &device,
             ),
-            weight: weights.iter().any(|&w| w != 1.0).then(|| column(weights)),
+            weight: weights.iter().any(|&w| w != 1.0).then_some(weights),
         };
         let stats = self.update(batch, t.active);
         Ok(stats

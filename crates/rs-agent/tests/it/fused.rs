@@ -369,3 +369,156 @@ fn rows_of_one_or_of_eight_go_through_burns_log_softmax() {
         );
     }
 }
+
+/// The agents of a TD population with the branches `kinds` asks for: 'n' neutral (β = 0), 'l'
+/// log space (β = ±0.01), 'a' the `authors` linear-space critic (β = ±0.01).
+fn td_agents(kinds: &str) -> Vec<rs_agent::AgentSpec> {
+    kinds
+        .chars()
+        .enumerate()
+        .map(|(k, c)| {
+            let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+            let mut a = rs_agent::AgentSpec::new(k as u64, sign * 0.01, 7e-4);
+            match c {
+                'n' => a.beta = 0.0,
+                'a' => a.variant = Some(rs_agent::variant::Variant::authors()),
+                _ => {}
+            }
+            a
+        })
+        .collect()
+}
+
+/// Per-agent values of one TD update: u or V on s and s′ (some equal, so that δ is an exact
+/// zero; some large, so that e^{2u} overflows), rewards, terminations, actions.
+struct TdData {
+    value: Vec<f32>,
+    next: Vec<f32>,
+    reward: Vec<f32>,
+    terminated: Vec<bool>,
+    log_probs: Vec<f32>,
+    actions: Vec<usize>,
+}
+
+fn td_data(p: usize, a: usize, seed: &mut u64) -> TdData {
+    let mut value = values(p, seed);
+    let next = values(p, seed);
+    let reward = values(p, seed);
+    for (k, v) in value.iter_mut().enumerate() {
+        match k % 7 {
+            0 => *v = 0.0,
+            1 => *v = -0.0,
+            3 => *v = 50.0 * *v + 1.0,
+            5 => *v = -200.0,
+            _ => {}
+        }
+    }
+    let mut log_probs = logits(p * a, seed);
+    log_probs.iter_mut().for_each(|x| *x = -x.abs());
+    TdData {
+        terminated: (0..p).map(|k| k % 3 == 1).collect(),
+        actions: (0..p).map(|k| (k * 7 + 3) % a).collect(),
+        value,
+        next,
+        reward,
+        log_probs,
+    }
+}
+
+/// The fused TD loss against Burn's composed operations on backend `B`: every bit of the
+/// per-agent numbers and of ∂value and ∂log π.
+fn td_loss_matches<B: AutodiffBackend>() {
+    use rs_agent::{ActorCriticConfig, CriticLoss, LossPath, TdBatch};
+    assert!(
+        rs_agent::fused::td_loss::fuses_on::<B>(),
+        "the fused path is taken"
+    );
+    let mut seed = 23;
+    let cases = [
+        "llllllll",
+        "nnnnnnn",
+        "aaaaaaa",
+        "nlnlnlnlnl",
+        "nanana",
+        "lalala",
+        "nlanlanlanla",
+        "lnaalnnla",
+    ];
+    for form in [CriticLoss::Paper, CriticLoss::Relative] {
+        for (c, kinds) in cases.iter().enumerate() {
+            for (weighted, frozen_some) in
+                [(false, false), (true, false), (false, true), (true, true)]
+            {
+                let agents = td_agents(kinds);
+                let p = agents.len();
+                let a = 2 + c % 3;
+                let d = td_data(p, a, &mut seed);
+                let mut config = ActorCriticConfig::new().with_critic_loss(form);
+                config.actor.hidden = vec![4];
+                config.critic.hidden = vec![4];
+                let learner = config.init::<B>(&agents, 3, a, c % 2 == 0, &Default::default());
+                let active: Vec<bool> = (0..p).map(|k| !(frozen_some && k % 4 == 2)).collect();
+                let weight = weighted.then(|| (0..p).map(|k| 0.99f32.powi(k as i32 * 3)).collect());
+                let case =
+                    format!("{form:?} {kinds} A={a} weighted={weighted} frozen={frozen_some}");
+                let run = |path: LossPath| {
+                    let value = tensor::<B>(&d.value, [p, 1, 1]).require_grad();
+                    let log_probs = tensor::<B>(&d.log_probs, [p, 1, a]).require_grad();
+                    let batch = TdBatch {
+                        log_probs: log_probs.clone(),
+                        actions: d.actions.clone(),
+                        obs: tensor::<B>(&vec![0.0; p * 3], [p, 1, 3]),
+                        next_obs: tensor::<B::InnerBackend>(&vec![0.0; p * 3], [p, 1, 3]),
+                        reward: tensor::<B::InnerBackend>(&d.reward, [p, 1, 1]),
+                        terminated: Tensor::from_data(
+                            TensorData::new(d.terminated.clone(), [p, 1, 1]),
+                            &Default::default(),
+                        ),
+                        weight: weight.clone(),
+                    };
+                    let next = tensor::<B::InnerBackend>(&d.next, [p, 1, 1]);
+                    let (loss, stats) = learner.loss(value.clone(), next, batch, &active, path);
+                    let grads = loss.backward();
+                    let stats: Vec<[u32; 3]> = stats
+                        .iter()
+                        .map(|s| {
+                            [s.critic_loss, s.actor_loss, s.certainty_equivalent].map(f32::to_bits)
+                        })
+                        .collect();
+                    (
+                        stats,
+                        bits(value.grad(&grads).expect("∂value")),
+                        bits(log_probs.grad(&grads).expect("∂log π")),
+                    )
+                };
+                // A NaN's sign and payload are left unspecified by IEEE 754 (and differ with
+                // the order of a negation and a product): NaNs compare as NaNs.
+                let canonical = |v: Vec<u32>| -> Vec<u32> {
+                    v.into_iter()
+                        .map(|b| {
+                            if f32::from_bits(b).is_nan() {
+                                u32::MAX
+                            } else {
+                                b
+                            }
+                        })
+                        .collect()
+                };
+                let run = |path| {
+                    let (s, dv, dlp) = run(path);
+                    (canonical(s.concat()), canonical(dv), canonical(dlp))
+                };
+                let (fused, composed) = (run(LossPath::Fused), run(LossPath::Composed));
+                assert_eq!(fused.0, composed.0, "per-agent numbers, {case}");
+                assert_eq!(fused.1, composed.1, "∂value, {case}");
+                assert_eq!(fused.2, composed.2, "∂log π, {case}");
+            }
+        }
+    }
+}
+
+#[test]
+fn the_fused_td_loss_and_its_gradients_are_burns() {
+    td_loss_matches::<Autodiff<Flex>>();
+    td_loss_matches::<Autodiff<NdArray<f32>>>();
+}

@@ -1,0 +1,434 @@
+//! The TD actor-critic's summed loss as one host kernel and one autodiff node, with the bits
+//! of the Burn operations that [`crate::td::ActorCritic::losses`] composes and of their
+//! gradients.
+//!
+//! For one transition per agent k (`value` u_k or V_k `[P, 1, 1]`, `log_probs` `[P, 1, A]`):
+//!
+//! ```text
+//! critic loss_k  the owner branch's: neutral (β_k = 0)   δ = y − V,  δ²
+//!                                    log space (paper)   (e^u · (e^{τ−u} − 1))²
+//!                                    log space (relative) (e^{τ−sg u} − e^{u−sg u})²
+//!                                    linear space        (V̄* − V̄)²
+//! actor loss_k   −A_k · log π_k(a_k|s_k)
+//! loss           Σ_k [frozen_k ? 0 : w_k · (critic loss_k + actor loss_k)]
+//! ```
+//!
+//! Burn records this as up to eighteen operations (the branches' masks and merges, the
+//! squares, the gather, the weights, the frozen agents' mask and the sum) and as many more
+//! detached ones. Here it is one node whose parents are the critic's output on s and the
+//! actor's log-probabilities. The forward pass performs, element by element, the f32
+//! operations of Burn's forward pass, so the per-agent numbers are Burn's. The backward pass
+//! performs those of Burn's backward pass in its order:
+//!
+//! - the sum's ones times the root's gradient;
+//! - the frozen agents' zeros;
+//! - times w;
+//! - the addition passed to both terms;
+//! - each merge's zeros for the agents it overwrites;
+//! - a square `x·x` as (g·x) + (g·x);
+//! - `exp` as g·e^x;
+//! - a subtraction's negation for its right-hand side;
+//! - each branch's mask's zeros;
+//! - the value's three branch contributions added;
+//! - the gather's scatter into zeros (0 + g).
+//!
+//! Everything happens in exact IEEE f32 arithmetic, with no fused multiply-add, so the kernel
+//! needs no particular CPU. `tests/it/fused.rs` compares every bit of the per-agent numbers
+//! and of both gradients with Burn's composed operations, for every mix of branches, both loss
+//! forms, frozen agents, loss weights and signed zeros.
+//!
+//! The loss's own value (the sum) is not what Burn's `sum` gives bit for bit (a left-to-right
+//! f32 sum). Nothing reads it: the update needs its gradient and the per-agent numbers.
+
+use super::{Host, as_backend, primitive, same_type};
+use crate::td::CriticLoss;
+use burn::backend::Autodiff;
+use burn::backend::autodiff::checkpoint::base::Checkpointer;
+use burn::backend::autodiff::checkpoint::strategy::NoCheckpointing;
+use burn::backend::autodiff::grads::Gradients;
+use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
+use burn::tensor::backend::Backend;
+use burn::tensor::ops::FloatTensor;
+use burn::tensor::{Tensor, TensorPrimitive};
+use std::sync::Arc;
+
+/// Which critic branch computes an agent's terms.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Branch {
+    /// β = 0: the neutral TD critic.
+    Neutral,
+    /// β ≠ 0, critic in log space (the mathematics).
+    Log,
+    /// β ≠ 0, critic in linear space (the `authors` critic).
+    Linear,
+}
+
+/// A population's fixed description: each agent's branch and constants.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TdLossPlan {
+    branch: Vec<Branch>,
+    beta: Vec<f32>,
+    actor_scale: Vec<f32>,
+    form: CriticLoss,
+    /// Whether any agent is in each branch (neutral, log, linear).
+    has: [bool; 3],
+}
+
+impl TdLossPlan {
+    /// Agent k's branch, its β as the update uses it (1 for neutral agents when other branches
+    /// are present) and the factor of its advantage; the log-space critic's loss form.
+    pub fn new(
+        branch: Vec<Branch>,
+        beta: Vec<f32>,
+        actor_scale: Vec<f32>,
+        form: CriticLoss,
+    ) -> Self {
+        let has = [Branch::Neutral, Branch::Log, Branch::Linear].map(|b| branch.contains(&b));
+        TdLossPlan {
+            branch,
+            beta,
+            actor_scale,
+            form,
+            has,
+        }
+    }
+
+    fn has(&self, branch: Branch) -> bool {
+        self.has[branch as usize]
+    }
+
+    /// More than one branch: each branch's inputs are masked and its results merged.
+    fn mixed(&self) -> bool {
+        self.has.iter().filter(|&&b| b).count() > 1
+    }
+}
+
+/// One step's data, one entry per agent (`P` values; `log_probs` and the actions index rows of
+/// `A` values).
+#[derive(Debug, Clone, Default)]
+pub struct TdLossStep {
+    /// The neutral branch's target r + γV' (when the plan has neutral agents).
+    pub neutral_target: Option<Vec<f32>>,
+    /// The log-space branch's target τ (when the plan has log-space agents).
+    pub log_target: Option<Vec<f32>>,
+    /// The linear-space branch's target (when the plan has linear-space agents).
+    pub linear_target: Option<Vec<f32>>,
+    /// The actions taken.
+    pub actions: Vec<usize>,
+    /// The loss weights w_k; `None` when every one is 1.
+    pub weight: Option<Vec<f32>>,
+    /// The frozen agents (spent budgets), which contribute nothing; `None` when none is.
+    pub frozen: Option<Vec<bool>>,
+}
+
+/// One agent's forward numbers: critic loss, actor loss, certainty equivalent.
+pub type AgentTerms = [f32; 3];
+
+/// Agent k's critic loss, advantage and certainty equivalent, the way Burn's composed
+/// operations compute the owner branch's (the merges select the owner's; the other branches'
+/// values are discarded).
+fn owner_terms(plan: &TdLossPlan, step: &TdLossStep, k: usize, v: f32) -> (f32, f32, f32) {
+    let (beta, scale) = (plan.beta[k], plan.actor_scale[k]);
+    match plan.branch[k] {
+        Branch::Neutral => {
+            let delta = target(&step.neutral_target, k) - v;
+            (delta * delta, delta, v)
+        }
+        Branch::Log => {
+            let tau = target(&step.log_target, k);
+            let ce = v / beta;
+            match plan.form {
+                CriticLoss::Paper => {
+                    let diff = v.exp() * ((tau - v).exp() - 1.0);
+                    (diff * diff, scale * diff, ce)
+                }
+                CriticLoss::Relative => {
+                    let ratio = (tau - v).exp();
+                    let u0 = v; // sg(u)
+                    let x = ratio - (v - u0).exp();
+                    (x * x, scale * (ratio - 1.0), ce)
+                }
+            }
+        }
+        Branch::Linear => {
+            let diff = target(&step.linear_target, k) - v;
+            let ce = v.max(1e-30f64 as f32).ln() / beta;
+            (diff * diff, scale * diff, ce)
+        }
+    }
+}
+
+fn target(t: &Option<Vec<f32>>, k: usize) -> f32 {
+    t.as_ref().expect("the plan's branches have their targets")[k]
+}
+
+/// The gradient at the summed loss's per-agent terms: ones · g₀, the frozen agents' zeros,
+/// times w (Burn's `sum`, `mask_fill` and `mul` backward, in that order).
+fn term_grad(step: &TdLossStep, k: usize, g0: f32) -> f32 {
+    let mut g = 1.0 * g0;
+    if step.frozen.as_ref().is_some_and(|f| f[k]) {
+        g = 0.0;
+    }
+    if let Some(w) = &step.weight {
+        g *= w[k];
+    }
+    g
+}
+
+/// ∂value_k: the three branches' contributions, each from its own chain of Burn's backward
+/// operations (a branch that does not own agent k gets the merge's zero and still runs its
+/// chain, as Burn's does, so that the signs of zeros and NaNs are Burn's).
+fn agent_value_grad(plan: &TdLossPlan, step: &TdLossStep, k: usize, v: f32, g: f32) -> f32 {
+    let mixed = plan.mixed();
+    let owner = plan.branch[k];
+    // A merge passes g to the owner's loss and +0 to the others'.
+    let upstream = |b: Branch| if !mixed || owner == b { g } else { 0.0 };
+    let mut total: Option<f32> = None;
+    let mut add = |c: f32| total = Some(total.map_or(c, |t| c + t));
+    if plan.has(Branch::Neutral) {
+        // δ = y − V, δ²: (g·δ) + (g·δ), then the subtraction's negation.
+        let delta = target(&step.neutral_target, k) - v;
+        let u = upstream(Branch::Neutral);
+        add(-((u * delta) + (u * delta)));
+    }
+    if plan.has(Branch::Log) {
+        let outside = mixed && owner != Branch::Log;
+        let u = if outside { 0.0 } else { v };
+        let tau = target(&step.log_target, k);
+        let gl = upstream(Branch::Log);
+        let c = match plan.form {
+            CriticLoss::Paper => {
+                // diff = e^u · m, m = e^{τ−u} − 1
+                let (eu, ed) = (u.exp(), (tau - u).exp());
+                let m = ed - 1.0;
+                let diff = eu * m;
+                let g_diff = (gl * diff) + (gl * diff);
+                // the product: to e^u times m, to m times e^u; m's subtraction passes it on
+                let (g_eu, g_ed) = (g_diff * m, g_diff * eu);
+                // exp backward; τ − u's negation; the two contributions to u added
+                let from_sub = -(g_ed * ed);
+                let from_exp = g_eu * eu;
+                from_exp + from_sub
+            }
+            CriticLoss::Relative => {
+                // x = e^{τ−sg u} − e^{u−sg u}
+                let u0 = u; // sg(u)
+                let e2 = (u - u0).exp();
+                let x = (tau - u).exp() - e2;
+                let g_x = (gl * x) + (gl * x);
+                -g_x * e2
+            }
+        };
+        // the mask's zeros for the agents outside the branch
+        add(if outside { 0.0 } else { c });
+    }
+    if plan.has(Branch::Linear) {
+        let outside = mixed && owner != Branch::Linear;
+        let vn = if outside { 1.0 } else { v };
+        let diff = target(&step.linear_target, k) - vn;
+        let u = upstream(Branch::Linear);
+        let c = -((u * diff) + (u * diff));
+        add(if outside { 0.0 } else { c });
+    }
+    total.expect("a plan has at least one branch")
+}
+
+/// The forward pass on host values: each agent's numbers and the summed loss.
+pub fn forward(
+    plan: &TdLossPlan,
+    step: &TdLossStep,
+    value: &[f32],
+    log_probs: &[f32],
+) -> (Vec<AgentTerms>, f32) {
+    let a = log_probs.len() / value.len();
+    let mut loss = 0.0;
+    let terms = (0..value.len())
+        .map(|k| {
+            let (critic, advantage, ce) = owner_terms(plan, step, k, value[k]);
+            // actor loss = log π(a|s) · (−A)
+            let t = [critic, log_probs[k * a + step.actions[k]] * -advantage, ce];
+            let mut term = t[0] + t[1];
+            if let Some(w) = &step.weight {
+                term *= w[k];
+            }
+            if !step.frozen.as_ref().is_some_and(|f| f[k]) {
+                loss += term;
+            }
+            t
+        })
+        .collect();
+    (terms, loss)
+}
+
+/// The backward pass on host values for the root's gradient `g0`: (∂value `[P]`,
+/// ∂log π `[P·A]`).
+pub fn backward(
+    plan: &TdLossPlan,
+    step: &TdLossStep,
+    value: &[f32],
+    log_probs: &[f32],
+    g0: f32,
+) -> (Vec<f32>, Vec<f32>) {
+    let p = value.len();
+    let a = log_probs.len() / p;
+    let mut dv = Vec::with_capacity(p);
+    let mut dlp = vec![0.0f32; p * a];
+    for k in 0..p {
+        let g = term_grad(step, k, g0);
+        dv.push(agent_value_grad(plan, step, k, value[k], g));
+        // the actor's term: g · (−A), scattered into zeros at the action
+        let (_, advantage, _) = owner_terms(plan, step, k, value[k]);
+        dlp[k * a + step.actions[k]] = 0.0 + g * -advantage;
+    }
+    (dv, dlp)
+}
+
+/// The summed loss as one node, with each agent's numbers, or the arguments back where the
+/// node does not apply (a backend other than autodiff over flex or ndarray, more than one
+/// transition per agent, a non-contiguous tensor).
+#[allow(clippy::type_complexity)]
+pub fn try_fused_td_loss<B: Backend>(
+    value: Tensor<B, 3>,
+    log_probs: Tensor<B, 3>,
+    plan: &Arc<TdLossPlan>,
+    step: &TdLossStep,
+) -> Result<(Tensor<B, 1>, Vec<AgentTerms>), (Tensor<B, 3>, Tensor<B, 3>)> {
+    let mut arg = Some((value, log_probs));
+    #[cfg(feature = "flex")]
+    {
+        use burn::backend::Flex;
+        if let Some(out) = try_fused::<B, Flex>(&mut arg, plan, step) {
+            return Ok(out);
+        }
+    }
+    #[cfg(feature = "ndarray")]
+    {
+        use burn::backend::NdArray;
+        if let Some(out) = try_fused::<B, NdArray<f32>>(&mut arg, plan, step) {
+            return Ok(out);
+        }
+    }
+    Err(arg.expect("arguments kept when not fused"))
+}
+
+/// Whether [`try_fused_td_loss`] fuses on backend `B` (autodiff over flex or ndarray) for one
+/// transition per agent.
+pub fn fuses_on<B: Backend>() -> bool {
+    let mut none: Option<Args<B>> = None;
+    #[cfg(feature = "flex")]
+    if as_backend::<_, Args<Autodiff<burn::backend::Flex>>>(&mut none).is_some() {
+        return true;
+    }
+    #[cfg(feature = "ndarray")]
+    if as_backend::<_, Args<Autodiff<burn::backend::NdArray<f32>>>>(&mut none).is_some() {
+        return true;
+    }
+    false
+}
+
+type Args<B> = (Tensor<B, 3>, Tensor<B, 3>);
+
+fn try_fused<B: Backend, I: Host>(
+    arg: &mut Option<Args<B>>,
+    plan: &Arc<TdLossPlan>,
+    step: &TdLossStep,
+) -> Option<(Tensor<B, 1>, Vec<AgentTerms>)> {
+    let concrete = as_backend::<_, Args<Autodiff<I>>>(arg)?;
+    let (value, log_probs) = concrete.take()?;
+    let [p, n, one] = value.dims();
+    let [lp, ln, a] = log_probs.dims();
+    let fits = n == 1
+        && one == 1
+        && (lp, ln) == (p, 1)
+        && plan.branch.len() == p
+        && step.actions.len() == p
+        && step.actions.iter().all(|&x| x < a);
+    let out = fits
+        .then(|| fused::<I>(value.clone(), log_probs.clone(), plan, step))
+        .flatten();
+    match out {
+        Some((loss, terms)) => Some((same_type(loss), terms)),
+        None => {
+            *concrete = Some((value, log_probs));
+            None
+        }
+    }
+}
+
+fn fused<I: Host>(
+    value: Tensor<Autodiff<I>, 3>,
+    log_probs: Tensor<Autodiff<I>, 3>,
+    plan: &Arc<TdLossPlan>,
+    step: &TdLossStep,
+) -> Option<(Tensor<Autodiff<I>, 1>, Vec<AgentTerms>)> {
+    let value = value.into_primitive().tensor();
+    let log_probs = log_probs.into_primitive().tensor();
+    let v = I::with_values(&value.primitive, <[f32]>::to_vec)?;
+    let lp = I::with_values(&log_probs.primitive, <[f32]>::to_vec)?;
+    let (terms, loss) = forward(plan, step, &v, &lp);
+    let device = I::float_device(&value.primitive);
+    let out = I::float_from_data(burn::tensor::TensorData::new(vec![loss], [1]), &device);
+    let node = match TdLossBackward
+        .prepare::<NoCheckpointing>([value.node.clone(), log_probs.node.clone()])
+        .compute_bound()
+        .stateful()
+    {
+        OpsKind::Tracked(prep) => prep.finish(
+            TdLossState {
+                plan: Arc::clone(plan),
+                step: step.clone(),
+                value: v,
+                log_probs: lp,
+            },
+            out,
+        ),
+        OpsKind::UnTracked(prep) => prep.finish(out),
+    };
+    Some((Tensor::from_primitive(TensorPrimitive::Float(node)), terms))
+}
+
+/// What the backward pass needs: the inputs (it recomputes every intermediate value).
+#[derive(Debug, Clone)]
+struct TdLossState {
+    plan: Arc<TdLossPlan>,
+    step: TdLossStep,
+    value: Vec<f32>,
+    log_probs: Vec<f32>,
+}
+
+/// The summed loss's node in the autodiff graph.
+#[derive(Debug)]
+struct TdLossBackward;
+
+impl<I: Host> Backward<I, 2> for TdLossBackward {
+    type State = TdLossState;
+
+    fn backward(
+        self,
+        ops: Ops<Self::State, 2>,
+        grads: &mut Gradients,
+        _checkpointer: &mut Checkpointer,
+    ) {
+        let state = ops.state;
+        let grad: FloatTensor<I> = grads.consume::<I>(&ops.node);
+        let device = I::float_device(&grad);
+        // the root's gradient, one value (1 for `loss.backward()`)
+        let g0 = I::with_values(&grad, |g| g[0]).unwrap_or_else(|| {
+            Tensor::<I, 1>::from_primitive(TensorPrimitive::Float(grad))
+                .into_data()
+                .iter::<f32>()
+                .next()
+                .unwrap_or(1.0)
+        });
+        let (dv, dlp) = backward(&state.plan, &state.step, &state.value, &state.log_probs, g0);
+        let p = state.value.len();
+        let a = state.log_probs.len() / p;
+        let [value_node, log_probs_node] = ops.parents;
+        if let Some(node) = value_node {
+            grads.register::<I>(node.id, primitive::<I>(dv, [p, 1, 1], &device));
+        }
+        if let Some(node) = log_probs_node {
+            grads.register::<I>(node.id, primitive::<I>(dlp, [p, 1, a], &device));
+        }
+    }
+}
