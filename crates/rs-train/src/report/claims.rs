@@ -90,6 +90,16 @@ impl Metric {
         }
     }
 
+    /// An agent's value of the metric from its training returns and its test (`None`: an
+    /// untested agent's test metric).
+    pub(crate) fn of_agent(self, train: &[f64], test: Option<&stats::Summary>) -> Option<f64> {
+        match self {
+            Metric::Train => Some(stats::mean(train)),
+            Metric::Test => test.map(|t| t.mean),
+            Metric::Cvar => test.map(|t| t.cvar10),
+        }
+    }
+
     pub(crate) fn what(self) -> &'static str {
         match self {
             Metric::Train => "mean training return over all episodes",
@@ -152,6 +162,37 @@ fn kind_p_values(kind: Kind, tails: impl Fn(f64) -> (f64, f64)) -> (f64, f64) {
             let (above, below) = tails(m);
             (below, above)
         }
+    }
+}
+
+impl ClaimSpec {
+    pub(crate) fn family(&self) -> &str {
+        &self.family
+    }
+
+    pub(crate) fn claim(&self) -> &str {
+        &self.claim
+    }
+
+    pub(crate) fn learner(&self) -> &str {
+        self.learner
+    }
+
+    /// The two sides, a − b, by preset and label.
+    pub(crate) fn a(&self) -> &(Preset, String) {
+        &self.a
+    }
+
+    pub(crate) fn b(&self) -> &(Preset, String) {
+        &self.b
+    }
+
+    pub(crate) fn metric(&self) -> Metric {
+        self.metric
+    }
+
+    pub(crate) fn kind(&self) -> Kind {
+        self.kind
     }
 }
 

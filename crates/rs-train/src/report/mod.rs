@@ -30,12 +30,14 @@ mod options;
 mod perturb;
 pub mod plots;
 pub mod published;
+mod robustness;
 mod truth;
 
 pub use analysis::{AcrossSeeds, ConfigResult, LR_RULE};
 pub use claims::Claim;
 pub use options::ReportOptions;
 pub use perturb::{PerturbPoint, PerturbResult};
+pub use robustness::{AtRate, RateRobustness};
 
 use crate::error::CliError;
 use crate::experiment::Plan;
@@ -73,6 +75,9 @@ pub struct ReportFile {
     /// The `authors` variant beside the published code, where its runs were given.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub published: Option<Vec<published::PublishedRow>>,
+    /// The paper's headline claims at every rate of the grid, from the tuning seeds.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub robustness: Vec<RateRobustness>,
 }
 
 impl ReportFile {
@@ -143,6 +148,7 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
         claims,
         truth,
         published: compared,
+        robustness: robustness::robustness(&tuned),
     };
     crate::files::write_atomic(
         &opts.out.join("report.json"),
@@ -160,6 +166,7 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
             .as_ref()
             .map(|t| truth::truth_section(t, &file.claims))
             .unwrap_or_default()
+            + &robustness::section(&file.robustness, tuned.plan.seeds.len())
             + &published::section(
                 file.published.as_deref().unwrap_or_default(),
                 opts.published.as_deref(),

@@ -231,6 +231,30 @@ fn shards_merge_into_the_unsharded_report() {
     assert!(md.contains("equivalence margin"));
     assert!(md.contains("No published runs given"));
     assert!(md.contains("## Statements of equivalence"));
+    // The paper's "better than" claims at both rates of the grid, from the (tested) tuning
+    // agents: Figs 1 and 4 (6 × 3 learners) and Fig. 2's against the tuned 2,000-episode
+    // learner (the same agents at 2,000 episodes have no grid of their own); every cell judged.
+    assert_eq!(file.robustness.len(), 18 + 1);
+    for row in &file.robustness {
+        assert_eq!(row.rates.len(), 2, "{}", row.claim);
+        for r in &row.rates {
+            assert!(
+                r.difference.is_some() && r.p.is_some(),
+                "{} at {}",
+                row.claim,
+                r.lr
+            );
+            assert!(
+                ["supported", "not shown", "contradicted"].contains(&r.verdict.as_str()),
+                "{}",
+                r.verdict
+            );
+        }
+        let verdicts: std::collections::HashSet<&str> =
+            row.rates.iter().map(|r| r.verdict.as_str()).collect();
+        assert_eq!(row.rate_dependent, verdicts.len() > 1, "{}", row.claim);
+    }
+    assert!(md.contains("## The paper's claims at every rate of the grid"));
     // The summary of findings is written from the paper family's verdicts, one sentence each.
     let summary = md
         .split("## Summary of findings")
