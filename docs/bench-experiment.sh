@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Time the paper's whole experimental section on this machine with the project's protocol:
-# every preset, 10 tuning seeds × the 5-rate grid, then 30 evaluation seeds at the chosen
-# rates, then the report (whose "Time and machine" section lists every population's training
+# every preset, 10 tuning seeds × the 5-rate grid, then the evaluation seeds (30; Cart-Pole
+# 120) at the chosen rates, then the report (whose "Time and machine" section lists every population's training
 # and test seconds). Prints the wall time of each part and the peak memory (maximum resident
 # set size, from GNU time) of the experiment.
 #
@@ -31,5 +31,5 @@ start=$(date +%s)
 trained=$(date +%s)
 "$bin" report "$out" --out "$out/report" --published results/published-code/runs.jsonl --quiet
 done_at=$(date +%s)
-echo "experiment all (10 tuning seeds x 5 rates, 30 evaluation seeds): $((trained - start)) s; report: $((done_at - trained)) s"
+echo "experiment all (10 tuning seeds x 5 rates, 30 evaluation seeds, Cart-Pole 120): $((trained - start)) s; report: $((done_at - trained)) s"
 echo "per population: $out/report/report.md (section 'Time and machine')"

@@ -37,7 +37,7 @@ case "$stage" in
     *) echo "stage must be tune or eval, not '$stage'" >&2; exit 2 ;;
 esac
 seeds="${EXPTD_SEEDS:-10}"
-eval_seeds="${EXPTD_EVAL_SEEDS:-30}"
+eval_seeds="${EXPTD_EVAL_SEEDS:-30,cartpole=120}"
 shards="${SLURM_ARRAY_TASK_COUNT:?submit with --array=1-N}"
 shard="${SLURM_ARRAY_TASK_ID:?submit with --array=1-N}"
 bin="${EXPTD_BIN:-${CARGO_TARGET_DIR:-target}/release/rs-train}"

@@ -85,9 +85,11 @@ pub struct ExperimentArgs {
     #[arg(long, default_value_t = paper::SEEDS)]
     pub seeds: u64,
     /// Number of evaluation seeds (N..N+M, disjoint from the tuning seeds), trained at each
-    /// configuration's chosen rate: every number of the report comes from them.
-    #[arg(long, default_value_t = paper::EVAL_SEEDS)]
-    pub eval_seeds: u64,
+    /// configuration's chosen rate: every number of the report comes from them. `M` for every
+    /// environment, `ENV=M` for one (`30,cartpole=120`: Cart-Pole's claims need more seeds for
+    /// the same power).
+    #[arg(long, default_value_t = crate::experiment::EvalSeeds::paper())]
+    pub eval_seeds: crate::experiment::EvalSeeds,
     /// Which stage to run: both (default: tuning, then evaluation), tune, or eval. A sharded
     /// experiment runs `--stage tune` on every shard first, then `--stage eval --tuned` with
     /// every shard's directory.

@@ -195,8 +195,13 @@ pub mod paper {
     pub const LR_GRID: [f64; 5] = [1e-4, 3e-4, 5e-4, 7e-4, 1e-3];
     /// Tuning seeds per configuration in the experiments.
     pub const SEEDS: u64 = 10;
-    /// Evaluation seeds per configuration in the experiments.
+    /// Evaluation seeds per configuration in the experiments (Acrobot's).
     pub const EVAL_SEEDS: u64 = 30;
+    /// Evaluation seeds per Cart-Pole configuration: the paired standard deviation of the
+    /// training mean between Cart-Pole learners is about 36–43, so a minimum detectable effect
+    /// of 10 (80% power, one-sided 5%) needs 80–115 seeds; Acrobot's learning-speed claims
+    /// resolve 10 at 30 seeds except β = +0.1's (sd about 35), which stays underpowered.
+    pub const EVAL_SEEDS_CARTPOLE: u64 = 120;
 
     /// The hidden layer of actor and critic: 16 units for Cart-Pole, 64 for Acrobot.
     pub fn hidden(env: EnvKind) -> Vec<usize> {

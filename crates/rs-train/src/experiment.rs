@@ -334,9 +334,14 @@ pub struct Plan {
     pub presets: Vec<Preset>,
     /// The tuning seeds (each configuration's rate is chosen on them).
     pub seeds: Vec<u64>,
-    /// The evaluation seeds (disjoint from the tuning seeds; every reported number).
+    /// The evaluation seeds (disjoint from the tuning seeds; every reported number), of every
+    /// environment not in `eval_seeds_by_env`.
     #[serde(default)]
     pub eval_seeds: Vec<u64>,
+    /// The environments whose evaluation seeds differ from `eval_seeds` (`--eval-seeds
+    /// 30,cartpole=120`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub eval_seeds_by_env: Vec<EnvSeeds>,
     /// The learning-rate grid.
     pub lrs: Vec<f64>,
     /// `--episodes`: every preset's training episodes overridden (quick trials).
@@ -350,6 +355,14 @@ pub struct Plan {
 }
 
 impl Plan {
+    /// The evaluation seeds of `env`'s configurations.
+    pub fn eval_seeds_of(&self, env: EnvKind) -> &[u64] {
+        self.eval_seeds_by_env
+            .iter()
+            .find(|e| e.env == env)
+            .map_or(&self.eval_seeds, |e| &e.seeds)
+    }
+
     /// Every preset's jobs, with their setups' episodes overridden by `--episodes`.
     pub fn jobs(&self) -> Vec<Job> {
         let mut all = jobs(&self.presets, &self.seeds, &self.lrs);
@@ -381,7 +394,7 @@ impl Plan {
                     .find(|c| c.preset == p && c.label == by)
                     .map(|c| c.lr)
                     .ok_or_else(|| format!("no chosen rate for {} {by}", p.name()))?;
-                for &seed in &self.eval_seeds {
+                for &seed in self.eval_seeds_of(s.env) {
                     all.push(Job {
                         index: all.len(),
                         setup: s.clone(),
@@ -508,6 +521,96 @@ pub fn population_name(jobs: &[Job]) -> String {
         name.push_str(&format!("-e{}", s.episodes));
     }
     name
+}
+
+/// `--eval-seeds`: how many evaluation seeds each environment's configurations are trained
+/// on, as `N` (every environment) and `ENV=N` overrides, comma-separated (`30,cartpole=120`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct EvalSeeds {
+    /// Every environment's count, where not overridden.
+    pub all: u64,
+    /// Per-environment counts.
+    pub per_env: Vec<(EnvKind, u64)>,
+}
+
+impl EvalSeeds {
+    /// The protocol's: 30 for every environment, 120 for Cart-Pole
+    /// ([`crate::config::paper::EVAL_SEEDS_CARTPOLE`] says why).
+    pub fn paper() -> Self {
+        EvalSeeds {
+            all: crate::config::paper::EVAL_SEEDS,
+            per_env: vec![(EnvKind::Cartpole, crate::config::paper::EVAL_SEEDS_CARTPOLE)],
+        }
+    }
+
+    /// The count for `env`.
+    pub fn of(&self, env: EnvKind) -> u64 {
+        self.per_env
+            .iter()
+            .find(|(e, _)| *e == env)
+            .map_or(self.all, |&(_, n)| n)
+    }
+}
+
+impl std::str::FromStr for EvalSeeds {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = |why: &str| format!("--eval-seeds '{s}': {why} (e.g. 30 or 30,cartpole=120)");
+        let count = |n: &str| -> Result<u64, String> {
+            match n.trim().parse::<u64>() {
+                Ok(0) => Err(bad("a count must be at least 1")),
+                Ok(n) => Ok(n),
+                Err(_) => Err(bad(&format!("'{}' is not a count", n.trim()))),
+            }
+        };
+        let mut all = None;
+        let mut per_env: Vec<(EnvKind, u64)> = Vec::new();
+        for item in s.split(',') {
+            match item.split_once('=') {
+                None if all.is_some() => return Err(bad("two counts for every environment")),
+                None => all = Some(count(item)?),
+                Some((env, n)) => {
+                    let env = match env.trim() {
+                        "cartpole" => EnvKind::Cartpole,
+                        "acrobot" => EnvKind::Acrobot,
+                        other => {
+                            return Err(bad(&format!(
+                                "unknown environment '{other}' (cartpole or acrobot)"
+                            )));
+                        }
+                    };
+                    if per_env.iter().any(|(e, _)| *e == env) {
+                        return Err(bad(&format!("{} given twice", env.name())));
+                    }
+                    per_env.push((env, count(n)?));
+                }
+            }
+        }
+        Ok(EvalSeeds {
+            all: all.unwrap_or(crate::config::paper::EVAL_SEEDS),
+            per_env,
+        })
+    }
+}
+
+impl std::fmt::Display for EvalSeeds {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.all)?;
+        for (env, n) in &self.per_env {
+            write!(f, ",{}={n}", env.name())?;
+        }
+        Ok(())
+    }
+}
+
+/// One environment's evaluation seeds where they differ from the plan's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EnvSeeds {
+    /// The environment.
+    pub env: EnvKind,
+    /// Its evaluation seeds.
+    pub seeds: Vec<u64>,
 }
 
 /// `--shard I/N`: shard I (1-based) of N.
@@ -661,6 +764,7 @@ mod tests {
             presets: vec![Preset::Fig1, Preset::Fig2],
             seeds: (0..3).collect(),
             eval_seeds: (3..5).collect(),
+            eval_seeds_by_env: Vec::new(),
             lrs: LRS.to_vec(),
             episodes: None,
             eval_episodes: 10,
@@ -701,6 +805,52 @@ mod tests {
         assert_eq!(plan.eval_jobs(&same).unwrap().len(), 4 * 2);
         // A missing rate is an error, not a guess.
         assert!(plan.eval_jobs(&chosen[..3]).is_err());
+        // Per-environment seeds: Fig. 4's Acrobot configurations on their own seeds, Cart-Pole's
+        // on the plan's.
+        let mut both = plan.clone();
+        both.presets.push(Preset::Fig4);
+        both.eval_seeds_by_env = vec![EnvSeeds {
+            env: EnvKind::Acrobot,
+            seeds: (3..8).collect(),
+        }];
+        let fig4 = setups(Preset::Fig4);
+        let mut rates = chosen.clone();
+        rates.extend(fig4.iter().map(|s| ChosenRate {
+            preset: Preset::Fig4,
+            label: s.label.clone(),
+            lr: 7e-4,
+        }));
+        let jobs = both.eval_jobs(&rates).unwrap();
+        assert_eq!(jobs.len(), 5 * 2 + fig4.len() * 5);
+        for j in &jobs {
+            let seeds = both.eval_seeds_of(j.setup.env);
+            assert!(seeds.contains(&j.seed), "{j:?}");
+        }
+        assert_eq!(both.eval_seeds_of(EnvKind::Cartpole), &[3, 4]);
+    }
+
+    #[test]
+    fn eval_seeds_parse_per_environment() {
+        let p = |s: &str| s.parse::<EvalSeeds>();
+        let e = p("30,cartpole=120").unwrap();
+        assert_eq!((e.of(EnvKind::Cartpole), e.of(EnvKind::Acrobot)), (120, 30));
+        assert_eq!(e.to_string(), "30,cartpole=120");
+        assert_eq!(p(&e.to_string()).unwrap(), e);
+        let e = p("acrobot=5").unwrap();
+        assert_eq!((e.of(EnvKind::Cartpole), e.of(EnvKind::Acrobot)), (30, 5));
+        assert_eq!(p("7").unwrap().per_env, vec![]);
+        for bad in [
+            "0",
+            "cartpole=0",
+            "x",
+            "30,40",
+            "pong=3",
+            "cartpole=3,cartpole=4",
+            "",
+        ] {
+            let err = p(bad).unwrap_err();
+            assert!(err.starts_with(&format!("--eval-seeds '{bad}'")), "{err}");
+        }
     }
 
     #[test]

@@ -114,21 +114,35 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
         .into());
     }
     crate::limits::check_eval("--eval-episodes", 1, args.eval_episodes)?;
-    if args.eval_seeds == 0 {
-        return Err(CliError::usage("--eval-seeds must be at least 1").into());
-    }
-    if u128::from(args.eval_seeds) * setups > crate::limits::MAX_AGENTS as u128 {
+    // Evaluation agents per environment: its seeds × its configurations.
+    let eval_agents: u128 = presets
+        .iter()
+        .flat_map(|&p| experiment::setups(p))
+        .map(|s| u128::from(args.eval_seeds.of(s.env)))
+        .sum();
+    if eval_agents > crate::limits::MAX_AGENTS as u128 {
         return Err(CliError::usage(format!(
-            "--eval-seeds {} × {setups} configurations is more than {} agents",
+            "--eval-seeds {} is {eval_agents} evaluation agents; at most {} in one experiment",
             args.eval_seeds,
             crate::limits::MAX_AGENTS
         ))
         .into());
     }
+    let seeds_from = |n: u64| (args.seeds..args.seeds + n).collect::<Vec<u64>>();
     let plan = Plan {
         presets,
         seeds: (0..args.seeds).collect(),
-        eval_seeds: (args.seeds..args.seeds + args.eval_seeds).collect(),
+        eval_seeds: seeds_from(args.eval_seeds.all),
+        eval_seeds_by_env: args
+            .eval_seeds
+            .per_env
+            .iter()
+            .filter(|&&(_, n)| n != args.eval_seeds.all)
+            .map(|&(env, n)| experiment::EnvSeeds {
+                env,
+                seeds: seeds_from(n),
+            })
+            .collect(),
         lrs: args.lrs.clone(),
         episodes: args.episodes,
         eval_episodes: args.eval_episodes,

@@ -211,7 +211,7 @@ pub(crate) fn analyse(tune: &Merged, eval: &Merged) -> Vec<ConfigResult> {
         } else {
             Vec::new()
         };
-        let idx = agents_of(&eval_keys, &setup, lr, &eval.plan.eval_seeds);
+        let idx = agents_of(&eval_keys, &setup, lr, eval.plan.eval_seeds_of(setup.env));
         let chosen: Vec<&Agent> = idx.iter().map(|&i| &eval.agents[i]).collect();
         let seed = 0x5EED ^ out.len() as u64;
         let col = |f: &dyn Fn(&Agent) -> f64| -> Vec<f64> { chosen.iter().map(|a| f(a)).collect() };

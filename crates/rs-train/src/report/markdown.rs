@@ -108,6 +108,16 @@ pub(crate) fn markdown(
     s
 }
 
+/// The evaluation seeds, with each environment's own where they differ:
+/// `30 (10..40); Cart-Pole: 120 (10..130)`.
+fn eval_seed_ranges(p: &crate::experiment::Plan) -> String {
+    let mut out = seed_range(&p.eval_seeds);
+    for e in &p.eval_seeds_by_env {
+        out.push_str(&format!("; {}: {}", e.env.title(), seed_range(&e.seeds)));
+    }
+    out
+}
+
 /// `N (first..end)` of a seed list.
 fn seed_range(x: &[u64]) -> String {
     format!(
@@ -132,7 +142,7 @@ fn header(s: &mut String, p: &crate::experiment::Plan, m: &Merged, opts: &Report
             .collect::<Vec<_>>()
             .join(", "),
         seed_range(&p.seeds),
-        seed_range(&p.eval_seeds),
+        eval_seed_ranges(p),
         p.lrs
             .iter()
             .map(|l| format!("{l:e}"))
@@ -234,7 +244,7 @@ fn rules(s: &mut String, p: &crate::experiment::Plan) {
          (disjoint) are trained at the chosen rates and give every number below except the \
          rate grid and the tuning column of the per-seed table.",
         seed_range(&p.seeds),
-        seed_range(&p.eval_seeds)
+        eval_seed_ranges(p)
     );
     let _ = writeln!(
         s,

@@ -1719,6 +1719,23 @@ fn duplicates_and_flags_that_do_not_apply_are_refused() {
         ],
         "--lrs lists 0.001 twice",
     );
+    for (bad, why) in [
+        ("cartpole=0", "a count must be at least 1"),
+        ("pong=3", "unknown environment 'pong'"),
+        ("30,40", "two counts for every environment"),
+    ] {
+        refused(
+            &[
+                OsStr::new("experiment"),
+                OsStr::new("fig1"),
+                OsStr::new("--eval-seeds"),
+                OsStr::new(bad),
+                OsStr::new("--out"),
+                x.as_os_str(),
+            ],
+            why,
+        );
+    }
 }
 
 /// Every field of a real config.json and state.json, mutated (another type, NaN as text,
