@@ -38,8 +38,8 @@ pub struct ConfigResult {
     pub beta: f64,
     /// The setup (variant, reward scale, terminal value…).
     pub setup: Setup,
-    /// Mean over tuning seeds of the last-10% training return, per learning rate of the grid
-    /// (empty for a setup that takes another's rate).
+    /// Mean over tuning seeds of the mean training return over all episodes, per learning rate
+    /// of the grid (empty for a setup that takes another's rate): [`LR_RULE`]'s criterion.
     pub lr_scores: Vec<(f64, f64)>,
     /// The chosen learning rate.
     pub lr: f64,
@@ -73,7 +73,7 @@ pub struct ConfigResult {
 }
 
 /// The learning-rate rule, as `report.md` states it.
-pub const LR_RULE: &str = "per configuration, on the tuning seeds only: the learning rate with the highest mean over tuning seeds of the mean training return over the last 10% of episodes (ties: the smaller rate); the evaluation seeds are then trained at that rate and give every reported number";
+pub const LR_RULE: &str = "per configuration, on the tuning seeds only: the learning rate with the highest mean over tuning seeds of the mean training return over all episodes (ties: the smaller rate); the evaluation seeds are then trained at that rate and give every reported number. The criterion is the one the paper's learning-speed claims (four of its six headline claims per learner) judge, and it scores the whole run: the last 10% of episodes would score, under the `authors` stopping rules, a policy frozen since it stopped (a stopped Cart-Pole agent scores exactly 200), and would favour rates that end well over rates that learn fast";
 
 pub(crate) fn last_tenth(r: &[f64]) -> f64 {
     let k = r.len().div_ceil(10).max(1);
@@ -138,7 +138,7 @@ fn agents_of(
 }
 
 /// The rate rule on the tuning agents of `setup` (`by_key`: `tune`'s agents by key):
-/// (mean last-10% return per rate, the rate).
+/// (the criterion per rate, the rate).
 pub(crate) fn choose_rate(
     tune: &Merged,
     by_key: &std::collections::HashMap<String, usize>,
@@ -149,9 +149,10 @@ pub(crate) fn choose_rate(
         .lrs
         .iter()
         .map(|&lr| {
+            // the criterion: each tuning seed's mean training return over all episodes
             let scores: Vec<f64> = agents_of(by_key, setup, lr, &tune.plan.seeds)
                 .iter()
-                .map(|&i| last_tenth(&tune.agents[i].train))
+                .map(|&i| stats::mean(&tune.agents[i].train))
                 .collect();
             (lr, stats::mean(&scores))
         })

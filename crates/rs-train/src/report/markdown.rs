@@ -429,7 +429,7 @@ fn configurations(s: &mut String, p: &crate::experiment::Plan, configs: &[Config
     let _ = writeln!(s, "\n### Learning-rate grid\n");
     let _ = writeln!(
         s,
-        "Mean over the tuning seeds of the last-10% training return, per rate (the chosen one in bold; a configuration that takes another's rate names it).\n"
+        "Mean over the tuning seeds of the mean training return over all episodes (the rate rule's criterion), per rate (the chosen one in bold; a configuration that takes another's rate names it).\n"
     );
     let _ = writeln!(
         s,

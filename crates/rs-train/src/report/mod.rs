@@ -9,8 +9,8 @@
 //!
 //! Rules, stated again in `report.md`:
 //! - the learning rate of a configuration (preset × environment × learner × β × variant ×
-//!   reward scale) is the one with the highest mean over seeds of the mean training return
-//!   over the last 10% of episodes (ties: the smaller rate);
+//!   reward scale) is the one with the highest mean over the tuning seeds of the mean training
+//!   return over all episodes (ties: the smaller rate);
 //! - per seed, the test statistics are those of its 1,000 test episodes (mean, CVaR10, VaR10);
 //!   across seeds the report gives the mean with a 90% percentile-bootstrap interval
 //!   ([`crate::stats::bootstrap_ci`]) and the interquartile mean;
