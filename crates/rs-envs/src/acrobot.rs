@@ -36,12 +36,11 @@
 //! `pow(x, 2.0)` (as numpy's `x**2`), not `x*x`: the two differ by one ulp on ~0.08% of inputs.
 
 use crate::{
-    Env, EnvError, Observation, Step, TimeLimit,
-    cartpole::steps_param,
-    check_bounds, check_param, check_state_len,
+    Env, EnvError, Observation, Step, TimeLimit, check_bounds, check_param, check_state_len,
     f32trig::{cos_f32, sin_f32},
     reseed,
     rng::NumpyRng,
+    steps_param,
 };
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;

@@ -42,7 +42,7 @@
 
 use crate::{
     Env, EnvError, Observation, Step, TimeLimit, check_bounds, check_param, check_state_len,
-    reseed, rng::NumpyRng,
+    reseed, rng::NumpyRng, steps_param,
 };
 use serde::{Deserialize, Serialize};
 
@@ -212,19 +212,6 @@ impl CartPoleConfig {
         }
         *slot = value;
         Ok(())
-    }
-}
-
-/// A time limit given as a float: a positive whole number that fits in u32.
-pub(crate) fn steps_param(name: &str, value: f64) -> Result<u32, EnvError> {
-    if value.fract() == 0.0 && value >= 1.0 && value <= f64::from(u32::MAX) {
-        Ok(value as u32)
-    } else {
-        Err(EnvError::InvalidParameter {
-            name: name.to_string(),
-            value,
-            reason: "must be a positive whole number of steps",
-        })
     }
 }
 

@@ -396,6 +396,19 @@ pub const MAX_PARAM: f64 = 1e6;
 /// The smallest value a positive constant may be set to (masses, lengths, time steps).
 pub const MIN_POSITIVE_PARAM: f64 = 1e-6;
 
+/// A time limit given as a float: a positive whole number that fits in u32.
+fn steps_param(name: &str, value: f64) -> Result<u32, EnvError> {
+    if value.fract() == 0.0 && value >= 1.0 && value <= f64::from(u32::MAX) {
+        Ok(value as u32)
+    } else {
+        Err(EnvError::InvalidParameter {
+            name: name.to_string(),
+            value,
+            reason: "must be a positive whole number of steps",
+        })
+    }
+}
+
 fn check_param(name: &str, value: f64, positive: bool) -> Result<(), EnvError> {
     let reason = if !value.is_finite() {
         "must be finite"
