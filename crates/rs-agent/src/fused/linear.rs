@@ -35,7 +35,9 @@
 //! (where they block or dispatch differently), a non-contiguous tensor — goes through Burn's
 //! `matmul` and `add`, so the result is Burn's in every case.
 
-use super::{Arithmetic, Host, as_backend, fused_kernels_available, primitive, same_type};
+use super::{
+    Arithmetic, Host, as_backend, first_fused, fused_kernels_available, primitive, same_type,
+};
 use burn::backend::Autodiff;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::NoCheckpointing;
@@ -68,25 +70,10 @@ pub fn try_fused_linear<B: Backend>(
     b: Tensor<B, 3>,
 ) -> Result<Tensor<B, 3>, (Tensor<B, 3>, Tensor<B, 3>, Tensor<B, 3>)> {
     let mut args = Some((x, w, b));
-    #[cfg(feature = "flex")]
-    {
-        use burn::backend::Flex;
-        if let Some(y) =
-            try_fused::<B, Autodiff<Flex>>(&mut args).or_else(|| try_fused::<B, Flex>(&mut args))
-        {
-            return Ok(y);
-        }
+    match first_fused!(try_fused::<B>(&mut args)) {
+        Some(y) => Ok(y),
+        None => Err(args.expect("arguments kept when not fused")),
     }
-    #[cfg(feature = "ndarray")]
-    {
-        use burn::backend::NdArray;
-        if let Some(y) = try_fused::<B, Autodiff<NdArray<f32>>>(&mut args)
-            .or_else(|| try_fused::<B, NdArray<f32>>(&mut args))
-        {
-            return Ok(y);
-        }
-    }
-    Err(args.expect("arguments kept when not fused"))
 }
 
 /// When `B` is the concrete backend `C` and the shapes qualify, the fused layer on `args`

@@ -15,7 +15,7 @@
 //! 2 to 7 values (the environments' action counts) are fused; others go through Burn's
 //! `log_softmax`.
 
-use super::{Host, as_backend, fused_kernels_available, primitive, same_type};
+use super::{Host, as_backend, first_fused, fused_kernels_available, primitive, same_type};
 use burn::backend::Autodiff;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::NoCheckpointing;
@@ -39,25 +39,10 @@ pub fn population_log_softmax<B: Backend>(x: Tensor<B, 3>) -> Tensor<B, 3> {
 /// of 1 or more than 7 values, a CPU without AVX2 and FMA, a non-contiguous tensor).
 pub fn try_fused_log_softmax<B: Backend>(x: Tensor<B, 3>) -> Result<Tensor<B, 3>, Tensor<B, 3>> {
     let mut arg = Some(x);
-    #[cfg(feature = "flex")]
-    {
-        use burn::backend::Flex;
-        if let Some(y) =
-            try_fused::<B, Autodiff<Flex>>(&mut arg).or_else(|| try_fused::<B, Flex>(&mut arg))
-        {
-            return Ok(y);
-        }
+    match first_fused!(try_fused::<B>(&mut arg)) {
+        Some(y) => Ok(y),
+        None => Err(arg.expect("argument kept when not fused")),
     }
-    #[cfg(feature = "ndarray")]
-    {
-        use burn::backend::NdArray;
-        if let Some(y) = try_fused::<B, Autodiff<NdArray<f32>>>(&mut arg)
-            .or_else(|| try_fused::<B, NdArray<f32>>(&mut arg))
-        {
-            return Ok(y);
-        }
-    }
-    Err(arg.expect("argument kept when not fused"))
 }
 
 fn try_fused<B: Backend, C: Fused>(arg: &mut Option<Tensor<B, 3>>) -> Option<Tensor<B, 3>> {

@@ -29,6 +29,33 @@ use burn::tensor::ops::FloatTensor;
 use std::any::Any;
 use std::sync::OnceLock;
 
+/// The first `Some` of `$try::<B, C>(args…)` over the backends C the kernels run on:
+/// autodiff over each host backend compiled in, then the host backend itself. The one list of
+/// those backends; each kernel's `try_fused::<B, C>` takes its arguments when `B` is `C` and
+/// the kernel applies, and leaves them otherwise.
+macro_rules! first_fused {
+    ($try:ident::<$b:ty>($($arg:expr),*)) => {{
+        #[allow(unused_mut)]
+        let mut out = None;
+        #[cfg(feature = "flex")]
+        {
+            use burn::backend::{Autodiff, Flex};
+            out = out
+                .or_else(|| $try::<$b, Autodiff<Flex>>($($arg),*))
+                .or_else(|| $try::<$b, Flex>($($arg),*));
+        }
+        #[cfg(feature = "ndarray")]
+        {
+            use burn::backend::{Autodiff, NdArray};
+            out = out
+                .or_else(|| $try::<$b, Autodiff<NdArray<f32>>>($($arg),*))
+                .or_else(|| $try::<$b, NdArray<f32>>($($arg),*));
+        }
+        out
+    }};
+}
+pub(crate) use first_fused;
+
 /// Whose arithmetic a kernel reproduces.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Arithmetic {

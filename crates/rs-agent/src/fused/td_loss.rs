@@ -40,7 +40,7 @@
 //! The loss's own value (the sum) is not what Burn's `sum` gives bit for bit (a left-to-right
 //! f32 sum). Nothing reads it: the update needs its gradient and the per-agent numbers.
 
-use super::{Host, as_backend, primitive, same_type};
+use super::{Host, as_backend, first_fused, primitive, same_type};
 use crate::td::CriticLoss;
 use burn::backend::Autodiff;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
@@ -294,46 +294,33 @@ pub fn try_fused_td_loss<B: Backend>(
     step: &TdLossStep,
 ) -> Result<(Tensor<B, 1>, Vec<AgentTerms>), (Tensor<B, 3>, Tensor<B, 3>)> {
     let mut arg = Some((value, log_probs));
-    #[cfg(feature = "flex")]
-    {
-        use burn::backend::Flex;
-        if let Some(out) = try_fused::<B, Flex>(&mut arg, plan, step) {
-            return Ok(out);
-        }
+    match first_fused!(try_fused::<B>(&mut arg, plan, step)) {
+        Some(out) => Ok(out),
+        None => Err(arg.expect("arguments kept when not fused")),
     }
-    #[cfg(feature = "ndarray")]
-    {
-        use burn::backend::NdArray;
-        if let Some(out) = try_fused::<B, NdArray<f32>>(&mut arg, plan, step) {
-            return Ok(out);
-        }
-    }
-    Err(arg.expect("arguments kept when not fused"))
 }
 
 /// Whether [`try_fused_td_loss`] fuses on backend `B` (autodiff over flex or ndarray) for one
 /// transition per agent.
 pub fn fuses_on<B: Backend>() -> bool {
     let mut none: Option<Args<B>> = None;
-    #[cfg(feature = "flex")]
-    if as_backend::<_, Args<Autodiff<burn::backend::Flex>>>(&mut none).is_some() {
-        return true;
-    }
-    #[cfg(feature = "ndarray")]
-    if as_backend::<_, Args<Autodiff<burn::backend::NdArray<f32>>>>(&mut none).is_some() {
-        return true;
-    }
-    false
+    first_fused!(probe::<B>(&mut none)).is_some()
+}
+
+/// `Some` when `B` is `C` and `C` runs the node.
+fn probe<B: Backend, C: Fused>(arg: &mut Option<Args<B>>) -> Option<()> {
+    as_backend::<_, Args<C>>(arg)?;
+    C::RUNS.then_some(())
 }
 
 type Args<B> = (Tensor<B, 3>, Tensor<B, 3>);
 
-fn try_fused<B: Backend, I: Host>(
+fn try_fused<B: Backend, C: Fused>(
     arg: &mut Option<Args<B>>,
     plan: &Arc<TdLossPlan>,
     step: &TdLossStep,
 ) -> Option<(Tensor<B, 1>, Vec<AgentTerms>)> {
-    let concrete = as_backend::<_, Args<Autodiff<I>>>(arg)?;
+    let concrete = as_backend::<_, Args<C>>(arg)?;
     let (value, log_probs) = concrete.take()?;
     let [p, n, one] = value.dims();
     let [lp, ln, a] = log_probs.dims();
@@ -344,7 +331,7 @@ fn try_fused<B: Backend, I: Host>(
         && step.actions.len() == p
         && step.actions.iter().all(|&x| x < a);
     let out = fits
-        .then(|| fused::<I>(value.clone(), log_probs.clone(), plan, step))
+        .then(|| C::fused(value.clone(), log_probs.clone(), plan, step))
         .flatten();
     match out {
         Some((loss, terms)) => Some((same_type(loss), terms)),
@@ -355,36 +342,68 @@ fn try_fused<B: Backend, I: Host>(
     }
 }
 
-fn fused<I: Host>(
-    value: Tensor<Autodiff<I>, 3>,
-    log_probs: Tensor<Autodiff<I>, 3>,
-    plan: &Arc<TdLossPlan>,
-    step: &TdLossStep,
-) -> Option<(Tensor<Autodiff<I>, 1>, Vec<AgentTerms>)> {
-    let value = value.into_primitive().tensor();
-    let log_probs = log_probs.into_primitive().tensor();
-    let v = I::with_values(&value.primitive, <[f32]>::to_vec)?;
-    let lp = I::with_values(&log_probs.primitive, <[f32]>::to_vec)?;
-    let (terms, loss) = forward(plan, step, &v, &lp);
-    let device = I::float_device(&value.primitive);
-    let out = I::float_from_data(burn::tensor::TensorData::new(vec![loss], [1]), &device);
-    let node = match TdLossBackward
-        .prepare::<NoCheckpointing>([value.node.clone(), log_probs.node.clone()])
-        .compute_bound()
-        .stateful()
-    {
-        OpsKind::Tracked(prep) => prep.finish(
-            TdLossState {
-                plan: Arc::clone(plan),
-                step: step.clone(),
-                value: v,
-                log_probs: lp,
-            },
-            out,
-        ),
-        OpsKind::UnTracked(prep) => prep.finish(out),
-    };
-    Some((Tensor::from_primitive(TensorPrimitive::Float(node)), terms))
+/// A backend on which the summed loss can be one node: autodiff over a host backend (a host
+/// backend alone has no graph to put it in).
+trait Fused: Backend {
+    /// Whether [`Fused::fused`] can answer.
+    const RUNS: bool;
+
+    /// The node (`None`: not fused, a tensor was not contiguous f32).
+    fn fused(
+        value: Tensor<Self, 3>,
+        log_probs: Tensor<Self, 3>,
+        plan: &Arc<TdLossPlan>,
+        step: &TdLossStep,
+    ) -> Option<(Tensor<Self, 1>, Vec<AgentTerms>)>;
+}
+
+impl<I: Host> Fused for I {
+    const RUNS: bool = false;
+
+    fn fused(
+        _: Tensor<Self, 3>,
+        _: Tensor<Self, 3>,
+        _: &Arc<TdLossPlan>,
+        _: &TdLossStep,
+    ) -> Option<(Tensor<Self, 1>, Vec<AgentTerms>)> {
+        None
+    }
+}
+
+impl<I: Host> Fused for Autodiff<I> {
+    const RUNS: bool = true;
+
+    fn fused(
+        value: Tensor<Self, 3>,
+        log_probs: Tensor<Self, 3>,
+        plan: &Arc<TdLossPlan>,
+        step: &TdLossStep,
+    ) -> Option<(Tensor<Self, 1>, Vec<AgentTerms>)> {
+        let value = value.into_primitive().tensor();
+        let log_probs = log_probs.into_primitive().tensor();
+        let v = I::with_values(&value.primitive, <[f32]>::to_vec)?;
+        let lp = I::with_values(&log_probs.primitive, <[f32]>::to_vec)?;
+        let (terms, loss) = forward(plan, step, &v, &lp);
+        let device = I::float_device(&value.primitive);
+        let out = I::float_from_data(burn::tensor::TensorData::new(vec![loss], [1]), &device);
+        let node = match TdLossBackward
+            .prepare::<NoCheckpointing>([value.node.clone(), log_probs.node.clone()])
+            .compute_bound()
+            .stateful()
+        {
+            OpsKind::Tracked(prep) => prep.finish(
+                TdLossState {
+                    plan: Arc::clone(plan),
+                    step: step.clone(),
+                    value: v,
+                    log_probs: lp,
+                },
+                out,
+            ),
+            OpsKind::UnTracked(prep) => prep.finish(out),
+        };
+        Some((Tensor::from_primitive(TensorPrimitive::Float(node)), terms))
+    }
 }
 
 /// What the backward pass needs: the inputs (it recomputes every intermediate value).
