@@ -51,7 +51,7 @@ pub struct Claim {
     pub baseline: String,
     /// The comparison made: `a − b` by preset and label.
     pub comparison: String,
-    /// Mean paired difference (same evaluation seed) and its 90% bootstrap interval.
+    /// Mean paired difference (same evaluation seed) and its 90% Student-t interval.
     pub difference: Option<AcrossSeeds>,
     /// The equivalence margin, for claims of no difference.
     pub margin: Option<f64>,

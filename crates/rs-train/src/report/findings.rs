@@ -65,7 +65,7 @@ pub(crate) fn section(claims: &[Claim]) -> String {
         s,
         "Written from the registered verdicts of the families {} (one-sided sign-flip tests at \
          level 0.05, equivalence by two one-sided tests within the margin; intervals are 90% \
-         bootstrap intervals of the paired difference over the evaluation seeds). \"Not \
+         Student-t intervals of the paired difference over the evaluation seeds). \"Not \
          shown\" means the data do not decide, not that there is no effect.\n",
         families
             .iter()
