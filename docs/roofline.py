@@ -13,8 +13,9 @@ Model, per agent with n parameters (actor n_a, critic n_c):
         + 4 (n_a + 2 n_c)  (forward: the actor once, the critic at s and s')
         + 8 n  (backward: read the weights, write the gradients)
   flops = 2 n_a + 4 n_c (forward) + 4 n (backward) + 12 n (Adam)
-The population's state (θ, g, m, v: 16 n bytes an agent) decides the level: up to 2 MiB L2,
-up to 32 MiB L3, beyond that DRAM. Activations (a few hundred bytes an agent) are left out, so
+The population's state (θ, g, m, v: 16 n bytes an agent) decides the level: up to the L2
+size, up to the L3 size (both read from this machine's /sys/devices/system/cpu/cpu0/cache;
+2 MiB and 32 MiB where that is missing), beyond that DRAM. Activations (a few hundred bytes an agent) are left out, so
 the roofline is a lower bound on the time: the ratio says how far a case is from it.
 
 python3 docs/roofline.py [CRITERION_DIR]
@@ -32,6 +33,23 @@ def mean_ns(*parts):
     path = os.path.join(ROOT, *parts, "new", "estimates.json")
     with open(path) as f:
         return json.load(f)["mean"]["point_estimate"]
+
+
+def cache_bytes(index, default):
+    """The size of cpu0's cache `index` (2: L2, 3: L3) from sysfs, e.g. "1024K"."""
+    try:
+        with open(f"/sys/devices/system/cpu/cpu0/cache/index{index}/size") as f:
+            text = f.read().strip()
+    except OSError:
+        return default
+    units = {"K": 1 << 10, "M": 1 << 20, "G": 1 << 30}
+    if text and text[-1] in units and text[:-1].isdigit():
+        return int(text[:-1]) * units[text[-1]]
+    return int(text) if text.isdigit() else default
+
+
+L2_BYTES = cache_bytes(2, 2 << 20)
+L3_BYTES = cache_bytes(3, 32 << 20)
 
 
 def params(d, h, a):
@@ -59,6 +77,7 @@ for p in [25, 50, 100, 200, 350, 850]:
 for p in [25, 50, 100, 200, 350, 850]:
     CASES.append((f"psweep, Acrobot h64 mixed, P = {p}", ("psweep", "acrobot-h64-mixed_flex", str(p)), p, 6, 64, 3))
 
+print(f"caches: L2 {L2_BYTES >> 10} KiB, L3 {L3_BYTES >> 20} MiB")
 print(f"triad bandwidth (one thread): L2 {TRIAD['l2']:.1f} GB/s, L3 {TRIAD['l3']:.1f} GB/s, "
       f"DRAM {TRIAD['dram']:.1f} GB/s")
 print()
@@ -74,7 +93,7 @@ for label, parts, p, d, h, a in CASES:
     bytes_ = 28 * n + 4 * (na + 2 * nc) + 8 * n
     flops = 2 * na + 4 * nc + 4 * n + 12 * n
     state = 16 * n * p
-    level = "l2" if state <= 2 << 20 else "l3" if state <= 32 << 20 else "dram"
+    level = "l2" if state <= L2_BYTES else "l3" if state <= L3_BYTES else "dram"
     roof = bytes_ / TRIAD[level]
     print(f"| {label} | {bytes_ / 1e3:.1f} kB | {flops / 1e3:.1f} k | {level.upper()} "
           f"({state / (1 << 20):.2f} MiB) | {roof * 1e-3:.3f} µs | {t * 1e-3:.3f} µs | {t / roof:.1f}× |")
