@@ -1,4 +1,4 @@
-//! Either learner behind one type, [`Learner`], so that one training loop, one checkpoint
+//! Either learner behind one type, [`AnyLearner`], so that one training loop, one checkpoint
 //! format and one command line serve the TD actor-critic and REINFORCE alike.
 
 use crate::learner::{PopulationLearner, Transitions, UpdateStats};
@@ -12,7 +12,7 @@ use burn::tensor::backend::AutodiffBackend;
 
 /// Either learner, so one training loop serves both.
 #[derive(Debug, Clone)]
-pub enum Learner<B: AutodiffBackend> {
+pub enum AnyLearner<B: AutodiffBackend> {
     /// TD actor-critic.
     Ac(ActorCritic<B>),
     /// REINFORCE.
@@ -27,24 +27,24 @@ pub enum Pending<B: AutodiffBackend> {
     Reinforce,
 }
 
-impl<B: AutodiffBackend> From<ActorCritic<B>> for Learner<B> {
+impl<B: AutodiffBackend> From<ActorCritic<B>> for AnyLearner<B> {
     fn from(l: ActorCritic<B>) -> Self {
-        Learner::Ac(l)
+        AnyLearner::Ac(l)
     }
 }
 
-impl<B: AutodiffBackend> From<Reinforce<B>> for Learner<B> {
+impl<B: AutodiffBackend> From<Reinforce<B>> for AnyLearner<B> {
     fn from(l: Reinforce<B>) -> Self {
-        Learner::Reinforce(l)
+        AnyLearner::Reinforce(l)
     }
 }
 
-impl<B: AutodiffBackend> Learner<B> {
+impl<B: AutodiffBackend> AnyLearner<B> {
     /// The actors and the critics.
     pub fn parts(&self) -> (&Actor<B>, &Critic<B>) {
         match self {
-            Learner::Ac(l) => (&l.actor, &l.critic),
-            Learner::Reinforce(l) => (&l.actor, &l.critic),
+            AnyLearner::Ac(l) => (&l.actor, &l.critic),
+            AnyLearner::Reinforce(l) => (&l.actor, &l.critic),
         }
     }
 
@@ -56,8 +56,8 @@ impl<B: AutodiffBackend> Learner<B> {
         &PopulationAdam<B::InnerBackend>,
     ) {
         match self {
-            Learner::Ac(l) => (&l.actor_opt, &l.critic_opt),
-            Learner::Reinforce(l) => (&l.actor_opt, &l.critic_opt),
+            AnyLearner::Ac(l) => (&l.actor_opt, &l.critic_opt),
+            AnyLearner::Reinforce(l) => (&l.actor_opt, &l.critic_opt),
         }
     }
 
@@ -72,13 +72,13 @@ impl<B: AutodiffBackend> Learner<B> {
         &mut PopulationAdam<B::InnerBackend>,
     ) {
         match self {
-            Learner::Ac(l) => (
+            AnyLearner::Ac(l) => (
                 &mut l.actor,
                 &mut l.critic,
                 &mut l.actor_opt,
                 &mut l.critic_opt,
             ),
-            Learner::Reinforce(l) => (
+            AnyLearner::Reinforce(l) => (
                 &mut l.actor,
                 &mut l.critic,
                 &mut l.actor_opt,
@@ -88,33 +88,33 @@ impl<B: AutodiffBackend> Learner<B> {
     }
 }
 
-impl<B: AutodiffBackend> PopulationLearner<B> for Learner<B> {
+impl<B: AutodiffBackend> PopulationLearner<B> for AnyLearner<B> {
     type Pending = Pending<B>;
 
     fn select_agents(&self, keep: &[usize]) -> Option<Self> {
         match self {
-            Learner::Ac(l) => l.select_agents(keep).map(Learner::Ac),
-            Learner::Reinforce(_) => None,
+            AnyLearner::Ac(l) => l.select_agents(keep).map(AnyLearner::Ac),
+            AnyLearner::Reinforce(_) => None,
         }
     }
 
     fn absorb(&mut self, part: Self, keep: &[usize]) {
-        if let (Learner::Ac(l), Learner::Ac(p)) = (self, part) {
+        if let (AnyLearner::Ac(l), AnyLearner::Ac(p)) = (self, part) {
             l.absorb(p, keep);
         }
     }
 
     fn set_rate_factor(&mut self, agent: usize, factor: f64) {
         match self {
-            Learner::Ac(l) => l.set_rate_factor(agent, factor),
-            Learner::Reinforce(l) => l.set_rate_factor(agent, factor),
+            AnyLearner::Ac(l) => l.set_rate_factor(agent, factor),
+            AnyLearner::Reinforce(l) => l.set_rate_factor(agent, factor),
         }
     }
 
     fn agents(&self) -> &[AgentSpec] {
         match self {
-            Learner::Ac(l) => l.agents(),
-            Learner::Reinforce(l) => PopulationLearner::agents(l),
+            AnyLearner::Ac(l) => l.agents(),
+            AnyLearner::Reinforce(l) => PopulationLearner::agents(l),
         }
     }
 
@@ -124,25 +124,25 @@ impl<B: AutodiffBackend> PopulationLearner<B> for Learner<B> {
 
     fn reward_scale(&self, agent: usize) -> f64 {
         match self {
-            Learner::Ac(l) => PopulationLearner::reward_scale(l, agent),
-            Learner::Reinforce(l) => PopulationLearner::reward_scale(l, agent),
+            AnyLearner::Ac(l) => PopulationLearner::reward_scale(l, agent),
+            AnyLearner::Reinforce(l) => PopulationLearner::reward_scale(l, agent),
         }
     }
 
     fn device(&self) -> &B::Device {
         match self {
-            Learner::Ac(l) => PopulationLearner::device(l),
-            Learner::Reinforce(l) => PopulationLearner::device(l),
+            AnyLearner::Ac(l) => PopulationLearner::device(l),
+            AnyLearner::Reinforce(l) => PopulationLearner::device(l),
         }
     }
 
     fn act(&mut self, obs: Tensor<B, 3>) -> (Vec<f32>, Pending<B>) {
         match self {
-            Learner::Ac(l) => {
+            AnyLearner::Ac(l) => {
                 let (p, g) = l.act(obs);
                 (p, Pending::Ac(g))
             }
-            Learner::Reinforce(l) => (l.act(obs).0, Pending::Reinforce),
+            AnyLearner::Reinforce(l) => (l.act(obs).0, Pending::Reinforce),
         }
     }
 
@@ -153,8 +153,8 @@ impl<B: AutodiffBackend> PopulationLearner<B> for Learner<B> {
         t: &Transitions<'_>,
     ) -> Result<Vec<Option<UpdateStats>>, AgentError> {
         match (self, pending) {
-            (Learner::Ac(l), Pending::Ac(g)) => l.learn(g, obs, t),
-            (Learner::Reinforce(l), Pending::Reinforce) => l.learn((), obs, t),
+            (AnyLearner::Ac(l), Pending::Ac(g)) => l.learn(g, obs, t),
+            (AnyLearner::Reinforce(l), Pending::Reinforce) => l.learn((), obs, t),
             _ => unreachable!("pending data comes from the same learner"),
         }
     }

@@ -92,7 +92,7 @@ pub mod variant;
 /// `rs_agent::burn` rather than a second copy of `burn`.
 pub use burn;
 
-pub use any_learner::{Learner, Pending};
+pub use any_learner::{AnyLearner, Pending};
 pub use checkpoint::{
     CheckpointError, CheckpointLearner, CheckpointStore, LearnerSettings, Retention,
 };
@@ -137,7 +137,7 @@ pub mod prelude {
     pub use crate::stats::Summary;
     pub use crate::trainer::{CancelToken, Outcome, Trainer, TrainerConfig};
     pub use crate::{
-        ActorCriticConfig, AgentError, AgentSpec, EpisodeRecord, Learner, MlpConfig,
+        ActorCriticConfig, AgentError, AgentSpec, AnyLearner, EpisodeRecord, MlpConfig,
         PopulationAdamConfig, PopulationLearner, ReinforceConfig, Variant,
     };
     pub use rs_envs::{Env, EnvError, EnvSpec, Observation, SavedEnv, Step, boxed, boxed_envs};

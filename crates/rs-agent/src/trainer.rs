@@ -23,7 +23,7 @@
 //! the records of a run cancelled, saved, resumed and finished are those of the run left
 //! alone, and so are its final parameters.
 
-use crate::any_learner::Learner;
+use crate::any_learner::AnyLearner;
 use crate::checkpoint::{
     self, CheckpointError, CheckpointFile, CheckpointLearner, CheckpointStore, LearnerState,
     NoPayload, atomic, settings,
@@ -120,7 +120,7 @@ impl TrainerConfig {
 }
 
 /// A population learner and one environment per agent, trained together.
-pub struct Trainer<B: AutodiffBackend, L: PopulationLearner<B> = Learner<B>> {
+pub struct Trainer<B: AutodiffBackend, L: PopulationLearner<B> = AnyLearner<B>> {
     driver: PopulationDriver<B, L>,
     cancel: CancelToken,
 }
@@ -415,7 +415,7 @@ impl<B: AutodiffBackend, L: CheckpointLearner<B>> Trainer<B, L> {
     }
 }
 
-impl<B: AutodiffBackend> Trainer<B, Learner<B>> {
+impl<B: AutodiffBackend> Trainer<B, AnyLearner<B>> {
     /// Continue a run from its checkpoint `dir` alone: the learner is rebuilt from the
     /// settings saved in it ([`crate::checkpoint::LearnerSettings::init`]), then given the saved parameters and
     /// optimizer state; `envs` are fresh environments of the run's (as for

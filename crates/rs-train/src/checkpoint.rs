@@ -17,7 +17,7 @@ use rs_agent::checkpoint::{
     CheckpointError, CheckpointFile, CheckpointStore, LearnerConfig, LearnerSettings,
 };
 use rs_agent::nn::Actor;
-use rs_agent::{DriverState, Learner};
+use rs_agent::{AnyLearner, DriverState};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -118,7 +118,7 @@ pub fn complete_checkpoints(run_dir: &Path) -> Vec<PathBuf> {
 pub fn save<B: AutodiffBackend>(
     run_dir: &Path,
     config: &RunConfig,
-    learner: &Learner<B>,
+    learner: &AnyLearner<B>,
     driver: DriverState,
     metrics_bytes: u64,
 ) -> anyhow::Result<PathBuf> {
@@ -670,7 +670,7 @@ pub fn load_trainer<B: AutodiffBackend>(
     device: &B::Device,
 ) -> Result<rs_agent::Trainer<B>, CliError> {
     let config = &state.payload.config;
-    let learner: Learner<B> = config.learner(device);
+    let learner: AnyLearner<B> = config.learner(device);
     let envs = config.agents.iter().map(|_| config.env.make()).collect();
     rs_agent::Trainer::resume_from(ckpt, state.format, state.learner, learner, envs, device)
         .map_err(cli_error)

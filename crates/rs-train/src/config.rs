@@ -7,7 +7,7 @@ use burn::tensor::backend::AutodiffBackend;
 use rs_agent::runner::stopping::AuthorsStopping;
 use rs_agent::variant::StopRule;
 use rs_agent::{
-    ActorCriticConfig, AgentSpec, CriticLoss, EnvKind, EnvSpec, Learner, MlpConfig,
+    ActorCriticConfig, AgentSpec, AnyLearner, CriticLoss, EnvKind, EnvSpec, MlpConfig,
     PopulationAdamConfig, ReinforceConfig, Variant,
 };
 use rs_envs::short_number;
@@ -272,11 +272,11 @@ impl RunConfig {
     }
 
     /// A fresh learner for this run.
-    pub fn learner<B: AutodiffBackend>(&self, device: &B::Device) -> Learner<B> {
+    pub fn learner<B: AutodiffBackend>(&self, device: &B::Device) -> AnyLearner<B> {
         let env = &self.env;
         let (d, a) = (env.observation_size(), env.num_actions());
         match self.algo {
-            Algo::Ac => Learner::Ac(self.actor_critic().init(
+            Algo::Ac => AnyLearner::Ac(self.actor_critic().init(
                 &self.agents,
                 d,
                 a,
@@ -284,7 +284,7 @@ impl RunConfig {
                 device,
             )),
             Algo::Reinforce => {
-                Learner::Reinforce(self.reinforce().init(&self.agents, d, a, device))
+                AnyLearner::Reinforce(self.reinforce().init(&self.agents, d, a, device))
             }
         }
     }

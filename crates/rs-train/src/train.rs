@@ -10,7 +10,7 @@ use anyhow::Context;
 use burn::module::AutodiffModule;
 use burn::tensor::backend::AutodiffBackend;
 use indicatif::{ProgressBar, ProgressStyle};
-use rs_agent::{EpisodeRecord, Learner, Outcome, PopulationLearner, Trainer};
+use rs_agent::{AnyLearner, EpisodeRecord, Outcome, PopulationLearner, Trainer};
 use std::collections::VecDeque;
 use std::io::{IsTerminal, Write};
 use std::path::Path;
@@ -200,7 +200,7 @@ pub fn run<B: AutodiffBackend>(
     let budgets = config.budgets();
     let (trainer, metrics) = match resume_from {
         None => {
-            let learner: Learner<B> = config.learner(&device);
+            let learner: AnyLearner<B> = config.learner(&device);
             let envs = config.agents.iter().map(|_| config.env.make()).collect();
             let mut f = crate::files::open_regular(
                 &metrics_path,

@@ -23,7 +23,7 @@
 
 use crate::error::CliError;
 use rs_agent::{
-    ActorCriticConfig, AgentError, AgentSpec, CriticSpace, Learner, MlpConfig, PopulationDriver,
+    ActorCriticConfig, AgentError, AgentSpec, AnyLearner, CriticSpace, MlpConfig, PopulationDriver,
     PopulationLearner, ReinforceConfig, Variant, float_tensor,
 };
 use rs_envs::Env;
@@ -186,7 +186,7 @@ pub fn train<B: burn::tensor::backend::AutodiffBackend>(
         .flatten()
         .flatten()
         .all(|o| o.reward <= 0.0);
-    let learner: Learner<B> = match variant {
+    let learner: AnyLearner<B> = match variant {
         Some(v) => ActorCriticConfig::new()
             .with_actor(net.clone())
             .with_critic(net)
@@ -211,7 +211,7 @@ pub fn train<B: burn::tensor::backend::AutodiffBackend>(
         .flat_map(|_| (0..n * n).map(|i| f32::from(u8::from(i / n == i % n))))
         .collect();
     let x = float_tensor::<B, 3>(eye, [p, n, n], &device);
-    let start_values = |d: &mut PopulationDriver<B, Learner<B>>| -> Vec<f64> {
+    let start_values = |d: &mut PopulationDriver<B, AnyLearner<B>>| -> Vec<f64> {
         let v: Vec<f64> = d
             .learner()
             .parts()

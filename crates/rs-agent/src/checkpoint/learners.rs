@@ -1,8 +1,8 @@
 //! [`CheckpointLearner`] for the crate's learners: the TD actor-critic, REINFORCE (whose
-//! episodes in progress are its own state) and [`Learner`].
+//! episodes in progress are its own state) and [`AnyLearner`].
 
 use super::{CheckpointLearner, LearnerConfig, LearnerSettings, Networks, NetworksMut};
-use crate::any_learner::Learner;
+use crate::any_learner::AnyLearner;
 use crate::learner::PopulationLearner;
 use crate::reinforce::Reinforce;
 use crate::td::ActorCritic;
@@ -77,39 +77,39 @@ impl<B: AutodiffBackend> CheckpointLearner<B> for Reinforce<B> {
     }
 }
 
-impl<B: AutodiffBackend> CheckpointLearner<B> for Learner<B> {
+impl<B: AutodiffBackend> CheckpointLearner<B> for AnyLearner<B> {
     fn networks(&self) -> Networks<'_, B> {
         match self {
-            Learner::Ac(l) => l.networks(),
-            Learner::Reinforce(l) => l.networks(),
+            AnyLearner::Ac(l) => l.networks(),
+            AnyLearner::Reinforce(l) => l.networks(),
         }
     }
 
     fn networks_mut(&mut self) -> NetworksMut<'_, B> {
         match self {
-            Learner::Ac(l) => l.networks_mut(),
-            Learner::Reinforce(l) => l.networks_mut(),
+            AnyLearner::Ac(l) => l.networks_mut(),
+            AnyLearner::Reinforce(l) => l.networks_mut(),
         }
     }
 
     fn settings(&self) -> LearnerSettings {
         match self {
-            Learner::Ac(l) => l.settings(),
-            Learner::Reinforce(l) => l.settings(),
+            AnyLearner::Ac(l) => l.settings(),
+            AnyLearner::Reinforce(l) => l.settings(),
         }
     }
 
     fn save_state(&self) -> Option<serde_json::Value> {
         match self {
-            Learner::Ac(l) => l.save_state(),
-            Learner::Reinforce(l) => l.save_state(),
+            AnyLearner::Ac(l) => l.save_state(),
+            AnyLearner::Reinforce(l) => l.save_state(),
         }
     }
 
     fn restore_state(&mut self, state: Option<&serde_json::Value>) -> Result<(), String> {
         match self {
-            Learner::Ac(l) => l.restore_state(state),
-            Learner::Reinforce(l) => l.restore_state(state),
+            AnyLearner::Ac(l) => l.restore_state(state),
+            AnyLearner::Reinforce(l) => l.restore_state(state),
         }
     }
 }

@@ -272,7 +272,7 @@ pub type NetworksMut<'a, B> = (
 
 /// What a checkpoint needs of a learner beyond [`PopulationLearner`]: its networks and
 /// optimizers, its settings, and any state of its own (implemented by the TD actor-critic,
-/// REINFORCE and [`Learner`]).
+/// REINFORCE and [`AnyLearner`]).
 pub trait CheckpointLearner<B: AutodiffBackend>: PopulationLearner<B> + Sized {
     /// The actors, the critics and their optimizers.
     fn networks(&self) -> Networks<'_, B>;

@@ -3,7 +3,7 @@
 //! the learner from the file alone and [`crate::Trainer::resume`] refuses a learner whose
 //! settings differ, naming the field.
 
-use crate::any_learner::Learner;
+use crate::any_learner::AnyLearner;
 use crate::reinforce::ReinforceConfig;
 use crate::spec::AgentSpec;
 use crate::td::ActorCriticConfig;
@@ -38,13 +38,15 @@ pub struct LearnerSettings {
 
 impl LearnerSettings {
     /// A fresh learner of these settings (the initial weights of every agent's seed).
-    pub fn init<B: AutodiffBackend>(&self, device: &B::Device) -> Learner<B> {
+    pub fn init<B: AutodiffBackend>(&self, device: &B::Device) -> AnyLearner<B> {
         let (d, a) = (self.observation_size, self.num_actions);
         match &self.config {
             LearnerConfig::ActorCritic(c) => {
-                Learner::Ac(c.init(&self.agents, d, a, self.negative_rewards, device))
+                AnyLearner::Ac(c.init(&self.agents, d, a, self.negative_rewards, device))
             }
-            LearnerConfig::Reinforce(c) => Learner::Reinforce(c.init(&self.agents, d, a, device)),
+            LearnerConfig::Reinforce(c) => {
+                AnyLearner::Reinforce(c.init(&self.agents, d, a, device))
+            }
         }
     }
 

@@ -5,7 +5,7 @@
 use burn::backend::{Autodiff, NdArray};
 use rs_agent::checkpoint::CheckpointError;
 use rs_agent::{
-    ActorCriticConfig, AgentSpec, EnvSpec, EpisodeRecord, Learner, MlpConfig, Outcome,
+    ActorCriticConfig, AgentSpec, AnyLearner, EnvSpec, EpisodeRecord, MlpConfig, Outcome,
     ReinforceConfig, Trainer, TrainerConfig,
 };
 use rs_envs::Env;
@@ -22,7 +22,7 @@ fn agents() -> Vec<AgentSpec> {
     ]
 }
 
-fn learner(hidden: usize, reinforce: bool) -> Learner<B> {
+fn learner(hidden: usize, reinforce: bool) -> AnyLearner<B> {
     let env = EnvSpec::paper_cartpole().make();
     let mlp = MlpConfig::new().with_hidden(vec![hidden]);
     if reinforce {
@@ -275,7 +275,7 @@ fn the_checkpoint_knows_its_learner() {
         .unwrap()
         .unwrap();
     assert_eq!(saved.agents, agents());
-    let rebuilt = |f: &dyn Fn(&mut Vec<AgentSpec>, &mut ActorCriticConfig)| -> Learner<B> {
+    let rebuilt = |f: &dyn Fn(&mut Vec<AgentSpec>, &mut ActorCriticConfig)| -> AnyLearner<B> {
         let mut a = agents();
         let mlp = MlpConfig::new().with_hidden(vec![8]);
         let mut c = ActorCriticConfig::new()
@@ -375,7 +375,7 @@ fn a_store_keeps_its_newest_checkpoints() {
 fn a_user_environment_trains_but_cannot_be_saved() {
     let agents = [AgentSpec::new(0, -0.5, 1e-2)];
     let env = crate::common::Bandit::new(0.0);
-    let learner: Learner<B> = ActorCriticConfig::new()
+    let learner: AnyLearner<B> = ActorCriticConfig::new()
         .init_for::<B>(&agents, &env, &Default::default())
         .into();
     let envs: Vec<Box<dyn Env + Send>> = vec![Box::new(crate::common::Bandit::new(0.0))];
@@ -485,7 +485,7 @@ impl Env for Hazard {
 fn a_user_environment_saves_itself_and_is_evaluated() {
     let agents: Vec<AgentSpec> = (0..4).map(|s| AgentSpec::new(s, -0.05, 5e-3)).collect();
     let make = || {
-        let learner: Learner<B> = ActorCriticConfig::new()
+        let learner: AnyLearner<B> = ActorCriticConfig::new()
             .with_actor(MlpConfig::new().with_hidden(vec![16]))
             .with_critic(MlpConfig::new().with_hidden(vec![16]))
             .init_for::<B>(&agents, &Hazard::new(), &Default::default())
