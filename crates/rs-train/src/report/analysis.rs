@@ -116,6 +116,23 @@ pub(crate) fn plan_setups(plan: &crate::experiment::Plan) -> Vec<Setup> {
         .collect()
 }
 
+/// The index of the agent that trains `setup` at `lr` on `seed` (`by_key`: a stage's agents by
+/// key), if that stage trained it.
+pub(crate) fn agent_index(
+    by_key: &std::collections::HashMap<String, usize>,
+    setup: &Setup,
+    lr: f64,
+    seed: u64,
+) -> Option<usize> {
+    let job = Job {
+        index: 0,
+        setup: setup.clone(),
+        lr,
+        seed,
+    };
+    by_key.get(&job.agent_key()).copied()
+}
+
 /// The agents of `m` that train `setup` at `lr` on `seeds`, by index.
 fn agents_of(
     by_key: &std::collections::HashMap<String, usize>,
@@ -126,13 +143,7 @@ fn agents_of(
     seeds
         .iter()
         .map(|&seed| {
-            let job = Job {
-                index: 0,
-                setup: setup.clone(),
-                lr,
-                seed,
-            };
-            by_key[&job.agent_key()]
+            agent_index(by_key, setup, lr, seed).expect("every agent of the plan was trained")
         })
         .collect()
 }

@@ -3,9 +3,10 @@
 //! claim whose verdict changes with the rate is *rate-dependent*: its verdict at the chosen
 //! rates says as much about the rate rule as about β.
 
+use super::analysis::agent_index;
 use super::claims::{ClaimSpec, Kind, claim_table, p_values, verdict};
 use super::merge::Merged;
-use crate::experiment::{Job, Setup};
+use crate::experiment::Setup;
 use crate::stats;
 use serde::{Deserialize, Serialize};
 
@@ -61,13 +62,7 @@ pub(crate) fn robustness(tune: &Merged) -> Vec<RateRobustness> {
         seeds
             .iter()
             .map(|&seed| {
-                let job = Job {
-                    index: 0,
-                    setup: setup.clone(),
-                    lr,
-                    seed,
-                };
-                let agent = &tune.agents[*by_key.get(&job.agent_key())?];
+                let agent = &tune.agents[agent_index(&by_key, setup, lr, seed)?];
                 spec.metric().of_agent(&agent.train, agent.test.as_ref())
             })
             .collect()
