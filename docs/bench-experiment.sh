@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Time the paper's whole experimental section on this machine with the project's protocol:
-# every preset, 10 tuning seeds × the 5-rate grid, then the evaluation seeds (30; Cart-Pole
+# every preset, 10 tuning seeds × the 7-rate grid, then the evaluation seeds (30; Cart-Pole
 # 120) at the chosen rates, then the report (whose "Time and machine" section lists every population's training
 # and test seconds). Prints the wall time of each part and the peak memory (maximum resident
 # set size, from GNU time) of the experiment.
@@ -8,7 +8,7 @@
 #   bash docs/bench-experiment.sh [OUT]                # default OUT: runs/bench-all
 #   bash docs/bench-experiment.sh OUT per-preset       # each preset on its own, in OUT/<preset>
 #
-# Not a test: `all` takes about half an hour on a 2-vCPU machine (see results/README.md).
+# Not a test: `all` takes about 40 minutes on a 2-vCPU machine (see results/README.md).
 set -euo pipefail
 out="${1:-runs/bench-all}"
 mode="${2:-all}"
@@ -31,5 +31,5 @@ start=$(date +%s)
 trained=$(date +%s)
 "$bin" report "$out" --out "$out/report" --published results/published-code/runs.jsonl --quiet
 done_at=$(date +%s)
-echo "experiment all (10 tuning seeds x 5 rates, 30 evaluation seeds, Cart-Pole 120): $((trained - start)) s; report: $((done_at - trained)) s"
+echo "experiment all (10 tuning seeds x 7 rates, 30 evaluation seeds, Cart-Pole 120): $((trained - start)) s; report: $((done_at - trained)) s"
 echo "per population: $out/report/report.md (section 'Time and machine')"

@@ -191,8 +191,12 @@ pub mod paper {
     pub const EVAL_SEED: u64 = 12_345;
     /// A checkpoint every this many episodes.
     pub const CHECKPOINT_EVERY: u64 = 500;
-    /// The learning-rate grid of the experiments (each configuration's rate is chosen on it).
-    pub const LR_GRID: [f64; 5] = [1e-4, 3e-4, 5e-4, 7e-4, 1e-3];
+    /// The learning-rate grid of the experiments (each configuration's rate is chosen on it):
+    /// the paper's range 1e-4 … 1e-3, one step below and one above it. On 1e-4 … 1e-3 alone,
+    /// 34 of 82 configurations chose an edge, their best possibly beyond it. The step above
+    /// stops at 2e-3: at 3e-3 an Acrobot agent's loss diverges (β = −0.05, seed 3), and each
+    /// diverged tuning agent costs its population a second training.
+    pub const LR_GRID: [f64; 7] = [5e-5, 1e-4, 3e-4, 5e-4, 7e-4, 1e-3, 2e-3];
     /// Tuning seeds per configuration in the experiments.
     pub const SEEDS: u64 = 10;
     /// Evaluation seeds per configuration in the experiments (Acrobot's).

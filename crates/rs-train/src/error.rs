@@ -44,6 +44,14 @@ pub enum CliError {
         /// The command that continues, where there is one.
         resume: Option<String>,
     },
+    /// An agent's loss became non-finite: it diverged, and its population stopped.
+    #[error("{message}")]
+    Diverged {
+        /// The agent's index in its population.
+        agent: usize,
+        /// What diverged, where, and the likely cause.
+        message: String,
+    },
 }
 
 impl CliError {
@@ -63,6 +71,7 @@ impl CliError {
             CliError::Interrupted { signal, .. } | CliError::Stopped { signal, .. } => {
                 signal.exit_code()
             }
+            CliError::Diverged { .. } => 1,
         }
     }
 

@@ -292,6 +292,17 @@ pub fn jobs(presets: &[Preset], seeds: &[u64], lrs: &[f64]) -> Vec<Job> {
 }
 
 impl Job {
+    /// The job as a person reads it: `fig3 b0.001 lr 7e-4 seed 3`.
+    pub fn describe(&self) -> String {
+        format!(
+            "{} {} lr {:e} seed {}",
+            self.setup.preset.name(),
+            self.setup.label,
+            self.lr,
+            self.seed
+        )
+    }
+
     /// What identifies the agent this job trains: two jobs with the same key train the same
     /// agent, bit for bit.
     pub fn agent_key(&self) -> String {
@@ -448,6 +459,47 @@ pub struct Manifest {
     pub jobs: Vec<Job>,
     /// Its populations.
     pub populations: Vec<PopulationEntry>,
+}
+
+/// `diverged.json` in a tuning population's directory: its agents whose loss became
+/// non-finite. Each stopped the population, which was then trained again without it (agents
+/// are independent, so the others' bits are the same either way); the rate rule does not
+/// choose a rate at which a tuning seed diverged.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct DivergedFile {
+    /// The diverged agents, in the order they diverged.
+    pub agents: Vec<DivergedAgent>,
+}
+
+/// One diverged tuning agent.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DivergedAgent {
+    /// Its training job's index.
+    pub job: usize,
+    /// Where it diverged, and the likely cause.
+    pub message: String,
+}
+
+impl DivergedFile {
+    /// The file's name in a population directory.
+    pub const NAME: &'static str = "diverged.json";
+
+    /// The population directory's diverged agents (none when it has no such file).
+    pub fn read(dir: &std::path::Path) -> Result<Self, crate::error::CliError> {
+        let path = dir.join(Self::NAME);
+        match std::fs::read(&path) {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Self::default()),
+            Err(e) => Err(crate::error::CliError::bad_run(&path, e.to_string())),
+            Ok(bytes) => serde_json::from_slice(&bytes).map_err(|e| {
+                crate::error::CliError::bad_run(&path, format!("not a diverged.json: {e}"))
+            }),
+        }
+    }
+
+    /// Whether job `index` diverged.
+    pub fn holds(&self, index: usize) -> bool {
+        self.agents.iter().any(|a| a.job == index)
+    }
 }
 
 fn tune_stage() -> Stage {

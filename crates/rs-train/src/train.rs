@@ -519,20 +519,23 @@ fn explain(err: rs_agent::AgentError, config: &RunConfig) -> anyhow::Error {
     } else {
         format!("likely cause: {}", causes.join("; "))
     };
-    let err = match err {
+    match err {
         rs_agent::AgentError::NonFinite {
             agent,
             episode,
             step,
             critic_loss,
             actor_loss,
-        } => format!(
-            "non-finite loss for agent {agent} in episode {episode} at step {step} (critic \
-             loss {critic_loss}, actor loss {actor_loss})"
-        ),
-        other => other.to_string(),
-    };
-    anyhow::anyhow!("{err}; {hint}")
+        } => CliError::Diverged {
+            agent,
+            message: format!(
+                "non-finite loss for agent {agent} in episode {episode} at step {step} \
+                 (critic loss {critic_loss}, actor loss {actor_loss}); {hint}"
+            ),
+        }
+        .into(),
+        other => other.into(),
+    }
 }
 
 /// "2000", or "2000 to 5000" when the agents' budgets differ.

@@ -351,7 +351,13 @@ fn run_stage(
                                 json: false,
                                 shared: Some(shared.clone()),
                             };
-                            if let Err(e) = train_population(&run_dir, &configs[i], out) {
+                            let trained = match stage {
+                                Stage::Tune => {
+                                    train_tuning_population(&run_dir, &groups[i], args, out)
+                                }
+                                Stage::Eval => train_population(&run_dir, &configs[i], out),
+                            };
+                            if let Err(e) = trained {
                                 failed.store(true, SeqCst);
                                 return Err(e);
                             }
@@ -468,6 +474,80 @@ fn train_population(run_dir: &Path, config: &RunConfig, out: Output) -> anyhow::
             train_on(run_dir, config, None, out)
         }
     }
+}
+
+/// Train a tuning population, dropping each agent whose loss diverges (recorded in
+/// [`DivergedFile`](crate::experiment::DivergedFile)) and training the others again from the
+/// start: a rate at which a tuning seed diverges is an outcome of tuning, not a failed
+/// experiment.
+fn train_tuning_population(
+    run_dir: &Path,
+    jobs: &[crate::experiment::Job],
+    args: &ExperimentArgs,
+    out: Output,
+) -> anyhow::Result<()> {
+    use crate::experiment::{DivergedAgent, DivergedFile};
+    std::fs::create_dir_all(run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
+    let mut diverged = DivergedFile::read(run_dir)?;
+    loop {
+        let live: Vec<crate::experiment::Job> = jobs
+            .iter()
+            .filter(|j| !diverged.holds(j.index))
+            .cloned()
+            .collect();
+        if live.is_empty() {
+            return Ok(());
+        }
+        let config = population_config(&live, args)?;
+        let err = match train_population(run_dir, &config, out.clone()) {
+            Ok(()) => return Ok(()),
+            Err(e) => e,
+        };
+        let Some(CliError::Diverged { agent, message }) = err.downcast_ref::<CliError>() else {
+            return Err(err);
+        };
+        let job = &live[*agent];
+        if !args.quiet {
+            crate::errln!(
+                "[Tune] {}: {} diverged ({message}); training the other {} agents again",
+                run_dir.display(),
+                job.describe(),
+                live.len() - 1
+            );
+        }
+        diverged.agents.push(DivergedAgent {
+            job: job.index,
+            message: format!("seed {}: {message}", job.seed),
+        });
+        crate::files::write_atomic(
+            &run_dir.join(DivergedFile::NAME),
+            &serde_json::to_vec_pretty(&diverged)?,
+        )?;
+        clear_run_dir(run_dir)?;
+    }
+}
+
+/// Remove what a training run wrote in `dir` (its config, metrics, checkpoints, test and
+/// summary), keeping the list of diverged agents and the lock file.
+fn clear_run_dir(dir: &Path) -> anyhow::Result<()> {
+    let keep = [
+        crate::experiment::DivergedFile::NAME,
+        crate::lock::LOCK_FILE,
+    ];
+    for entry in std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))? {
+        let entry = entry?;
+        if keep.iter().any(|k| entry.file_name() == *k) {
+            continue;
+        }
+        let path = entry.path();
+        if entry.file_type()?.is_dir() {
+            std::fs::remove_dir_all(&path)
+        } else {
+            std::fs::remove_file(&path)
+        }
+        .with_context(|| format!("removing {}", path.display()))?;
+    }
+    Ok(())
 }
 
 /// A population's training work, for ordering: its agents' episodes times the parameters of

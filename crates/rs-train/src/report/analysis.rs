@@ -41,6 +41,10 @@ pub struct ConfigResult {
     /// Mean over tuning seeds of the mean training return over all episodes, per learning rate
     /// of the grid (empty for a setup that takes another's rate): [`LR_RULE`]'s criterion.
     pub lr_scores: Vec<(f64, f64)>,
+    /// The rates of the grid at which a tuning seed's loss diverged: not in `lr_scores`, and
+    /// never chosen.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub diverged_rates: Vec<f64>,
     /// The chosen learning rate.
     pub lr: f64,
     /// The setup whose tuning chose the rate (this one, or its `tuned_by`).
@@ -148,27 +152,37 @@ fn agents_of(
         .collect()
 }
 
-/// The rate rule on the tuning agents of `setup` (`by_key`: `tune`'s agents by key):
-/// (the criterion per rate, the rate).
+/// The rate rule on the tuning agents of `setup` (`by_key`: `tune`'s agents by key).
+pub(crate) struct RateChoice {
+    /// The criterion at each rate where no tuning seed diverged.
+    pub(crate) scores: Vec<(f64, f64)>,
+    /// The rates where one did.
+    pub(crate) diverged: Vec<f64>,
+    /// The chosen rate (NaN when every rate diverged).
+    pub(crate) lr: f64,
+}
+
 pub(crate) fn choose_rate(
     tune: &Merged,
     by_key: &std::collections::HashMap<String, usize>,
     setup: &Setup,
-) -> (Vec<(f64, f64)>, f64) {
-    let lr_scores: Vec<(f64, f64)> = tune
-        .plan
-        .lrs
-        .iter()
-        .map(|&lr| {
-            // the criterion: each tuning seed's mean training return over all episodes
-            let scores: Vec<f64> = agents_of(by_key, setup, lr, &tune.plan.seeds)
-                .iter()
-                .map(|&i| stats::mean(&tune.agents[i].train))
-                .collect();
-            (lr, stats::mean(&scores))
-        })
-        .collect();
-    let mut sorted = lr_scores.clone();
+) -> RateChoice {
+    let mut scores = Vec::new();
+    let mut diverged = Vec::new();
+    for &lr in &tune.plan.lrs {
+        let agents = agents_of(by_key, setup, lr, &tune.plan.seeds);
+        if agents.iter().any(|&i| tune.agents[i].diverged.is_some()) {
+            diverged.push(lr);
+            continue;
+        }
+        // the criterion: each tuning seed's mean training return over all episodes
+        let per_seed: Vec<f64> = agents
+            .iter()
+            .map(|&i| stats::mean(&tune.agents[i].train))
+            .collect();
+        scores.push((lr, stats::mean(&per_seed)));
+    }
+    let mut sorted = scores.clone();
     sorted.sort_by(|a, b| a.0.total_cmp(&b.0));
     let (lr, _) = sorted
         .iter()
@@ -176,7 +190,11 @@ pub(crate) fn choose_rate(
         .fold((f64::NAN, f64::NEG_INFINITY), |best, (lr, s)| {
             if s > best.1 { (lr, s) } else { best }
         });
-    (lr_scores, lr)
+    RateChoice {
+        scores,
+        diverged,
+        lr,
+    }
 }
 
 /// Every tuned setup's rate.
@@ -188,7 +206,7 @@ pub(crate) fn chosen_rates(tune: &Merged) -> Vec<ChosenRate> {
         .map(|s| ChosenRate {
             preset: s.preset,
             label: s.label.clone(),
-            lr: choose_rate(tune, &by_key, s).1,
+            lr: choose_rate(tune, &by_key, s).lr,
         })
         .collect()
 }
@@ -207,10 +225,11 @@ pub(crate) fn analyse(tune: &Merged, eval: &Merged) -> Vec<ConfigResult> {
             .iter()
             .find(|c| c.preset == setup.preset && c.label == tuned_by)
             .map_or(f64::NAN, |c| c.lr);
-        let lr_scores = if setup.tuned_by.is_none() {
-            choose_rate(tune, &tune_keys, &setup).0
+        let (lr_scores, diverged_rates) = if setup.tuned_by.is_none() {
+            let c = choose_rate(tune, &tune_keys, &setup);
+            (c.scores, c.diverged)
         } else {
-            Vec::new()
+            (Vec::new(), Vec::new())
         };
         let tune_per_seed = if setup.tuned_by.is_none() {
             agents_of(&tune_keys, &setup, lr, &tune.plan.seeds)
@@ -238,6 +257,7 @@ pub(crate) fn analyse(tune: &Merged, eval: &Merged) -> Vec<ConfigResult> {
             env: setup.env,
             beta: setup.beta,
             lr_scores,
+            diverged_rates,
             lr,
             tuned_by,
             episodes: setup.episodes,

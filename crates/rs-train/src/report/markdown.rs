@@ -29,8 +29,8 @@ pub(crate) const AUTHORS_SCOPE: &str = "\
 - Not reproduced: their pooled CVaR estimator as the only one (it is reported beside the \
   per-seed one, column *pooled CVaR10*, and the paper's CVaR claims are judged on it in a \
   family of their own); their ±1 sd bands (the report draws 90% \
-  Student-t bands of the mean); their 4-rate grid (this protocol tunes on 5 rates, on tuning \
-  seeds only); their test seeding (one `env.reset(seed=rs)` then unseeded resets per agent; here \
+  Student-t bands of the mean); their 4-rate grid (this protocol tunes on the plan's grid, \
+  on tuning seeds only); their test seeding (one `env.reset(seed=rs)` then unseeded resets per agent; here \
   every agent tests on the same test seed's episodes); PyTorch's initialisation and float \
   arithmetic (Burn's, bit for bit reproducible here). The published code itself, run \
   unmodified, is compared with the variant in the section \"The `authors` variant beside the \
@@ -453,15 +453,14 @@ fn configurations(s: &mut String, p: &crate::experiment::Plan, configs: &[Config
             );
             continue;
         }
-        let cells: Vec<String> = c
-            .lr_scores
+        let cells: Vec<String> = p
+            .lrs
             .iter()
-            .map(|(lr, v)| {
-                if *lr == c.lr {
-                    format!("**{v:.2}**")
-                } else {
-                    format!("{v:.2}")
-                }
+            .map(|lr| match c.lr_scores.iter().find(|(l, _)| l == lr) {
+                Some((_, v)) if *lr == c.lr => format!("**{v:.2}**"),
+                Some((_, v)) => format!("{v:.2}"),
+                None if c.diverged_rates.contains(lr) => "diverged".into(),
+                None => "—".into(),
             })
             .collect();
         let _ = writeln!(
@@ -493,6 +492,24 @@ fn configurations(s: &mut String, p: &crate::experiment::Plan, configs: &[Config
         if edge.is_empty() { "." } else { ": " },
         edge.join("; ")
     );
+    let diverged: Vec<String> = configs
+        .iter()
+        .filter(|c| !c.diverged_rates.is_empty())
+        .map(|c| {
+            let rates: Vec<String> = c.diverged_rates.iter().map(|l| format!("{l:e}")).collect();
+            format!("{} {} ({})", c.preset.name(), c.label, rates.join(", "))
+        })
+        .collect();
+    if !diverged.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nAt some rate, a tuning seed's loss of {} configurations became non-finite; the \
+             rate rule does not choose such a rate (the population's `diverged.json` names the \
+             seed and the step): {}.",
+            diverged.len(),
+            diverged.join("; ")
+        );
+    }
     let _ = writeln!(s, "\n### Per seed\n");
     let _ = writeln!(
         s,

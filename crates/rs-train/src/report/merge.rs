@@ -19,6 +19,9 @@ pub(crate) struct Agent {
     pub(crate) test: Option<Summary>,
     /// The test returns (evaluation agents only).
     pub(crate) test_returns: Vec<f64>,
+    /// Where its loss became non-finite, for a tuning agent that diverged (its `train` is then
+    /// empty, and it has no test).
+    pub(crate) diverged: Option<String>,
 }
 
 /// Every agent of a plan, from one or more directories.
@@ -90,16 +93,6 @@ pub(crate) fn plan_difference(a: &Plan, b: &Plan) -> String {
         d.push(format!("exptd {} vs {}", a.exptd_version, b.exptd_version));
     }
     d.join(", ")
-}
-
-pub(crate) fn describe(j: &Job) -> String {
-    format!(
-        "{} {} lr {:e} seed {}",
-        j.setup.preset.name(),
-        j.setup.label,
-        j.lr,
-        j.seed
-    )
 }
 
 /// Read and check every directory, and load every agent of one stage.
@@ -175,7 +168,7 @@ pub(crate) fn merge(dirs: &[PathBuf], stage: Stage) -> Result<Merged, CliError> 
                         d,
                         format!(
                             "job {ji} ({}) is also in {}: the same shard given twice?",
-                            describe(&expected[ji]),
+                            expected[ji].describe(),
                             manifests[other].0.display()
                         ),
                     ));
@@ -201,7 +194,7 @@ pub(crate) fn merge(dirs: &[PathBuf], stage: Stage) -> Result<Merged, CliError> 
              flags and report all their directories together",
             missing.len(),
             expected.len(),
-            describe(&expected[m]),
+            expected[m].describe(),
             shards.join(", ")
         )));
     }
@@ -228,6 +221,34 @@ pub(crate) fn merge(dirs: &[PathBuf], stage: Stage) -> Result<Merged, CliError> 
                     ),
                 ));
             }
+            // Tuning agents that diverged: the population trained again without them.
+            let diverged = crate::experiment::DivergedFile::read(&dir)?;
+            if stage == Stage::Eval && !diverged.agents.is_empty() {
+                return Err(bad(&dir, "an evaluation population lists diverged agents"));
+            }
+            for d in &diverged.agents {
+                let Some(pos) = pop.jobs.iter().position(|&j| j == d.job) else {
+                    return Err(bad(&dir, format!("diverged job {} is not its own", d.job)));
+                };
+                agents[d.job] = Some(Agent {
+                    job: expected[d.job].clone(),
+                    pop_dir: dir.clone(),
+                    pop_index: pos,
+                    train: Vec::new(),
+                    test: None,
+                    test_returns: Vec::new(),
+                    diverged: Some(d.message.clone()),
+                });
+            }
+            let live: Vec<usize> = pop
+                .jobs
+                .iter()
+                .copied()
+                .filter(|&j| !diverged.holds(j))
+                .collect();
+            if live.is_empty() {
+                continue;
+            }
             let summary_path = dir.join("summary.json");
             let summary: crate::train::TrainSummary = match std::fs::read(&summary_path) {
                 Err(_) => return Err(bad(&dir, format!("unfinished (no summary.json); {rerun}"))),
@@ -236,7 +257,7 @@ pub(crate) fn merge(dirs: &[PathBuf], stage: Stage) -> Result<Merged, CliError> 
             };
             let timing = PopulationTiming {
                 dir: pop.dir.clone(),
-                jobs: pop.jobs.clone(),
+                jobs: live.clone(),
                 env_steps: summary.env_steps,
                 train_seconds: summary.train_seconds,
                 eval_seconds: summary.eval_seconds,
@@ -246,13 +267,13 @@ pub(crate) fn merge(dirs: &[PathBuf], stage: Stage) -> Result<Merged, CliError> 
             env_steps += timing.env_steps;
             populations.push(timing);
             let config = RunConfig::load(&dir)?;
-            if config.agents.len() != pop.jobs.len() {
+            if config.agents.len() != live.len() {
                 return Err(bad(
                     &dir,
                     "config.json does not hold this population's agents",
                 ));
             }
-            for (k, (a, &ji)) in config.agents.iter().zip(&pop.jobs).enumerate() {
+            for (k, (a, &ji)) in config.agents.iter().zip(&live).enumerate() {
                 let j = &expected[ji];
                 if a.seed != j.seed
                     || a.beta != j.setup.beta
@@ -263,7 +284,10 @@ pub(crate) fn merge(dirs: &[PathBuf], stage: Stage) -> Result<Merged, CliError> 
                 {
                     return Err(bad(
                         &dir,
-                        format!("agent for job {ji} ({}) differs from the plan", describe(j)),
+                        format!(
+                            "agent for job {ji} ({}) differs from the plan",
+                            j.describe()
+                        ),
                     ));
                 }
             }
@@ -272,15 +296,15 @@ pub(crate) fn merge(dirs: &[PathBuf], stage: Stage) -> Result<Merged, CliError> 
             // code's); one trained before that has no eval.json.
             let tested = stage == Stage::Eval || dir.join("eval.json").exists();
             let test = if tested {
-                read_test_summaries(&dir, pop.jobs.len(), m.plan.eval_episodes)?
+                read_test_summaries(&dir, live.len(), m.plan.eval_episodes)?
                     .into_iter()
                     .map(|(s, r)| (Some(s), r))
                     .collect()
             } else {
-                vec![(None, Vec::new()); pop.jobs.len()]
+                vec![(None, Vec::new()); live.len()]
             };
             for (pos, ((&ji, train), (test, test_returns))) in
-                pop.jobs.iter().zip(train).zip(test).enumerate()
+                live.iter().zip(train).zip(test).enumerate()
             {
                 agents[ji] = Some(Agent {
                     job: expected[ji].clone(),
@@ -289,6 +313,7 @@ pub(crate) fn merge(dirs: &[PathBuf], stage: Stage) -> Result<Merged, CliError> 
                     train,
                     test,
                     test_returns,
+                    diverged: None,
                 });
             }
         }

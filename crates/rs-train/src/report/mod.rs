@@ -92,7 +92,16 @@ impl ReportFile {
 /// Each tuned configuration's learning rate, chosen on the tuning stage of `dirs` (every
 /// shard's directory) by [`LR_RULE`].
 pub fn choose_rates(dirs: &[std::path::PathBuf]) -> Result<Vec<ChosenRate>, CliError> {
-    Ok(chosen_rates(&merge(dirs, Stage::Tune)?))
+    let chosen = chosen_rates(&merge(dirs, Stage::Tune)?);
+    if let Some(c) = chosen.iter().find(|c| c.lr.is_nan()) {
+        return Err(CliError::usage(format!(
+            "{} {}: a tuning seed diverged at every rate of the grid (their diverged.json \
+             files say where); give --lrs lower rates",
+            c.preset.name(),
+            c.label
+        )));
+    }
+    Ok(chosen)
 }
 
 /// The `report` command.

@@ -22,7 +22,8 @@ pub struct AtRate {
     pub difference: Option<f64>,
     /// One-sided p-value of the claim.
     pub p: Option<f64>,
-    /// `supported`, `not shown`, `contradicted` or `not run`.
+    /// `supported`, `not shown`, `contradicted`, `not run`, or `diverged` (a tuning seed of
+    /// either side).
     pub verdict: String,
 }
 
@@ -78,6 +79,20 @@ pub(crate) fn robustness(tune: &Merged) -> Vec<RateRobustness> {
                 .iter()
                 .enumerate()
                 .map(|(i, &lr)| {
+                    let diverged = [a, b].iter().any(|setup| {
+                        seeds.iter().any(|&seed| {
+                            agent_index(&by_key, setup, lr, seed)
+                                .is_some_and(|k| tune.agents[k].diverged.is_some())
+                        })
+                    });
+                    if diverged {
+                        return AtRate {
+                            lr,
+                            difference: None,
+                            p: None,
+                            verdict: "diverged".into(),
+                        };
+                    }
                     let pair = metric_at(spec, a, lr).zip(metric_at(spec, b, lr));
                     match pair {
                         Some((x, y)) if !x.is_empty() => {
@@ -148,7 +163,7 @@ pub(crate) fn section(rows: &[RateRobustness], seeds: usize) -> String {
                     let _ = write!(s, " {d:+.1} {} |", r.verdict);
                 }
                 None => {
-                    let _ = write!(s, " not run |");
+                    let _ = write!(s, " {} |", r.verdict);
                 }
             }
         }

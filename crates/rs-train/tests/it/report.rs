@@ -391,3 +391,95 @@ fn the_committed_report_reads_back_typed() {
     assert!(!file.configurations.is_empty() && !file.claims.is_empty());
     assert_eq!(serde_json::to_string_pretty(&file).unwrap(), read(&path));
 }
+
+/// Every tuning population's `metrics.csv` rows of `dir`, without the agent's index in its
+/// population, sorted: the agents' training, whatever populations they trained in.
+fn tuning_rows(dir: &Path) -> Vec<String> {
+    let jobs: serde_json::Value = serde_json::from_str(&read(&dir.join("jobs.json"))).unwrap();
+    let mut rows: Vec<String> = jobs["populations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|p| {
+            dir.join(p["dir"].as_str().unwrap())
+                .join("metrics.csv")
+                .exists()
+        })
+        .flat_map(|p| {
+            let csv = read(&dir.join(p["dir"].as_str().unwrap()).join("metrics.csv"));
+            csv.lines()
+                .skip(1)
+                .map(|l| l.split_once(',').unwrap().1.to_string())
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    rows.sort();
+    rows
+}
+
+#[test]
+fn a_diverging_tuning_agent_is_dropped_and_its_rate_never_chosen() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (out, clean) = (tmp.path().join("x"), tmp.path().join("clean"));
+    let fig1 = |dir: &Path, lrs: &str| {
+        let mut c = rs_train();
+        c.args(["experiment", "fig1", "--seeds", "2", "--eval-seeds", "2"])
+            .args(["--lrs", lrs, "--episodes", "20", "--eval-episodes", "5"])
+            .args(["--workers", "1", "--quiet", "--out"])
+            .arg(dir);
+        c.assert()
+    };
+    // at 1e30 every agent's loss overflows within its first episodes
+    fig1(&out, "3e-4,1e30").success();
+    let jobs: serde_json::Value = serde_json::from_str(&read(&out.join("jobs.json"))).unwrap();
+    let mut diverged = Vec::new();
+    for p in jobs["populations"].as_array().unwrap() {
+        let path = out.join(p["dir"].as_str().unwrap()).join("diverged.json");
+        if path.exists() {
+            let file: serde_json::Value = serde_json::from_str(&read(&path)).unwrap();
+            diverged.extend(file["agents"].as_array().unwrap().clone());
+        }
+    }
+    // fig1's three configurations × two seeds at 1e30, and nothing at 3e-4
+    assert_eq!(diverged.len(), 6, "{diverged:?}");
+    let all_jobs = jobs["jobs"].as_array().unwrap();
+    for d in &diverged {
+        assert!(
+            d["message"].as_str().unwrap().contains("non-finite loss"),
+            "{d}"
+        );
+        let job = &all_jobs[d["job"].as_u64().unwrap() as usize];
+        assert_eq!(job["lr"].as_f64(), Some(1e30), "{job}");
+    }
+    let eval: serde_json::Value = serde_json::from_str(&read(&out.join("jobs-eval.json"))).unwrap();
+    let chosen = eval["chosen"].as_array().unwrap();
+    assert_eq!(chosen.len(), 3);
+    assert!(
+        chosen.iter().all(|c| c["lr"].as_f64() == Some(3e-4)),
+        "{chosen:?}"
+    );
+    // The agents that did not diverge have the bits of an experiment without the rate.
+    fig1(&clean, "3e-4").success();
+    let rows = tuning_rows(&out);
+    assert!(!rows.is_empty());
+    assert_eq!(rows, tuning_rows(&clean));
+    // The report marks the rate and lists the configurations.
+    let r = tmp.path().join("report");
+    report(&[&out], &r).success();
+    let md = read(&r.join("report.md"));
+    assert!(md.contains("| fig1 | b0 | **"), "{md}");
+    assert!(md.contains(" | diverged |"), "{md}");
+    assert!(
+        md.contains("a tuning seed's loss of 3 configurations became non-finite"),
+        "{md}"
+    );
+    // A grid on which every rate diverges is refused, with what to do.
+    let all = tmp.path().join("all");
+    let a = fig1(&all, "1e30").failure().code(2);
+    let stderr = String::from_utf8(a.get_output().stderr.clone()).unwrap();
+    assert!(
+        stderr.contains("diverged at every rate of the grid"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("give --lrs lower rates"), "{stderr}");
+}
