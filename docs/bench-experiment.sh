@@ -8,7 +8,7 @@
 #   bash docs/bench-experiment.sh [OUT]                # default OUT: runs/bench-all
 #   bash docs/bench-experiment.sh OUT per-preset       # each preset on its own, in OUT/<preset>
 #
-# Not a test: `all` takes about 40 minutes on a 2-vCPU machine (see results/README.md).
+# Not a test: `all` takes 40–55 minutes on a 2-vCPU machine (see results/README.md).
 set -euo pipefail
 out="${1:-runs/bench-all}"
 mode="${2:-all}"

@@ -126,6 +126,17 @@ pub struct Reinforce<B: AutodiffBackend> {
     device: B::Device,
 }
 
+/// The finished agents' episodes, padded to the longest (T = `t_max` steps), row-major
+/// [K, T, ·].
+struct EpisodeBatch {
+    t_max: usize,
+    obs: Vec<f32>,
+    actions: Vec<i64>,
+    /// 1 on a real step, 0 on padding.
+    valid: Vec<f32>,
+    returns: Vec<f64>,
+}
+
 impl<B: AutodiffBackend> Reinforce<B> {
     /// The learner's configuration.
     pub fn config(&self) -> &ReinforceConfig {
@@ -144,13 +155,9 @@ impl<B: AutodiffBackend> Reinforce<B> {
         self.episode_index = index;
     }
 
-    /// Update the agents in `finished` on their completed episodes.
-    fn update(
-        &mut self,
-        finished: &[usize],
-        obs_size: usize,
-    ) -> Result<Vec<UpdateStats>, AgentError> {
-        let p = self.agents.len();
+    /// The finished agents' episodes as a batch padded to the longest, [K, T, ·], with the
+    /// discounted returns R_t = Σ_{i≥t} γ^{i−t} r_i in f64.
+    fn episode_batch(&self, finished: &[usize], obs_size: usize) -> EpisodeBatch {
         let k_n = finished.len();
         let t_max = finished
             .iter()
@@ -158,9 +165,6 @@ impl<B: AutodiffBackend> Reinforce<B> {
             .max()
             .unwrap_or(0);
         let gamma = self.config.gamma;
-        let device = self.device.clone();
-
-        // Padded batch [K, T, ·] and the discounted returns R_t (f64).
         let mut obs = vec![0f32; k_n * t_max * obs_size];
         let mut actions = vec![0i64; k_n * t_max];
         let mut valid = vec![0f32; k_n * t_max];
@@ -177,6 +181,109 @@ impl<B: AutodiffBackend> Reinforce<B> {
                 valid[j * t_max + t] = 1.0;
             }
         }
+        EpisodeBatch {
+            t_max,
+            obs,
+            actions,
+            valid,
+            returns,
+        }
+    }
+
+    /// The actor's weights w_t (R_t − b_t for β = 0, β (e^{βR_t} − e^{b_t}) otherwise, b the
+    /// baseline or 0) and the critic's targets (R_t, or βR_t), per padded step; an error where a
+    /// weight leaves f32.
+    fn weights(
+        &self,
+        finished: &[usize],
+        t_max: usize,
+        returns: &[f64],
+        base_values: Option<&[f64]>,
+    ) -> Result<(Vec<f32>, Vec<f32>), AgentError> {
+        let k_n = finished.len();
+        let mut weights = vec![0f32; k_n * t_max];
+        let mut targets = vec![0f32; k_n * t_max];
+        for (j, &k) in finished.iter().enumerate() {
+            let beta = self.agents[k].beta;
+            for t in 0..self.episodes[k].rewards.len() {
+                let i = j * t_max + t;
+                let r = returns[i];
+                let b = base_values.map(|v| v[i]);
+                let (w, y) = if beta == 0.0 {
+                    (r - b.unwrap_or(0.0), r)
+                } else {
+                    let e = (beta * r).exp();
+                    (beta * (e - b.map_or(0.0, f64::exp)), beta * r)
+                };
+                if !w.is_finite() || w.abs() > f64::from(f32::MAX) {
+                    return Err(AgentError::NonFinite {
+                        agent: k,
+                        episode: self.episode_index[k],
+                        step: t as u64,
+                        critic_loss: f32::NAN,
+                        actor_loss: w as f32,
+                    });
+                }
+                weights[i] = w as f32;
+                targets[i] = y as f32;
+            }
+        }
+        Ok((weights, targets))
+    }
+
+    /// Per agent, the means over its episode of the losses and of the certainty equivalent.
+    fn update_stats(
+        &self,
+        finished: &[usize],
+        t_max: usize,
+        actor_sums: &[f32],
+        critic_sums: Option<Vec<f32>>,
+        base_values: Option<Vec<f64>>,
+    ) -> Vec<UpdateStats> {
+        let ce_sums = base_values.map(|v| {
+            finished
+                .iter()
+                .enumerate()
+                .map(|(j, &k)| {
+                    let beta = self.agents[k].beta;
+                    let n = self.episodes[k].rewards.len();
+                    let s: f64 = v[j * t_max..j * t_max + n].iter().sum();
+                    (if beta == 0.0 { s } else { s / beta }) as f32
+                })
+                .collect::<Vec<_>>()
+        });
+        finished
+            .iter()
+            .enumerate()
+            .map(|(j, &k)| {
+                let n = self.episodes[k].rewards.len() as f32;
+                UpdateStats {
+                    critic_loss: critic_sums.as_ref().map_or(0.0, |c| c[j] / n),
+                    actor_loss: actor_sums[j] / n,
+                    certainty_equivalent: ce_sums.as_ref().map_or(f32::NAN, |c| c[j] / n),
+                }
+            })
+            .collect()
+    }
+
+    /// Update the agents in `finished` on their completed episodes.
+    fn update(
+        &mut self,
+        finished: &[usize],
+        obs_size: usize,
+    ) -> Result<Vec<UpdateStats>, AgentError> {
+        let p = self.agents.len();
+        let k_n = finished.len();
+        let device = self.device.clone();
+
+        // Padded batch [K, T, ·] and the discounted returns R_t (f64).
+        let EpisodeBatch {
+            t_max,
+            obs,
+            actions,
+            valid,
+            returns,
+        } = self.episode_batch(finished, obs_size);
         let idx = Tensor::<B, 1, Int>::from_data(
             TensorData::new(
                 finished.iter().map(|&k| k as i64).collect::<Vec<_>>(),
@@ -197,33 +304,7 @@ impl<B: AutodiffBackend> Reinforce<B> {
             .map(|b| b.clone().inner().into_data().iter::<f64>().collect());
 
         // Weights w_t in f64 on the CPU.
-        let mut weights = vec![0f32; k_n * t_max];
-        let mut targets = vec![0f32; k_n * t_max];
-        for (j, &k) in finished.iter().enumerate() {
-            let beta = self.agents[k].beta;
-            for t in 0..self.episodes[k].rewards.len() {
-                let i = j * t_max + t;
-                let r = returns[i];
-                let b = base_values.as_ref().map(|v| v[i]);
-                let (w, y) = if beta == 0.0 {
-                    (r - b.unwrap_or(0.0), r)
-                } else {
-                    let e = (beta * r).exp();
-                    (beta * (e - b.map_or(0.0, f64::exp)), beta * r)
-                };
-                if !w.is_finite() || w.abs() > f64::from(f32::MAX) {
-                    return Err(AgentError::NonFinite {
-                        agent: k,
-                        episode: self.episode_index[k],
-                        step: t as u64,
-                        critic_loss: f32::NAN,
-                        actor_loss: w as f32,
-                    });
-                }
-                weights[i] = w as f32;
-                targets[i] = y as f32;
-            }
-        }
+        let (weights, targets) = self.weights(finished, t_max, &returns, base_values.as_deref())?;
         // actor loss = −Σ_t sg(w_t) log π(a_t|s_t), per agent [K, T, 1]
         let log_probs = log_softmax(self.actor.net.forward_agents(&idx, x), 2);
         let a = Tensor::<B, 3, Int>::from_data(TensorData::new(actions, [k_n, t_max, 1]), &device);
@@ -267,30 +348,7 @@ impl<B: AutodiffBackend> Reinforce<B> {
         };
         let actor_sums = per_agent(actor_loss * valid_t.clone());
         let critic_sums = critic_loss.map(per_agent);
-        let ce_sums = base_values.map(|v| {
-            finished
-                .iter()
-                .enumerate()
-                .map(|(j, &k)| {
-                    let beta = self.agents[k].beta;
-                    let n = self.episodes[k].rewards.len();
-                    let s: f64 = v[j * t_max..j * t_max + n].iter().sum();
-                    (if beta == 0.0 { s } else { s / beta }) as f32
-                })
-                .collect::<Vec<_>>()
-        });
-        Ok(finished
-            .iter()
-            .enumerate()
-            .map(|(j, &k)| {
-                let n = self.episodes[k].rewards.len() as f32;
-                UpdateStats {
-                    critic_loss: critic_sums.as_ref().map_or(0.0, |c| c[j] / n),
-                    actor_loss: actor_sums[j] / n,
-                    certainty_equivalent: ce_sums.as_ref().map_or(f32::NAN, |c| c[j] / n),
-                }
-            })
-            .collect())
+        Ok(self.update_stats(finished, t_max, &actor_sums, critic_sums, base_values))
     }
 }
 

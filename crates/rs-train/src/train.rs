@@ -188,6 +188,224 @@ fn csv_bytes(rows: &[MetricsRow], header: bool) -> anyhow::Result<Vec<u8>> {
     w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))
 }
 
+/// `metrics.csv`, one row per finished episode: an observer of the trainer's records. Rows
+/// reach the file at least every second (and at every checkpoint), so it can be followed while
+/// the run goes on.
+struct MetricsLog {
+    path: std::path::PathBuf,
+    file: std::io::BufWriter<std::fs::File>,
+    last_flush: Instant,
+}
+
+impl MetricsLog {
+    /// A new file holding only the header line.
+    fn create(path: std::path::PathBuf) -> anyhow::Result<Self> {
+        let mut f = crate::files::open_regular(
+            &path,
+            std::fs::OpenOptions::new()
+                .write(true)
+                .create(true)
+                .truncate(true),
+        )?;
+        f.write_all(&csv_bytes(&[], true)?)
+            .with_context(|| format!("writing {}", path.display()))?;
+        Ok(Self::of(path, f))
+    }
+
+    /// The file cut back to the `bytes` it held when checkpoint `ckpt` was taken: rows
+    /// written after it are replayed by the resumed run.
+    fn reopen(path: std::path::PathBuf, bytes: u64, ckpt: &Path) -> anyhow::Result<Self> {
+        let mut f = crate::files::open_regular(&path, std::fs::OpenOptions::new().write(true))?;
+        // Only ever cut back to the checkpoint's length: a shorter file lost rows the
+        // checkpoint's agents have trained past, and padding it would forge them.
+        let len = f
+            .metadata()
+            .map_err(|e| CliError::bad_run(&path, e.to_string()))?
+            .len();
+        if len < bytes {
+            return Err(CliError::bad_run(
+                &path,
+                format!(
+                    "holds {len} bytes, but the checkpoint {} was taken when it held \
+                     {bytes}: rows are missing, so the run cannot continue from it",
+                    ckpt.display()
+                ),
+            )
+            .into());
+        }
+        f.set_len(bytes)
+            .and_then(|()| std::io::Seek::seek(&mut f, std::io::SeekFrom::End(0)).map(drop))
+            .with_context(|| format!("truncating {}", path.display()))?;
+        Ok(Self::of(path, f))
+    }
+
+    fn of(path: std::path::PathBuf, f: std::fs::File) -> Self {
+        Self {
+            path,
+            file: std::io::BufWriter::new(f),
+            last_flush: Instant::now(),
+        }
+    }
+
+    /// Append the rows of `finished` episodes.
+    fn record(&mut self, config: &RunConfig, finished: &[EpisodeRecord]) -> anyhow::Result<()> {
+        let rows: Vec<MetricsRow> = finished.iter().map(|e| MetricsRow::of(config, e)).collect();
+        if !rows.is_empty() {
+            let bytes = csv_bytes(&rows, false)?;
+            self.file
+                .write_all(&bytes)
+                .with_context(|| format!("writing {}", self.path.display()))?;
+        }
+        Ok(())
+    }
+
+    /// Flush when the last flush is a second old.
+    fn tick(&mut self) -> anyhow::Result<()> {
+        if self.last_flush.elapsed().as_secs_f64() >= 1.0 {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Every row on disk; returns the file's length (what a checkpoint records).
+    fn flush(&mut self) -> anyhow::Result<u64> {
+        self.file
+            .flush()
+            .with_context(|| format!("writing {}", self.path.display()))?;
+        self.last_flush = Instant::now();
+        Ok(self.file.get_ref().metadata()?.len())
+    }
+}
+
+/// The progress display (a bar on a terminal, a line every 10 s otherwise, and the shared
+/// counters of an experiment's workers): an observer of the trainer's records.
+struct ProgressView {
+    bar: ProgressBar,
+    budgets: Vec<u64>,
+    total: u64,
+    quiet: bool,
+    tty: bool,
+    shared: Option<Arc<SharedProgress>>,
+    start: Instant,
+    steps_at_start: u64,
+    recent: VecDeque<f64>,
+    eta: Eta,
+    last_line: Instant,
+    shared_episodes: u64,
+    shared_steps: u64,
+}
+
+impl ProgressView {
+    fn new<B: AutodiffBackend>(trainer: &Trainer<B>, budgets: &[u64], out: &Output) -> Self {
+        let total: u64 = budgets.iter().sum();
+        let tty = std::io::stderr().is_terminal();
+        let bar = if out.quiet || !tty {
+            ProgressBar::hidden()
+        } else {
+            let b = ProgressBar::new(total);
+            b.set_style(
+                ProgressStyle::with_template(
+                    "{bar:30} {pos}/{len} episodes  {msg}  [{elapsed_precise}]",
+                )
+                .expect("valid template"),
+            );
+            b
+        };
+        let done = Self::done_of(trainer, budgets);
+        bar.set_position(done);
+        let steps = trainer.total_steps();
+        Self {
+            bar,
+            budgets: budgets.to_vec(),
+            total,
+            quiet: out.quiet,
+            tty,
+            shared: out.shared.clone(),
+            start: Instant::now(),
+            steps_at_start: steps,
+            recent: VecDeque::with_capacity(100),
+            eta: Eta::default(),
+            last_line: Instant::now(),
+            shared_episodes: done,
+            shared_steps: steps,
+        }
+    }
+
+    /// Episodes done, each agent's counted up to its budget.
+    fn done_of<B: AutodiffBackend>(trainer: &Trainer<B>, budgets: &[u64]) -> u64 {
+        trainer
+            .progress()
+            .iter()
+            .zip(budgets)
+            .map(|(q, &b)| q.episodes_done.min(b))
+            .sum()
+    }
+
+    fn record<B: AutodiffBackend>(&mut self, trainer: &Trainer<B>, finished: &[EpisodeRecord]) {
+        for e in finished {
+            if self.recent.len() == 100 {
+                self.recent.pop_front();
+            }
+            self.recent.push_back(e.episode_return);
+        }
+        if finished.is_empty() {
+            return;
+        }
+        let done = Self::done_of(trainer, &self.budgets);
+        self.bar.set_position(done);
+        let steps = trainer.total_steps();
+        if let Some(sh) = &self.shared {
+            sh.episodes
+                .fetch_add(done - self.shared_episodes, Ordering::Relaxed);
+            sh.steps
+                .fetch_add(steps - self.shared_steps, Ordering::Relaxed);
+            (self.shared_episodes, self.shared_steps) = (done, steps);
+        }
+        let rate =
+            (steps - self.steps_at_start) as f64 / self.start.elapsed().as_secs_f64().max(1e-9);
+        let avg = self.recent.iter().sum::<f64>() / self.recent.len().max(1) as f64;
+        let left = self
+            .eta
+            .update(done, self.total)
+            .map_or_else(|| "?".into(), format_duration);
+        self.bar
+            .set_message(format!("avg100 {avg:8.2}  {rate:9.0} steps/s  ETA {left}"));
+        if !self.quiet && !self.tty && self.last_line.elapsed().as_secs_f64() >= 10.0 {
+            crate::errln!(
+                "episodes {done}/{}  avg100 {avg:.2}  {rate:.0} steps/s  ETA {left}",
+                self.total
+            );
+            self.last_line = Instant::now();
+        }
+    }
+}
+
+/// When the next checkpoint is due: every `checkpoint_every` episodes of the slowest agent
+/// (never at the end, where the final checkpoint is written anyway).
+struct CheckpointSchedule {
+    every: u64,
+    next: u64,
+}
+
+impl CheckpointSchedule {
+    fn new<B: AutodiffBackend>(trainer: &Trainer<B>, every: u64) -> Self {
+        Self {
+            every,
+            next: next_multiple(trainer.checkpoint_episodes(), every),
+        }
+    }
+
+    /// Whether a checkpoint is due now; the schedule moves on when it is.
+    fn due<B: AutodiffBackend>(&mut self, trainer: &Trainer<B>) -> bool {
+        let due =
+            self.every > 0 && trainer.checkpoint_episodes() >= self.next && !trainer.is_done();
+        if due {
+            self.next = next_multiple(trainer.checkpoint_episodes(), self.every);
+        }
+        due
+    }
+}
+
 /// Train `config` in `run_dir`, from scratch or from the checkpoint `resume_from`.
 pub fn run<B: AutodiffBackend>(
     run_dir: &Path,
@@ -198,50 +416,20 @@ pub fn run<B: AutodiffBackend>(
     let device = B::Device::default();
     let metrics_path = run_dir.join("metrics.csv");
     let budgets = config.budgets();
-    let (trainer, metrics) = match resume_from {
+    let (trainer, mut metrics) = match resume_from {
         None => {
             let learner: AnyLearner<B> = config.learner(&device);
             let envs = config.agents.iter().map(|_| config.env.make()).collect();
-            let mut f = crate::files::open_regular(
-                &metrics_path,
-                std::fs::OpenOptions::new()
-                    .write(true)
-                    .create(true)
-                    .truncate(true),
-            )?;
-            f.write_all(&csv_bytes(&[], true)?)
-                .with_context(|| format!("writing {}", metrics_path.display()))?;
-            (Trainer::new(learner, envs, config.episodes), f)
+            let log = MetricsLog::create(metrics_path)?;
+            (Trainer::new(learner, envs, config.episodes), log)
         }
         Some(ckpt) => {
             checkpoint::mark_latest(run_dir, ckpt)?;
             let state = checkpoint::read_state(ckpt)?;
             let metrics_bytes = state.payload.metrics_bytes;
             let trainer = checkpoint::load_trainer::<B>(ckpt, state, &device)?;
-            // Rows written after the checkpoint are replayed by the resumed run.
-            let mut f =
-                crate::files::open_regular(&metrics_path, std::fs::OpenOptions::new().write(true))?;
-            // Only ever cut back to the checkpoint's length: a shorter file lost rows the
-            // checkpoint's agents have trained past, and padding it would forge them.
-            let len = f
-                .metadata()
-                .map_err(|e| CliError::bad_run(&metrics_path, e.to_string()))?
-                .len();
-            if len < metrics_bytes {
-                return Err(CliError::bad_run(
-                    &metrics_path,
-                    format!(
-                        "holds {len} bytes, but the checkpoint {} was taken when it held \
-                         {metrics_bytes}: rows are missing, so the run cannot continue from it",
-                        ckpt.display()
-                    ),
-                )
-                .into());
-            }
-            f.set_len(metrics_bytes)
-                .and_then(|()| std::io::Seek::seek(&mut f, std::io::SeekFrom::End(0)).map(drop))
-                .with_context(|| format!("truncating {}", metrics_path.display()))?;
-            (trainer, f)
+            let log = MetricsLog::reopen(metrics_path, metrics_bytes, ckpt)?;
+            (trainer, log)
         }
     };
     // Ctrl-C, SIGTERM and SIGHUP cancel the run (see `signals`).
@@ -249,96 +437,23 @@ pub fn run<B: AutodiffBackend>(
         .with_episode_budgets(&budgets)
         .with_stop_rules(config.stop_rules())
         .with_cancel_token(crate::signals::token());
-    // Rows reach the file at least every second (and at every checkpoint), so metrics.csv
-    // can be followed while the run goes on.
-    let mut metrics = std::io::BufWriter::new(metrics);
-    let mut last_flush = Instant::now();
-
-    let total: u64 = budgets.iter().sum();
-    let done_now = |t: &Trainer<B>| -> u64 {
-        t.progress()
-            .iter()
-            .zip(&budgets)
-            .map(|(q, &b)| q.episodes_done.min(b))
-            .sum()
-    };
     let was_done = resume_from.is_some() && trainer.is_done();
-    let tty = std::io::stderr().is_terminal();
-    let bar = if out.quiet || !tty {
-        ProgressBar::hidden()
-    } else {
-        let b = ProgressBar::new(total);
-        b.set_style(
-            ProgressStyle::with_template(
-                "{bar:30} {pos}/{len} episodes  {msg}  [{elapsed_precise}]",
-            )
-            .expect("valid template"),
-        );
-        b
-    };
-    bar.set_position(done_now(&trainer));
+    let mut view = ProgressView::new(&trainer, &budgets, &out);
+    let mut schedule = CheckpointSchedule::new(&trainer, config.checkpoint_every);
     let start = Instant::now();
-    let steps_at_start = trainer.total_steps();
-    let mut recent: VecDeque<f64> = VecDeque::with_capacity(100);
-    let mut next_checkpoint = next_multiple(trainer.checkpoint_episodes(), config.checkpoint_every);
-    let mut last_line = Instant::now();
-    let mut eta = Eta::default();
-    let (mut shared_episodes, mut shared_steps) = (done_now(&trainer), steps_at_start);
-    let metrics_err = || format!("writing {}", metrics_path.display());
 
+    // Each batch of finished episodes goes to the metrics file, the display and the
+    // checkpoint schedule.
     let outcome = trainer.run(|trainer, finished| -> anyhow::Result<()> {
-        let rows: Vec<MetricsRow> = finished.iter().map(|e| MetricsRow::of(config, e)).collect();
-        if !rows.is_empty() {
-            metrics
-                .write_all(&csv_bytes(&rows, false)?)
-                .with_context(metrics_err)?;
-        }
-        for e in finished {
-            if recent.len() == 100 {
-                recent.pop_front();
-            }
-            recent.push_back(e.episode_return);
-        }
+        metrics.record(config, finished)?;
         if !finished.is_empty() {
             crate::fault::episode(trainer.checkpoint_episodes());
-            let done = done_now(trainer);
-            bar.set_position(done);
-            let steps = trainer.total_steps();
-            if let Some(sh) = &out.shared {
-                sh.episodes
-                    .fetch_add(done - shared_episodes, Ordering::Relaxed);
-                sh.steps.fetch_add(steps - shared_steps, Ordering::Relaxed);
-                (shared_episodes, shared_steps) = (done, steps);
-            }
-            let rate = (steps - steps_at_start) as f64 / start.elapsed().as_secs_f64().max(1e-9);
-            let avg = recent.iter().sum::<f64>() / recent.len().max(1) as f64;
-            let left = eta
-                .update(done, total)
-                .map_or_else(|| "?".into(), format_duration);
-            bar.set_message(format!("avg100 {avg:8.2}  {rate:9.0} steps/s  ETA {left}"));
-            if !out.quiet && !tty && last_line.elapsed().as_secs_f64() >= 10.0 {
-                crate::errln!(
-                    "episodes {done}/{total}  avg100 {avg:.2}  {rate:.0} steps/s  ETA {left}"
-                );
-                last_line = Instant::now();
-            }
         }
-        if last_flush.elapsed().as_secs_f64() >= 1.0 {
-            metrics.flush().with_context(metrics_err)?;
-            last_flush = Instant::now();
-        }
-        if config.checkpoint_every > 0
-            && trainer.checkpoint_episodes() >= next_checkpoint
-            && !trainer.is_done()
-        {
-            metrics.flush().with_context(metrics_err)?;
-            save(
-                run_dir,
-                config,
-                trainer,
-                metrics.get_ref().metadata()?.len(),
-            )?;
-            next_checkpoint = next_multiple(trainer.checkpoint_episodes(), config.checkpoint_every);
+        view.record(trainer, finished);
+        metrics.tick()?;
+        if schedule.due(trainer) {
+            let bytes = metrics.flush()?;
+            save(run_dir, config, trainer, bytes)?;
         }
         Ok(())
     });
@@ -347,35 +462,41 @@ pub fn run<B: AutodiffBackend>(
         Err(other) => other,
     })?;
     if outcome == Outcome::Cancelled {
-        metrics.flush().with_context(metrics_err)?;
-        let bytes = metrics.get_ref().metadata()?.len();
+        let bytes = metrics.flush()?;
         save(run_dir, config, &mut trainer, bytes)?;
-        bar.abandon();
+        view.bar.abandon();
         return Err(CliError::Interrupted {
             signal: crate::signals::received().unwrap_or(crate::signals::StopSignal::Interrupt),
             resume: crate::commands::quoted_command(&["rs-train", "resume"], run_dir),
         }
         .into());
     }
-    metrics.flush().with_context(metrics_err)?;
+    let bytes = metrics.flush()?;
     // A run that was finished already keeps the checkpoint it was resumed from.
     let ckpt = match resume_from {
         Some(c) if was_done => c.to_path_buf(),
-        _ => save(
-            run_dir,
-            config,
-            &mut trainer,
-            metrics.get_ref().metadata()?.len(),
-        )?,
+        _ => save(run_dir, config, &mut trainer, bytes)?,
     };
-    bar.finish_and_clear();
+    view.bar.finish_and_clear();
     let train_seconds = start.elapsed().as_secs_f64();
-    let env_steps = trainer.total_steps();
+    finish(run_dir, config, &mut trainer, &ckpt, &out, train_seconds)
+}
 
+/// After training: the final test (when the run has one), `summary.json`, and what the run
+/// prints.
+fn finish<B: AutodiffBackend>(
+    run_dir: &Path,
+    config: &RunConfig,
+    trainer: &mut Trainer<B>,
+    ckpt: &Path,
+    out: &Output,
+    train_seconds: f64,
+) -> anyhow::Result<TrainSummary> {
+    let env_steps = trainer.total_steps();
     // Evaluate the final stochastic policies on fresh test episodes.
     let eval_start = Instant::now();
     let evaluation = if config.final_test {
-        Some(final_test(run_dir, config, &mut trainer, &ckpt, &out)?)
+        Some(final_test(run_dir, config, trainer, ckpt, out)?)
     } else {
         None
     };
@@ -405,7 +526,7 @@ pub fn run<B: AutodiffBackend>(
         crate::outln!(
             "trained {} agents for {} episodes ({env_steps} env steps, {train_seconds:.1} s) in {}",
             config.agents.len(),
-            describe_budgets(&budgets),
+            describe_budgets(&config.budgets()),
             run_dir.display()
         );
         if let Some(e) = &summary.evaluation {

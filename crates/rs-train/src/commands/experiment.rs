@@ -52,7 +52,7 @@ fn population_config(
 
 /// Run `experiment`.
 pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
-    use crate::experiment::{self, Plan, Preset, Stage};
+    use crate::experiment::{Preset, Stage};
     let presets: Vec<Preset> = if args.preset == "all" {
         Preset::ALL.to_vec()
     } else {
@@ -63,6 +63,51 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
             ))
         })?]
     };
+    check_args(args, &presets)?;
+    let plan = plan_of(args, presets);
+    let stage = args.stage;
+    if stage != Some(Stage::Eval) && !args.tuned.is_empty() {
+        return Err(CliError::usage("--tuned is for --stage eval").into());
+    }
+    if args.shard.is_some() && stage.is_none() {
+        return Err(CliError::usage(
+            "a sharded experiment runs its stages one after the other: --stage tune on every \
+             shard, then --stage eval --tuned <every shard's directory>",
+        )
+        .into());
+    }
+    let start = std::time::Instant::now();
+    let mut agents = 0;
+    if stage != Some(Stage::Eval) {
+        agents += run_stage(args, &plan, Stage::Tune, plan.training_jobs(), Vec::new())?;
+    }
+    if stage != Some(Stage::Tune) {
+        let tuned = if args.tuned.is_empty() {
+            vec![args.out.clone()]
+        } else {
+            args.tuned.clone()
+        };
+        let chosen = crate::report::choose_rates(&tuned)?;
+        let jobs = plan.eval_jobs(&chosen).map_err(CliError::Usage)?;
+        agents += run_stage(args, &plan, Stage::Eval, jobs, chosen)?;
+        // The truth preset once per experiment: unsharded, or with the first shard.
+        if plan.presets.contains(&Preset::Truth) && args.shard.is_none_or(|s| s.index == 1) {
+            agents += run_truth(args, &plan)?;
+        }
+    }
+    if !args.quiet {
+        crate::outln!(
+            "experiment: {agents} agents, {:.1} s; `rs-train report {}` next",
+            start.elapsed().as_secs_f64(),
+            args.out.display()
+        );
+    }
+    Ok(())
+}
+
+/// Refuse flags that make no experiment, or one too large, before anything is built.
+fn check_args(args: &ExperimentArgs, presets: &[crate::experiment::Preset]) -> anyhow::Result<()> {
+    use crate::experiment;
     if args.seeds == 0 || args.lrs.is_empty() {
         return Err(CliError::Usage("--seeds and --lrs must not be empty".into()).into());
     }
@@ -128,8 +173,17 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
         ))
         .into());
     }
+    Ok(())
+}
+
+/// The experiment's plan from its flags.
+fn plan_of(
+    args: &ExperimentArgs,
+    presets: Vec<crate::experiment::Preset>,
+) -> crate::experiment::Plan {
+    use crate::experiment::{self, Plan};
     let seeds_from = |n: u64| (args.seeds..args.seeds + n).collect::<Vec<u64>>();
-    let plan = Plan {
+    Plan {
         presets,
         seeds: (0..args.seeds).collect(),
         eval_seeds: seeds_from(args.eval_seeds.all),
@@ -148,45 +202,7 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
         eval_episodes: args.eval_episodes,
         backend: args.backend,
         exptd_version: env!("CARGO_PKG_VERSION").to_string(),
-    };
-    let stage = args.stage;
-    if stage != Some(Stage::Eval) && !args.tuned.is_empty() {
-        return Err(CliError::usage("--tuned is for --stage eval").into());
     }
-    if args.shard.is_some() && stage.is_none() {
-        return Err(CliError::usage(
-            "a sharded experiment runs its stages one after the other: --stage tune on every \
-             shard, then --stage eval --tuned <every shard's directory>",
-        )
-        .into());
-    }
-    let start = std::time::Instant::now();
-    let mut agents = 0;
-    if stage != Some(Stage::Eval) {
-        agents += run_stage(args, &plan, Stage::Tune, plan.training_jobs(), Vec::new())?;
-    }
-    if stage != Some(Stage::Tune) {
-        let tuned = if args.tuned.is_empty() {
-            vec![args.out.clone()]
-        } else {
-            args.tuned.clone()
-        };
-        let chosen = crate::report::choose_rates(&tuned)?;
-        let jobs = plan.eval_jobs(&chosen).map_err(CliError::Usage)?;
-        agents += run_stage(args, &plan, Stage::Eval, jobs, chosen)?;
-        // The truth preset once per experiment: unsharded, or with the first shard.
-        if plan.presets.contains(&Preset::Truth) && args.shard.is_none_or(|s| s.index == 1) {
-            agents += run_truth(args, &plan)?;
-        }
-    }
-    if !args.quiet {
-        crate::outln!(
-            "experiment: {agents} agents, {:.1} s; `rs-train report {}` next",
-            start.elapsed().as_secs_f64(),
-            args.out.display()
-        );
-    }
-    Ok(())
 }
 
 /// The truth preset ([`crate::truth`]) into `truth.json`, unless an earlier run wrote it;
@@ -262,6 +278,21 @@ fn run_stage(
         .iter()
         .map(|g| population_config(g, args))
         .collect::<Result<_, _>>()?;
+    let _lock = open_stage(args, stage, &manifest)?;
+    crate::signals::install();
+    train_populations(args, stage, &manifest, &groups, &configs)?;
+    Ok(manifest.jobs.len())
+}
+
+/// Make or reopen the experiment directory for `stage`: a re-run must be the same experiment,
+/// and a directory that is not an experiment's is refused. Writes the manifest and returns the
+/// directory's lock, held while the stage trains.
+fn open_stage(
+    args: &ExperimentArgs,
+    stage: crate::experiment::Stage,
+    manifest: &crate::experiment::Manifest,
+) -> anyhow::Result<crate::lock::DirLock> {
+    use crate::experiment::{Manifest, Stage};
     let manifest_path = args.out.join(stage.manifest());
     if manifest_path.exists() {
         // A re-run (a killed shard resuming) must be the same experiment.
@@ -275,7 +306,7 @@ fn run_stage(
                 format!("not the jobs.json of an rs-train experiment ({e}); use another --out"),
             )
         })?;
-        if old != manifest {
+        if old != *manifest {
             return Err(CliError::Usage(format!(
                 "{} holds a different experiment (other preset, seeds, rates, shard or \
                  version); use another --out",
@@ -295,9 +326,21 @@ fn run_stage(
         .into());
     }
     prepare_out_dir(&args.out, "--out")?;
-    let _lock = crate::lock::DirLock::acquire(&args.out)?;
-    crate::files::write_atomic(&manifest_path, &serde_json::to_vec_pretty(&manifest)?)?;
-    crate::signals::install();
+    let lock = crate::lock::DirLock::acquire(&args.out)?;
+    crate::files::write_atomic(&manifest_path, &serde_json::to_vec_pretty(manifest)?)?;
+    Ok(lock)
+}
+
+/// Train the stage's populations not finished earlier on `--workers` threads, the largest
+/// first; a signal stops them all (each leaving a checkpoint).
+fn train_populations(
+    args: &ExperimentArgs,
+    stage: crate::experiment::Stage,
+    manifest: &crate::experiment::Manifest,
+    groups: &[Vec<crate::experiment::Job>],
+    configs: &[RunConfig],
+) -> anyhow::Result<()> {
+    use crate::experiment::Stage;
     let n = groups.len();
     let mut todo: Vec<usize> = (0..n)
         .filter(|&i| {
@@ -381,7 +424,12 @@ fn run_stage(
             })
             .collect()
     });
-    // A signal stops every worker; what continues is the experiment, not one population.
+    first_error(errors)
+}
+
+/// The workers' errors as the stage's: a signal stops every worker, and what continues is the
+/// experiment, not one population; otherwise the first error.
+fn first_error(errors: Vec<anyhow::Error>) -> anyhow::Result<()> {
     if let Some(signal) = errors
         .iter()
         .find_map(|e| match e.downcast_ref::<CliError>() {
@@ -398,7 +446,7 @@ fn run_stage(
     if let Some(e) = errors.into_iter().next() {
         return Err(e);
     }
-    Ok(manifest.jobs.len())
+    Ok(())
 }
 
 /// One progress display for the whole experiment (every population's episodes, the agents,

@@ -17,6 +17,19 @@ pub(crate) fn draw(
     claims: &[Claim],
 ) -> anyhow::Result<Vec<(String, String)>> {
     let mut figures = Vec::new();
+    preset_figures(out, configs, &mut figures)?;
+    cvar_beta_figures(out, configs, &mut figures)?;
+    forest_figures(out, claims, &mut figures)?;
+    perturbation_figures(out, perturbs, &mut figures)?;
+    Ok(figures)
+}
+
+/// Per preset and environment: the learning curves (per group) and the test bars.
+fn preset_figures(
+    out: &Path,
+    configs: &[ConfigResult],
+    figures: &mut Vec<(String, String)>,
+) -> anyhow::Result<()> {
     let mut presets: Vec<Preset> = configs.iter().map(|c| c.preset).collect();
     presets.dedup();
     for &preset in &presets {
@@ -37,33 +50,7 @@ pub(crate) fn draw(
             } else {
                 String::new()
             };
-            // The ablation's rows in groups a reader can tell apart: each learner at every β,
-            // and the controls with the single departures.
-            let groups: Vec<(String, Vec<&ConfigResult>)> = if preset == Preset::Ablation {
-                let env_id = env_name.to_lowercase().replace('-', "");
-                let mut g: Vec<(String, Vec<&ConfigResult>)> = ["default", "linear", "authors"]
-                    .iter()
-                    .map(|l| {
-                        let prefix = format!("{env_id}-{l}-");
-                        (
-                            format!("-{l}"),
-                            cs.iter()
-                                .filter(|c| c.label.starts_with(&prefix))
-                                .map(|c| **c)
-                                .collect(),
-                        )
-                    })
-                    .collect();
-                let rest: Vec<&ConfigResult> = cs
-                    .iter()
-                    .filter(|c| !g.iter().any(|(_, v)| v.iter().any(|x| x.label == c.label)))
-                    .map(|c| **c)
-                    .collect();
-                g.push(("-controls".into(), rest));
-                g.into_iter().filter(|(_, v)| !v.is_empty()).collect()
-            } else {
-                vec![(String::new(), cs.iter().map(|c| **c).collect())]
-            };
+            let groups = groups_of(preset, env_name, &cs);
             for (group, members) in groups {
                 let stem = format!("{}-learning{suffix}{group}", preset.name());
                 plots::line_chart(
@@ -116,8 +103,51 @@ pub(crate) fn draw(
             ));
         }
     }
-    // CVaR10 against β on a categorical axis: per learner, a marker with its interval at
-    // every β and each evaluation seed's value.
+    Ok(())
+}
+
+/// A preset's configurations of one environment in the groups its learning curves are drawn
+/// in (suffix, members): the ablation's in groups a reader can tell apart (each learner at
+/// every β, and the controls with the single departures), any other preset's in one.
+fn groups_of<'a>(
+    preset: Preset,
+    env_name: &str,
+    cs: &[&&'a ConfigResult],
+) -> Vec<(String, Vec<&'a ConfigResult>)> {
+    if preset == Preset::Ablation {
+        let env_id = env_name.to_lowercase().replace('-', "");
+        let mut g: Vec<(String, Vec<&ConfigResult>)> = ["default", "linear", "authors"]
+            .iter()
+            .map(|l| {
+                let prefix = format!("{env_id}-{l}-");
+                (
+                    format!("-{l}"),
+                    cs.iter()
+                        .filter(|c| c.label.starts_with(&prefix))
+                        .map(|c| **c)
+                        .collect(),
+                )
+            })
+            .collect();
+        let rest: Vec<&ConfigResult> = cs
+            .iter()
+            .filter(|c| !g.iter().any(|(_, v)| v.iter().any(|x| x.label == c.label)))
+            .map(|c| **c)
+            .collect();
+        g.push(("-controls".into(), rest));
+        g.into_iter().filter(|(_, v)| !v.is_empty()).collect()
+    } else {
+        vec![(String::new(), cs.iter().map(|c| **c).collect())]
+    }
+}
+
+/// CVaR10 against β on a categorical axis: per learner, a marker with its interval at every β
+/// and each evaluation seed's value.
+fn cvar_beta_figures(
+    out: &Path,
+    configs: &[ConfigResult],
+    figures: &mut Vec<(String, String)>,
+) -> anyhow::Result<()> {
     for (fig, env_id, env_name) in [
         (Preset::Fig3, "cartpole", "Cart-Pole"),
         (Preset::Fig4, "acrobot", "Acrobot"),
@@ -178,7 +208,15 @@ pub(crate) fn draw(
         )?;
         figures.push((stem, format!("{env_name}: CVaR10 against β, per learner")));
     }
-    // A forest plot per claims family.
+    Ok(())
+}
+
+/// A forest plot per claims family.
+fn forest_figures(
+    out: &Path,
+    claims: &[Claim],
+    figures: &mut Vec<(String, String)>,
+) -> anyhow::Result<()> {
     let mut families: Vec<&str> = claims.iter().map(|c| c.family.as_str()).collect();
     families.dedup();
     for (fi, family) in families.iter().enumerate() {
@@ -237,6 +275,15 @@ pub(crate) fn draw(
             ),
         ));
     }
+    Ok(())
+}
+
+/// Per perturbation: test return against the changed constant.
+fn perturbation_figures(
+    out: &Path,
+    perturbs: &[PerturbResult],
+    figures: &mut Vec<(String, String)>,
+) -> anyhow::Result<()> {
     let mut kinds: Vec<(Preset, String)> = perturbs
         .iter()
         .map(|p| (p.preset, p.kind.clone()))
@@ -281,5 +328,5 @@ pub(crate) fn draw(
             format!("{}: test return against {what}", preset.name()),
         ));
     }
-    Ok(figures)
+    Ok(())
 }

@@ -426,6 +426,13 @@ fn configurations(s: &mut String, p: &crate::experiment::Plan, configs: &[Config
             c.pooled_cvar10
         );
     }
+    rate_grid(s, p, configs);
+    per_seed(s, configs);
+    learning_curves(s, configs);
+}
+
+/// The learning-rate grid: the criterion per rate, the edges, the diverged rates.
+fn rate_grid(s: &mut String, p: &crate::experiment::Plan, configs: &[ConfigResult]) {
     let _ = writeln!(s, "\n### Learning-rate grid\n");
     let _ = writeln!(
         s,
@@ -510,6 +517,10 @@ fn configurations(s: &mut String, p: &crate::experiment::Plan, configs: &[Config
             diverged.join("; ")
         );
     }
+}
+
+/// Each configuration's seeds: tuning seeds at the chosen rate, and evaluation seeds.
+fn per_seed(s: &mut String, configs: &[ConfigResult]) {
     let _ = writeln!(s, "\n### Per seed\n");
     let _ = writeln!(
         s,
@@ -540,6 +551,10 @@ fn configurations(s: &mut String, p: &crate::experiment::Plan, configs: &[Config
             cells.join("; ")
         );
     }
+}
+
+/// The learning curves as numbers.
+fn learning_curves(s: &mut String, configs: &[ConfigResult]) {
     let _ = writeln!(s, "\n### Learning curves\n");
     let _ = writeln!(
         s,

@@ -97,6 +97,48 @@ pub(crate) fn plan_difference(a: &Plan, b: &Plan) -> String {
 
 /// Read and check every directory, and load every agent of one stage.
 pub(crate) fn merge(dirs: &[PathBuf], stage: Stage) -> Result<Merged, CliError> {
+    let manifests = read_manifests(dirs, stage)?;
+    let (first_dir, first) = &manifests[0];
+    let plan = first.plan.clone();
+    let chosen = first.chosen.clone();
+    let expected = match stage {
+        Stage::Tune => plan.training_jobs(),
+        Stage::Eval => plan.eval_jobs(&chosen).map_err(|e| bad(first_dir, e))?,
+    };
+    let shards = check_coverage(&manifests, &expected)?;
+    let mut agents: Vec<Option<Agent>> = vec![None; expected.len()];
+    let (mut train_seconds, mut eval_seconds, mut env_steps) = (0.0, 0.0, 0u64);
+    let mut populations = Vec::new();
+    for (d, m) in &manifests {
+        for pop in &m.populations {
+            if let Some(timing) = load_population(d, m, pop, stage, &expected, &mut agents)? {
+                train_seconds += timing.train_seconds;
+                eval_seconds += timing.eval_seconds;
+                env_steps += timing.env_steps;
+                populations.push(timing);
+            }
+        }
+    }
+    let agents = agents
+        .into_iter()
+        .enumerate()
+        .map(|(i, a)| a.ok_or_else(|| CliError::Usage(format!("job {i} has no results"))))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(Merged {
+        plan,
+        agents,
+        train_seconds,
+        eval_seconds,
+        env_steps,
+        shards,
+        populations,
+        chosen,
+    })
+}
+
+/// Every directory's manifest of `stage`, refused unless they make one experiment (one plan,
+/// one set of chosen rates).
+fn read_manifests(dirs: &[PathBuf], stage: Stage) -> Result<Vec<(PathBuf, Manifest)>, CliError> {
     let mut manifests: Vec<(PathBuf, Manifest)> = Vec::new();
     for d in dirs {
         let path = d.join(stage.manifest());
@@ -138,12 +180,15 @@ pub(crate) fn merge(dirs: &[PathBuf], stage: Stage) -> Result<Merged, CliError> 
             ));
         }
     }
-    let plan = first.plan.clone();
-    let chosen = first.chosen.clone();
-    let expected = match stage {
-        Stage::Tune => plan.training_jobs(),
-        Stage::Eval => plan.eval_jobs(&chosen).map_err(|e| bad(first_dir, e))?,
-    };
+    Ok(manifests)
+}
+
+/// Check that the directories' jobs are the plan's (`expected`) and that every job is in
+/// exactly one of them; returns each directory's shard (`all`, or `I/N`).
+fn check_coverage(
+    manifests: &[(PathBuf, Manifest)],
+    expected: &[Job],
+) -> Result<Vec<String>, CliError> {
     // slot[job] = (directory, population entry, position in the population)
     let mut slots: Vec<Option<(usize, usize, usize)>> = vec![None; expected.len()];
     for (mi, (d, m)) in manifests.iter().enumerate() {
@@ -198,141 +243,138 @@ pub(crate) fn merge(dirs: &[PathBuf], stage: Stage) -> Result<Merged, CliError> 
             shards.join(", ")
         )));
     }
+    Ok(shards)
+}
 
-    let mut agents: Vec<Option<Agent>> = vec![None; expected.len()];
-    let (mut train_seconds, mut eval_seconds, mut env_steps) = (0.0, 0.0, 0u64);
-    let mut populations = Vec::new();
-    for (d, m) in &manifests {
-        for pop in &m.populations {
-            let dir = d.join(&pop.dir);
-            let rerun = format!(
-                "re-run `rs-train experiment` for this directory (same flags{}) to finish it",
-                m.shard.map_or(String::new(), |s| format!(
-                    ", --shard {}/{}",
-                    s.index, s.count
-                ))
-            );
-            if !dir.is_dir() {
-                return Err(bad(
-                    &dir,
-                    format!(
-                        "missing: the jobs {:?} were never trained; {rerun}",
-                        pop.jobs
-                    ),
-                ));
-            }
-            // Tuning agents that diverged: the population trained again without them.
-            let diverged = crate::experiment::DivergedFile::read(&dir)?;
-            if stage == Stage::Eval && !diverged.agents.is_empty() {
-                return Err(bad(&dir, "an evaluation population lists diverged agents"));
-            }
-            for d in &diverged.agents {
-                let Some(pos) = pop.jobs.iter().position(|&j| j == d.job) else {
-                    return Err(bad(&dir, format!("diverged job {} is not its own", d.job)));
-                };
-                agents[d.job] = Some(Agent {
-                    job: expected[d.job].clone(),
-                    pop_dir: dir.clone(),
-                    pop_index: pos,
-                    train: Vec::new(),
-                    test: None,
-                    test_returns: Vec::new(),
-                    diverged: Some(d.message.clone()),
-                });
-            }
-            let live: Vec<usize> = pop
-                .jobs
-                .iter()
-                .copied()
-                .filter(|&j| !diverged.holds(j))
-                .collect();
-            if live.is_empty() {
-                continue;
-            }
-            let summary_path = dir.join("summary.json");
-            let summary: crate::train::TrainSummary = match std::fs::read(&summary_path) {
-                Err(_) => return Err(bad(&dir, format!("unfinished (no summary.json); {rerun}"))),
-                Ok(b) => serde_json::from_slice(&b)
-                    .map_err(|e| bad(&summary_path, format!("not a run's summary.json: {e}")))?,
-            };
-            let timing = PopulationTiming {
-                dir: pop.dir.clone(),
-                jobs: live.clone(),
-                env_steps: summary.env_steps,
-                train_seconds: summary.train_seconds,
-                eval_seconds: summary.eval_seconds,
-            };
-            train_seconds += timing.train_seconds;
-            eval_seconds += timing.eval_seconds;
-            env_steps += timing.env_steps;
-            populations.push(timing);
-            let config = RunConfig::load(&dir)?;
-            if config.agents.len() != live.len() {
-                return Err(bad(
-                    &dir,
-                    "config.json does not hold this population's agents",
-                ));
-            }
-            for (k, (a, &ji)) in config.agents.iter().zip(&live).enumerate() {
-                let j = &expected[ji];
-                if a.seed != j.seed
-                    || a.beta != j.setup.beta
-                    || a.lr_actor != j.lr
-                    || config.variant_of(k) != j.setup.variant
-                    || config.reward_scale_of(k) != j.setup.reward_scale
-                    || a.terminal_value.unwrap_or(config.terminal_value) != j.setup.terminal_value
-                {
-                    return Err(bad(
-                        &dir,
-                        format!(
-                            "agent for job {ji} ({}) differs from the plan",
-                            j.describe()
-                        ),
-                    ));
-                }
-            }
-            let train = read_training_returns(&dir, &config.budgets())?;
-            // The tuning stage is tested too (its tests are compared with the published
-            // code's); one trained before that has no eval.json.
-            let tested = stage == Stage::Eval || dir.join("eval.json").exists();
-            let test = if tested {
-                read_test_summaries(&dir, live.len(), m.plan.eval_episodes)?
-                    .into_iter()
-                    .map(|(s, r)| (Some(s), r))
-                    .collect()
-            } else {
-                vec![(None, Vec::new()); live.len()]
-            };
-            for (pos, ((&ji, train), (test, test_returns))) in
-                live.iter().zip(train).zip(test).enumerate()
-            {
-                agents[ji] = Some(Agent {
-                    job: expected[ji].clone(),
-                    pop_dir: dir.clone(),
-                    pop_index: pos,
-                    train,
-                    test,
-                    test_returns,
-                    diverged: None,
-                });
-            }
+/// Load the agents of one population of directory `d` (manifest `m`) into `agents`; returns
+/// its size and time (none when every agent of it diverged).
+fn load_population(
+    d: &Path,
+    m: &Manifest,
+    pop: &crate::experiment::PopulationEntry,
+    stage: Stage,
+    expected: &[Job],
+    agents: &mut [Option<Agent>],
+) -> Result<Option<PopulationTiming>, CliError> {
+    let dir = d.join(&pop.dir);
+    let rerun = format!(
+        "re-run `rs-train experiment` for this directory (same flags{}) to finish it",
+        m.shard.map_or(String::new(), |s| format!(
+            ", --shard {}/{}",
+            s.index, s.count
+        ))
+    );
+    if !dir.is_dir() {
+        return Err(bad(
+            &dir,
+            format!(
+                "missing: the jobs {:?} were never trained; {rerun}",
+                pop.jobs
+            ),
+        ));
+    }
+    // Tuning agents that diverged: the population trained again without them.
+    let diverged = crate::experiment::DivergedFile::read(&dir)?;
+    if stage == Stage::Eval && !diverged.agents.is_empty() {
+        return Err(bad(&dir, "an evaluation population lists diverged agents"));
+    }
+    for d in &diverged.agents {
+        let Some(pos) = pop.jobs.iter().position(|&j| j == d.job) else {
+            return Err(bad(&dir, format!("diverged job {} is not its own", d.job)));
+        };
+        agents[d.job] = Some(Agent {
+            job: expected[d.job].clone(),
+            pop_dir: dir.clone(),
+            pop_index: pos,
+            train: Vec::new(),
+            test: None,
+            test_returns: Vec::new(),
+            diverged: Some(d.message.clone()),
+        });
+    }
+    let live: Vec<usize> = pop
+        .jobs
+        .iter()
+        .copied()
+        .filter(|&j| !diverged.holds(j))
+        .collect();
+    if live.is_empty() {
+        return Ok(None);
+    }
+    let summary_path = dir.join("summary.json");
+    let summary: crate::train::TrainSummary = match std::fs::read(&summary_path) {
+        Err(_) => return Err(bad(&dir, format!("unfinished (no summary.json); {rerun}"))),
+        Ok(b) => serde_json::from_slice(&b)
+            .map_err(|e| bad(&summary_path, format!("not a run's summary.json: {e}")))?,
+    };
+    let timing = PopulationTiming {
+        dir: pop.dir.clone(),
+        jobs: live.clone(),
+        env_steps: summary.env_steps,
+        train_seconds: summary.train_seconds,
+        eval_seconds: summary.eval_seconds,
+    };
+    let config = RunConfig::load(&dir)?;
+    if config.agents.len() != live.len() {
+        return Err(bad(
+            &dir,
+            "config.json does not hold this population's agents",
+        ));
+    }
+    check_agents(&dir, &config, &live, expected)?;
+    let train = read_training_returns(&dir, &config.budgets())?;
+    // The tuning stage is tested too (its tests are compared with the published
+    // code's); one trained before that has no eval.json.
+    let tested = stage == Stage::Eval || dir.join("eval.json").exists();
+    let test = if tested {
+        read_test_summaries(&dir, live.len(), m.plan.eval_episodes)?
+            .into_iter()
+            .map(|(s, r)| (Some(s), r))
+            .collect()
+    } else {
+        vec![(None, Vec::new()); live.len()]
+    };
+    for (pos, ((&ji, train), (test, test_returns))) in live.iter().zip(train).zip(test).enumerate()
+    {
+        agents[ji] = Some(Agent {
+            job: expected[ji].clone(),
+            pop_dir: dir.clone(),
+            pop_index: pos,
+            train,
+            test,
+            test_returns,
+            diverged: None,
+        });
+    }
+    Ok(Some(timing))
+}
+
+/// Refuse a population whose `config.json` agents are not its jobs' (`live`).
+fn check_agents(
+    dir: &Path,
+    config: &RunConfig,
+    live: &[usize],
+    expected: &[Job],
+) -> Result<(), CliError> {
+    for (k, (a, &ji)) in config.agents.iter().zip(live).enumerate() {
+        let j = &expected[ji];
+        if a.seed != j.seed
+            || a.beta != j.setup.beta
+            || a.lr_actor != j.lr
+            || config.variant_of(k) != j.setup.variant
+            || config.reward_scale_of(k) != j.setup.reward_scale
+            || a.terminal_value.unwrap_or(config.terminal_value) != j.setup.terminal_value
+        {
+            return Err(bad(
+                dir,
+                format!(
+                    "agent for job {ji} ({}) differs from the plan",
+                    j.describe()
+                ),
+            ));
         }
     }
-    let agents = agents
-        .into_iter()
-        .enumerate()
-        .map(|(i, a)| a.ok_or_else(|| CliError::Usage(format!("job {i} has no results"))))
-        .collect::<Result<Vec<_>, _>>()?;
-    Ok(Merged {
-        plan,
-        agents,
-        train_seconds,
-        eval_seconds,
-        env_steps,
-        shards,
-        populations,
-        chosen,
-    })
+    Ok(())
 }
 
 /// Training returns per agent from `metrics.csv` (every episode, in order).
