@@ -447,7 +447,6 @@ pub fn library_config(
 }
 
 fn validate_state(s: &CheckpointState, library: bool) -> Result<(), String> {
-    let min_episodes = s.payload.min_episodes;
     if !(1..=FORMAT_VERSION).contains(&s.format) {
         return Err(format!(
             "checkpoint format version {} (this rs-train reads versions 1 to {FORMAT_VERSION})",
@@ -458,8 +457,28 @@ fn validate_state(s: &CheckpointState, library: bool) -> Result<(), String> {
     crate::config::check_version(&c.exptd_version)?;
     c.validate()
         .map_err(|e| format!("its config is invalid: {e}"))?;
+    validate_driver(s, c)?;
+    validate_networks(s, c)?;
+    validate_learner_state(s, c)?;
+    if let (Some(saved), false) = (&s.settings, library) {
+        let own = run_settings(c);
+        let differs = saved.differences(&own);
+        if !differs.is_empty() {
+            return Err(format!(
+                "its learner settings differ from its config in {}",
+                differs.join(", ")
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The driver's part of a checkpoint: one entry per agent, environments of the run's kind that
+/// restore, finite observations and returns, episodes within each budget.
+fn validate_driver(s: &CheckpointState, c: &RunConfig) -> Result<(), String> {
+    let min_episodes = s.payload.min_episodes;
     let p = c.agents.len();
-    let (obs, actions) = (c.env.observation_size(), c.env.num_actions());
+    let obs = c.env.observation_size();
     let sized = |what: &str, got: usize, want: usize| {
         if got == want {
             Ok(())
@@ -515,6 +534,13 @@ fn validate_state(s: &CheckpointState, library: bool) -> Result<(), String> {
             min_done.unwrap_or(0)
         ));
     }
+    Ok(())
+}
+
+/// The networks' parameter shapes and Adam's state, against the config's networks.
+fn validate_networks(s: &CheckpointState, c: &RunConfig) -> Result<(), String> {
+    let p = c.agents.len();
+    let (obs, actions) = (c.env.observation_size(), c.env.num_actions());
     let actor = expected_shapes(p, obs, &c.hidden, actions);
     let critic = expected_shapes(p, obs, &c.hidden, 1);
     if s.learner.shapes.0 != actor || s.learner.shapes.1 != critic {
@@ -538,6 +564,21 @@ fn validate_state(s: &CheckpointState, library: bool) -> Result<(), String> {
             return Err(format!("{what} does not match the networks"));
         }
     }
+    Ok(())
+}
+
+/// The algorithm's own state: none for the TD actor-critic, REINFORCE's episodes in progress.
+fn validate_learner_state(s: &CheckpointState, c: &RunConfig) -> Result<(), String> {
+    let p = c.agents.len();
+    let sized = |what: &str, got: usize, want: usize| {
+        if got == want {
+            Ok(())
+        } else {
+            Err(format!(
+                "{what} has {got} entries, the run's {p} agents need {want}"
+            ))
+        }
+    };
     match (&s.learner.learner_state, c.algo) {
         (None, Algo::Ac) => {}
         (Some(v), Algo::Reinforce) => {
@@ -550,16 +591,6 @@ fn validate_state(s: &CheckpointState, library: bool) -> Result<(), String> {
         (_, algo) => {
             return Err(format!(
                 "the state is not that of the config's algorithm ({algo:?})"
-            ));
-        }
-    }
-    if let (Some(saved), false) = (&s.settings, library) {
-        let own = run_settings(c);
-        let differs = saved.differences(&own);
-        if !differs.is_empty() {
-            return Err(format!(
-                "its learner settings differ from its config in {}",
-                differs.join(", ")
             ));
         }
     }

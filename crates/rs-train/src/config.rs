@@ -332,6 +332,14 @@ impl RunConfig {
     /// Check every value, naming the offending flag or, for a value read from a file, its
     /// field: the same checks and limits either way, before anything is allocated.
     pub fn check(&self, names: Names) -> Result<(), String> {
+        self.check_run(names)?;
+        self.check_agents(names)?;
+        self.check_options(names)?;
+        self.check_sizes(names)
+    }
+
+    /// The run's own settings: episodes, γ, layers, reward scale, terminal values, physics.
+    fn check_run(&self, names: Names) -> Result<(), String> {
         let n = |flag: &str, field: &str| names.name(flag, field);
         if self.episodes == 0 {
             return Err(format!(
@@ -374,6 +382,12 @@ impl RunConfig {
         self.env
             .validate()
             .map_err(|e| format!("{}: {e}", n("--set", "env")))?;
+        Ok(())
+    }
+
+    /// The agents: at least one, each with a finite β, scale and rates, no two the same.
+    fn check_agents(&self, names: Names) -> Result<(), String> {
+        let n = |flag: &str, field: &str| names.name(flag, field);
         if self.agents.is_empty() {
             return Err(format!(
                 "the population is empty ({})",
@@ -424,6 +438,12 @@ impl RunConfig {
                 ));
             }
         }
+        Ok(())
+    }
+
+    /// Options that apply to one algorithm or must be positive.
+    fn check_options(&self, names: Names) -> Result<(), String> {
+        let n = |flag: &str, field: &str| names.name(flag, field);
         if self.baseline && self.algo != Algo::Reinforce {
             return Err(format!(
                 "{} applies to --algo reinforce only",
@@ -442,6 +462,12 @@ impl RunConfig {
                 n("--keep-every", "keep_every")
             ));
         }
+        Ok(())
+    }
+
+    /// Sizes within [`limits`], checked before anything is allocated.
+    fn check_sizes(&self, names: Names) -> Result<(), String> {
+        let n = |flag: &str, field: &str| names.name(flag, field);
         let err = |e: CliError| e.to_string();
         limits::check_episodes(&n("--episodes", "episodes"), self.episodes).map_err(err)?;
         for a in &self.agents {
