@@ -473,21 +473,24 @@ fn validate_state(s: &CheckpointState, library: bool) -> Result<(), String> {
     Ok(())
 }
 
+/// `what`, a part of a checkpoint of `p` agents, must hold `want` entries.
+fn entries(what: &str, got: usize, want: usize, p: usize) -> Result<(), String> {
+    if got == want {
+        Ok(())
+    } else {
+        Err(format!(
+            "{what} has {got} entries, the run's {p} agents need {want}"
+        ))
+    }
+}
+
 /// The driver's part of a checkpoint: one entry per agent, environments of the run's kind that
 /// restore, finite observations and returns, episodes within each budget.
 fn validate_driver(s: &CheckpointState, c: &RunConfig) -> Result<(), String> {
     let min_episodes = s.payload.min_episodes;
     let p = c.agents.len();
     let obs = c.env.observation_size();
-    let sized = |what: &str, got: usize, want: usize| {
-        if got == want {
-            Ok(())
-        } else {
-            Err(format!(
-                "{what} has {got} entries, the run's {p} agents need {want}"
-            ))
-        }
-    };
+    let sized = |what: &str, got: usize, want: usize| entries(what, got, want, p);
     sized("driver.progress", s.learner.driver.progress.len(), p)?;
     sized("driver.envs", s.learner.driver.envs.len(), p)?;
     sized("driver.obs", s.learner.driver.obs.len(), p * obs)?;
@@ -570,15 +573,7 @@ fn validate_networks(s: &CheckpointState, c: &RunConfig) -> Result<(), String> {
 /// The algorithm's own state: none for the TD actor-critic, REINFORCE's episodes in progress.
 fn validate_learner_state(s: &CheckpointState, c: &RunConfig) -> Result<(), String> {
     let p = c.agents.len();
-    let sized = |what: &str, got: usize, want: usize| {
-        if got == want {
-            Ok(())
-        } else {
-            Err(format!(
-                "{what} has {got} entries, the run's {p} agents need {want}"
-            ))
-        }
-    };
+    let sized = |what: &str, got: usize, want: usize| entries(what, got, want, p);
     match (&s.learner.learner_state, c.algo) {
         (None, Algo::Ac) => {}
         (Some(v), Algo::Reinforce) => {

@@ -466,8 +466,8 @@ fn rate_grid(s: &mut String, p: &crate::experiment::Plan, configs: &[ConfigResul
             .map(|lr| match c.lr_scores.iter().find(|(l, _)| l == lr) {
                 Some((_, v)) if *lr == c.lr => format!("**{v:.2}**"),
                 Some((_, v)) => format!("{v:.2}"),
-                None if c.diverged_rates.contains(lr) => "diverged".into(),
-                None => "—".into(),
+                // every rate of the grid is scored unless a tuning seed diverged there
+                None => "diverged".into(),
             })
             .collect();
         let _ = writeln!(
