@@ -21,8 +21,8 @@
 #![allow(missing_docs)] // criterion_group! generates undocumented items
 
 use burn::backend::{Autodiff, Flex, NdArray};
-use burn::tensor::backend::AutodiffBackend;
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use rs_agent::PopulationBackend;
 use rs_agent::reference::{ReferenceBatch, ReferencePopulation};
 use rs_agent::{
     ActorCriticConfig, AgentSpec, EnvSpec, LossPath, MlpConfig, PopulationDriver,
@@ -34,7 +34,7 @@ use std::time::Duration;
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
-fn bench_backend<B: AutodiffBackend>(c: &mut Criterion, name: &str) {
+fn bench_backend<B: PopulationBackend>(c: &mut Criterion, name: &str) {
     let mut g = c.benchmark_group(format!("update_{name}"));
     g.sample_size(20)
         .warm_up_time(Duration::from_millis(500))
@@ -139,7 +139,7 @@ const LIMIT_CASES: [LimitCase; 2] = [
 
 /// `path`: the summed loss as one fused node (the default) or as Burn's composed operations
 /// (`-composed` in the case's name): the same bits.
-fn bench_limit_burn<B: AutodiffBackend>(c: &mut Criterion, name: &str, path: LossPath) {
+fn bench_limit_burn<B: PopulationBackend>(c: &mut Criterion, name: &str, path: LossPath) {
     let mut g = c.benchmark_group("limit");
     g.sample_size(20)
         .warm_up_time(Duration::from_millis(500))
@@ -211,7 +211,7 @@ fn bench_limit_reference(c: &mut Criterion) {
 
 /// The Cart-Pole (h = 16, β = 0.001) or mixed Acrobot (h = 64, β ∈ {0, ±0.01}, a third
 /// `authors`) population of `p` agents, as a driver.
-fn case_driver<B: AutodiffBackend>(
+fn case_driver<B: PopulationBackend>(
     acrobot: bool,
     p: usize,
 ) -> PopulationDriver<B, rs_agent::ActorCritic<B>> {

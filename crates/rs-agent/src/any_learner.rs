@@ -1,6 +1,7 @@
 //! Either learner behind one type, [`AnyLearner`], so that one training loop, one checkpoint
 //! format and one command line serve the TD actor-critic and REINFORCE alike.
 
+use crate::backends::PopulationBackend;
 use crate::learner::{PopulationLearner, Transitions, UpdateStats};
 use crate::nn::{Actor, Critic};
 use crate::optim::PopulationAdam;
@@ -8,11 +9,10 @@ use crate::reinforce::Reinforce;
 use crate::spec::{AgentError, AgentSpec};
 use crate::td::ActorCritic;
 use burn::tensor::Tensor;
-use burn::tensor::backend::AutodiffBackend;
 
 /// Either learner, so one training loop serves both.
 #[derive(Debug, Clone)]
-pub enum AnyLearner<B: AutodiffBackend> {
+pub enum AnyLearner<B: PopulationBackend> {
     /// TD actor-critic.
     Ac(ActorCritic<B>),
     /// REINFORCE.
@@ -20,26 +20,26 @@ pub enum AnyLearner<B: AutodiffBackend> {
 }
 
 /// What either learner's acting hands to its learning.
-pub enum Pending<B: AutodiffBackend> {
+pub enum Pending<B: PopulationBackend> {
     /// The TD learner's log-probabilities with their graph.
     Ac(Tensor<B, 3>),
     /// REINFORCE keeps nothing.
     Reinforce,
 }
 
-impl<B: AutodiffBackend> From<ActorCritic<B>> for AnyLearner<B> {
+impl<B: PopulationBackend> From<ActorCritic<B>> for AnyLearner<B> {
     fn from(l: ActorCritic<B>) -> Self {
         AnyLearner::Ac(l)
     }
 }
 
-impl<B: AutodiffBackend> From<Reinforce<B>> for AnyLearner<B> {
+impl<B: PopulationBackend> From<Reinforce<B>> for AnyLearner<B> {
     fn from(l: Reinforce<B>) -> Self {
         AnyLearner::Reinforce(l)
     }
 }
 
-impl<B: AutodiffBackend> AnyLearner<B> {
+impl<B: PopulationBackend> AnyLearner<B> {
     /// The actors and the critics.
     pub fn parts(&self) -> (&Actor<B>, &Critic<B>) {
         match self {
@@ -88,7 +88,7 @@ impl<B: AutodiffBackend> AnyLearner<B> {
     }
 }
 
-impl<B: AutodiffBackend> PopulationLearner<B> for AnyLearner<B> {
+impl<B: PopulationBackend> PopulationLearner<B> for AnyLearner<B> {
     type Pending = Pending<B>;
 
     fn select_agents(&self, keep: &[usize]) -> Option<Self> {

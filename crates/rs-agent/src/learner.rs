@@ -2,10 +2,10 @@
 //! from the step's [`Transitions`], report [`UpdateStats`]), implemented by
 //! [`crate::td::ActorCritic`] and [`crate::reinforce::Reinforce`].
 
+use crate::backends::PopulationBackend;
 use crate::nn::Actor;
 use crate::spec::{AgentError, AgentSpec};
 use burn::tensor::Tensor;
-use burn::tensor::backend::AutodiffBackend;
 
 /// Per-agent numbers from one update, on the CPU.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -55,7 +55,7 @@ pub struct Transitions<'a> {
 
 /// A population learner the driver can step: it chooses the action distribution and learns
 /// from each step's transitions.
-pub trait PopulationLearner<B: AutodiffBackend> {
+pub trait PopulationLearner<B: PopulationBackend> {
     /// What acting hands to learning (the TD learner: the forward pass's graph).
     type Pending;
     /// The agents.

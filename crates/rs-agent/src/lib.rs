@@ -71,6 +71,7 @@
 //! The mathematics and its departures from the paper are in `docs/algorithm.md` (in this repository).
 
 pub mod any_learner;
+pub mod backends;
 #[cfg(feature = "burn-rl")]
 pub mod burn_rl;
 pub mod checkpoint;
@@ -107,17 +108,9 @@ pub use spec::{AgentError, AgentSpec, EpisodeRecord, float_options, float_tensor
 pub use td::{ActorCritic, ActorCriticConfig, CriticLoss, LossPath, Targets, TdBatch};
 pub use trainer::{CancelToken, Outcome, StepControl, Trainer, TrainerConfig};
 
-/// The backend the doc examples and a quick program use: the first of the CPU backends the
-/// crate's features enable (`NdArray<f32>`, else `Flex`). Wrap it in `Autodiff` to train.
-#[cfg(feature = "ndarray")]
-pub type DefaultBackend = burn::backend::NdArray<f32>;
-/// The backend the doc examples and a quick program use: the first of the CPU backends the
-/// crate's features enable (`NdArray<f32>`, else `Flex`). Wrap it in `Autodiff` to train.
-#[cfg(all(not(feature = "ndarray"), feature = "flex"))]
-pub type DefaultBackend = burn::backend::Flex;
-/// The backend the doc examples and a quick program use (here the only one enabled, `Wgpu`).
-#[cfg(all(not(feature = "ndarray"), not(feature = "flex"), feature = "wgpu"))]
-pub type DefaultBackend = burn::backend::Wgpu;
+#[cfg(any(feature = "ndarray", feature = "flex", feature = "wgpu"))]
+pub use backends::DefaultBackend;
+pub use backends::{BackendKind, PopulationBackend, PopulationOps, WithBackend};
 
 /// What a program that trains, saves, loads and evaluates populations needs, in one `use`:
 /// the environment trait and its types (no second dependency on `rs-envs`), the learners'
@@ -125,6 +118,7 @@ pub type DefaultBackend = burn::backend::Wgpu;
 pub mod prelude {
     #[cfg(any(feature = "ndarray", feature = "flex", feature = "wgpu"))]
     pub use crate::DefaultBackend;
+    pub use crate::backends::{BackendKind, PopulationBackend, PopulationOps};
     pub use crate::burn::backend::Autodiff;
     #[cfg(feature = "flex")]
     pub use crate::burn::backend::Flex;

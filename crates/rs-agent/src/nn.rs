@@ -6,6 +6,7 @@
 //! agents are independent: the gradient of a loss summed over agents, restricted to slice k, is
 //! the gradient of agent k's own loss.
 
+use crate::backends::PopulationOps;
 use crate::fused::{population_linear, population_log_softmax};
 use crate::seeding::{Stream, stream};
 use crate::spec::float_tensor;
@@ -100,7 +101,7 @@ pub struct PopulationLinear<B: Backend> {
     pub bias: Param<Tensor<B, 3>>,
 }
 
-impl<B: Backend> PopulationLinear<B> {
+impl<B: PopulationOps> PopulationLinear<B> {
     /// `[P, N, in] → [P, N, out]` (one fused kernel and autodiff node on the CPU backends,
     /// with the bits of `x.matmul(W) + b`: [`crate::fused::linear`]).
     pub fn forward(&self, x: Tensor<B, 3>) -> Tensor<B, 3> {
@@ -115,7 +116,7 @@ pub struct PopulationMlp<B: Backend> {
     pub layers: Vec<PopulationLinear<B>>,
 }
 
-impl<B: Backend> PopulationMlp<B> {
+impl<B: PopulationOps> PopulationMlp<B> {
     /// `[P, N, in] → [P, N, out]`.
     pub fn forward(&self, x: Tensor<B, 3>) -> Tensor<B, 3> {
         self.forward_with(x, |p| p.val())
@@ -142,7 +143,9 @@ impl<B: Backend> PopulationMlp<B> {
         }
         x
     }
+}
 
+impl<B: Backend> PopulationMlp<B> {
     /// Population size P.
     pub fn population(&self) -> usize {
         self.layers[0].weight.dims()[0]
@@ -247,16 +250,18 @@ impl<B: Backend> Actor<B> {
         (first, last)
     }
 
-    /// log π(·|s): `[P, N, obs] → [P, N, actions]`.
-    pub fn log_probs(&self, obs: Tensor<B, 3>) -> Tensor<B, 3> {
-        population_log_softmax(self.net.forward(obs))
-    }
-
     /// The actors of `agents` (see [`PopulationMlp::select`]).
     pub fn select(&self, agents: &[usize]) -> Self {
         Actor {
             net: self.net.select(agents),
         }
+    }
+}
+
+impl<B: PopulationOps> Actor<B> {
+    /// log π(·|s): `[P, N, obs] → [P, N, actions]`.
+    pub fn log_probs(&self, obs: Tensor<B, 3>) -> Tensor<B, 3> {
+        population_log_softmax(self.net.forward(obs))
     }
 
     /// π(·|s) of every agent for its own observation: `obs` holds agent k's observation at
@@ -322,7 +327,7 @@ pub struct Critic<B: Backend> {
     pub net: PopulationMlp<B>,
 }
 
-impl<B: Backend> Critic<B> {
+impl<B: PopulationOps> Critic<B> {
     /// `[P, N, obs] → [P, N, 1]`.
     pub fn forward(&self, obs: Tensor<B, 3>) -> Tensor<B, 3> {
         self.net.forward(obs)

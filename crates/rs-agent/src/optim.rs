@@ -34,11 +34,12 @@
 //! and gradients cross once each way per step (without a copy on flex, whose tensors are
 //! plain host buffers). Frozen agents are skipped.
 
+use crate::backends::PopulationBackend;
 use crate::nn::PopulationMlp;
 use crate::spec::float_options;
 use burn::config::Config;
 use burn::module::Param;
-use burn::tensor::backend::{AutodiffBackend, Backend};
+use burn::tensor::backend::Backend;
 use burn::tensor::{Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
@@ -126,7 +127,7 @@ fn second_moments<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<f32>, D:
 }
 
 /// Adam for an actor and for a critic, with the agents' actor and critic learning rates.
-pub fn init_pair<B: AutodiffBackend>(
+pub fn init_pair<B: PopulationBackend>(
     config: &PopulationAdamConfig,
     agents: &[crate::spec::AgentSpec],
     actor: &PopulationMlp<B>,
@@ -168,7 +169,7 @@ impl<B: Backend> PopulationAdam<B> {
         grads: &mut AB::Gradients,
         active: &[bool],
     ) where
-        AB: AutodiffBackend<InnerBackend = B>,
+        AB: PopulationBackend<InnerBackend = B>,
     {
         let p = self.lr.len();
         assert_eq!(active.len(), p, "one active flag per agent");

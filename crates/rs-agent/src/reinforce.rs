@@ -19,6 +19,7 @@
 //! the agents that finished, as one padded batch `[K, T_max, ·]` over their slices of the
 //! population's parameters.
 
+use crate::backends::PopulationBackend;
 use crate::learner::{PopulationLearner, Transitions, UpdateStats};
 use crate::nn::{Actor, Critic, MlpConfig, init_actor_critic};
 use crate::optim::{self, PopulationAdam, PopulationAdamConfig};
@@ -27,7 +28,6 @@ use crate::td::exponential::exponential_difference;
 use burn::config::Config;
 use burn::module::AutodiffModule;
 use burn::tensor::activation::log_softmax;
-use burn::tensor::backend::AutodiffBackend;
 use burn::tensor::{Bool, Int, Tensor, TensorData};
 
 /// Everything that defines a REINFORCE learner except the agents.
@@ -55,7 +55,7 @@ pub struct ReinforceConfig {
 
 impl ReinforceConfig {
     /// A learner for `agents` on `env`'s observation size and action count.
-    pub fn init_for<B: AutodiffBackend>(
+    pub fn init_for<B: PopulationBackend>(
         &self,
         agents: &[AgentSpec],
         env: &dyn rs_envs::Env,
@@ -66,7 +66,7 @@ impl ReinforceConfig {
 
     /// A learner for `agents` on an environment with `obs_size` observations and
     /// `num_actions` actions.
-    pub fn init<B: AutodiffBackend>(
+    pub fn init<B: PopulationBackend>(
         &self,
         agents: &[AgentSpec],
         obs_size: usize,
@@ -110,7 +110,7 @@ pub struct Episode {
 
 /// A population of risk-sensitive REINFORCE agents.
 #[derive(Debug, Clone)]
-pub struct Reinforce<B: AutodiffBackend> {
+pub struct Reinforce<B: PopulationBackend> {
     /// The actors of all agents.
     pub actor: Actor<B>,
     /// The baseline critics (trained only with `baseline`).
@@ -137,7 +137,7 @@ struct EpisodeBatch {
     returns: Vec<f64>,
 }
 
-impl<B: AutodiffBackend> Reinforce<B> {
+impl<B: PopulationBackend> Reinforce<B> {
     /// The learner's configuration.
     pub fn config(&self) -> &ReinforceConfig {
         &self.config
@@ -352,7 +352,7 @@ impl<B: AutodiffBackend> Reinforce<B> {
     }
 }
 
-impl<B: AutodiffBackend> PopulationLearner<B> for Reinforce<B> {
+impl<B: PopulationBackend> PopulationLearner<B> for Reinforce<B> {
     /// Nothing: acting builds no graph.
     type Pending = ();
 

@@ -24,6 +24,7 @@
 //! alone, and so are its final parameters.
 
 use crate::any_learner::AnyLearner;
+use crate::backends::PopulationBackend;
 use crate::checkpoint::{
     self, CheckpointError, CheckpointFile, CheckpointLearner, CheckpointStore, LearnerState,
     NoPayload, atomic, settings,
@@ -32,7 +33,6 @@ use crate::learner::PopulationLearner;
 use crate::runner::driver::{AgentProgress, DriverState, PopulationDriver};
 use crate::runner::stopping::AuthorsStopping;
 use crate::spec::{AgentError, EpisodeRecord};
-use burn::tensor::backend::AutodiffBackend;
 use rs_envs::Env;
 use std::borrow::Cow;
 use std::collections::VecDeque;
@@ -110,7 +110,7 @@ pub struct TrainerConfig {
 
 impl TrainerConfig {
     /// A trainer of `learner`'s agents, agent k in `envs[k]` (reset with its seed now).
-    pub fn init<B: AutodiffBackend, L: PopulationLearner<B>>(
+    pub fn init<B: PopulationBackend, L: PopulationLearner<B>>(
         &self,
         learner: L,
         envs: Vec<Box<dyn Env + Send>>,
@@ -120,12 +120,12 @@ impl TrainerConfig {
 }
 
 /// A population learner and one environment per agent, trained together.
-pub struct Trainer<B: AutodiffBackend, L: PopulationLearner<B> = AnyLearner<B>> {
+pub struct Trainer<B: PopulationBackend, L: PopulationLearner<B> = AnyLearner<B>> {
     driver: PopulationDriver<B, L>,
     cancel: CancelToken,
 }
 
-impl<B: AutodiffBackend, L: PopulationLearner<B>> Trainer<B, L> {
+impl<B: PopulationBackend, L: PopulationLearner<B>> Trainer<B, L> {
     /// Train `learner`'s agents for `episodes` episodes each, agent k in `envs[k]` (reset with
     /// its seed now).
     pub fn new(learner: L, envs: Vec<Box<dyn Env + Send>>, episodes: u64) -> Self {
@@ -272,13 +272,13 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> Trainer<B, L> {
 }
 
 /// The iterator of [`Trainer::episodes`].
-pub struct Episodes<'a, B: AutodiffBackend, L: PopulationLearner<B>> {
+pub struct Episodes<'a, B: PopulationBackend, L: PopulationLearner<B>> {
     trainer: &'a mut Trainer<B, L>,
     ready: VecDeque<EpisodeRecord>,
     failed: bool,
 }
 
-impl<B: AutodiffBackend, L: PopulationLearner<B>> Iterator for Episodes<'_, B, L> {
+impl<B: PopulationBackend, L: PopulationLearner<B>> Iterator for Episodes<'_, B, L> {
     type Item = Result<EpisodeRecord, AgentError>;
 
     fn next(&mut self) -> Option<Self::Item> {
@@ -300,7 +300,7 @@ impl<B: AutodiffBackend, L: PopulationLearner<B>> Iterator for Episodes<'_, B, L
     }
 }
 
-impl<B: AutodiffBackend, L: CheckpointLearner<B>> Trainer<B, L> {
+impl<B: PopulationBackend, L: CheckpointLearner<B>> Trainer<B, L> {
     /// Save the run into the new directory `dir` (created; an existing non-empty one is
     /// refused): the files are written into a temporary directory beside it, synced, and
     /// renamed into place, so `dir` either holds a complete checkpoint or does not exist.
@@ -415,7 +415,7 @@ impl<B: AutodiffBackend, L: CheckpointLearner<B>> Trainer<B, L> {
     }
 }
 
-impl<B: AutodiffBackend> Trainer<B, AnyLearner<B>> {
+impl<B: PopulationBackend> Trainer<B, AnyLearner<B>> {
     /// Continue a run from its checkpoint `dir` alone: the learner is rebuilt from the
     /// settings saved in it ([`crate::checkpoint::LearnerSettings::init`]), then given the saved parameters and
     /// optimizer state; `envs` are fresh environments of the run's (as for

@@ -12,7 +12,8 @@
 
 use crate::config::{Algo, RunConfig};
 use crate::error::CliError;
-use burn::tensor::backend::{AutodiffBackend, Backend};
+use burn::tensor::backend::Backend;
+use rs_agent::PopulationBackend;
 use rs_agent::checkpoint::{
     CheckpointError, CheckpointFile, CheckpointStore, LearnerConfig, LearnerSettings,
 };
@@ -115,7 +116,7 @@ pub fn complete_checkpoints(run_dir: &Path) -> Vec<PathBuf> {
 /// Save a checkpoint of `learner` and `driver` state in the run's store (see
 /// `rs_agent::checkpoint::store`): a crash at any point leaves `latest` naming a complete
 /// checkpoint.
-pub fn save<B: AutodiffBackend>(
+pub fn save<B: PopulationBackend>(
     run_dir: &Path,
     config: &RunConfig,
     learner: &AnyLearner<B>,
@@ -690,7 +691,7 @@ pub fn load_actor<B: Backend>(
 }
 
 /// A learner restored from a checkpoint, ready to continue (see `rs_agent::Trainer::resume`).
-pub fn load_trainer<B: AutodiffBackend>(
+pub fn load_trainer<B: PopulationBackend>(
     ckpt: &Path,
     state: CheckpointState,
     device: &B::Device,

@@ -3,7 +3,7 @@
 
 use crate::error::CliError;
 use crate::limits;
-use burn::tensor::backend::AutodiffBackend;
+use rs_agent::PopulationBackend;
 use rs_agent::runner::stopping::AuthorsStopping;
 use rs_agent::variant::StopRule;
 use rs_agent::{
@@ -24,68 +24,11 @@ pub enum Algo {
     Reinforce,
 }
 
-/// Which Burn backend.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum BackendKind {
-    /// burn-ndarray (CPU).
-    #[cfg(feature = "ndarray")]
-    Ndarray,
-    /// burn-flex (CPU).
-    #[cfg(feature = "flex")]
-    Flex,
-    /// burn-wgpu (GPU; build with `--features wgpu`).
-    #[cfg(feature = "wgpu")]
-    Wgpu,
-}
+/// Which Burn backend (the features compile in; `rs_agent::backends` owns the list).
+pub use rs_agent::BackendKind;
 
 #[cfg(not(any(feature = "ndarray", feature = "flex", feature = "wgpu")))]
 compile_error!("rs-train needs a backend: enable the feature ndarray, flex or wgpu");
-
-impl BackendKind {
-    /// The default of `train`: ndarray (the design's CPU backend) where it is compiled in.
-    pub const fn cpu_default() -> Self {
-        #[cfg(feature = "ndarray")]
-        return BackendKind::Ndarray;
-        #[cfg(all(not(feature = "ndarray"), feature = "flex"))]
-        return BackendKind::Flex;
-        #[cfg(all(not(feature = "ndarray"), not(feature = "flex")))]
-        return BackendKind::Wgpu;
-    }
-
-    /// The default of `experiment`: flex (the faster CPU backend for these small networks)
-    /// where it is compiled in.
-    pub const fn fastest_cpu() -> Self {
-        #[cfg(feature = "flex")]
-        return BackendKind::Flex;
-        #[cfg(not(feature = "flex"))]
-        return BackendKind::cpu_default();
-    }
-}
-
-/// Run `$body` with `$B` the Burn backend (without autodiff) that `$kind` names.
-#[macro_export]
-macro_rules! on_backend {
-    ($kind:expr, $B:ident => $body:expr) => {
-        match $kind {
-            #[cfg(feature = "ndarray")]
-            $crate::config::BackendKind::Ndarray => {
-                type $B = burn::backend::NdArray<f32>;
-                $body
-            }
-            #[cfg(feature = "flex")]
-            $crate::config::BackendKind::Flex => {
-                type $B = burn::backend::Flex;
-                $body
-            }
-            #[cfg(feature = "wgpu")]
-            $crate::config::BackendKind::Wgpu => {
-                type $B = burn::backend::Wgpu;
-                $body
-            }
-        }
-    };
-}
 
 /// Everything that defines a run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -276,7 +219,7 @@ impl RunConfig {
     }
 
     /// A fresh learner for this run.
-    pub fn learner<B: AutodiffBackend>(&self, device: &B::Device) -> AnyLearner<B> {
+    pub fn learner<B: PopulationBackend>(&self, device: &B::Device) -> AnyLearner<B> {
         let env = &self.env;
         let (d, a) = (env.observation_size(), env.num_actions());
         match self.algo {

@@ -6,8 +6,8 @@ use crate::config::RunConfig;
 use crate::error::CliError;
 use crate::stats::{Summary, summarize};
 use anyhow::Context;
-use burn::tensor::backend::Backend;
 use rs_agent::EnvSpec;
+use rs_agent::PopulationOps;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -290,7 +290,7 @@ fn fnv1a(bytes: &[u8]) -> u64 {
 /// The `eval` command on backend B. Results go to their own files in the run directory (or
 /// the checkpoint directory, when a checkpoint was named), named by [`output_stem`]; the
 /// `eval.json` that training wrote is never overwritten.
-pub fn run<B: Backend>(
+pub fn run<B: PopulationOps>(
     path: &Path,
     checked: &checkpoint::Checked,
     opts: &EvalOptions<'_>,

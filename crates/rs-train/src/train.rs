@@ -8,8 +8,8 @@ use crate::error::CliError;
 use crate::eval;
 use anyhow::Context;
 use burn::module::AutodiffModule;
-use burn::tensor::backend::AutodiffBackend;
 use indicatif::{ProgressBar, ProgressStyle};
+use rs_agent::PopulationBackend;
 use rs_agent::{AnyLearner, EpisodeRecord, Outcome, PopulationLearner, Trainer};
 use std::collections::VecDeque;
 use std::io::{IsTerminal, Write};
@@ -296,7 +296,7 @@ struct ProgressView {
 }
 
 impl ProgressView {
-    fn new<B: AutodiffBackend>(trainer: &Trainer<B>, budgets: &[u64], out: &Output) -> Self {
+    fn new<B: PopulationBackend>(trainer: &Trainer<B>, budgets: &[u64], out: &Output) -> Self {
         let total: u64 = budgets.iter().sum();
         let tty = std::io::stderr().is_terminal();
         let bar = if out.quiet || !tty {
@@ -332,7 +332,7 @@ impl ProgressView {
     }
 
     /// Episodes done, each agent's counted up to its budget.
-    fn done_of<B: AutodiffBackend>(trainer: &Trainer<B>, budgets: &[u64]) -> u64 {
+    fn done_of<B: PopulationBackend>(trainer: &Trainer<B>, budgets: &[u64]) -> u64 {
         trainer
             .progress()
             .iter()
@@ -341,7 +341,7 @@ impl ProgressView {
             .sum()
     }
 
-    fn record<B: AutodiffBackend>(&mut self, trainer: &Trainer<B>, finished: &[EpisodeRecord]) {
+    fn record<B: PopulationBackend>(&mut self, trainer: &Trainer<B>, finished: &[EpisodeRecord]) {
         for e in finished {
             if self.recent.len() == 100 {
                 self.recent.pop_front();
@@ -388,7 +388,7 @@ struct CheckpointSchedule {
 }
 
 impl CheckpointSchedule {
-    fn new<B: AutodiffBackend>(trainer: &Trainer<B>, every: u64) -> Self {
+    fn new<B: PopulationBackend>(trainer: &Trainer<B>, every: u64) -> Self {
         Self {
             every,
             next: next_multiple(trainer.checkpoint_episodes(), every),
@@ -396,7 +396,7 @@ impl CheckpointSchedule {
     }
 
     /// Whether a checkpoint is due now; the schedule moves on when it is.
-    fn due<B: AutodiffBackend>(&mut self, trainer: &Trainer<B>) -> bool {
+    fn due<B: PopulationBackend>(&mut self, trainer: &Trainer<B>) -> bool {
         let due =
             self.every > 0 && trainer.checkpoint_episodes() >= self.next && !trainer.is_done();
         if due {
@@ -407,7 +407,7 @@ impl CheckpointSchedule {
 }
 
 /// Train `config` in `run_dir`, from scratch or from the checkpoint `resume_from`.
-pub fn run<B: AutodiffBackend>(
+pub fn run<B: PopulationBackend>(
     run_dir: &Path,
     config: &RunConfig,
     resume_from: Option<&Path>,
@@ -484,7 +484,7 @@ pub fn run<B: AutodiffBackend>(
 
 /// After training: the final test (when the run has one), `summary.json`, and what the run
 /// prints.
-fn finish<B: AutodiffBackend>(
+fn finish<B: PopulationBackend>(
     run_dir: &Path,
     config: &RunConfig,
     trainer: &mut Trainer<B>,
@@ -537,7 +537,7 @@ fn finish<B: AutodiffBackend>(
 }
 
 /// Test the final stochastic policies on fresh episodes and write `eval.json`.
-fn final_test<B: AutodiffBackend>(
+fn final_test<B: PopulationBackend>(
     run_dir: &Path,
     config: &RunConfig,
     trainer: &mut Trainer<B>,
@@ -675,7 +675,7 @@ fn next_multiple(x: u64, every: u64) -> u64 {
         .map_or(u64::MAX, |q| (q + 1).saturating_mul(every))
 }
 
-fn save<B: AutodiffBackend>(
+fn save<B: PopulationBackend>(
     run_dir: &Path,
     config: &RunConfig,
     trainer: &mut Trainer<B>,

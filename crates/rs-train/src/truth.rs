@@ -167,7 +167,7 @@ pub struct Trained {
 
 /// Train `agents` (a TD learner of `variant`, or REINFORCE where `variant` is `None`) on
 /// `mdp` with discount `gamma` for `episodes` each; `stop` is asked between steps.
-pub fn train<B: burn::tensor::backend::AutodiffBackend>(
+pub fn train<B: rs_agent::PopulationBackend>(
     mdp: &TabularMdp,
     gamma: f64,
     variant: Option<Variant>,
@@ -420,7 +420,7 @@ impl TruthFile {
 
 /// Train and judge every learner on every MDP of [`mdps`] at every β of its grid, `seeds`
 /// agents per cell, with `episodes` overriding each MDP's budget; `None` when `stop` fired.
-pub fn run_preset<B: burn::tensor::backend::AutodiffBackend>(
+pub fn run_preset<B: rs_agent::PopulationBackend>(
     seeds: &[u64],
     episodes: Option<u64>,
     stop: &dyn Fn() -> bool,

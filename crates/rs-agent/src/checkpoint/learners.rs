@@ -3,10 +3,10 @@
 
 use super::{CheckpointLearner, LearnerConfig, LearnerSettings, Networks, NetworksMut};
 use crate::any_learner::AnyLearner;
+use crate::backends::PopulationBackend;
 use crate::learner::PopulationLearner;
 use crate::reinforce::Reinforce;
 use crate::td::ActorCritic;
-use burn::tensor::backend::AutodiffBackend;
 
 /// `networks` and `networks_mut` of a learner whose fields are `actor`, `critic`,
 /// `actor_opt` and `critic_opt`.
@@ -27,7 +27,7 @@ macro_rules! networks_of_fields {
     };
 }
 
-impl<B: AutodiffBackend> CheckpointLearner<B> for ActorCritic<B> {
+impl<B: PopulationBackend> CheckpointLearner<B> for ActorCritic<B> {
     networks_of_fields!();
 
     fn settings(&self) -> LearnerSettings {
@@ -42,7 +42,7 @@ impl<B: AutodiffBackend> CheckpointLearner<B> for ActorCritic<B> {
     }
 }
 
-impl<B: AutodiffBackend> CheckpointLearner<B> for Reinforce<B> {
+impl<B: PopulationBackend> CheckpointLearner<B> for Reinforce<B> {
     networks_of_fields!();
 
     fn settings(&self) -> LearnerSettings {
@@ -77,7 +77,7 @@ impl<B: AutodiffBackend> CheckpointLearner<B> for Reinforce<B> {
     }
 }
 
-impl<B: AutodiffBackend> CheckpointLearner<B> for AnyLearner<B> {
+impl<B: PopulationBackend> CheckpointLearner<B> for AnyLearner<B> {
     fn networks(&self) -> Networks<'_, B> {
         match self {
             AnyLearner::Ac(l) => l.networks(),

@@ -33,6 +33,7 @@ pub use atomic::{parent_and_name, sync_dir, sync_file, write_atomic};
 pub use settings::{LearnerConfig, LearnerSettings};
 pub use store::{CheckpointStore, Retention, checkpoint_order};
 
+use crate::backends::PopulationBackend;
 use crate::learner::PopulationLearner;
 use crate::nn::{Actor, Critic, PopulationMlp};
 use crate::optim::{AdamSnapshot, PopulationAdam};
@@ -273,7 +274,7 @@ pub type NetworksMut<'a, B> = (
 /// What a checkpoint needs of a learner beyond [`PopulationLearner`]: its networks and
 /// optimizers, its settings, and any state of its own (implemented by the TD actor-critic,
 /// REINFORCE and [`AnyLearner`]).
-pub trait CheckpointLearner<B: AutodiffBackend>: PopulationLearner<B> + Sized {
+pub trait CheckpointLearner<B: PopulationBackend>: PopulationLearner<B> + Sized {
     /// The actors, the critics and their optimizers.
     fn networks(&self) -> Networks<'_, B>;
 
@@ -309,7 +310,7 @@ fn restore_reason(e: &rs_envs::EnvError) -> String {
 
 /// Write the networks and Adam's moments of `learner` into the directory `dir` (which must
 /// exist) as [`NETWORK_FILES`], each synced, and return the rest of the population's state.
-pub fn write_learner<B: AutodiffBackend, L: CheckpointLearner<B>>(
+pub fn write_learner<B: PopulationBackend, L: CheckpointLearner<B>>(
     dir: &Path,
     learner: &L,
     driver: DriverState,
@@ -365,7 +366,7 @@ pub fn write_learner<B: AutodiffBackend, L: CheckpointLearner<B>>(
 /// Write a whole checkpoint into the directory `dir` (which must exist, and is not yet in
 /// place): the network files, `state.json` with the learner's settings and `payload`'s
 /// fields, then each of `extra_files` (name, contents), every file synced.
-pub fn write_checkpoint<B: AutodiffBackend, L: CheckpointLearner<B>, P: Serialize>(
+pub fn write_checkpoint<B: PopulationBackend, L: CheckpointLearner<B>, P: Serialize>(
     dir: &Path,
     learner: &L,
     driver: DriverState,
@@ -475,7 +476,7 @@ fn load_moments<B: Backend>(
 /// Restore `learner` (a fresh learner of the saved population's settings: its agents and
 /// architecture) from the checkpoint directory `dir` of layout `format` and its `state`:
 /// networks, Adam's moments and step counts, the learner's own state.
-pub fn read_learner<B: AutodiffBackend, L: CheckpointLearner<B>>(
+pub fn read_learner<B: PopulationBackend, L: CheckpointLearner<B>>(
     dir: &Path,
     format: u32,
     state: &LearnerState,

@@ -4,10 +4,10 @@
 //! settings differ, naming the field.
 
 use crate::any_learner::AnyLearner;
+use crate::backends::PopulationBackend;
 use crate::reinforce::ReinforceConfig;
 use crate::spec::AgentSpec;
 use crate::td::ActorCriticConfig;
-use burn::tensor::backend::AutodiffBackend;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
@@ -38,7 +38,7 @@ pub struct LearnerSettings {
 
 impl LearnerSettings {
     /// A fresh learner of these settings (the initial weights of every agent's seed).
-    pub fn init<B: AutodiffBackend>(&self, device: &B::Device) -> AnyLearner<B> {
+    pub fn init<B: PopulationBackend>(&self, device: &B::Device) -> AnyLearner<B> {
         let (d, a) = (self.observation_size, self.num_actions);
         match &self.config {
             LearnerConfig::ActorCritic(c) => {

@@ -35,71 +35,36 @@
 //! (where they block or dispatch differently), a non-contiguous tensor — goes through Burn's
 //! `matmul` and `add`, so the result is Burn's in every case.
 
-use super::{
-    Arithmetic, Host, as_backend, first_fused, fused_kernels_available, primitive, same_type,
-};
+use super::{Arithmetic, fused_kernels_available, primitive};
+use crate::backends::{FusedLinear, PopulationOps};
 use burn::backend::Autodiff;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
-use burn::backend::autodiff::checkpoint::strategy::NoCheckpointing;
+use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::tensor::backend::Backend;
 use burn::tensor::ops::FloatTensor;
 use burn::tensor::{Tensor, TensorPrimitive};
 
-/// `y = x·W + b` for a population: the fused kernel where it reproduces Burn's bits (see the
-/// [module documentation](self)), Burn's `x.matmul(w) + b` otherwise.
-/// `[P, N, in] × [P, in, out] + [P, 1, out] → [P, N, out]`.
-pub fn population_linear<B: Backend>(
+/// `y = x·W + b` for a population: the fused kernel where backend `B` runs it and it
+/// reproduces Burn's bits (see the [module documentation](self)), Burn's `x.matmul(w) + b`
+/// otherwise. `[P, N, in] × [P, in, out] + [P, 1, out] → [P, N, out]`.
+pub fn population_linear<B: PopulationOps>(
     x: Tensor<B, 3>,
     w: Tensor<B, 3>,
     b: Tensor<B, 3>,
 ) -> Tensor<B, 3> {
-    match try_fused_linear(x, w, b) {
-        Ok(y) => y,
-        Err((x, w, b)) => x.matmul(w) + b,
-    }
+    B::population_linear(x, w, b)
 }
 
 /// The fused layer, or the arguments back when it does not apply (another backend, shapes
 /// outside the reproduced cases, a CPU without AVX2 and FMA, a non-contiguous tensor).
-#[allow(clippy::type_complexity)]
-pub fn try_fused_linear<B: Backend>(
+pub fn try_fused_linear<B: PopulationOps>(
     x: Tensor<B, 3>,
     w: Tensor<B, 3>,
     b: Tensor<B, 3>,
-) -> Result<Tensor<B, 3>, (Tensor<B, 3>, Tensor<B, 3>, Tensor<B, 3>)> {
-    let mut args = Some((x, w, b));
-    match first_fused!(try_fused::<B>(&mut args)) {
-        Some(y) => Ok(y),
-        None => Err(args.expect("arguments kept when not fused")),
-    }
-}
-
-/// When `B` is the concrete backend `C` and the shapes qualify, the fused layer on `args`
-/// (taken); otherwise `None` with `args` untouched.
-fn try_fused<B: Backend, C: Fused>(
-    args: &mut Option<(Tensor<B, 3>, Tensor<B, 3>, Tensor<B, 3>)>,
-) -> Option<Tensor<B, 3>> {
-    let concrete = as_backend::<_, (Tensor<C, 3>, Tensor<C, 3>, Tensor<C, 3>)>(args)?;
-    let (x, w, b) = concrete.take()?;
-    let y = Dims::of(&x, &w, &b).and_then(|dims| {
-        C::fused(
-            x.clone().into_primitive().tensor(),
-            w.clone().into_primitive().tensor(),
-            b.clone().into_primitive().tensor(),
-            dims,
-        )
-    });
-    match y {
-        Some(y) => Some(same_type(Tensor::<C, 3>::from_primitive(
-            TensorPrimitive::Float(y),
-        ))),
-        None => {
-            *concrete = Some((x, w, b));
-            None
-        }
-    }
+) -> FusedLinear<B> {
+    B::fused_linear(x, w, b)
 }
 
 /// The sizes of one fused call: P agents, `input` → `output` units.
@@ -129,66 +94,70 @@ impl Dims {
     }
 }
 
-/// A backend on which the layer can be fused.
-trait Fused: Backend {
-    /// The layer on primitives (`None`: not fused, a tensor was not contiguous f32).
-    fn fused(
-        x: FloatTensor<Self>,
-        w: FloatTensor<Self>,
-        b: FloatTensor<Self>,
-        dims: Dims,
-    ) -> Option<FloatTensor<Self>>;
-}
-
-impl<I: Host> Fused for I {
-    fn fused(
-        x: FloatTensor<Self>,
-        w: FloatTensor<Self>,
-        b: FloatTensor<Self>,
-        dims: Dims,
-    ) -> Option<FloatTensor<Self>> {
-        forward_host::<I>(&x, &w, &b, dims)
+/// The layer on a host backend's own tensors ([`PopulationOps::fused_linear`] of flex and
+/// ndarray).
+pub(crate) fn host<I: PopulationOps>(
+    x: Tensor<I, 3>,
+    w: Tensor<I, 3>,
+    b: Tensor<I, 3>,
+) -> FusedLinear<I> {
+    let y =
+        Dims::of(&x, &w, &b).and_then(|d| forward_host::<I>(&float(&x), &float(&w), &float(&b), d));
+    match y {
+        Some(y) => Ok(Tensor::from_primitive(TensorPrimitive::Float(y))),
+        None => Err((x, w, b)),
     }
 }
 
-impl<I: Host> Fused for Autodiff<I> {
-    fn fused(
-        x: FloatTensor<Self>,
-        w: FloatTensor<Self>,
-        b: FloatTensor<Self>,
-        dims: Dims,
-    ) -> Option<FloatTensor<Self>> {
-        let y = forward_host::<I>(&x.primitive, &w.primitive, &b.primitive, dims)?;
-        let nodes = [x.node.clone(), w.node.clone(), b.node.clone()];
-        match LinearBackward
-            .prepare::<NoCheckpointing>(nodes)
-            .compute_bound()
-            .stateful()
-        {
-            OpsKind::Tracked(prep) => Some(prep.finish(
-                LinearState {
-                    x: x.primitive,
-                    w: w.primitive,
-                    dims,
-                },
-                y,
-            )),
-            OpsKind::UnTracked(prep) => Some(prep.finish(y)),
-        }
-    }
+/// The layer as one node of `Autodiff<I, C>`'s graph, computed by the host kernels on the
+/// inner backend `I` ([`PopulationOps::fused_linear`] of autodiff).
+pub(crate) fn autodiff<I: PopulationOps, C: CheckpointStrategy>(
+    x: Tensor<Autodiff<I, C>, 3>,
+    w: Tensor<Autodiff<I, C>, 3>,
+    b: Tensor<Autodiff<I, C>, 3>,
+) -> FusedLinear<Autodiff<I, C>> {
+    let Some(dims) = Dims::of(&x, &w, &b) else {
+        return Err((x, w, b));
+    };
+    let (xp, wp, bp) = (float(&x), float(&w), float(&b));
+    let Some(y) = forward_host::<I>(&xp.primitive, &wp.primitive, &bp.primitive, dims) else {
+        return Err((x, w, b));
+    };
+    let nodes = [xp.node.clone(), wp.node.clone(), bp.node.clone()];
+    let y = match LinearBackward
+        .prepare::<C>(nodes)
+        .compute_bound()
+        .stateful()
+    {
+        OpsKind::Tracked(prep) => prep.finish(
+            LinearState {
+                x: xp.primitive,
+                w: wp.primitive,
+                dims,
+            },
+            y,
+        ),
+        OpsKind::UnTracked(prep) => prep.finish(y),
+    };
+    Ok(Tensor::from_primitive(TensorPrimitive::Float(y)))
 }
 
-/// y = x·W + b on the host, as a primitive of `I`.
-fn forward_host<I: Host>(
+/// A tensor's float primitive (a shared handle: no copy).
+pub(crate) fn float<B: Backend>(t: &Tensor<B, 3>) -> FloatTensor<B> {
+    t.clone().into_primitive().tensor()
+}
+
+/// y = x·W + b on the host, as a primitive of `I` (`None`: `I` runs no host kernels, or a
+/// tensor is not contiguous f32).
+fn forward_host<I: PopulationOps>(
     x: &FloatTensor<I>,
     w: &FloatTensor<I>,
     b: &FloatTensor<I>,
     d: Dims,
 ) -> Option<FloatTensor<I>> {
-    let y = I::with_values(x, |x| {
-        I::with_values(w, |w| {
-            I::with_values(b, |b| forward(I::ARITHMETIC, x, w, b, d))
-        })
+    let a = I::HOST?;
+    let y = I::host_values(x, |x| {
+        I::host_values(w, |w| I::host_values(b, |b| forward(a, x, w, b, d)))
     })
     .flatten()
     .flatten()?;
@@ -207,7 +176,7 @@ struct LinearState<I: Backend> {
 #[derive(Debug)]
 struct LinearBackward;
 
-impl<I: Host> Backward<I, 3> for LinearBackward {
+impl<I: PopulationOps> Backward<I, 3> for LinearBackward {
     type State = LinearState<I>;
 
     fn backward(
@@ -222,16 +191,18 @@ impl<I: Host> Backward<I, 3> for LinearBackward {
         let device = I::float_device(&dy);
         // ∂x = ∂y·Wᵀ, ∂W = xᵀ·∂y on the host where ∂y is contiguous; else as Burn's matmul
         // backward computes them.
-        let host = I::with_values(&dy, |g| {
-            let dx = node_x
-                .is_some()
-                .then(|| I::with_values(&w, |w| grad_input(I::ARITHMETIC, g, w, d)))
-                .flatten();
-            let dw = node_w
-                .is_some()
-                .then(|| I::with_values(&x, |x| grad_weight(I::ARITHMETIC, x, g, d)))
-                .flatten();
-            (dx, dw)
+        let host = I::HOST.and_then(|a| {
+            I::host_values(&dy, |g| {
+                let dx = node_x
+                    .is_some()
+                    .then(|| I::host_values(&w, |w| grad_input(a, g, w, d)))
+                    .flatten();
+                let dw = node_w
+                    .is_some()
+                    .then(|| I::host_values(&x, |x| grad_weight(a, x, g, d)))
+                    .flatten();
+                (dx, dw)
+            })
         });
         let (dx, dw) = host.unwrap_or((None, None));
         if let Some(node) = node_x {

@@ -15,80 +15,72 @@
 //! 2 to 7 values (the environments' action counts) are fused; others go through Burn's
 //! `log_softmax`.
 
-use super::{Host, as_backend, first_fused, fused_kernels_available, primitive, same_type};
+use super::linear::float;
+use super::{fused_kernels_available, primitive};
+use crate::backends::{FusedLogSoftmax, PopulationOps};
 use burn::backend::Autodiff;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
-use burn::backend::autodiff::checkpoint::strategy::NoCheckpointing;
+use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
-use burn::tensor::activation::log_softmax;
-use burn::tensor::backend::Backend;
-use burn::tensor::ops::FloatTensor;
 use burn::tensor::{Tensor, TensorMetadata, TensorPrimitive};
 
-/// log-softmax over the last dimension, `[P, N, A] → [P, N, A]`: the fused kernel where it
-/// reproduces Burn's bits, Burn's `log_softmax(x, 2)` otherwise.
-pub fn population_log_softmax<B: Backend>(x: Tensor<B, 3>) -> Tensor<B, 3> {
-    match try_fused_log_softmax(x) {
-        Ok(y) => y,
-        Err(x) => log_softmax(x, 2),
-    }
+/// log-softmax over the last dimension, `[P, N, A] → [P, N, A]`: the fused kernel where
+/// backend `B` runs it, Burn's `log_softmax(x, 2)` otherwise.
+pub fn population_log_softmax<B: PopulationOps>(x: Tensor<B, 3>) -> Tensor<B, 3> {
+    B::population_log_softmax(x)
 }
 
 /// The fused log-softmax, or the argument back when it does not apply (another backend, rows
 /// of 1 or more than 7 values, a CPU without AVX2 and FMA, a non-contiguous tensor).
-pub fn try_fused_log_softmax<B: Backend>(x: Tensor<B, 3>) -> Result<Tensor<B, 3>, Tensor<B, 3>> {
-    let mut arg = Some(x);
-    match first_fused!(try_fused::<B>(&mut arg)) {
-        Some(y) => Ok(y),
-        None => Err(arg.expect("argument kept when not fused")),
-    }
+pub fn try_fused_log_softmax<B: PopulationOps>(x: Tensor<B, 3>) -> FusedLogSoftmax<B> {
+    B::fused_log_softmax(x)
 }
 
-fn try_fused<B: Backend, C: Fused>(arg: &mut Option<Tensor<B, 3>>) -> Option<Tensor<B, 3>> {
-    let concrete = as_backend::<_, Tensor<C, 3>>(arg)?;
-    let x = concrete.take()?;
+/// Whether the kernel reproduces Burn's log-softmax for rows of this shape on this CPU.
+fn fits(shape: [usize; 3]) -> bool {
+    (2..=7).contains(&shape[2]) && fused_kernels_available()
+}
+
+/// The log-softmax on a host backend's own tensors ([`PopulationOps::fused_log_softmax`] of
+/// flex and ndarray).
+pub(crate) fn host<I: PopulationOps>(x: Tensor<I, 3>) -> FusedLogSoftmax<I> {
     let shape = x.dims();
-    let y = ((2..=7).contains(&shape[2]) && fused_kernels_available())
-        .then(|| C::fused(x.clone().into_primitive().tensor(), shape))
+    let xp = float(&x);
+    let out = (fits(shape) && I::HOST.is_some())
+        .then(|| I::host_values(&xp, |v| forward(v, shape[2])))
         .flatten();
-    match y {
-        Some(y) => Some(same_type(Tensor::<C, 3>::from_primitive(
-            TensorPrimitive::Float(y),
+    match out {
+        Some((out, _, _)) => Ok(Tensor::from_primitive(TensorPrimitive::Float(
+            primitive::<I>(out, shape, &I::float_device(&xp)),
         ))),
-        None => {
-            *concrete = Some(x);
-            None
-        }
+        None => Err(x),
     }
 }
 
-/// A backend on which the log-softmax can be fused.
-trait Fused: Backend {
-    /// The log-softmax of a `shape` primitive (`None`: not contiguous f32).
-    fn fused(x: FloatTensor<Self>, shape: [usize; 3]) -> Option<FloatTensor<Self>>;
-}
-
-impl<I: Host> Fused for I {
-    fn fused(x: FloatTensor<Self>, shape: [usize; 3]) -> Option<FloatTensor<Self>> {
-        let (out, _, _) = I::with_values(&x, |v| forward(v, shape[2]))?;
-        Some(primitive::<I>(out, shape, &I::float_device(&x)))
-    }
-}
-
-impl<I: Host> Fused for Autodiff<I> {
-    fn fused(x: FloatTensor<Self>, shape: [usize; 3]) -> Option<FloatTensor<Self>> {
-        let (out, exp, sum) = I::with_values(&x.primitive, |v| forward(v, shape[2]))?;
-        let out = primitive::<I>(out, shape, &I::float_device(&x.primitive));
-        match LogSoftmaxBackward
-            .prepare::<NoCheckpointing>([x.node.clone()])
-            .compute_bound()
-            .stateful()
-        {
-            OpsKind::Tracked(prep) => Some(prep.finish(LogSoftmaxState { exp, sum, shape }, out)),
-            OpsKind::UnTracked(prep) => Some(prep.finish(out)),
-        }
-    }
+/// The log-softmax as one node of `Autodiff<I, C>`'s graph, computed on the inner backend's
+/// host values ([`PopulationOps::fused_log_softmax`] of autodiff).
+pub(crate) fn autodiff<I: PopulationOps, C: CheckpointStrategy>(
+    x: Tensor<Autodiff<I, C>, 3>,
+) -> FusedLogSoftmax<Autodiff<I, C>> {
+    let shape = x.dims();
+    let xp = float(&x);
+    let Some((out, exp, sum)) = (fits(shape) && I::HOST.is_some())
+        .then(|| I::host_values(&xp.primitive, |v| forward(v, shape[2])))
+        .flatten()
+    else {
+        return Err(x);
+    };
+    let out = primitive::<I>(out, shape, &I::float_device(&xp.primitive));
+    let y = match LogSoftmaxBackward
+        .prepare::<C>([xp.node.clone()])
+        .compute_bound()
+        .stateful()
+    {
+        OpsKind::Tracked(prep) => prep.finish(LogSoftmaxState { exp, sum, shape }, out),
+        OpsKind::UnTracked(prep) => prep.finish(out),
+    };
+    Ok(Tensor::from_primitive(TensorPrimitive::Float(y)))
 }
 
 /// What the backward pass needs: e^{z} per value and s per row.
@@ -103,7 +95,7 @@ struct LogSoftmaxState {
 #[derive(Debug)]
 struct LogSoftmaxBackward;
 
-impl<I: Host> Backward<I, 1> for LogSoftmaxBackward {
+impl<I: PopulationOps> Backward<I, 1> for LogSoftmaxBackward {
     type State = LogSoftmaxState;
 
     fn backward(
@@ -118,7 +110,7 @@ impl<I: Host> Backward<I, 1> for LogSoftmaxBackward {
         let Some(node) = node else { return };
         let device = I::float_device(&grad);
         // ∂x on the host where ∂out is contiguous; else by Burn's operations, in its order.
-        let dx = match I::with_values(&grad, |g| backward(g, &exp, &sum, shape[2])) {
+        let dx = match I::host_values(&grad, |g| backward(g, &exp, &sum, shape[2])) {
             Some(dx) => primitive::<I>(dx, shape, &device),
             None => {
                 let e = primitive::<I>(exp, shape, &device);

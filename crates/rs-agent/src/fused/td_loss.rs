@@ -40,14 +40,15 @@
 //! The loss's own value (the sum) is not what Burn's `sum` gives bit for bit (a left-to-right
 //! f32 sum). Nothing reads it: the update needs its gradient and the per-agent numbers.
 
-use super::{Host, as_backend, first_fused, primitive, same_type};
+use super::linear::float;
+use super::primitive;
+use crate::backends::{FusedTdLoss, PopulationOps};
 use crate::td::CriticLoss;
 use burn::backend::Autodiff;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
-use burn::backend::autodiff::checkpoint::strategy::NoCheckpointing;
+use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
-use burn::tensor::backend::Backend;
 use burn::tensor::ops::FloatTensor;
 use burn::tensor::{Tensor, TensorPrimitive};
 use std::sync::Arc;
@@ -286,124 +287,67 @@ pub fn backward(
 /// The summed loss as one node, with each agent's numbers, or the arguments back where the
 /// node does not apply (a backend other than autodiff over flex or ndarray, more than one
 /// transition per agent, a non-contiguous tensor).
-#[allow(clippy::type_complexity)]
-pub fn try_fused_td_loss<B: Backend>(
+pub fn try_fused_td_loss<B: PopulationOps>(
     value: Tensor<B, 3>,
     log_probs: Tensor<B, 3>,
     plan: &Arc<TdLossPlan>,
     step: &TdLossStep,
-) -> Result<(Tensor<B, 1>, Vec<AgentTerms>), (Tensor<B, 3>, Tensor<B, 3>)> {
-    let mut arg = Some((value, log_probs));
-    match first_fused!(try_fused::<B>(&mut arg, plan, step)) {
-        Some(out) => Ok(out),
-        None => Err(arg.expect("arguments kept when not fused")),
-    }
+) -> FusedTdLoss<B> {
+    B::fused_td_loss(value, log_probs, plan, step)
 }
 
 /// Whether [`try_fused_td_loss`] fuses on backend `B` (autodiff over flex or ndarray) for one
 /// transition per agent.
-pub fn fuses_on<B: Backend>() -> bool {
-    let mut none: Option<Args<B>> = None;
-    first_fused!(probe::<B>(&mut none)).is_some()
+pub fn fuses_on<B: PopulationOps>() -> bool {
+    B::FUSES_TD_LOSS
 }
 
-/// `Some` when `B` is `C` and `C` runs the node.
-fn probe<B: Backend, C: Fused>(arg: &mut Option<Args<B>>) -> Option<()> {
-    as_backend::<_, Args<C>>(arg)?;
-    C::RUNS.then_some(())
-}
-
-type Args<B> = (Tensor<B, 3>, Tensor<B, 3>);
-
-fn try_fused<B: Backend, C: Fused>(
-    arg: &mut Option<Args<B>>,
+/// The summed loss as one node of `Autodiff<I, C>`'s graph, computed on the inner backend's
+/// host values ([`PopulationOps::fused_td_loss`] of autodiff).
+pub(crate) fn autodiff<I: PopulationOps, C: CheckpointStrategy>(
+    value: Tensor<Autodiff<I, C>, 3>,
+    log_probs: Tensor<Autodiff<I, C>, 3>,
     plan: &Arc<TdLossPlan>,
     step: &TdLossStep,
-) -> Option<(Tensor<B, 1>, Vec<AgentTerms>)> {
-    let concrete = as_backend::<_, Args<C>>(arg)?;
-    let (value, log_probs) = concrete.take()?;
+) -> FusedTdLoss<Autodiff<I, C>> {
     let [p, n, one] = value.dims();
     let [lp, ln, a] = log_probs.dims();
-    let fits = n == 1
+    let fits = I::HOST.is_some()
+        && n == 1
         && one == 1
         && (lp, ln) == (p, 1)
         && plan.branch.len() == p
         && step.actions.len() == p
         && step.actions.iter().all(|&x| x < a);
-    let out = fits
-        .then(|| C::fused(value.clone(), log_probs.clone(), plan, step))
-        .flatten();
-    match out {
-        Some((loss, terms)) => Some((same_type(loss), terms)),
-        None => {
-            *concrete = Some((value, log_probs));
-            None
-        }
+    if !fits {
+        return Err((value, log_probs));
     }
-}
-
-/// A backend on which the summed loss can be one node: autodiff over a host backend (a host
-/// backend alone has no graph to put it in).
-trait Fused: Backend {
-    /// Whether [`Fused::fused`] can answer.
-    const RUNS: bool;
-
-    /// The node (`None`: not fused, a tensor was not contiguous f32).
-    fn fused(
-        value: Tensor<Self, 3>,
-        log_probs: Tensor<Self, 3>,
-        plan: &Arc<TdLossPlan>,
-        step: &TdLossStep,
-    ) -> Option<(Tensor<Self, 1>, Vec<AgentTerms>)>;
-}
-
-impl<I: Host> Fused for I {
-    const RUNS: bool = false;
-
-    fn fused(
-        _: Tensor<Self, 3>,
-        _: Tensor<Self, 3>,
-        _: &Arc<TdLossPlan>,
-        _: &TdLossStep,
-    ) -> Option<(Tensor<Self, 1>, Vec<AgentTerms>)> {
-        None
-    }
-}
-
-impl<I: Host> Fused for Autodiff<I> {
-    const RUNS: bool = true;
-
-    fn fused(
-        value: Tensor<Self, 3>,
-        log_probs: Tensor<Self, 3>,
-        plan: &Arc<TdLossPlan>,
-        step: &TdLossStep,
-    ) -> Option<(Tensor<Self, 1>, Vec<AgentTerms>)> {
-        let value = value.into_primitive().tensor();
-        let log_probs = log_probs.into_primitive().tensor();
-        let v = I::with_values(&value.primitive, <[f32]>::to_vec)?;
-        let lp = I::with_values(&log_probs.primitive, <[f32]>::to_vec)?;
-        let (terms, loss) = forward(plan, step, &v, &lp);
-        let device = I::float_device(&value.primitive);
-        let out = I::float_from_data(burn::tensor::TensorData::new(vec![loss], [1]), &device);
-        let node = match TdLossBackward
-            .prepare::<NoCheckpointing>([value.node.clone(), log_probs.node.clone()])
-            .compute_bound()
-            .stateful()
-        {
-            OpsKind::Tracked(prep) => prep.finish(
-                TdLossState {
-                    plan: Arc::clone(plan),
-                    step: step.clone(),
-                    value: v,
-                    log_probs: lp,
-                },
-                out,
-            ),
-            OpsKind::UnTracked(prep) => prep.finish(out),
-        };
-        Some((Tensor::from_primitive(TensorPrimitive::Float(node)), terms))
-    }
+    let (vp, lpp) = (float(&value), float(&log_probs));
+    let Some((v, lp)) = I::host_values(&vp.primitive, <[f32]>::to_vec)
+        .zip(I::host_values(&lpp.primitive, <[f32]>::to_vec))
+    else {
+        return Err((value, log_probs));
+    };
+    let (terms, loss) = forward(plan, step, &v, &lp);
+    let device = I::float_device(&vp.primitive);
+    let out = I::float_from_data(burn::tensor::TensorData::new(vec![loss], [1]), &device);
+    let node = match TdLossBackward
+        .prepare::<C>([vp.node.clone(), lpp.node.clone()])
+        .compute_bound()
+        .stateful()
+    {
+        OpsKind::Tracked(prep) => prep.finish(
+            TdLossState {
+                plan: Arc::clone(plan),
+                step: step.clone(),
+                value: v,
+                log_probs: lp,
+            },
+            out,
+        ),
+        OpsKind::UnTracked(prep) => prep.finish(out),
+    };
+    Ok((Tensor::from_primitive(TensorPrimitive::Float(node)), terms))
 }
 
 /// What the backward pass needs: the inputs (it recomputes every intermediate value).
@@ -419,7 +363,7 @@ struct TdLossState {
 #[derive(Debug)]
 struct TdLossBackward;
 
-impl<I: Host> Backward<I, 2> for TdLossBackward {
+impl<I: PopulationOps> Backward<I, 2> for TdLossBackward {
     type State = TdLossState;
 
     fn backward(
@@ -432,7 +376,7 @@ impl<I: Host> Backward<I, 2> for TdLossBackward {
         let grad: FloatTensor<I> = grads.consume::<I>(&ops.node);
         let device = I::float_device(&grad);
         // the root's gradient, one value (1 for `loss.backward()`)
-        let g0 = I::with_values(&grad, |g| g[0]).unwrap_or_else(|| {
+        let g0 = I::host_values(&grad, |g| g[0]).unwrap_or_else(|| {
             Tensor::<I, 1>::from_primitive(TensorPrimitive::Float(grad))
                 .into_data()
                 .iter::<f32>()

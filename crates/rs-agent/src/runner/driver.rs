@@ -9,11 +9,11 @@
 //! steps and its parameters, optimizer moments and step count stay as they were.
 
 use super::stopping::{AuthorsStopping, StopEvent, StopState};
+use crate::backends::PopulationBackend;
 use crate::learner::{PopulationLearner, Transitions};
 use crate::seeding::{Stream, sample_categorical, stream};
 use crate::spec::{AgentError, EpisodeRecord, float_tensor};
 use burn::tensor::Tensor;
-use burn::tensor::backend::AutodiffBackend;
 use rs_envs::{Env, NumpyRng, SavedEnv};
 use serde::{Deserialize, Serialize};
 
@@ -67,7 +67,7 @@ pub struct DriverState {
 }
 
 /// P environments and a population learner, stepped together.
-pub struct PopulationDriver<B: AutodiffBackend, L: PopulationLearner<B>> {
+pub struct PopulationDriver<B: PopulationBackend, L: PopulationLearner<B>> {
     learner: L,
     /// While at most three quarters of the agents in training are active: a learner of the active
     /// agents alone and their indices (see [`PopulationDriver::step`]).
@@ -84,7 +84,7 @@ pub struct PopulationDriver<B: AutodiffBackend, L: PopulationLearner<B>> {
     _backend: std::marker::PhantomData<B>,
 }
 
-impl<B: AutodiffBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
+impl<B: PopulationBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
     /// A driver for `learner`'s agents, each with its own environment from `envs` and
     /// `episodes` training episodes. Resets every environment with its agent's seed.
     pub fn new(learner: L, mut envs: Vec<Box<dyn Env + Send>>, episodes: u64) -> Self {

@@ -21,19 +21,19 @@
 //! assert!(eval.per_agent[0].mean >= 1.0 && eval.pooled.n == 10);
 //! ```
 
+use crate::backends::PopulationOps;
 use crate::nn::Actor;
 use crate::seeding::{Stream, sample_categorical, stream};
 use crate::spec::float_tensor;
 use crate::stats::{Summary, summarize};
 use burn::tensor::Tensor;
-use burn::tensor::backend::Backend;
 use rs_envs::{Env, EnvError, EnvSpec};
 
 /// Play `episodes` test episodes for each agent of `actor` (a `valid()` module). Every
 /// agent's environment is first reset with `seed`, so all agents face the same sequence of
 /// start states; agent k's actions come from a stream of its own seed `agent_seeds[k]` mixed
 /// with `seed`. Returns the undiscounted returns, per agent.
-pub fn evaluate<B: Backend>(
+pub fn evaluate<B: PopulationOps>(
     actor: &Actor<B>,
     env: &EnvSpec,
     agent_seeds: &[u64],
@@ -47,7 +47,7 @@ pub fn evaluate<B: Backend>(
 /// [`evaluate`] with one environment per agent (`envs[k]` for agent k), e.g. one copy of an
 /// actor per perturbed physical constant, all played as one batch. Agent k's returns depend
 /// only on its parameters, `envs[k]`, `agent_seeds[k]` and `seed`.
-pub fn evaluate_each<B: Backend>(
+pub fn evaluate_each<B: PopulationOps>(
     actor: &Actor<B>,
     envs: &[EnvSpec],
     agent_seeds: &[u64],
@@ -60,7 +60,7 @@ pub fn evaluate_each<B: Backend>(
 
 /// [`evaluate`], stopped early when `stop()` turns true (it is asked before every batch step,
 /// e.g. a cancellation token's `is_cancelled`): `Ok(None)` then, and no partial returns.
-pub fn evaluate_until<B: Backend>(
+pub fn evaluate_until<B: PopulationOps>(
     actor: &Actor<B>,
     env: &EnvSpec,
     agent_seeds: &[u64],
@@ -73,7 +73,7 @@ pub fn evaluate_until<B: Backend>(
 }
 
 /// [`evaluate_each`], stopped early when `stop()` turns true (see [`evaluate_until`]).
-pub fn evaluate_each_until<B: Backend>(
+pub fn evaluate_each_until<B: PopulationOps>(
     actor: &Actor<B>,
     envs: &[EnvSpec],
     agent_seeds: &[u64],
@@ -89,7 +89,7 @@ pub fn evaluate_each_until<B: Backend>(
 /// not: each is reset with `seed` first). Agent k's returns depend only on its parameters,
 /// `envs[k]`, `agent_seeds[k]` and `seed`. Environments whose spaces differ from each other
 /// or from the actor's are an error.
-pub fn evaluate_envs<B: Backend>(
+pub fn evaluate_envs<B: PopulationOps>(
     actor: &Actor<B>,
     envs: Vec<Box<dyn Env + Send>>,
     agent_seeds: &[u64],
@@ -126,7 +126,7 @@ impl Evaluation {
 
 /// [`evaluate_envs`] and the statistics the command line reports: per agent and pooled, the
 /// mean, its 90% interval, CVaR10 and VaR10 ([`crate::stats`]). `episodes` must be at least 1.
-pub fn evaluate_policy<B: Backend>(
+pub fn evaluate_policy<B: PopulationOps>(
     actor: &Actor<B>,
     envs: Vec<Box<dyn Env + Send>>,
     agent_seeds: &[u64],
@@ -150,7 +150,7 @@ pub fn evaluate_policy<B: Backend>(
 }
 
 /// [`evaluate_envs`], stopped early when `stop()` turns true (see [`evaluate_until`]).
-pub fn evaluate_envs_until<B: Backend>(
+pub fn evaluate_envs_until<B: PopulationOps>(
     actor: &Actor<B>,
     mut envs: Vec<Box<dyn Env + Send>>,
     agent_seeds: &[u64],

@@ -25,6 +25,7 @@ pub mod terms;
 
 pub use exponential::CriticLoss;
 
+use crate::backends::PopulationBackend;
 use crate::fused::td_loss::{Branch, TdLossPlan, TdLossStep, try_fused_td_loss};
 use crate::learner::{PopulationLearner, Transitions, UpdateStats};
 use crate::nn::{Actor, Critic, MlpConfig, init_actor_critic};
@@ -34,7 +35,6 @@ use crate::variant::{CriticSpace, Variant};
 use authors::{linear_exponential_td, linear_target};
 use burn::config::Config;
 use burn::module::AutodiffModule;
-use burn::tensor::backend::AutodiffBackend;
 use burn::tensor::{Bool, Int, Tensor, TensorData};
 use exponential::{exponential_target, exponential_td};
 use neutral::{neutral_target, neutral_td};
@@ -84,7 +84,7 @@ impl ActorCriticConfig {
     ///     .init_for::<Autodiff<DefaultBackend>>(&agents, &env, &Default::default());
     /// assert_eq!(learner.actor.net.layers[0].weight.dims(), [1, 6, 64]);
     /// ```
-    pub fn init_for<B: AutodiffBackend>(
+    pub fn init_for<B: PopulationBackend>(
         &self,
         agents: &[AgentSpec],
         env: &dyn rs_envs::Env,
@@ -102,7 +102,7 @@ impl ActorCriticConfig {
     /// A learner for `agents` on an environment with `obs_size` observations and
     /// `num_actions` actions; `negative_rewards` tells the `authors` sign rule about the
     /// environment (true for Acrobot).
-    pub fn init<B: AutodiffBackend>(
+    pub fn init<B: PopulationBackend>(
         &self,
         agents: &[AgentSpec],
         obs_size: usize,
@@ -138,7 +138,7 @@ impl ActorCriticConfig {
 /// The per-agent settings of a population, as tensors `[P, 1, 1]` where the update needs them
 /// (the targets, computed without a graph, take their inner tensors).
 #[derive(Debug, Clone)]
-struct AgentSettings<B: AutodiffBackend> {
+struct AgentSettings<B: PopulationBackend> {
     /// β (1 for neutral agents when exponential ones share the population).
     beta: Tensor<B, 3>,
     /// The factor of the advantage (β, or the `authors` sign rule).
@@ -168,7 +168,7 @@ struct AgentSettings<B: AutodiffBackend> {
     plan: Arc<TdLossPlan>,
 }
 
-impl<B: AutodiffBackend> AgentSettings<B> {
+impl<B: PopulationBackend> AgentSettings<B> {
     /// More than one critic branch has agents.
     fn mixed(&self) -> bool {
         [self.any_neutral, self.any_log, self.any_linear]
@@ -271,7 +271,7 @@ impl<B: AutodiffBackend> AgentSettings<B> {
 
 /// One transition per agent, as tensors `[P, 1, ·]`.
 #[derive(Debug, Clone)]
-pub struct TdBatch<B: AutodiffBackend> {
+pub struct TdBatch<B: PopulationBackend> {
     /// log π(·|s) from the forward pass that chose the actions (with its graph), `[P, 1, A]`.
     pub log_probs: Tensor<B, 3>,
     /// The actions taken, one per agent.
@@ -292,7 +292,7 @@ pub struct TdBatch<B: AutodiffBackend> {
 
 /// A population of TD actor-critic agents: modules, optimizers and per-agent settings.
 #[derive(Debug, Clone)]
-pub struct ActorCritic<B: AutodiffBackend> {
+pub struct ActorCritic<B: PopulationBackend> {
     /// The actors of all agents.
     pub actor: Actor<B>,
     /// The critics of all agents.
@@ -309,7 +309,7 @@ pub struct ActorCritic<B: AutodiffBackend> {
     loss_path: LossPath,
 }
 
-impl<B: AutodiffBackend> ActorCritic<B> {
+impl<B: PopulationBackend> ActorCritic<B> {
     /// How [`Self::update`] builds the summed loss: [`LossPath::Fused`] by default;
     /// [`LossPath::Composed`] gives the same bits through Burn's operations (to compare and
     /// to time them).
@@ -602,7 +602,7 @@ pub enum LossPath {
 /// Each critic branch's target for a batch, `[P, N, 1]` on the inner backend; `None` for a
 /// branch without agents.
 #[derive(Debug, Clone)]
-pub struct Targets<B: AutodiffBackend> {
+pub struct Targets<B: PopulationBackend> {
     /// r + γV' (neutral agents).
     pub neutral: Option<Tensor<B::InnerBackend, 3>>,
     /// τ = βr + γu' (log-space agents).
@@ -621,7 +621,7 @@ pub fn loss_weights(step_in_episode: &[u64], discount_weighting: &[bool], gamma:
         .collect()
 }
 
-impl<B: AutodiffBackend> PopulationLearner<B> for ActorCritic<B> {
+impl<B: PopulationBackend> PopulationLearner<B> for ActorCritic<B> {
     /// log π(·|s) with its autodiff graph: the update reuses the acting forward pass.
     type Pending = Tensor<B, 3>;
 

@@ -5,8 +5,9 @@
 
 use burn::backend::{Autodiff, Flex, NdArray};
 use burn::tensor::activation::log_softmax;
-use burn::tensor::backend::{AutodiffBackend, Backend};
+use burn::tensor::backend::Backend;
 use burn::tensor::{Tensor, TensorData};
+use rs_agent::PopulationBackend;
 use rs_agent::fused::linear::{
     Dims, forward, grad_input, grad_weight, population_linear, try_fused_linear,
 };
@@ -141,7 +142,7 @@ fn the_kernels_give_the_bits_of_burns_matmul() {
 
 /// The layer through `try_fused_linear` (which must apply) and through Burn's ops: the same
 /// output, and after `(y·g).sum().backward()` the same gradients of x (tracked or not), W, b.
-fn layer_matches<B: AutodiffBackend>() {
+fn layer_matches<B: PopulationBackend>() {
     let mut seed = 5;
     for (p, input, output) in SHAPES {
         for track_x in [false, true] {
@@ -200,7 +201,7 @@ fn the_fused_layer_and_its_gradients_are_burns() {
             values(p * output, &mut seed),
         );
         let both = |fused: bool| -> (Vec<u32>, Vec<u32>) {
-            fn one<B: Backend>(
+            fn one<B: rs_agent::PopulationOps>(
                 x: &[f32],
                 w: &[f32],
                 b: &[f32],
@@ -312,7 +313,7 @@ fn action_grads(rows: usize, a: usize, seed: &mut u64) -> Vec<f32> {
         .collect()
 }
 
-fn log_softmax_matches<B: AutodiffBackend>() {
+fn log_softmax_matches<B: PopulationBackend>() {
     let mut seed = 21;
     for a in 2..=7 {
         for (p, n) in [(1, 1), (9, 1), (3, 4)] {
@@ -427,7 +428,7 @@ fn td_data(p: usize, a: usize, seed: &mut u64) -> TdData {
 
 /// The fused TD loss against Burn's composed operations on backend `B`: every bit of the
 /// per-agent numbers and of ∂value and ∂log π.
-fn td_loss_matches<B: AutodiffBackend>() {
+fn td_loss_matches<B: PopulationBackend>() {
     use rs_agent::{ActorCriticConfig, CriticLoss, LossPath, TdBatch};
     assert!(
         rs_agent::fused::td_loss::fuses_on::<B>(),

@@ -2,8 +2,11 @@
 
 use super::shared::checked_state;
 use crate::args::EvalArgs;
+use crate::checkpoint::Checked;
 use crate::error::CliError;
 use crate::eval;
+use rs_agent::{PopulationOps, WithBackend};
+use std::path::Path;
 
 /// Run `eval`.
 pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
@@ -28,5 +31,24 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         json: args.json,
         backend,
     };
-    crate::on_backend!(backend, B => eval::run::<B>(&args.path, &checked, &opts))
+    backend.run(Eval {
+        path: &args.path,
+        checked: &checked,
+        opts: &opts,
+    })
+}
+
+/// [`eval::run`] on the backend a name picks.
+struct Eval<'a> {
+    path: &'a Path,
+    checked: &'a Checked,
+    opts: &'a eval::EvalOptions<'a>,
+}
+
+impl WithBackend for Eval<'_> {
+    type Output = anyhow::Result<()>;
+
+    fn run<B: PopulationOps>(self) -> Self::Output {
+        eval::run::<B>(self.path, self.checked, self.opts)
+    }
 }

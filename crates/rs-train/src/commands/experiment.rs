@@ -227,16 +227,35 @@ fn run_truth(args: &ExperimentArgs, plan: &crate::experiment::Plan) -> anyhow::R
         );
     }
     let stop = || crate::signals::received().is_some();
-    let file = crate::on_backend!(plan.backend, B => {
-        truth::run_preset::<burn::backend::Autodiff<B>>(&seeds, plan.episodes, &stop)?
-    })
-    .ok_or_else(|| CliError::Stopped {
-        signal: crate::signals::received().unwrap_or(crate::signals::StopSignal::Interrupt),
-        during: "the truth preset".into(),
-        resume: Some(command_line()),
-    })?;
+    let file = plan
+        .backend
+        .run(TruthPreset {
+            seeds: &seeds,
+            episodes: plan.episodes,
+            stop: &stop,
+        })?
+        .ok_or_else(|| CliError::Stopped {
+            signal: crate::signals::received().unwrap_or(crate::signals::StopSignal::Interrupt),
+            during: "the truth preset".into(),
+            resume: Some(command_line()),
+        })?;
     crate::files::write_atomic(&path, &serde_json::to_vec_pretty(&file)?)?;
     Ok(agents)
+}
+
+/// [`truth::run_preset`](crate::truth::run_preset) on the backend a name picks.
+struct TruthPreset<'a> {
+    seeds: &'a [u64],
+    episodes: Option<u64>,
+    stop: &'a dyn Fn() -> bool,
+}
+
+impl rs_agent::WithBackend for TruthPreset<'_> {
+    type Output = anyhow::Result<Option<crate::truth::TruthFile>>;
+
+    fn run<B: rs_agent::PopulationOps>(self) -> Self::Output {
+        crate::truth::run_preset::<burn::backend::Autodiff<B>>(self.seeds, self.episodes, self.stop)
+    }
 }
 
 /// Train one stage's jobs of this shard (skipping populations finished earlier); returns the

@@ -1,11 +1,12 @@
 //! What the commands share: training a run on its backend (through
-//! [`on_backend!`](crate::on_backend)), a checkpoint checked against its run, the command line as
+//! [`BackendKind::run`](rs_agent::BackendKind::run)), a checkpoint checked against its run, the command line as
 //! typed.
 
 use crate::checkpoint;
 use crate::config::RunConfig;
 use crate::train::Output;
 use burn::backend::Autodiff;
+use rs_agent::{PopulationOps, WithBackend};
 use std::path::Path;
 
 /// A word quoted for a POSIX shell where it needs it (`my runs/run 1` → `'my runs/run 1'`).
@@ -45,10 +46,30 @@ pub(crate) fn train_on(
     resume: Option<&Path>,
     out: Output,
 ) -> anyhow::Result<()> {
-    crate::on_backend!(config.backend, B => {
-        crate::train::run::<Autodiff<B>>(run_dir, config, resume, out)?;
-    });
+    config.backend.run(Train {
+        run_dir,
+        config,
+        resume,
+        out,
+    })?;
     Ok(())
+}
+
+/// [`crate::train::run`] on the backend a name picks, with autodiff.
+struct Train<'a> {
+    run_dir: &'a Path,
+    config: &'a RunConfig,
+    resume: Option<&'a Path>,
+    out: Output,
+}
+
+impl WithBackend for Train<'_> {
+    type Output = anyhow::Result<()>;
+
+    fn run<B: PopulationOps>(self) -> Self::Output {
+        crate::train::run::<Autodiff<B>>(self.run_dir, self.config, self.resume, self.out)?;
+        Ok(())
+    }
 }
 
 /// A checkpoint's state, checked against its run's `config.json` when the run has one.

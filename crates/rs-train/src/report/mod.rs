@@ -48,7 +48,6 @@ use claims::claims;
 use figures::draw;
 use markdown::markdown;
 use merge::merge;
-use perturb::perturb;
 use serde::{Deserialize, Serialize};
 
 /// Everything the report computed (without timings, so shards and the unsharded run give
@@ -127,9 +126,11 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
         .into());
     }
     let configs = analyse(&tuned, &merged);
-    let perturbs = crate::on_backend!(merged.plan.backend, B => {
-        perturb::<B>(&merged, &configs, opts.perturb_episodes)?
-    });
+    let perturbs = merged.plan.backend.run(perturb::Perturb {
+        merged: &merged,
+        configs: &configs,
+        episodes: opts.perturb_episodes,
+    })?;
     let truth = read_truth(&opts.dirs, &merged.plan)?;
     let compared = opts
         .published

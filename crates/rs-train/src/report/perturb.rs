@@ -6,7 +6,7 @@ use crate::checkpoint;
 use crate::experiment::Preset;
 use crate::stats::{self};
 use anyhow::Context;
-use burn::tensor::backend::Backend;
+use rs_agent::PopulationOps;
 use rs_agent::{EnvKind, EnvSpec};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -67,8 +67,23 @@ pub(crate) fn perturbed(base: &EnvSpec, kind: &str, value: f64) -> EnvSpec {
     e
 }
 
+/// [`perturb`] on the backend a name picks.
+pub(crate) struct Perturb<'a> {
+    pub merged: &'a Merged,
+    pub configs: &'a [ConfigResult],
+    pub episodes: usize,
+}
+
+impl rs_agent::WithBackend for Perturb<'_> {
+    type Output = anyhow::Result<Vec<PerturbResult>>;
+
+    fn run<B: PopulationOps>(self) -> Self::Output {
+        perturb::<B>(self.merged, self.configs, self.episodes)
+    }
+}
+
 /// Test the chosen agents of Figs 1 and 4 under every perturbation, one batch per population.
-pub(crate) fn perturb<B: Backend>(
+pub(crate) fn perturb<B: PopulationOps>(
     m: &Merged,
     configs: &[ConfigResult],
     episodes: usize,

@@ -1,0 +1,274 @@
+//! The backends, in one place: which are compiled in (the Cargo features `ndarray`, `flex`,
+//! `wgpu`), their names ([`BackendKind`], as `config.json` and `--backend` spell them), the
+//! dispatch from a name to a type ([`BackendKind::run`]), and [`PopulationOps`], the
+//! operations a population's networks and losses need from a backend.
+//!
+//! [`PopulationOps`] follows Burn's backend-extension pattern: a trait over [`Backend`] whose
+//! default methods are Burn's own operations, implemented here for every backend the crate
+//! builds. The host backends (flex, ndarray) override them with the fused kernels of
+//! [`crate::fused`]; `Autodiff<B, C>`, for any inner `B` and any checkpoint strategy `C`, puts
+//! each fused operation in the graph as one node with its own `Backward`, where `B` runs the
+//! host kernels. A backend without kernels (wgpu, ndarray over f64) keeps the defaults, so
+//! a fallback is the trait's default, never a failed downcast.
+//!
+//! Adding a kernel: a method on [`PopulationOps`] whose default is Burn's operations, its
+//! host and autodiff versions in `fused/`, and one line in each impl below. Adding a backend:
+//! a feature, a [`BackendKind`] variant, an arm of [`BackendKind::run`] and an impl of
+//! [`PopulationOps`] (empty, for Burn's operations everywhere).
+//!
+//! ```text
+//! x·W + b        [P, N, in] × [P, in, out] + [P, 1, out] → [P, N, out]   population_linear
+//! log π(·|s)     [P, N, A] → [P, N, A]                                  population_log_softmax
+//! TD loss        V(s) [P, 1, 1], log π [P, 1, A] → Σ_k loss_k [1]        fused_td_loss
+//! ```
+
+use crate::fused::td_loss::{AgentTerms, TdLossPlan, TdLossStep};
+use crate::fused::{Arithmetic, linear, log_softmax, td_loss};
+use burn::backend::Autodiff;
+use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
+use burn::tensor::Tensor;
+use burn::tensor::activation::log_softmax as burn_log_softmax;
+use burn::tensor::backend::{AutodiffBackend, Backend};
+use burn::tensor::ops::FloatTensor;
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+/// The arguments of the population layer, handed back where it is not fused.
+pub type LinearArgs<B> = (Tensor<B, 3>, Tensor<B, 3>, Tensor<B, 3>);
+
+/// The arguments of the summed TD loss (V(s), log π), handed back where it is not fused.
+pub type TdLossArgs<B> = (Tensor<B, 3>, Tensor<B, 3>);
+
+/// The summed TD loss as one node and each agent's numbers.
+pub type TdLossOutput<B> = (Tensor<B, 1>, Vec<AgentTerms>);
+
+/// What the networks and the TD loss need from a backend: Burn's operations by default, the
+/// fused kernels where a backend overrides them (see the [module documentation](self)).
+pub trait PopulationOps: Backend {
+    /// Whose arithmetic the host kernels reproduce on this backend's own tensors (`None`, the
+    /// default: the backend runs no host kernels).
+    const HOST: Option<Arithmetic> = None;
+
+    /// Whether [`PopulationOps::fused_td_loss`] can answer (for one transition per agent).
+    const FUSES_TD_LOSS: bool = false;
+
+    /// `f` of a tensor's values where they are contiguous row-major f32 in host memory (the
+    /// default: never).
+    fn host_values<R>(_t: &FloatTensor<Self>, _f: impl FnOnce(&[f32]) -> R) -> Option<R> {
+        None
+    }
+
+    /// `y = x·W + b` as one fused operation, or the arguments back where it does not apply
+    /// (the default: never fused).
+    fn fused_linear(
+        x: Tensor<Self, 3>,
+        w: Tensor<Self, 3>,
+        b: Tensor<Self, 3>,
+    ) -> FusedLinear<Self> {
+        Err((x, w, b))
+    }
+
+    /// log-softmax over the last dimension as one fused operation, or the argument back (the
+    /// default: never fused).
+    fn fused_log_softmax(x: Tensor<Self, 3>) -> FusedLogSoftmax<Self> {
+        Err(x)
+    }
+
+    /// The TD actor-critic's summed loss as one node, or the arguments back, for the learner
+    /// to compose from Burn's operations (the default: never fused).
+    fn fused_td_loss(
+        value: Tensor<Self, 3>,
+        log_probs: Tensor<Self, 3>,
+        _plan: &Arc<TdLossPlan>,
+        _step: &TdLossStep,
+    ) -> FusedTdLoss<Self> {
+        Err((value, log_probs))
+    }
+
+    /// The population layer `x·W + b`: fused where this backend fuses it, Burn's
+    /// `x.matmul(w) + b` otherwise (the same bits either way).
+    fn population_linear(
+        x: Tensor<Self, 3>,
+        w: Tensor<Self, 3>,
+        b: Tensor<Self, 3>,
+    ) -> Tensor<Self, 3> {
+        Self::fused_linear(x, w, b).unwrap_or_else(|(x, w, b)| x.matmul(w) + b)
+    }
+
+    /// log π(·|s): fused where this backend fuses it, Burn's `log_softmax(x, 2)` otherwise.
+    fn population_log_softmax(x: Tensor<Self, 3>) -> Tensor<Self, 3> {
+        Self::fused_log_softmax(x).unwrap_or_else(|x| burn_log_softmax(x, 2))
+    }
+}
+
+/// The fused layer's result: the output, or the arguments back.
+pub type FusedLinear<B> = Result<Tensor<B, 3>, LinearArgs<B>>;
+
+/// The fused log-softmax's result: the output, or the argument back.
+pub type FusedLogSoftmax<B> = Result<Tensor<B, 3>, Tensor<B, 3>>;
+
+/// The fused TD loss's result: the loss and each agent's numbers, or the arguments back.
+pub type FusedTdLoss<B> = Result<TdLossOutput<B>, TdLossArgs<B>>;
+
+/// An autodiff backend the learners train on: [`PopulationOps`] on it and on its inner
+/// backend (where the targets and test rollouts run, without a graph).
+pub trait PopulationBackend: AutodiffBackend<InnerBackend: PopulationOps> + PopulationOps {}
+
+impl<B> PopulationBackend for B
+where
+    B: AutodiffBackend + PopulationOps,
+    B::InnerBackend: PopulationOps,
+{
+}
+
+/// The host kernels on a host backend's own tensors.
+macro_rules! host_population_ops {
+    ($backend:ty, $arithmetic:expr, $values:expr) => {
+        impl PopulationOps for $backend {
+            const HOST: Option<Arithmetic> = Some($arithmetic);
+
+            fn host_values<R>(t: &FloatTensor<Self>, f: impl FnOnce(&[f32]) -> R) -> Option<R> {
+                $values(t, f)
+            }
+
+            fn fused_linear(
+                x: Tensor<Self, 3>,
+                w: Tensor<Self, 3>,
+                b: Tensor<Self, 3>,
+            ) -> FusedLinear<Self> {
+                linear::host(x, w, b)
+            }
+
+            fn fused_log_softmax(x: Tensor<Self, 3>) -> FusedLogSoftmax<Self> {
+                log_softmax::host(x)
+            }
+        }
+    };
+}
+
+#[cfg(feature = "flex")]
+host_population_ops!(
+    burn::backend::Flex,
+    Arithmetic::Flex,
+    |t: &FloatTensor<Self>, f| {
+        // `as_slice` is `Some` only for the standard strides, which the dispatch of gemm
+        // reproduced in `fused::linear` assumes.
+        t.as_slice::<f32>().map(f)
+    }
+);
+
+#[cfg(feature = "ndarray")]
+host_population_ops!(
+    burn::backend::NdArray<f32>,
+    Arithmetic::NdArray,
+    |t: &FloatTensor<Self>, f| match t {
+        burn::backend::ndarray::NdArrayTensor::F32(s) => s.view().to_slice().map(f),
+        _ => None,
+    }
+);
+
+/// ndarray over f64 (the gradient checks' backend): Burn's operations.
+#[cfg(feature = "ndarray")]
+impl PopulationOps for burn::backend::NdArray<f64> {}
+
+/// wgpu: Burn's operations.
+#[cfg(feature = "wgpu")]
+impl PopulationOps for burn::backend::Wgpu {}
+
+/// Each fused operation as one node of the graph, with its own `Backward`, where the inner
+/// backend runs the host kernels; Burn's recorded operations otherwise.
+impl<B: PopulationOps, C: CheckpointStrategy> PopulationOps for Autodiff<B, C> {
+    const FUSES_TD_LOSS: bool = B::HOST.is_some();
+
+    fn fused_linear(
+        x: Tensor<Self, 3>,
+        w: Tensor<Self, 3>,
+        b: Tensor<Self, 3>,
+    ) -> FusedLinear<Self> {
+        linear::autodiff::<B, C>(x, w, b)
+    }
+
+    fn fused_log_softmax(x: Tensor<Self, 3>) -> FusedLogSoftmax<Self> {
+        log_softmax::autodiff::<B, C>(x)
+    }
+
+    fn fused_td_loss(
+        value: Tensor<Self, 3>,
+        log_probs: Tensor<Self, 3>,
+        plan: &Arc<TdLossPlan>,
+        step: &TdLossStep,
+    ) -> FusedTdLoss<Self> {
+        td_loss::autodiff::<B, C>(value, log_probs, plan, step)
+    }
+}
+
+/// Which Burn backend, by name (`config.json`, `--backend`): those the features compile in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[serde(rename_all = "kebab-case")]
+pub enum BackendKind {
+    /// burn-ndarray (CPU).
+    #[cfg(feature = "ndarray")]
+    Ndarray,
+    /// burn-flex (CPU).
+    #[cfg(feature = "flex")]
+    Flex,
+    /// burn-wgpu (GPU; build with `--features wgpu`).
+    #[cfg(feature = "wgpu")]
+    Wgpu,
+}
+
+/// Code generic over the backend, run by [`BackendKind::run`] on the one a name picks.
+pub trait WithBackend {
+    /// What the code returns.
+    type Output;
+
+    /// The code on backend `B` (without autodiff: `Autodiff<B>` trains).
+    fn run<B: PopulationOps>(self) -> Self::Output;
+}
+
+impl BackendKind {
+    /// `code` on the backend this names.
+    pub fn run<W: WithBackend>(self, code: W) -> W::Output {
+        match self {
+            #[cfg(feature = "ndarray")]
+            BackendKind::Ndarray => code.run::<burn::backend::NdArray<f32>>(),
+            #[cfg(feature = "flex")]
+            BackendKind::Flex => code.run::<burn::backend::Flex>(),
+            #[cfg(feature = "wgpu")]
+            BackendKind::Wgpu => code.run::<burn::backend::Wgpu>(),
+        }
+    }
+
+    /// The design's CPU backend: ndarray where it is compiled in (then flex, then wgpu).
+    #[cfg(any(feature = "ndarray", feature = "flex", feature = "wgpu"))]
+    pub const fn cpu_default() -> Self {
+        #[cfg(feature = "ndarray")]
+        return BackendKind::Ndarray;
+        #[cfg(all(not(feature = "ndarray"), feature = "flex"))]
+        return BackendKind::Flex;
+        #[cfg(all(not(feature = "ndarray"), not(feature = "flex")))]
+        return BackendKind::Wgpu;
+    }
+
+    /// The faster CPU backend for these small networks: flex where it is compiled in.
+    #[cfg(any(feature = "ndarray", feature = "flex", feature = "wgpu"))]
+    pub const fn fastest_cpu() -> Self {
+        #[cfg(feature = "flex")]
+        return BackendKind::Flex;
+        #[cfg(not(feature = "flex"))]
+        return BackendKind::cpu_default();
+    }
+}
+
+/// The backend the doc examples and a quick program use: the first of the CPU backends the
+/// crate's features enable (`NdArray<f32>`, else `Flex`). Wrap it in `Autodiff` to train.
+#[cfg(feature = "ndarray")]
+pub type DefaultBackend = burn::backend::NdArray<f32>;
+/// The backend the doc examples and a quick program use: the first of the CPU backends the
+/// crate's features enable (`NdArray<f32>`, else `Flex`). Wrap it in `Autodiff` to train.
+#[cfg(all(not(feature = "ndarray"), feature = "flex"))]
+pub type DefaultBackend = burn::backend::Flex;
+/// The backend the doc examples and a quick program use (here the only one enabled, `Wgpu`).
+#[cfg(all(not(feature = "ndarray"), not(feature = "flex"), feature = "wgpu"))]
+pub type DefaultBackend = burn::backend::Wgpu;
