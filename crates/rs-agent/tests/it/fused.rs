@@ -523,3 +523,30 @@ fn the_fused_td_loss_and_its_gradients_are_burns() {
     td_loss_matches::<Autodiff<Flex>>();
     td_loss_matches::<Autodiff<NdArray<f32>>>();
 }
+
+/// Autodiff with another checkpoint strategy runs the same fused nodes (it fell back to Burn's
+/// operations, silently, when the dispatch named `Autodiff<B>` alone), with the same bits.
+#[test]
+fn another_checkpoint_strategy_fuses_too() {
+    use burn::backend::autodiff::checkpoint::strategy::BalancedCheckpointing;
+    type Balanced = Autodiff<Flex, BalancedCheckpointing>;
+    assert!(rs_agent::fused::td_loss::fuses_on::<Balanced>());
+    td_loss_matches::<Balanced>();
+    td_loss_matches::<Autodiff<NdArray<f32>, BalancedCheckpointing>>();
+    if !kernels_here() {
+        return;
+    }
+    layer_matches::<Balanced>();
+    log_softmax_matches::<Balanced>();
+    let x = tensor::<Balanced>(&values(2 * 5, &mut 7), [2, 1, 5]);
+    let w = tensor::<Balanced>(&values(2 * 5 * 3, &mut 8), [2, 5, 3]);
+    let b = tensor::<Balanced>(&values(2 * 3, &mut 9), [2, 1, 3]);
+    assert!(
+        try_fused_linear(x.clone(), w, b).is_ok(),
+        "the layer is one node"
+    );
+    assert!(
+        try_fused_log_softmax(x).is_ok(),
+        "the log-softmax is one node"
+    );
+}
