@@ -80,7 +80,7 @@ else
     bin="${CARGO_TARGET_DIR:-$repo/target}/release/rs-train"
 fi
 export EXPTD_BIN="$bin" EXPTD_SEEDS=2 EXPTD_EVAL_SEEDS=2
-export EXPTD_ARGS="--lrs 3e-4,7e-4 --episodes 5 --eval-episodes 3"
+export EXPTD_ARGS="--lrs 3e-4,7e-4 --episodes 5 --eval-episodes 3 --perturb-episodes 3"
 # A copy of the script's directory layout: the array writes runs/ where it is submitted.
 sub="$work/submit"
 mkdir -p "$sub/docs"
@@ -96,10 +96,10 @@ sbatch --wait --array=1-2 --cpus-per-task=1 --mem=100M docs/slurm-experiment.sh 
 for i in 1 2; do
     grep -q . "runs/fig1/shard-$i-of-2/jobs-eval.json"
 done
-"$bin" report runs/fig1/shard-1-of-2 runs/fig1/shard-2-of-2 --out "$work/sharded" --quiet --perturb-episodes 3
+"$bin" report runs/fig1/shard-1-of-2 runs/fig1/shard-2-of-2 --out "$work/sharded" --quiet
 # shellcheck disable=SC2086
 "$bin" experiment fig1 --seeds 2 --eval-seeds 2 $EXPTD_ARGS --out "$work/whole" --quiet
-"$bin" report "$work/whole" --out "$work/whole-report" --quiet --perturb-episodes 3
+"$bin" report "$work/whole" --out "$work/whole-report" --quiet
 cmp "$work/sharded/report.json" "$work/whole-report/report.json"
 echo "sharded report.json == unsharded report.json"
 

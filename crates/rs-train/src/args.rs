@@ -62,9 +62,6 @@ pub struct ReportArgs {
     /// Output directory (default: `report` inside the first directory).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Test episodes per agent under each perturbed physical constant.
-    #[arg(long, default_value_t = paper::EVAL_EPISODES)]
-    pub perturb_episodes: usize,
     /// The published code's runs (JSON lines of `scripts/published-code.sh`, e.g.
     /// `results/published-code/runs.jsonl`), compared with the `authors` variant's tuning
     /// agents in the section "The `authors` variant beside the published code".
@@ -123,6 +120,10 @@ pub struct ExperimentArgs {
     /// Test episodes per agent.
     #[arg(long, default_value_t = paper::EVAL_EPISODES)]
     pub eval_episodes: usize,
+    /// Test episodes per agent of Figs 1 and 4 under each perturbed physical constant (the
+    /// evaluation stage's robustness tests, in each population's `perturb.json`).
+    #[arg(long, default_value_t = paper::EVAL_EPISODES)]
+    pub perturb_episodes: usize,
     /// Populations trained at once, one thread each (default: the machine's CPUs). Results
     /// do not depend on it: every population is its own computation.
     #[arg(long)]

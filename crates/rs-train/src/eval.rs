@@ -4,53 +4,12 @@
 use crate::checkpoint;
 use crate::config::RunConfig;
 use crate::error::CliError;
+use crate::run_files::{AgentEval, EvalReport};
 use crate::stats::{Summary, summarize};
 use anyhow::Context;
 use rs_agent::EnvSpec;
 use rs_agent::PopulationOps;
-use serde::{Deserialize, Serialize};
 use std::path::Path;
-
-/// One agent's test statistics.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct AgentEval {
-    /// Index in the population.
-    pub agent: usize,
-    /// Seed.
-    pub seed: u64,
-    /// β.
-    pub beta: f64,
-    /// Actor learning rate.
-    pub lr_actor: f64,
-    /// Critic learning rate.
-    pub lr_critic: f64,
-    /// Statistics of its test returns.
-    pub summary: Summary,
-    /// The test returns, in episode order (for pooled estimators across agents).
-    #[serde(default)]
-    pub returns: Vec<f64>,
-}
-
-/// What `eval.json` holds (written and read as this struct).
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct EvalReport {
-    /// The checkpoint evaluated.
-    pub checkpoint: String,
-    /// Test episodes per agent.
-    pub episodes: usize,
-    /// Seed of the test episodes' resets and action streams.
-    pub seed: u64,
-    /// The environment, with the constants used for testing.
-    pub env: EnvSpec,
-    /// How the confidence interval is computed.
-    pub ci_method: String,
-    /// How CVaR and VaR are computed.
-    pub risk_method: String,
-    /// Per agent.
-    pub agents: Vec<AgentEval>,
-    /// All agents' returns pooled.
-    pub pooled: Summary,
-}
 
 const CI_METHOD: &str = "normal approximation: mean +/- 1.6449 * sd / sqrt(n)";
 const RISK_METHOD: &str = "VaR10 = inf{r : F(r) > 0.1} = (floor(0.1 n) + 1)-th smallest return (the paper's definition); CVaR10 = mean of the worst 0.1 n returns with a fractional boundary weight (Rockafellar-Uryasev)";

@@ -20,10 +20,10 @@ pub mod lock;
 pub mod logger;
 pub mod output;
 pub mod report;
+pub mod run_files;
 pub mod signals;
 pub mod stats;
 pub mod train;
-pub mod truth;
 
 pub use config::{Algo, BackendKind, RunConfig};
 pub use error::CliError;

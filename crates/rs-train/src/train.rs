@@ -6,6 +6,7 @@ use crate::checkpoint;
 use crate::config::RunConfig;
 use crate::error::CliError;
 use crate::eval;
+use crate::run_files::{EvalReport, MetricsRow, TrainSummary};
 use anyhow::Context;
 use burn::module::AutodiffModule;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -95,52 +96,6 @@ pub fn format_duration(d: Duration) -> String {
         (0, m, sec) => format!("{m}m{sec:02}s"),
         (h, m, sec) => format!("{h}h{m:02}m{sec:02}s"),
     }
-}
-
-/// What a finished training reports.
-/// What `summary.json` holds (written and read as this struct).
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-pub struct TrainSummary {
-    /// The run directory.
-    pub run_dir: String,
-    /// Environment steps, all agents together.
-    pub env_steps: u64,
-    /// Wall-clock seconds of this invocation's training.
-    pub train_seconds: f64,
-    /// Wall-clock seconds of the final evaluation.
-    pub eval_seconds: f64,
-    /// Evaluation of the final policies (none for a run without a final test).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub evaluation: Option<eval::EvalReport>,
-}
-
-/// One row of `metrics.csv`: one agent's finished training episode (written and read as
-/// this struct, through the `csv` crate).
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct MetricsRow {
-    /// Index of the agent in its population.
-    pub agent: usize,
-    /// Its seed.
-    pub seed: u64,
-    /// Its β.
-    pub beta: f64,
-    /// Its actor learning rate.
-    pub lr_actor: f64,
-    /// Its critic learning rate.
-    pub lr_critic: f64,
-    /// 0-based episode.
-    pub episode: u64,
-    /// Undiscounted return (unscaled rewards).
-    #[serde(rename = "return")]
-    pub episode_return: f64,
-    /// Steps.
-    pub length: u64,
-    /// Mean certainty equivalent (1/β)·u(s) over the episode, reward units.
-    pub mean_certainty_equivalent: f64,
-    /// Mean critic loss.
-    pub critic_loss: f64,
-    /// Mean actor loss.
-    pub actor_loss: f64,
 }
 
 impl MetricsRow {
@@ -543,7 +498,7 @@ fn final_test<B: PopulationBackend>(
     trainer: &mut Trainer<B>,
     ckpt: &Path,
     out: &Output,
-) -> anyhow::Result<eval::EvalReport> {
+) -> anyhow::Result<EvalReport> {
     if !out.quiet {
         crate::errln!(
             "testing {} agents on {} episodes each…",

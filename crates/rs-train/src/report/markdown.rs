@@ -2,10 +2,10 @@
 
 use super::analysis::*;
 use super::claims::*;
-use super::merge::*;
-use super::options::ReportOptions;
 use super::perturb::*;
 use crate::experiment::Preset;
+use crate::experiment::merge::*;
+use crate::experiment::rates::LR_RULE;
 use crate::stats::{self};
 use std::fmt::Write as _;
 
@@ -92,10 +92,9 @@ pub(crate) fn markdown(
     figures: &[(String, String)],
     truth: &str,
     report_seconds: f64,
-    opts: &ReportOptions,
 ) -> String {
     let mut s = String::new();
-    header(&mut s, &m.plan, m, opts);
+    header(&mut s, &m.plan, m);
     verdict_counts(&mut s, claims);
     s.push_str(&super::findings::section(claims));
     time_and_machine(&mut s, tune, m, report_seconds);
@@ -129,7 +128,7 @@ fn seed_range(x: &[u64]) -> String {
 }
 
 /// The title and the plan.
-fn header(s: &mut String, p: &crate::experiment::Plan, m: &Merged, opts: &ReportOptions) {
+fn header(s: &mut String, p: &crate::experiment::Plan, m: &Merged) {
     let _ = writeln!(s, "# exptd experiment report\n");
     let _ = writeln!(
         s,
@@ -149,7 +148,8 @@ fn header(s: &mut String, p: &crate::experiment::Plan, m: &Merged, opts: &Report
             .collect::<Vec<_>>()
             .join(", "),
         p.eval_episodes,
-        opts.perturb_episodes,
+        m.perturb_episodes
+            .map_or_else(|| "none tested".to_string(), |e| e.to_string()),
         p.backend,
         p.exptd_version,
         m.shards.join(", ")

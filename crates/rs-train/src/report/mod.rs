@@ -25,7 +25,6 @@ mod claims;
 mod figures;
 mod findings;
 mod markdown;
-mod merge;
 mod options;
 mod perturb;
 pub mod plots;
@@ -33,7 +32,8 @@ pub mod published;
 mod robustness;
 mod truth;
 
-pub use analysis::{AcrossSeeds, ConfigResult, LR_RULE};
+pub use crate::experiment::rates::LR_RULE;
+pub use analysis::{AcrossSeeds, ConfigResult};
 pub use claims::Claim;
 pub use options::ReportOptions;
 pub use perturb::{PerturbPoint, PerturbResult};
@@ -41,13 +41,14 @@ pub use robustness::{AtRate, RateRobustness};
 
 use crate::error::CliError;
 use crate::experiment::Plan;
-use crate::experiment::{ChosenRate, Stage};
+use crate::experiment::Stage;
+use crate::experiment::merge::merge;
+use crate::experiment::rates::chosen_rates;
 use crate::files::prepare_out_dir;
-use analysis::{analyse, chosen_rates};
+use analysis::analyse;
 use claims::claims;
 use figures::draw;
 use markdown::markdown;
-use merge::merge;
 use serde::{Deserialize, Serialize};
 
 /// Everything the report computed (without timings, so shards and the unsharded run give
@@ -70,7 +71,7 @@ pub struct ReportFile {
     pub claims: Vec<Claim>,
     /// The learners against the exact optimum (the `truth` preset), where it ran.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub truth: Option<crate::truth::TruthFile>,
+    pub truth: Option<crate::run_files::TruthFile>,
     /// The `authors` variant beside the published code, where its runs were given.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub published: Option<Vec<published::PublishedRow>>,
@@ -88,21 +89,6 @@ impl ReportFile {
     }
 }
 
-/// Each tuned configuration's learning rate, chosen on the tuning stage of `dirs` (every
-/// shard's directory) by [`LR_RULE`].
-pub fn choose_rates(dirs: &[std::path::PathBuf]) -> Result<Vec<ChosenRate>, CliError> {
-    let chosen = chosen_rates(&merge(dirs, Stage::Tune)?);
-    if let Some(c) = chosen.iter().find(|c| c.lr.is_nan()) {
-        return Err(CliError::usage(format!(
-            "{} {}: a tuning seed diverged at every rate of the grid (their diverged.json \
-             files say where); give --lrs lower rates",
-            c.preset.name(),
-            c.label
-        )));
-    }
-    Ok(chosen)
-}
-
 /// The `report` command.
 pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
     if opts.dirs.is_empty() {
@@ -110,11 +96,7 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
             CliError::Usage("report: give at least one experiment directory".into()).into(),
         );
     }
-    if opts.perturb_episodes == 0 {
-        return Err(CliError::Usage("--perturb-episodes must be at least 1".into()).into());
-    }
-    crate::limits::check_eval("--perturb-episodes", 1, opts.perturb_episodes)?;
-    // The output directory first: a bad --out is refused before minutes of testing.
+    // The output directory first: a bad --out is refused before reading the runs.
     prepare_out_dir(&opts.out, "--out")?;
     let start = std::time::Instant::now();
     let tuned = merge(&opts.dirs, Stage::Tune)?;
@@ -126,11 +108,7 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
         .into());
     }
     let configs = analyse(&tuned, &merged);
-    let perturbs = merged.plan.backend.run(perturb::Perturb {
-        merged: &merged,
-        configs: &configs,
-        episodes: opts.perturb_episodes,
-    })?;
+    let perturbs = perturb::perturb_results(&merged, &configs)?;
     let truth = read_truth(&opts.dirs, &merged.plan)?;
     let compared = opts
         .published
@@ -182,7 +160,6 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
                 opts.published.as_deref(),
             )),
         start.elapsed().as_secs_f64(),
-        opts,
     );
     crate::files::write_atomic(&opts.out.join("report.md"), md.as_bytes())?;
     if !opts.quiet {
@@ -201,8 +178,8 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
 fn read_truth(
     dirs: &[std::path::PathBuf],
     plan: &Plan,
-) -> Result<Option<crate::truth::TruthFile>, CliError> {
-    use crate::truth::TruthFile;
+) -> Result<Option<crate::run_files::TruthFile>, CliError> {
+    use crate::run_files::TruthFile;
     if !plan.presets.contains(&crate::experiment::Preset::Truth) {
         return Ok(None);
     }
@@ -231,29 +208,4 @@ fn read_truth(
                 .join(", ")
         ))
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::perturb::*;
-    use rs_agent::{EnvKind, EnvSpec};
-
-    #[test]
-    fn perturbation_grids() {
-        let cp = perturbations(EnvKind::Cartpole);
-        assert_eq!(cp[0].1, vec![0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8]);
-        let base = EnvSpec::paper_cartpole();
-        let pml = |e: EnvSpec| match e {
-            EnvSpec::Cartpole(c) => (c.length, c.polemass_length()),
-            EnvSpec::Acrobot(_) => unreachable!(),
-        };
-        // at the nominal length both kinds are the training physics
-        assert_eq!(pml(perturbed(&base, "length", 0.5)), (0.5, 0.05));
-        assert_eq!(pml(perturbed(&base, "length-only", 0.5)), (0.5, 0.05));
-        // a consistent longer pole is heavier at its centre of mass; the authors' is not
-        assert_eq!(pml(perturbed(&base, "length", 0.8)), (0.8, 0.1 * 0.8));
-        assert_eq!(pml(perturbed(&base, "length-only", 0.8)), (0.8, 0.05));
-        let ac = perturbations(EnvKind::Acrobot);
-        assert_eq!(ac[0].1, vec![0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3]);
-    }
 }

@@ -9,8 +9,6 @@ pub struct ReportOptions {
     pub dirs: Vec<PathBuf>,
     /// Where the report goes.
     pub out: PathBuf,
-    /// Test episodes per agent under each perturbed constant.
-    pub perturb_episodes: usize,
     /// The published code's runs, if given.
     pub published: Option<PathBuf>,
     /// No progress output.

@@ -10,8 +10,8 @@
 //! ([`crate::stats::permutation_p`]). PyTorch's initialisation and floats are not Burn's, so
 //! equal bits are not expected: equal behaviour is what is tested.
 
-use super::merge::{Agent, Merged};
 use crate::error::CliError;
+use crate::experiment::merge::{Agent, Merged};
 use crate::stats::{cvar, mean, permutation_p, t_interval90};
 use rs_agent::Variant;
 use serde::{Deserialize, Serialize};

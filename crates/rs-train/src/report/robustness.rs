@@ -3,10 +3,10 @@
 //! claim whose verdict changes with the rate is *rate-dependent*: its verdict at the chosen
 //! rates says as much about the rate rule as about β.
 
-use super::analysis::agent_index;
 use super::claims::{ClaimSpec, Kind, claim_table, p_values, verdict};
-use super::merge::Merged;
 use crate::experiment::Setup;
+use crate::experiment::merge::Merged;
+use crate::experiment::rates::agent_index;
 use crate::stats;
 use serde::{Deserialize, Serialize};
 
@@ -55,7 +55,7 @@ fn setup_of<'a>(
 /// rate).
 pub(crate) fn robustness(tune: &Merged) -> Vec<RateRobustness> {
     let by_key = tune.index_by_key();
-    let setups = super::analysis::plan_setups(&tune.plan);
+    let setups = crate::experiment::rates::plan_setups(&tune.plan);
     let seeds = &tune.plan.seeds;
     // Per tuning seed, the claim's metric of `setup`'s agent at `lr` (None: not trained or
     // not tested).

@@ -1,4 +1,4 @@
-//! The report's "learners against the exact optimum" ([`crate::truth`]): the registered claims,
+//! The report's "learners against the exact optimum" ([`crate::experiment::truth`]): the registered claims,
 //! the plot per MDP and the section of `report.md`, all from `truth.json`.
 //!
 //! Claim "`L` finds the β-optimal policy of M at every clear β of the grid": at each clear
@@ -11,8 +11,8 @@
 
 use super::claims::{ALPHA, Claim, verdict};
 use super::plots::{self, CategoryChart, CategorySeries};
+use crate::run_files::{TruthCase, TruthFile, TruthLearner};
 use crate::stats;
-use crate::truth::{TruthCase, TruthFile, TruthLearner};
 use std::fmt::Write;
 use std::path::Path;
 
@@ -199,7 +199,7 @@ pub(crate) fn truth_section(file: &TruthFile, claims: &[Claim]) -> String {
         file.seeds.len(),
         file.seeds.first().copied().unwrap_or(0),
         file.seeds.last().copied().unwrap_or(0),
-        crate::truth::MULTIPLES.len(),
+        file.cases.first().map_or(0, |c| c.points.len()),
         file.found
     );
     let _ = writeln!(

@@ -379,6 +379,8 @@ fn output_paths_that_cannot_be_used_exit_2() {
             "2",
             "--eval-episodes",
             "2",
+            "--perturb-episodes",
+            "2",
             "--quiet",
             "--out",
         ])

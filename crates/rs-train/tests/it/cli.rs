@@ -402,6 +402,8 @@ fn experiment_shards_partition_the_preset() {
                 "5",
                 "--eval-episodes",
                 "3",
+                "--perturb-episodes",
+                "3",
             ])
             .args(["--quiet", "--out"])
             .arg(out)
@@ -689,7 +691,7 @@ fn the_library_resumes_a_command_line_checkpoint() {
     let mut got = Vec::new();
     trainer.run_episodes(|e| got.push(*e)).unwrap();
     let bytes = std::fs::read(run.join("metrics.csv")).unwrap();
-    let after: Vec<rs_train::train::MetricsRow> = csv::ReaderBuilder::new()
+    let after: Vec<rs_train::run_files::MetricsRow> = csv::ReaderBuilder::new()
         .has_headers(false)
         .from_reader(&bytes[state.payload.metrics_bytes as usize..])
         .deserialize()

@@ -23,6 +23,8 @@ fn experiment_with(out: &Path, seeds: &str, extra: &[&str]) {
             "20",
             "--eval-episodes",
             "20",
+            "--perturb-episodes",
+            "5",
             "--quiet",
             "--out",
         ])
@@ -70,7 +72,7 @@ fn report(dirs: &[&Path], out: &Path) -> assert_cmd::assert::Assert {
     rs_train()
         .arg("report")
         .args(dirs)
-        .args(["--perturb-episodes", "5", "--quiet", "--out"])
+        .args(["--quiet", "--out"])
         .arg(out)
         .assert()
 }
@@ -303,7 +305,7 @@ fn shards_merge_into_the_unsharded_report() {
     rs_train()
         .arg("report")
         .arg(&whole)
-        .args(["--perturb-episodes", "5", "--quiet", "--published"])
+        .args(["--quiet", "--published"])
         .arg(&runs)
         .arg("--out")
         .arg(t.join("r-published"))
@@ -425,6 +427,7 @@ fn a_diverging_tuning_agent_is_dropped_and_its_rate_never_chosen() {
         let mut c = rs_train();
         c.args(["experiment", "fig1", "--seeds", "2", "--eval-seeds", "2"])
             .args(["--lrs", lrs, "--episodes", "20", "--eval-episodes", "5"])
+            .args(["--perturb-episodes", "5"])
             .args(["--workers", "1", "--quiet", "--out"])
             .arg(dir);
         c.assert()

@@ -6,7 +6,7 @@
 use burn::backend::{Autodiff, NdArray};
 use rs_agent::{AgentSpec, SignRule, TerminalValue, Variant};
 use rs_envs::tabular::TabularMdp;
-use rs_train::truth::{judge, train};
+use rs_train::experiment::truth::{judge, train};
 
 type B = Autodiff<NdArray<f32>>;
 

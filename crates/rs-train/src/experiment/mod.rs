@@ -15,6 +15,12 @@ use crate::config::{Algo, BackendKind};
 use rs_agent::{EnvKind, Variant};
 use serde::{Deserialize, Serialize};
 
+pub mod merge;
+pub mod perturb;
+pub mod rates;
+pub mod stages;
+pub mod truth;
+
 /// The presets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
@@ -31,7 +37,7 @@ pub enum Preset {
     /// single departure at the paper's β, the value-scale control (neutral learner, rewards
     /// × |β|) at every |β| and the failure-penalty control (neutral, V(terminal) = −K).
     Ablation,
-    /// The learners against the exact risk-sensitive optimum ([`crate::truth`]): small MDPs
+    /// The learners against the exact risk-sensitive optimum ([`crate::experiment::truth`]): small MDPs
     /// solved by dynamic programming, every learner on a grid of β around each switching
     /// point. It has no configurations of its own; it writes `truth.json`.
     Truth,
@@ -459,47 +465,6 @@ pub struct Manifest {
     pub jobs: Vec<Job>,
     /// Its populations.
     pub populations: Vec<PopulationEntry>,
-}
-
-/// `diverged.json` in a tuning population's directory: its agents whose loss became
-/// non-finite. Each stopped the population, which was then trained again without it (agents
-/// are independent, so the others' bits are the same either way); the rate rule does not
-/// choose a rate at which a tuning seed diverged.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct DivergedFile {
-    /// The diverged agents, in the order they diverged.
-    pub agents: Vec<DivergedAgent>,
-}
-
-/// One diverged tuning agent.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct DivergedAgent {
-    /// Its training job's index.
-    pub job: usize,
-    /// Where it diverged, and the likely cause.
-    pub message: String,
-}
-
-impl DivergedFile {
-    /// The file's name in a population directory.
-    pub const NAME: &'static str = "diverged.json";
-
-    /// The population directory's diverged agents (none when it has no such file).
-    pub fn read(dir: &std::path::Path) -> Result<Self, crate::error::CliError> {
-        let path = dir.join(Self::NAME);
-        match std::fs::read(&path) {
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Self::default()),
-            Err(e) => Err(crate::error::CliError::bad_run(&path, e.to_string())),
-            Ok(bytes) => serde_json::from_slice(&bytes).map_err(|e| {
-                crate::error::CliError::bad_run(&path, format!("not a diverged.json: {e}"))
-            }),
-        }
-    }
-
-    /// Whether job `index` diverged.
-    pub fn holds(&self, index: usize) -> bool {
-        self.agents.iter().any(|a| a.job == index)
-    }
 }
 
 fn tune_stage() -> Stage {

@@ -4,6 +4,7 @@
 use crate::config::RunConfig;
 use crate::error::CliError;
 use crate::experiment::{ChosenRate, Job, Manifest, Plan, Stage};
+use crate::run_files::{PerturbFile, PerturbTest};
 use crate::stats::Summary;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -13,7 +14,6 @@ use std::path::{Path, PathBuf};
 pub(crate) struct Agent {
     pub(crate) job: Job,
     pub(crate) pop_dir: PathBuf,
-    pub(crate) pop_index: usize,
     pub(crate) train: Vec<f64>,
     /// The final test (evaluation agents only).
     pub(crate) test: Option<Summary>,
@@ -22,6 +22,8 @@ pub(crate) struct Agent {
     /// Where its loss became non-finite, for a tuning agent that diverged (its `train` is then
     /// empty, and it has no test).
     pub(crate) diverged: Option<String>,
+    /// Its tests under perturbed physics (evaluation agents of Figs 1 and 4: `perturb.json`).
+    pub(crate) perturbed: Vec<PerturbTest>,
 }
 
 /// Every agent of a plan, from one or more directories.
@@ -36,6 +38,8 @@ pub(crate) struct Merged {
     pub(crate) populations: Vec<PopulationTiming>,
     /// The evaluation stage's rates (empty for the tuning stage).
     pub(crate) chosen: Vec<ChosenRate>,
+    /// Test episodes per perturbation test (`None`: no population has a `perturb.json`).
+    pub(crate) perturb_episodes: Option<usize>,
 }
 
 /// One population's size and time, as its `summary.json` has them.
@@ -109,9 +113,39 @@ pub(crate) fn merge(dirs: &[PathBuf], stage: Stage) -> Result<Merged, CliError> 
     let mut agents: Vec<Option<Agent>> = vec![None; expected.len()];
     let (mut train_seconds, mut eval_seconds, mut env_steps) = (0.0, 0.0, 0u64);
     let mut populations = Vec::new();
+    let mut perturb_episodes = None;
     for (d, m) in &manifests {
         for pop in &m.populations {
-            if let Some(timing) = load_population(d, m, pop, stage, &expected, &mut agents)? {
+            let loaded = load_population(d, m, pop, stage, &expected, &mut agents)?;
+            if let Some(file) = PerturbFile::read(&d.join(&pop.dir)) {
+                match perturb_episodes {
+                    Some(e) if e != file.episodes => {
+                        return Err(bad(
+                            &d.join(&pop.dir).join(PerturbFile::NAME),
+                            format!(
+                                "tested with {} episodes per perturbation, others with {e}; \
+                                 re-run `rs-train experiment … --stage eval` with one \
+                                 --perturb-episodes for every shard",
+                                file.episodes
+                            ),
+                        ));
+                    }
+                    _ => perturb_episodes = Some(file.episodes),
+                }
+                for t in file.tests {
+                    let job = pop.jobs.get(t.agent).copied();
+                    match job.and_then(|j| agents[j].as_mut()) {
+                        Some(a) => a.perturbed.push(t),
+                        None => {
+                            return Err(bad(
+                                &d.join(&pop.dir).join(PerturbFile::NAME),
+                                format!("agent {} is not one of the population's", t.agent),
+                            ));
+                        }
+                    }
+                }
+            }
+            if let Some(timing) = loaded {
                 train_seconds += timing.train_seconds;
                 eval_seconds += timing.eval_seconds;
                 env_steps += timing.env_steps;
@@ -133,6 +167,7 @@ pub(crate) fn merge(dirs: &[PathBuf], stage: Stage) -> Result<Merged, CliError> 
         shards,
         populations,
         chosen,
+        perturb_episodes,
     })
 }
 
@@ -274,22 +309,22 @@ fn load_population(
         ));
     }
     // Tuning agents that diverged: the population trained again without them.
-    let diverged = crate::experiment::DivergedFile::read(&dir)?;
+    let diverged = crate::run_files::DivergedFile::read(&dir)?;
     if stage == Stage::Eval && !diverged.agents.is_empty() {
         return Err(bad(&dir, "an evaluation population lists diverged agents"));
     }
     for d in &diverged.agents {
-        let Some(pos) = pop.jobs.iter().position(|&j| j == d.job) else {
+        if !pop.jobs.contains(&d.job) {
             return Err(bad(&dir, format!("diverged job {} is not its own", d.job)));
-        };
+        }
         agents[d.job] = Some(Agent {
             job: expected[d.job].clone(),
             pop_dir: dir.clone(),
-            pop_index: pos,
             train: Vec::new(),
             test: None,
             test_returns: Vec::new(),
             diverged: Some(d.message.clone()),
+            perturbed: Vec::new(),
         });
     }
     let live: Vec<usize> = pop
@@ -302,7 +337,7 @@ fn load_population(
         return Ok(None);
     }
     let summary_path = dir.join("summary.json");
-    let summary: crate::train::TrainSummary = match std::fs::read(&summary_path) {
+    let summary: crate::run_files::TrainSummary = match std::fs::read(&summary_path) {
         Err(_) => return Err(bad(&dir, format!("unfinished (no summary.json); {rerun}"))),
         Ok(b) => serde_json::from_slice(&b)
             .map_err(|e| bad(&summary_path, format!("not a run's summary.json: {e}")))?,
@@ -334,16 +369,15 @@ fn load_population(
     } else {
         vec![(None, Vec::new()); live.len()]
     };
-    for (pos, ((&ji, train), (test, test_returns))) in live.iter().zip(train).zip(test).enumerate()
-    {
+    for ((&ji, train), (test, test_returns)) in live.iter().zip(train).zip(test) {
         agents[ji] = Some(Agent {
             job: expected[ji].clone(),
             pop_dir: dir.clone(),
-            pop_index: pos,
             train,
             test,
             test_returns,
             diverged: None,
+            perturbed: Vec::new(),
         });
     }
     Ok(Some(timing))
@@ -389,7 +423,7 @@ pub(crate) fn read_training_returns(
         .iter()
         .map(|&e| Vec::with_capacity(e as usize))
         .collect();
-    for row in reader.deserialize::<crate::train::MetricsRow>() {
+    for row in reader.deserialize::<crate::run_files::MetricsRow>() {
         let row = row.map_err(|e| bad(&path, format!("bad row: {e}")))?;
         let (k, e) = (row.agent, row.episode as usize);
         if k >= agents || e != out[k].len() {
@@ -417,7 +451,7 @@ pub(crate) fn read_test_summaries(
 ) -> Result<Vec<(Summary, Vec<f64>)>, CliError> {
     let path = dir.join("eval.json");
     let bytes = std::fs::read(&path).map_err(|_| bad(&path, "missing or unreadable"))?;
-    let v: crate::eval::EvalReport = serde_json::from_slice(&bytes)
+    let v: crate::run_files::EvalReport = serde_json::from_slice(&bytes)
         .map_err(|e| bad(&path, format!("not a run's eval.json: {e}")))?;
     if v.episodes != episodes {
         return Err(bad(

@@ -21,7 +21,7 @@
 //! claims are judged on them only. The seeds ([`SEEDS`]) are disjoint from the seeds 0–9 the
 //! learning rates and budgets were chosen on (the rs-train tests').
 
-use crate::error::CliError;
+pub use crate::run_files::{TruthAgent, TruthCase, TruthCell, TruthFile, TruthLearner, TruthPoint};
 use rs_agent::{
     ActorCriticConfig, AgentError, AgentSpec, AnyLearner, CriticSpace, MlpConfig, PopulationDriver,
     PopulationLearner, ReinforceConfig, Variant, float_tensor,
@@ -29,7 +29,6 @@ use rs_agent::{
 use rs_envs::Env;
 use rs_envs::onehot::OneHot;
 use rs_envs::tabular::{TabularMdp, evaluate, solve, switching_points};
-use serde::{Deserialize, Serialize};
 
 /// The probability an agent must put on the optimal actions in every reached state.
 pub const FOUND: f64 = 0.9;
@@ -106,40 +105,7 @@ pub fn mdps() -> Vec<TruthMdp> {
     ]
 }
 
-/// The learners the preset compares.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum TruthLearner {
-    /// The exponential TD actor-critic of the mathematics (the neutral one at β = 0).
-    Default,
-    /// Its critic in linear space, V̄ itself (one of the published code's departures).
-    Linear,
-    /// Every departure of the published code but its stopping rules (those are for Cart-Pole's
-    /// and Acrobot's returns).
-    Authors,
-    /// Risk-sensitive REINFORCE (eq. 14, no baseline).
-    Reinforce,
-}
-
 impl TruthLearner {
-    /// Every learner, in the report's order.
-    pub const ALL: [TruthLearner; 4] = [
-        TruthLearner::Default,
-        TruthLearner::Linear,
-        TruthLearner::Authors,
-        TruthLearner::Reinforce,
-    ];
-
-    /// The learner's name.
-    pub fn name(self) -> &'static str {
-        match self {
-            TruthLearner::Default => "default",
-            TruthLearner::Linear => "linear",
-            TruthLearner::Authors => "authors",
-            TruthLearner::Reinforce => "reinforce",
-        }
-    }
-
     /// The TD learner's variant (`None` for REINFORCE).
     pub fn variant(self) -> Option<Variant> {
         match self {
@@ -277,24 +243,6 @@ pub fn reached(mdp: &TabularMdp, policy: &[usize]) -> Vec<usize> {
     (0..seen.len()).filter(|&s| seen[s]).collect()
 }
 
-/// One agent judged against the exact optimum.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TruthAgent {
-    /// Its seed.
-    pub seed: u64,
-    /// π(risky action | decision state).
-    pub p_risky: f64,
-    /// The least probability it puts on the optimal actions over the states the optimal
-    /// policy reaches.
-    pub p_optimal: f64,
-    /// Whether it found the β-optimal policy (`p_optimal` ≥ [`FOUND`]).
-    pub optimal: bool,
-    /// CE*(start) − CE^π(start), reward units.
-    pub value_gap: f64,
-    /// |critic − u^π| / max(1, |u^π|) at the start (the log-space critic of `default` only).
-    pub critic_gap: Option<f64>,
-}
-
 /// Judge one agent's policy `pi` (`[state][action]`) on `mdp` at `beta`.
 pub fn judge(
     mdp: &TabularMdp,
@@ -331,90 +279,6 @@ pub fn judge(
         optimal: p_optimal >= FOUND,
         value_gap: opt.certainty_equivalent(mdp.start, beta) - ce,
         critic_gap: critic_start.map(|c| (c - u).abs() / u.abs().max(1.0)),
-    }
-}
-
-/// One learner at one grid point: every seed judged.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TruthCell {
-    /// The learner.
-    pub learner: TruthLearner,
-    /// Its agents, in seed order (none where training diverged).
-    pub agents: Vec<TruthAgent>,
-    /// Why the cell has no agents: an agent's loss became non-finite, which stops its whole
-    /// population (every seed of the cell counts as not finding the optimum).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub diverged: Option<String>,
-}
-
-impl TruthCell {
-    /// Agents that found the β-optimal policy.
-    pub fn found(&self) -> usize {
-        self.agents.iter().filter(|a| a.optimal).count()
-    }
-
-    /// Agents whose decision-state action is more likely the risky one than not.
-    pub fn risky(&self) -> usize {
-        self.agents.iter().filter(|a| a.p_risky > 0.5).count()
-    }
-}
-
-/// One β of an MDP's grid.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TruthPoint {
-    /// β.
-    pub beta: f64,
-    /// β / β*.
-    pub multiple: f64,
-    /// Clear of the switch (|c − 1| ≥ ½): a point the claims are judged on.
-    pub clear: bool,
-    /// Whether the β-optimal action in the decision state is the risky one.
-    pub optimal_risky: bool,
-    /// CE*(start) at this β.
-    pub optimal_value: f64,
-    /// Every learner's agents.
-    pub cells: Vec<TruthCell>,
-}
-
-/// One MDP of the preset, learned.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TruthCase {
-    /// The MDP's name.
-    pub mdp: String,
-    /// The decision state's actions: (safe, risky).
-    pub actions: (String, String),
-    /// γ.
-    pub gamma: f64,
-    /// Training episodes per agent.
-    pub episodes: u64,
-    /// Learning rate.
-    pub lr: f64,
-    /// The switching point β*.
-    pub beta_star: f64,
-    /// The grid, in the order of [`MULTIPLES`].
-    pub points: Vec<TruthPoint>,
-}
-
-/// `truth.json`: the whole preset.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TruthFile {
-    /// The least probability on the optimal actions that counts as found.
-    pub found: f64,
-    /// The seeds of every cell.
-    pub seeds: Vec<u64>,
-    /// Every MDP.
-    pub cases: Vec<TruthCase>,
-}
-
-impl TruthFile {
-    /// The file's name in an experiment directory.
-    pub const NAME: &'static str = "truth.json";
-
-    /// Read an experiment's `truth.json`.
-    pub fn read(path: &std::path::Path) -> Result<Self, CliError> {
-        let text = crate::files::read_regular_text(path, 64 << 20)?;
-        serde_json::from_str(&text)
-            .map_err(|e| CliError::bad_run(path, format!("not a truth.json: {e}")))
     }
 }
 

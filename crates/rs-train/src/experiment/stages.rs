@@ -1,0 +1,579 @@
+//! The experiment's stages on disk: each stage's populations trained on worker threads
+//! (skipping those finished earlier), a diverging tuning agent dropped, the evaluation
+//! stage's perturbation tests, and the truth preset; resumable and shardable.
+
+use crate::args::ExperimentArgs;
+use crate::checkpoint;
+use crate::commands::shared::{command_line, train_on};
+use crate::config::RunConfig;
+use crate::error::CliError;
+use crate::experiment::Job;
+use crate::experiment::perturb::{is_tested, perturbations, perturbed};
+use crate::files::prepare_out_dir;
+use crate::run_files::{PerturbFile, PerturbTest};
+use crate::train::{self, Output};
+use anyhow::Context;
+use rs_agent::{AgentSpec, PopulationOps, WithBackend};
+use std::path::Path;
+
+/// The run configuration of one population of experiment jobs. Both stages test their agents
+/// (the evaluation stage's tests are the report's numbers; the tuning stage's are compared
+/// with the published code's runs).
+pub(crate) fn population_config(
+    jobs: &[crate::experiment::Job],
+    args: &ExperimentArgs,
+) -> Result<RunConfig, CliError> {
+    let s = &jobs[0].setup;
+    // The first job's settings are the run's; an agent whose job differs carries its own.
+    let agents = jobs
+        .iter()
+        .map(|j| {
+            let t = &j.setup;
+            AgentSpec {
+                variant: (t.variant != s.variant).then_some(t.variant),
+                reward_scale: (t.reward_scale != s.reward_scale).then_some(t.reward_scale),
+                terminal_value: (t.terminal_value != s.terminal_value).then_some(t.terminal_value),
+                episodes: (args.episodes.is_none() && t.episodes != s.episodes)
+                    .then_some(t.episodes),
+                ..AgentSpec::new(j.seed, t.beta, j.lr)
+            }
+        })
+        .collect();
+    let config = RunConfig {
+        algo: s.algo,
+        episodes: args.episodes.unwrap_or(s.episodes),
+        reward_scale: s.reward_scale,
+        variant: s.variant,
+        backend: args.backend,
+        eval_episodes: args.eval_episodes,
+        terminal_value: s.terminal_value,
+        ..RunConfig::paper(s.env, agents)
+    };
+    config.validate()?;
+    Ok(config)
+}
+
+/// The truth preset ([`crate::experiment::truth`]) into `truth.json`, unless an earlier run wrote it;
+/// returns the number of agents trained.
+pub(crate) fn run_truth(
+    args: &ExperimentArgs,
+    plan: &crate::experiment::Plan,
+) -> anyhow::Result<usize> {
+    use crate::experiment::truth::{self, TruthFile};
+    let path = args.out.join(TruthFile::NAME);
+    if path.exists() {
+        return Ok(0);
+    }
+    let _lock = crate::lock::DirLock::acquire(&args.out)?;
+    crate::signals::install();
+    let seeds: Vec<u64> = truth::SEEDS.collect();
+    let agents = truth::mdps()
+        .iter()
+        .map(|m| m.grid().len() * seeds.len() * truth::TruthLearner::ALL.len())
+        .sum();
+    if !args.quiet {
+        crate::errln!(
+            "[truth] {agents} agents on {} MDPs solved exactly",
+            truth::mdps().len()
+        );
+    }
+    let stop = || crate::signals::received().is_some();
+    let file = plan
+        .backend
+        .run(TruthPreset {
+            seeds: &seeds,
+            episodes: plan.episodes,
+            stop: &stop,
+        })?
+        .ok_or_else(|| CliError::Stopped {
+            signal: crate::signals::received().unwrap_or(crate::signals::StopSignal::Interrupt),
+            during: "the truth preset".into(),
+            resume: Some(command_line()),
+        })?;
+    crate::files::write_atomic(&path, &serde_json::to_vec_pretty(&file)?)?;
+    Ok(agents)
+}
+
+/// [`truth::run_preset`](crate::experiment::truth::run_preset) on the backend a name picks.
+struct TruthPreset<'a> {
+    seeds: &'a [u64],
+    episodes: Option<u64>,
+    stop: &'a dyn Fn() -> bool,
+}
+
+impl rs_agent::WithBackend for TruthPreset<'_> {
+    type Output = anyhow::Result<Option<crate::experiment::truth::TruthFile>>;
+
+    fn run<B: rs_agent::PopulationOps>(self) -> Self::Output {
+        crate::experiment::truth::run_preset::<burn::backend::Autodiff<B>>(
+            self.seeds,
+            self.episodes,
+            self.stop,
+        )
+    }
+}
+
+/// Train one stage's jobs of this shard (skipping populations finished earlier); returns the
+/// number of agents.
+pub(crate) fn run_stage(
+    args: &ExperimentArgs,
+    plan: &crate::experiment::Plan,
+    stage: crate::experiment::Stage,
+    all: Vec<crate::experiment::Job>,
+    chosen: Vec<crate::experiment::ChosenRate>,
+) -> anyhow::Result<usize> {
+    use crate::experiment::{self, Manifest, PopulationEntry, Stage};
+    let jobs = match args.shard {
+        Some(sh) => sh.select(&all),
+        None => all.clone(),
+    };
+    let groups = experiment::populations(&jobs);
+    let prefix = match stage {
+        Stage::Tune => "",
+        Stage::Eval => "eval-",
+    };
+    let manifest = Manifest {
+        plan: plan.clone(),
+        stage,
+        chosen,
+        shard: args.shard,
+        total_jobs: all.len(),
+        populations: groups
+            .iter()
+            .map(|g| PopulationEntry {
+                dir: format!("{prefix}{}", experiment::population_name(g)),
+                jobs: g.iter().map(|j| j.index).collect(),
+            })
+            .collect(),
+        jobs,
+    };
+    // Every population's config is checked before anything is written.
+    let configs: Vec<RunConfig> = groups
+        .iter()
+        .map(|g| population_config(g, args))
+        .collect::<Result<_, _>>()?;
+    let _lock = open_stage(args, stage, &manifest)?;
+    crate::signals::install();
+    train_populations(args, stage, &manifest, &groups, &configs)?;
+    Ok(manifest.jobs.len())
+}
+
+/// Make or reopen the experiment directory for `stage`: a re-run must be the same experiment,
+/// and a directory that is not an experiment's is refused. Writes the manifest and returns the
+/// directory's lock, held while the stage trains.
+fn open_stage(
+    args: &ExperimentArgs,
+    stage: crate::experiment::Stage,
+    manifest: &crate::experiment::Manifest,
+) -> anyhow::Result<crate::lock::DirLock> {
+    use crate::experiment::{Manifest, Stage};
+    let manifest_path = args.out.join(stage.manifest());
+    if manifest_path.exists() {
+        // A re-run (a killed shard resuming) must be the same experiment.
+        let old: Manifest = serde_json::from_slice(
+            &std::fs::read(&manifest_path)
+                .with_context(|| format!("reading {}", manifest_path.display()))?,
+        )
+        .map_err(|e| {
+            CliError::bad_run(
+                &manifest_path,
+                format!("not the jobs.json of an rs-train experiment ({e}); use another --out"),
+            )
+        })?;
+        if old != *manifest {
+            return Err(CliError::Usage(format!(
+                "{} holds a different experiment (other preset, seeds, rates, shard or \
+                 version); use another --out",
+                args.out.display()
+            ))
+            .into());
+        }
+    } else if args.out.is_dir()
+        && !args.out.join(Stage::Tune.manifest()).exists()
+        && !crate::lock::holds_only_lock(&args.out)
+    {
+        return Err(CliError::usage(format!(
+            "--out {} exists and is not an experiment directory (no jobs.json); refusing to \
+             write into it",
+            args.out.display()
+        ))
+        .into());
+    }
+    prepare_out_dir(&args.out, "--out")?;
+    let lock = crate::lock::DirLock::acquire(&args.out)?;
+    crate::files::write_atomic(&manifest_path, &serde_json::to_vec_pretty(manifest)?)?;
+    Ok(lock)
+}
+
+/// Train the stage's populations not finished earlier on `--workers` threads, the largest
+/// first; a signal stops them all (each leaving a checkpoint).
+fn train_populations(
+    args: &ExperimentArgs,
+    stage: crate::experiment::Stage,
+    manifest: &crate::experiment::Manifest,
+    groups: &[Vec<crate::experiment::Job>],
+    configs: &[RunConfig],
+) -> anyhow::Result<()> {
+    use crate::experiment::Stage;
+    let n = groups.len();
+    let dir = |i: usize| args.out.join(&manifest.populations[i].dir);
+    // finished earlier (a re-run of a killed shard skips it)
+    let trained: Vec<bool> = (0..n)
+        .map(|i| dir(i).join("summary.json").exists())
+        .collect();
+    // an evaluation population of Figs 1 and 4 is then tested under perturbed physics
+    let tested =
+        |i: usize| stage == Stage::Tune || !needs_tests(&dir(i), &groups[i], args.perturb_episodes);
+    let mut todo: Vec<usize> = (0..n).filter(|&i| !trained[i] || !tested(i)).collect();
+    // The largest populations first (episodes × parameters an agent, a proxy for their
+    // time), so that the workers finish together; the order changes no result.
+    todo.sort_by_key(|&i| std::cmp::Reverse(population_work(&configs[i])));
+    let workers = args
+        .workers
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |c| c.get()))
+        .clamp(1, todo.len().max(1));
+    let shared = std::sync::Arc::new(train::SharedProgress::default());
+    let untrained = || todo.iter().filter(|&&i| !trained[i]);
+    let total_episodes: u64 = untrained()
+        .map(|&i| configs[i].budgets().iter().sum::<u64>())
+        .sum();
+    let total_agents: usize = untrained().map(|&i| configs[i].agents.len()).sum();
+    // Each worker takes the next population; the first error stops the others from taking
+    // more (a signal stops them all, each leaving a checkpoint).
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let failed = std::sync::atomic::AtomicBool::new(false);
+    let running = std::sync::atomic::AtomicUsize::new(workers);
+    let errors: Vec<anyhow::Error> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..workers)
+            .map(|_| {
+                scope.spawn(|| -> anyhow::Result<()> {
+                    use std::sync::atomic::Ordering::SeqCst;
+                    let result = (|| {
+                        while !failed.load(SeqCst) {
+                            let Some(&i) = todo.get(next.fetch_add(1, SeqCst)) else {
+                                return Ok(());
+                            };
+                            let run_dir = args.out.join(&manifest.populations[i].dir);
+                            if !args.quiet {
+                                crate::errln!(
+                                    "[{stage:?} {}/{n}] {} ({} agents)",
+                                    i + 1,
+                                    run_dir.display(),
+                                    groups[i].len()
+                                );
+                            }
+                            let out = Output {
+                                quiet: args.quiet || workers > 1,
+                                json: false,
+                                shared: Some(shared.clone()),
+                            };
+                            let done = match stage {
+                                _ if trained[i] => Ok(()),
+                                Stage::Tune => {
+                                    train_tuning_population(&run_dir, &groups[i], args, out)
+                                }
+                                Stage::Eval => train_population(&run_dir, &configs[i], out),
+                            }
+                            .and_then(|()| {
+                                if tested(i) {
+                                    return Ok(());
+                                }
+                                args.backend.run(TestPopulation {
+                                    dir: &run_dir,
+                                    jobs: &groups[i],
+                                    episodes: args.perturb_episodes,
+                                })
+                            });
+                            if let Err(e) = done {
+                                failed.store(true, SeqCst);
+                                return Err(e);
+                            }
+                        }
+                        Ok(())
+                    })();
+                    running.fetch_sub(1, SeqCst);
+                    result
+                })
+            })
+            .collect();
+        if !args.quiet {
+            experiment_progress(&shared, &running, total_episodes, total_agents);
+        }
+        handles
+            .into_iter()
+            .filter_map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err(anyhow::anyhow!("a worker thread panicked")))
+                    .err()
+            })
+            .collect()
+    });
+    first_error(errors)
+}
+
+/// The workers' errors as the stage's: a signal stops every worker, and what continues is the
+/// experiment, not one population; otherwise the first error.
+fn first_error(errors: Vec<anyhow::Error>) -> anyhow::Result<()> {
+    if let Some(signal) = errors
+        .iter()
+        .find_map(|e| match e.downcast_ref::<CliError>() {
+            Some(CliError::Interrupted { signal, .. }) => Some(*signal),
+            _ => None,
+        })
+    {
+        return Err(CliError::Interrupted {
+            signal,
+            resume: command_line(),
+        }
+        .into());
+    }
+    if let Some(e) = errors.into_iter().next() {
+        return Err(e);
+    }
+    Ok(())
+}
+
+/// One progress display for the whole experiment (every population's episodes, the agents,
+/// the populations in their final test, an ETA from the recent rate), until the workers end.
+fn experiment_progress(
+    shared: &train::SharedProgress,
+    running: &std::sync::atomic::AtomicUsize,
+    total_episodes: u64,
+    total_agents: usize,
+) {
+    use std::io::IsTerminal;
+    use std::sync::atomic::Ordering::Relaxed;
+    let tty = std::io::stderr().is_terminal();
+    let bar = if tty {
+        let b = indicatif::ProgressBar::new(total_episodes);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:30} {pos}/{len} episodes  {msg}  [{elapsed_precise}]",
+            )
+            .expect("valid template"),
+        );
+        b
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let mut eta = train::Eta::default();
+    let started = std::time::Instant::now();
+    let mut last_line = std::time::Instant::now();
+    while running.load(Relaxed) > 0 {
+        std::thread::sleep(std::time::Duration::from_millis(250));
+        let done = shared.episodes.load(Relaxed);
+        let left = eta
+            .update(done, total_episodes)
+            .map_or_else(|| "?".into(), train::format_duration);
+        let testing = shared.testing.load(Relaxed);
+        let steps = shared.steps.load(Relaxed);
+        let rate = steps as f64 / started.elapsed().as_secs_f64().max(1e-9);
+        let msg = format!(
+            "{total_agents} agents  {rate:9.0} steps/s  ETA {left}{}",
+            if testing > 0 {
+                format!("  ({testing} populations testing)")
+            } else {
+                String::new()
+            }
+        );
+        bar.set_position(done);
+        bar.set_message(msg.clone());
+        if !tty && last_line.elapsed().as_secs() >= 30 {
+            crate::errln!("episodes {done}/{total_episodes}  {msg}");
+            last_line = std::time::Instant::now();
+        }
+    }
+    bar.finish_and_clear();
+}
+
+/// Train one population of an experiment: from its checkpoint if it has one, else afresh.
+/// With several workers the populations' own progress output would interleave, so only the
+/// experiment's display is shown.
+fn train_population(run_dir: &Path, config: &RunConfig, out: Output) -> anyhow::Result<()> {
+    std::fs::create_dir_all(run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
+    let _lock = crate::lock::DirLock::acquire(run_dir)?;
+    match checkpoint::resolve_run(run_dir) {
+        Ok(checkpoint::Resolved::Checkpoint(_, ckpt)) => {
+            let state = checkpoint::read_state(&ckpt)?;
+            checkpoint::check_belongs(&ckpt, &state, config)?;
+            train_on(run_dir, config, Some(&ckpt), out)
+        }
+        _ => {
+            crate::files::write_atomic(
+                &run_dir.join("config.json"),
+                &serde_json::to_vec_pretty(config)?,
+            )?;
+            train_on(run_dir, config, None, out)
+        }
+    }
+}
+
+/// Train a tuning population, dropping each agent whose loss diverges (recorded in
+/// [`DivergedFile`](crate::run_files::DivergedFile)) and training the others again from the
+/// start: a rate at which a tuning seed diverges is an outcome of tuning, not a failed
+/// experiment.
+fn train_tuning_population(
+    run_dir: &Path,
+    jobs: &[crate::experiment::Job],
+    args: &ExperimentArgs,
+    out: Output,
+) -> anyhow::Result<()> {
+    use crate::run_files::{DivergedAgent, DivergedFile};
+    std::fs::create_dir_all(run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
+    let mut diverged = DivergedFile::read(run_dir)?;
+    loop {
+        let live: Vec<crate::experiment::Job> = jobs
+            .iter()
+            .filter(|j| !diverged.holds(j.index))
+            .cloned()
+            .collect();
+        if live.is_empty() {
+            return Ok(());
+        }
+        let config = population_config(&live, args)?;
+        let err = match train_population(run_dir, &config, out.clone()) {
+            Ok(()) => return Ok(()),
+            Err(e) => e,
+        };
+        let Some(CliError::Diverged { agent, message }) = err.downcast_ref::<CliError>() else {
+            return Err(err);
+        };
+        let job = &live[*agent];
+        if !args.quiet {
+            crate::errln!(
+                "[Tune] {}: {} diverged ({message}); training the other {} agents again",
+                run_dir.display(),
+                job.describe(),
+                live.len() - 1
+            );
+        }
+        diverged.agents.push(DivergedAgent {
+            job: job.index,
+            message: format!("seed {}: {message}", job.seed),
+        });
+        crate::files::write_atomic(
+            &run_dir.join(DivergedFile::NAME),
+            &serde_json::to_vec_pretty(&diverged)?,
+        )?;
+        clear_run_dir(run_dir)?;
+    }
+}
+
+/// Remove what a training run wrote in `dir` (its config, metrics, checkpoints, test and
+/// summary), keeping the list of diverged agents and the lock file.
+fn clear_run_dir(dir: &Path) -> anyhow::Result<()> {
+    let keep = [crate::run_files::DivergedFile::NAME, crate::lock::LOCK_FILE];
+    for entry in std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))? {
+        let entry = entry?;
+        if keep.iter().any(|k| entry.file_name() == *k) {
+            continue;
+        }
+        let path = entry.path();
+        if entry.file_type()?.is_dir() {
+            std::fs::remove_dir_all(&path)
+        } else {
+            std::fs::remove_file(&path)
+        }
+        .with_context(|| format!("removing {}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// A population's training work, for ordering: its agents' episodes times the parameters of
+/// one agent's actor and critic.
+fn population_work(config: &RunConfig) -> u64 {
+    let (d, a) = (config.env.observation_size(), config.env.num_actions());
+    let layers = |out: usize| {
+        let mut widths = vec![d];
+        widths.extend_from_slice(&config.hidden);
+        widths.push(out);
+        widths.windows(2).map(|w| w[0] * w[1] + w[1]).sum::<usize>()
+    };
+    let per_agent = (layers(a) + layers(1)) as u64;
+    config
+        .budgets()
+        .iter()
+        .sum::<u64>()
+        .saturating_mul(per_agent)
+}
+
+/// Whether the population in `dir` still needs its `perturb.json` at `episodes` per test.
+fn needs_tests(dir: &Path, jobs: &[Job], episodes: usize) -> bool {
+    jobs.iter().any(is_tested) && PerturbFile::read(dir).is_none_or(|f| f.episodes != episodes)
+}
+
+/// The perturbation tests of one finished evaluation population (its jobs `jobs`, in its
+/// agents' order) on the backend a name picks, written to its `perturb.json`.
+struct TestPopulation<'a> {
+    /// The population's run directory.
+    dir: &'a Path,
+    /// Its jobs, in the order of its agents.
+    jobs: &'a [Job],
+    /// Test episodes per agent and perturbation.
+    episodes: usize,
+}
+
+impl WithBackend for TestPopulation<'_> {
+    type Output = anyhow::Result<()>;
+
+    fn run<B: PopulationOps>(self) -> Self::Output {
+        let file = test_population::<B>(self.dir, self.jobs, self.episodes)?;
+        file.write(self.dir)?;
+        Ok(())
+    }
+}
+
+/// Test every agent of `jobs` that [`is_tested`] under every perturbation, one batch.
+fn test_population<B: PopulationOps>(
+    dir: &Path,
+    jobs: &[Job],
+    episodes: usize,
+) -> anyhow::Result<PerturbFile> {
+    let device = B::Device::default();
+    let (_, ckpt) = checkpoint::resolve(dir)?;
+    let state = checkpoint::read_state(&ckpt)?;
+    let config = &state.payload.config;
+    if config.agents.len() != jobs.len() {
+        return Err(
+            CliError::bad_run(dir, "config.json does not hold this population's agents").into(),
+        );
+    }
+    let actor = checkpoint::load_actor::<B>(&ckpt, &state, &device)?;
+    let (mut sel, mut envs, mut seeds, mut tests) = (vec![], vec![], vec![], vec![]);
+    for (k, job) in jobs.iter().enumerate().filter(|(_, j)| is_tested(j)) {
+        for (kind, values) in perturbations(config.env.kind()) {
+            for &value in &values {
+                sel.push(k);
+                envs.push(perturbed(&config.env, kind, value));
+                seeds.push(job.seed);
+                tests.push((k, kind, value));
+            }
+        }
+    }
+    let stop = || crate::signals::token().is_cancelled();
+    let returns = rs_agent::runner::evaluation::evaluate_each_until(
+        &actor.select(&sel),
+        &envs,
+        &seeds,
+        episodes,
+        config.eval_seed,
+        &stop,
+    )
+    .with_context(|| format!("testing {} under perturbations", dir.display()))?
+    .ok_or_else(|| CliError::stopped("the perturbation tests"))?;
+    let tests = tests
+        .into_iter()
+        .zip(returns)
+        .map(|((agent, kind, value), r)| {
+            let s = rs_agent::stats::summarize(&r);
+            PerturbTest {
+                agent,
+                kind: kind.to_string(),
+                value,
+                mean: s.mean,
+                cvar10: s.cvar10,
+            }
+        })
+        .collect();
+    Ok(PerturbFile { episodes, tests })
+}
