@@ -1,9 +1,9 @@
 //! The command line's flags: every command's arguments, and how `train`'s become a
 //! [`RunConfig`].
 
+use crate::checkpoint_eval::{self, Sweep};
 use crate::config::{Algo, BackendKind, RunConfig, paper};
 use crate::error::CliError;
-use crate::eval::{self, Sweep};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use rs_agent::variant::StopRule;
 use rs_agent::{AgentSpec, CriticLoss, CriticSpace, EnvKind, SignRule, TerminalValue, Variant};
@@ -254,7 +254,7 @@ pub struct TrainArgs {
     /// link_length_2, link_mass_1, link_mass_2, link_com_pos_1, link_com_pos_2, link_moi,
     /// max_vel_1, max_vel_2, torque_noise_max, gravity, max_episode_steps. Values must be
     /// physical: finite, at most 1e6 in magnitude, positive ones at least 1e-6.
-    #[arg(long = "set", value_parser = eval::parse_set)]
+    #[arg(long = "set", value_parser = checkpoint_eval::parse_set)]
     pub sets: Vec<(String, f64)>,
     /// Keep the newest N checkpoints, deleting older ones as new ones are written (0: keep
     /// all). A checkpoint directory holding other files (an `eval` sweep) is always kept.
@@ -285,10 +285,10 @@ pub struct EvalArgs {
     pub seed: Option<u64>,
     /// Change an environment constant, e.g. `--set length=0.8` (repeatable; the names are
     /// listed in `rs-train train --help`).
-    #[arg(long = "set", value_parser = eval::parse_set)]
+    #[arg(long = "set", value_parser = checkpoint_eval::parse_set)]
     pub sets: Vec<(String, f64)>,
     /// Sweep one constant, e.g. `--perturb length=0.2:0.8:0.1`; one row per value.
-    #[arg(long, value_parser = eval::parse_sweep)]
+    #[arg(long, value_parser = checkpoint_eval::parse_sweep)]
     pub perturb: Option<Sweep>,
     /// Backend to evaluate on [default: the one the run trained on].
     #[arg(long, value_enum)]
@@ -426,7 +426,7 @@ impl TrainArgs {
                     .set_param("max_episode_steps", f64::from(self.max_steps))
                     .map_err(|e| CliError::Usage(e.to_string()))?;
             }
-            eval::apply_sets(&mut base.env, &self.sets)?;
+            checkpoint_eval::apply_sets(&mut base.env, &self.sets)?;
         }
         if given("variant") {
             base.variant = flags.variant;
@@ -495,7 +495,7 @@ impl TrainArgs {
             .env
             .set_param("max_episode_steps", f64::from(self.max_steps))
             .map_err(|e| CliError::Usage(e.to_string()))?;
-        eval::apply_sets(&mut config.env, &self.sets)?;
+        checkpoint_eval::apply_sets(&mut config.env, &self.sets)?;
         let mut variant = match self.variant {
             VariantName::Default => Variant::default(),
             VariantName::Authors => Variant::authors(),

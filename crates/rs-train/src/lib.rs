@@ -8,10 +8,10 @@
 
 pub mod args;
 pub mod checkpoint;
+pub mod checkpoint_eval;
 pub mod commands;
 pub mod config;
 pub mod error;
-pub mod eval;
 pub mod experiment;
 pub mod fault;
 pub mod files;
@@ -20,10 +20,10 @@ pub mod lock;
 pub mod logger;
 pub mod output;
 pub mod report;
+pub mod run_dir;
 pub mod run_files;
 pub mod signals;
 pub mod stats;
-pub mod train;
 
 pub use config::{Algo, BackendKind, RunConfig};
 pub use error::CliError;

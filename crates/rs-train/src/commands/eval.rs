@@ -3,8 +3,8 @@
 use super::shared::checked_state;
 use crate::args::EvalArgs;
 use crate::checkpoint::Checked;
+use crate::checkpoint_eval;
 use crate::error::CliError;
-use crate::eval;
 use rs_agent::{PopulationOps, WithBackend};
 use std::path::Path;
 
@@ -23,7 +23,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     )?;
     let backend = args.backend.unwrap_or(checked.run.backend);
     let sweep = args.perturb.as_ref();
-    let opts = eval::EvalOptions {
+    let opts = checkpoint_eval::EvalOptions {
         episodes: args.episodes,
         seed: args.seed,
         sets: &args.sets,
@@ -38,17 +38,17 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     })
 }
 
-/// [`eval::run`] on the backend a name picks.
+/// [`checkpoint_eval::run`] on the backend a name picks.
 struct Eval<'a> {
     path: &'a Path,
     checked: &'a Checked,
-    opts: &'a eval::EvalOptions<'a>,
+    opts: &'a checkpoint_eval::EvalOptions<'a>,
 }
 
 impl WithBackend for Eval<'_> {
     type Output = anyhow::Result<()>;
 
     fn run<B: PopulationOps>(self) -> Self::Output {
-        eval::run::<B>(self.path, self.checked, self.opts)
+        checkpoint_eval::run::<B>(self.path, self.checked, self.opts)
     }
 }

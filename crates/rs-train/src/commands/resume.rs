@@ -6,7 +6,7 @@ use crate::args::ResumeArgs;
 use crate::checkpoint;
 use crate::config::RunConfig;
 use crate::error::CliError;
-use crate::train::Output;
+use crate::run_dir::Output;
 
 /// Run `resume`.
 pub fn run(args: &ResumeArgs) -> anyhow::Result<()> {

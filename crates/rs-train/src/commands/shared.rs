@@ -4,7 +4,7 @@
 
 use crate::checkpoint;
 use crate::config::RunConfig;
-use crate::train::Output;
+use crate::run_dir::Output;
 use burn::backend::Autodiff;
 use rs_agent::{PopulationOps, WithBackend};
 use std::path::Path;
@@ -55,7 +55,7 @@ pub(crate) fn train_on(
     Ok(())
 }
 
-/// [`crate::train::run`] on the backend a name picks, with autodiff.
+/// [`crate::run_dir::train`] on the backend a name picks, with autodiff.
 struct Train<'a> {
     run_dir: &'a Path,
     config: &'a RunConfig,
@@ -67,7 +67,7 @@ impl WithBackend for Train<'_> {
     type Output = anyhow::Result<()>;
 
     fn run<B: PopulationOps>(self) -> Self::Output {
-        crate::train::run::<Autodiff<B>>(self.run_dir, self.config, self.resume, self.out)?;
+        crate::run_dir::train::<Autodiff<B>>(self.run_dir, self.config, self.resume, self.out)?;
         Ok(())
     }
 }

@@ -4,7 +4,7 @@ use super::shared::train_on;
 use crate::args::TrainArgs;
 use crate::config::{Algo, RunConfig};
 use crate::error::CliError;
-use crate::train::Output;
+use crate::run_dir::Output;
 use anyhow::Context;
 use std::path::{Path, PathBuf};
 

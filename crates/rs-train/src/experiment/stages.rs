@@ -10,8 +10,8 @@ use crate::error::CliError;
 use crate::experiment::Job;
 use crate::experiment::perturb::{is_tested, perturbations, perturbed};
 use crate::files::prepare_out_dir;
+use crate::run_dir::{self, Output};
 use crate::run_files::{PerturbFile, PerturbTest};
-use crate::train::{self, Output};
 use anyhow::Context;
 use rs_agent::{AgentSpec, PopulationOps, WithBackend};
 use std::path::Path;
@@ -232,7 +232,7 @@ fn train_populations(
         .workers
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |c| c.get()))
         .clamp(1, todo.len().max(1));
-    let shared = std::sync::Arc::new(train::SharedProgress::default());
+    let shared = std::sync::Arc::new(run_dir::SharedProgress::default());
     let untrained = || todo.iter().filter(|&&i| !trained[i]);
     let total_episodes: u64 = untrained()
         .map(|&i| configs[i].budgets().iter().sum::<u64>())
@@ -336,7 +336,7 @@ fn first_error(errors: Vec<anyhow::Error>) -> anyhow::Result<()> {
 /// One progress display for the whole experiment (every population's episodes, the agents,
 /// the populations in their final test, an ETA from the recent rate), until the workers end.
 fn experiment_progress(
-    shared: &train::SharedProgress,
+    shared: &run_dir::SharedProgress,
     running: &std::sync::atomic::AtomicUsize,
     total_episodes: u64,
     total_agents: usize,
@@ -356,7 +356,7 @@ fn experiment_progress(
     } else {
         indicatif::ProgressBar::hidden()
     };
-    let mut eta = train::Eta::default();
+    let mut eta = run_dir::Eta::default();
     let started = std::time::Instant::now();
     let mut last_line = std::time::Instant::now();
     while running.load(Relaxed) > 0 {
@@ -364,7 +364,7 @@ fn experiment_progress(
         let done = shared.episodes.load(Relaxed);
         let left = eta
             .update(done, total_episodes)
-            .map_or_else(|| "?".into(), train::format_duration);
+            .map_or_else(|| "?".into(), run_dir::format_duration);
         let testing = shared.testing.load(Relaxed);
         let steps = shared.steps.load(Relaxed);
         let rate = steps as f64 / started.elapsed().as_secs_f64().max(1e-9);

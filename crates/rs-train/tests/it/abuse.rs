@@ -981,11 +981,11 @@ fn mixed_budgets_keep_their_newest_checkpoint() {
         serde_json::to_vec_pretty(&config).unwrap(),
     )
     .unwrap();
-    let quiet = rs_train::train::Output {
+    let quiet = rs_train::run_dir::Output {
         quiet: true,
         ..Default::default()
     };
-    rs_train::train::run::<Autodiff<NdArray<f32>>>(&run, &config, None, quiet).unwrap();
+    rs_train::run_dir::train::<Autodiff<NdArray<f32>>>(&run, &config, None, quiet).unwrap();
     let mut names: Vec<String> = std::fs::read_dir(run.join("checkpoints"))
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())

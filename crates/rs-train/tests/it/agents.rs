@@ -3,7 +3,7 @@
 
 use burn::backend::{Autodiff, NdArray};
 use rs_agent::{AgentSpec, CriticLoss, EnvSpec, Variant};
-use rs_train::train::{Output, run};
+use rs_train::run_dir::{Output, train};
 use rs_train::{Algo, BackendKind, RunConfig};
 
 #[test]
@@ -53,7 +53,7 @@ fn agents_carry_their_own_setup() {
         quiet: true,
         ..Output::default()
     };
-    run::<Autodiff<NdArray<f32>>>(dir.path(), &config, None, quiet).unwrap();
+    train::<Autodiff<NdArray<f32>>>(dir.path(), &config, None, quiet).unwrap();
     let metrics = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();
     let rows = |k: &str| {
         metrics

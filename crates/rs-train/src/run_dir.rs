@@ -1,11 +1,11 @@
-//! Training (fresh or resumed): the population loop, `metrics.csv`, progress, checkpoints,
-//! Ctrl-C handling, and the final evaluation: the command line's client of
-//! `rs_agent::Trainer`, which runs the loop.
+//! A run directory trained, fresh or resumed ([`train`]): `metrics.csv`, progress,
+//! checkpoints, Ctrl-C handling and the final evaluation around `rs_agent::Trainer`, which runs
+//! the loop (itself stepping a `rs_agent::PopulationDriver`).
 
 use crate::checkpoint;
+use crate::checkpoint_eval;
 use crate::config::RunConfig;
 use crate::error::CliError;
-use crate::eval;
 use crate::run_files::{EvalReport, MetricsRow, TrainSummary};
 use anyhow::Context;
 use burn::module::AutodiffModule;
@@ -362,7 +362,7 @@ impl CheckpointSchedule {
 }
 
 /// Train `config` in `run_dir`, from scratch or from the checkpoint `resume_from`.
-pub fn run<B: PopulationBackend>(
+pub fn train<B: PopulationBackend>(
     run_dir: &Path,
     config: &RunConfig,
     resume_from: Option<&Path>,
@@ -485,7 +485,7 @@ fn finish<B: PopulationBackend>(
             run_dir.display()
         );
         if let Some(e) = &summary.evaluation {
-            eval::print_table(&e.agents, &e.pooled);
+            checkpoint_eval::print_table(&e.agents, &e.pooled);
         }
     }
     Ok(summary)
@@ -533,7 +533,7 @@ fn final_test<B: PopulationBackend>(
         }
         .into());
     };
-    let evaluation = eval::report(
+    let evaluation = checkpoint_eval::report(
         config,
         &returns,
         config.eval_episodes,
