@@ -211,40 +211,7 @@ pub fn resolve_run(path: &Path) -> Result<Resolved, CliError> {
         ));
     }
     if std::fs::symlink_metadata(path.join("state.json")).is_ok() {
-        let in_run = path
-            .parent()
-            .and_then(Path::parent)
-            .filter(|r| r.join("config.json").exists());
-        let Some(run_dir) = in_run else {
-            if std::fs::symlink_metadata(path.join(CONFIG_FILE)).is_err() {
-                // A library checkpoint (`Trainer::save`, a store of its own): its own run.
-                let library = CheckpointStore::new("");
-                if !library.is_complete(path) {
-                    return Err(CliError::bad_run(
-                        path,
-                        format!("incomplete checkpoint: {}", library.incompleteness(path)),
-                    ));
-                }
-                return Ok(Resolved::Checkpoint(path.to_path_buf(), path.to_path_buf()));
-            }
-            return Err(CliError::bad_run(
-                path,
-                "a checkpoint must lie in RUN_DIR/checkpoints/",
-            ));
-        };
-        if !is_complete(path) {
-            return Err(CliError::bad_run(
-                path,
-                format!(
-                    "incomplete checkpoint: {}",
-                    reader(run_dir).incompleteness(path)
-                ),
-            ));
-        }
-        return Ok(Resolved::Checkpoint(
-            run_dir.to_path_buf(),
-            path.to_path_buf(),
-        ));
+        return resolve_checkpoint(path);
     }
     let root = path.join("checkpoints");
     crate::files::check_run_subdir(&root)?;
@@ -277,6 +244,56 @@ pub fn resolve_run(path: &Path) -> Result<Resolved, CliError> {
             "not a run directory (no config.json, no checkpoints)",
         ));
     }
+    Ok(damaged_or_new(path, &store, named))
+}
+
+/// A checkpoint directory (one holding `state.json`): in `RUN_DIR/checkpoints/`, or a library
+/// checkpoint of its own.
+fn resolve_checkpoint(path: &Path) -> Result<Resolved, CliError> {
+    let in_run = path
+        .parent()
+        .and_then(Path::parent)
+        .filter(|r| r.join("config.json").exists());
+    let Some(run_dir) = in_run else {
+        if std::fs::symlink_metadata(path.join(CONFIG_FILE)).is_err() {
+            // A library checkpoint (`Trainer::save`, a store of its own): its own run.
+            let library = CheckpointStore::new("");
+            if !library.is_complete(path) {
+                return Err(CliError::bad_run(
+                    path,
+                    format!("incomplete checkpoint: {}", library.incompleteness(path)),
+                ));
+            }
+            return Ok(Resolved::Checkpoint(path.to_path_buf(), path.to_path_buf()));
+        }
+        return Err(CliError::bad_run(
+            path,
+            "a checkpoint must lie in RUN_DIR/checkpoints/",
+        ));
+    };
+    if !is_complete(path) {
+        return Err(CliError::bad_run(
+            path,
+            format!(
+                "incomplete checkpoint: {}",
+                reader(run_dir).incompleteness(path)
+            ),
+        ));
+    }
+    Ok(Resolved::Checkpoint(
+        run_dir.to_path_buf(),
+        path.to_path_buf(),
+    ))
+}
+
+/// A run with no usable checkpoint: damaged (checkpoints were written, or `latest` names one)
+/// or not started.
+fn damaged_or_new(
+    path: &Path,
+    store: &CheckpointStore,
+    named: Result<Option<PathBuf>, String>,
+) -> Resolved {
+    let root = path.join("checkpoints");
     // Checkpoints were written (or `latest` names one), but none is usable.
     let damaged: Vec<String> = std::fs::read_dir(&root)
         .into_iter()
@@ -298,16 +315,16 @@ pub fn resolve_run(path: &Path) -> Result<Resolved, CliError> {
                 root.join("latest").display()
             ));
         }
-        return Ok(Resolved::Damaged(
+        return Resolved::Damaged(
             path.to_path_buf(),
             format!(
                 "its checkpoints are damaged ({}); `{}` trains it again from the start",
                 why.join("; "),
                 crate::commands::quoted_command(&["rs-train", "resume", "--restart"], path)
             ),
-        ));
+        );
     }
-    Ok(Resolved::NotStarted(path.to_path_buf()))
+    Resolved::NotStarted(path.to_path_buf())
 }
 
 /// Read a checkpoint's `state.json` and check all of it: its format version, the run's

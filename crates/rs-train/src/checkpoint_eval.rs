@@ -298,20 +298,7 @@ pub fn run<B: PopulationOps>(
         }
         Some(sw) => {
             // Every value's environment is made (and checked) before any is tested.
-            let envs = sw
-                .values
-                .iter()
-                .map(|&v| {
-                    let mut e = env.clone();
-                    e.set_param(&sw.name, v).map(|()| (v, e)).map_err(|err| {
-                        CliError::Usage(format!(
-                            "--perturb {}={}: {err}",
-                            sw.name,
-                            rs_envs::short_number(v)
-                        ))
-                    })
-                })
-                .collect::<Result<Vec<_>, _>>()?;
+            let envs = sweep_envs(&env, sw)?;
             let mut rows = Vec::new();
             for (v, e) in &envs {
                 let returns = rs_agent::runner::evaluation::evaluate_until(
@@ -320,44 +307,73 @@ pub fn run<B: PopulationOps>(
                 .ok_or_else(|| CliError::stopped("the sweep"))?;
                 rows.push((*v, report_env(config, e, &returns, episodes, seed, ckpt)));
             }
-            let mut csv = String::from("value,mean,ci90_low,ci90_high,cvar10,var10,min,max\n");
-            for (v, r) in &rows {
-                let s = &r.pooled;
-                csv.push_str(&format!(
-                    "{v},{},{},{},{},{},{},{}\n",
-                    s.mean, s.ci90_low, s.ci90_high, s.cvar10, s.var10, s.min, s.max
-                ));
-            }
-            let json_rows: Vec<_> = rows
-                .iter()
-                .map(|(v, r)| serde_json::json!({ "value": v, "report": r }))
-                .collect();
-            let body = serde_json::json!({ "parameter": sw.name, "rows": json_rows });
-            // The results first: a file that cannot be written loses nothing shown.
-            if json {
-                crate::outln!("{}", serde_json::to_string_pretty(&body)?);
-            } else {
-                crate::outln!(
-                    "{:>10} {:>9} {:>9}   (all agents pooled, {episodes} episodes each)",
-                    sw.name,
-                    "mean",
-                    "CVaR10"
-                );
-                for (v, r) in &rows {
-                    crate::outln!("{v:>10} {:>9.2} {:>9.2}", r.pooled.mean, r.pooled.cvar10);
-                }
-            }
-            let csv_file = out_dir.join(format!("{stem}.csv"));
-            crate::files::write_atomic(&csv_file, csv.as_bytes())?;
-            crate::files::write_atomic(
-                &out_dir.join(format!("{stem}.json")),
-                &serde_json::to_vec_pretty(&body)?,
-            )
-            .context("writing the sweep")?;
-            if !json {
-                crate::outln!("wrote {}", csv_file.display());
-            }
+            write_sweep(&rows, sw, episodes, json, (out_dir, &stem))?;
         }
+    }
+    Ok(())
+}
+
+/// The environment at each value of a sweep, every one checked.
+fn sweep_envs(env: &EnvSpec, sw: &Sweep) -> Result<Vec<(f64, EnvSpec)>, CliError> {
+    sw.values
+        .iter()
+        .map(|&v| {
+            let mut e = env.clone();
+            e.set_param(&sw.name, v).map(|()| (v, e)).map_err(|err| {
+                CliError::Usage(format!(
+                    "--perturb {}={}: {err}",
+                    sw.name,
+                    rs_envs::short_number(v)
+                ))
+            })
+        })
+        .collect()
+}
+
+/// A sweep's table (or JSON) printed, then written as `stem.csv` and `stem.json`.
+fn write_sweep(
+    rows: &[(f64, EvalReport)],
+    sw: &Sweep,
+    episodes: usize,
+    json: bool,
+    (out_dir, stem): (&Path, &str),
+) -> anyhow::Result<()> {
+    let mut csv = String::from("value,mean,ci90_low,ci90_high,cvar10,var10,min,max\n");
+    for (v, r) in rows {
+        let s = &r.pooled;
+        csv.push_str(&format!(
+            "{v},{},{},{},{},{},{},{}\n",
+            s.mean, s.ci90_low, s.ci90_high, s.cvar10, s.var10, s.min, s.max
+        ));
+    }
+    let json_rows: Vec<_> = rows
+        .iter()
+        .map(|(v, r)| serde_json::json!({ "value": v, "report": r }))
+        .collect();
+    let body = serde_json::json!({ "parameter": sw.name, "rows": json_rows });
+    // The results first: a file that cannot be written loses nothing shown.
+    if json {
+        crate::outln!("{}", serde_json::to_string_pretty(&body)?);
+    } else {
+        crate::outln!(
+            "{:>10} {:>9} {:>9}   (all agents pooled, {episodes} episodes each)",
+            sw.name,
+            "mean",
+            "CVaR10"
+        );
+        for (v, r) in rows {
+            crate::outln!("{v:>10} {:>9.2} {:>9.2}", r.pooled.mean, r.pooled.cvar10);
+        }
+    }
+    let csv_file = out_dir.join(format!("{stem}.csv"));
+    crate::files::write_atomic(&csv_file, csv.as_bytes())?;
+    crate::files::write_atomic(
+        &out_dir.join(format!("{stem}.json")),
+        &serde_json::to_vec_pretty(&body)?,
+    )
+    .context("writing the sweep")?;
+    if !json {
+        crate::outln!("wrote {}", csv_file.display());
     }
     Ok(())
 }

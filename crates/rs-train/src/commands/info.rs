@@ -15,10 +15,17 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
         state,
         ..
     } = checked_state(&args.path)?;
-    let c = &state.payload.config;
-    let v = &c.variant;
     crate::outln!("run         {}", run_dir.display());
     crate::outln!("checkpoint  {} (format {})", ckpt.display(), state.format);
+    settings(&state);
+    agents(&state);
+    Ok(())
+}
+
+/// The run's settings, one line each.
+fn settings(state: &checkpoint::CheckpointState) {
+    let c = &state.payload.config;
+    let v = &c.variant;
     crate::outln!("exptd       {}", c.exptd_version);
     crate::outln!(
         "env         {} (time limit {})",
@@ -80,6 +87,11 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
             (n, Some(k)) => format!("the newest {n} and every multiple of {k} episodes"),
         }
     );
+}
+
+/// One line per agent: its settings, progress and own departures from the run's.
+fn agents(state: &checkpoint::CheckpointState) {
+    let c = &state.payload.config;
     crate::outln!(
         "{:>5} {:>6} {:>8} {:>9} {:>9} {:>9} {:>10} {:>10}  {}",
         "agent",
@@ -125,5 +137,4 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
             }
         );
     }
-    Ok(())
 }

@@ -45,13 +45,52 @@ pub fn run(args: &ResumeArgs) -> anyhow::Result<()> {
             None
         }
     };
+    let changed = apply_flags(args, &mut config, state.as_ref().map(|(_, s)| s))?;
+    if changed {
+        crate::files::write_atomic(
+            &run_dir.join("config.json"),
+            &serde_json::to_vec_pretty(&config)?,
+        )?;
+    }
+    crate::signals::install();
+    let out = Output {
+        quiet: args.quiet,
+        json: args.json,
+        shared: None,
+    };
+    match &state {
+        Some((ckpt, _)) => train_on(&run_dir, &config, Some(ckpt), out),
+        None => {
+            if !args.quiet {
+                crate::errln!(
+                    "{}: {}; starting the run from its config.json",
+                    run_dir.display(),
+                    if args.restart && matches!(resolved, checkpoint::Resolved::Damaged(..)) {
+                        "every checkpoint is damaged (--restart)"
+                    } else {
+                        "no checkpoint yet"
+                    }
+                );
+            }
+            train_on(&run_dir, &config, None, out)
+        }
+    }
+}
+
+/// `--episodes`, `--keep-checkpoints` and `--keep-every` applied to the run's config (checked
+/// against what `state` has trained); whether any of them changed it.
+fn apply_flags(
+    args: &ResumeArgs,
+    config: &mut RunConfig,
+    state: Option<&checkpoint::CheckpointState>,
+) -> anyhow::Result<bool> {
     let mut changed = false;
     if let Some(e) = args.episodes {
         if e == 0 {
             return Err(CliError::Usage("--episodes must be at least 1".into()).into());
         }
         crate::limits::check_episodes("--episodes", e)?;
-        if let Some((_, state)) = &state {
+        if let Some(state) = state {
             // Agents with their own budget keep it; the others must not lose episodes.
             let trained = config
                 .agents
@@ -83,33 +122,5 @@ pub fn run(args: &ResumeArgs) -> anyhow::Result<()> {
         changed |= config.keep_every != Some(k);
         config.keep_every = Some(k);
     }
-    if changed {
-        crate::files::write_atomic(
-            &run_dir.join("config.json"),
-            &serde_json::to_vec_pretty(&config)?,
-        )?;
-    }
-    crate::signals::install();
-    let out = Output {
-        quiet: args.quiet,
-        json: args.json,
-        shared: None,
-    };
-    match &state {
-        Some((ckpt, _)) => train_on(&run_dir, &config, Some(ckpt), out),
-        None => {
-            if !args.quiet {
-                crate::errln!(
-                    "{}: {}; starting the run from its config.json",
-                    run_dir.display(),
-                    if args.restart && matches!(resolved, checkpoint::Resolved::Damaged(..)) {
-                        "every checkpoint is damaged (--restart)"
-                    } else {
-                        "no checkpoint yet"
-                    }
-                );
-            }
-            train_on(&run_dir, &config, None, out)
-        }
-    }
+    Ok(changed)
 }

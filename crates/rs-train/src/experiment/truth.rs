@@ -309,69 +309,8 @@ pub fn run_preset<B: rs_agent::PopulationBackend>(
             })
             .collect();
         for learner in TruthLearner::ALL {
-            // Agents are independent, so a grid point whose agent diverges is dropped and the
-            // rest trained again: the others' results are the same bits either way.
-            let mut live: Vec<usize> = (0..grid.len()).collect();
-            let mut diverged: Vec<(usize, String)> = Vec::new();
-            let t = loop {
-                let agents: Vec<AgentSpec> = live
-                    .iter()
-                    .flat_map(|&i| {
-                        let (beta, lr) = (grid[i], m.lr);
-                        seeds.iter().map(move |&s| AgentSpec::new(s, beta, lr))
-                    })
-                    .collect();
-                if agents.is_empty() {
-                    break None;
-                }
-                match train::<B>(&m.mdp, m.gamma, learner.variant(), &agents, episodes, stop) {
-                    Ok(Some(t)) => break Some(t),
-                    Ok(None) => return Ok(None),
-                    Err(AgentError::NonFinite { agent, episode, .. }) => {
-                        let point = live.remove(agent / seeds.len());
-                        diverged.push((
-                            point,
-                            format!(
-                                "non-finite loss (seed {}, episode {episode})",
-                                seeds[agent % seeds.len()]
-                            ),
-                        ));
-                    }
-                    Err(e) => {
-                        return Err(anyhow::Error::new(e).context(format!(
-                            "the truth preset: {} on {}",
-                            learner.name(),
-                            m.mdp.name
-                        )));
-                    }
-                }
-            };
-            for (i, point) in points.iter_mut().enumerate() {
-                let cell = match (live.iter().position(|&l| l == i), &t) {
-                    (Some(slot), Some(t)) => TruthCell {
-                        learner,
-                        agents: (0..seeds.len())
-                            .map(|j| {
-                                let k = slot * seeds.len() + j;
-                                judge(
-                                    &m.mdp,
-                                    m.gamma,
-                                    point.beta,
-                                    &t.pi[k],
-                                    (learner == TruthLearner::Default).then_some(t.critic_start[k]),
-                                    seeds[j],
-                                )
-                            })
-                            .collect(),
-                        diverged: None,
-                    },
-                    _ => TruthCell {
-                        learner,
-                        agents: Vec::new(),
-                        diverged: diverged.iter().find(|d| d.0 == i).map(|d| d.1.clone()),
-                    },
-                };
-                point.cells.push(cell);
+            if learner_cells::<B>(&m, learner, seeds, episodes, stop, &mut points)?.is_none() {
+                return Ok(None);
             }
         }
         let safe = (0..m.mdp.num_actions())
@@ -395,4 +334,82 @@ pub fn run_preset<B: rs_agent::PopulationBackend>(
         seeds: seeds.to_vec(),
         cases,
     }))
+}
+
+/// One learner on `m` at every point of its grid, `seeds` agents each, a cell pushed onto each
+/// of `points`; `None` when `stop` fired.
+fn learner_cells<B: rs_agent::PopulationBackend>(
+    m: &TruthMdp,
+    learner: TruthLearner,
+    seeds: &[u64],
+    episodes: u64,
+    stop: &dyn Fn() -> bool,
+    points: &mut [TruthPoint],
+) -> anyhow::Result<Option<()>> {
+    let grid = m.grid();
+    // Agents are independent, so a grid point whose agent diverges is dropped and the
+    // rest trained again: the others' results are the same bits either way.
+    let mut live: Vec<usize> = (0..grid.len()).collect();
+    let mut diverged: Vec<(usize, String)> = Vec::new();
+    let t = loop {
+        let agents: Vec<AgentSpec> = live
+            .iter()
+            .flat_map(|&i| {
+                let (beta, lr) = (grid[i], m.lr);
+                seeds.iter().map(move |&s| AgentSpec::new(s, beta, lr))
+            })
+            .collect();
+        if agents.is_empty() {
+            break None;
+        }
+        match train::<B>(&m.mdp, m.gamma, learner.variant(), &agents, episodes, stop) {
+            Ok(Some(t)) => break Some(t),
+            Ok(None) => return Ok(None),
+            Err(AgentError::NonFinite { agent, episode, .. }) => {
+                let point = live.remove(agent / seeds.len());
+                diverged.push((
+                    point,
+                    format!(
+                        "non-finite loss (seed {}, episode {episode})",
+                        seeds[agent % seeds.len()]
+                    ),
+                ));
+            }
+            Err(e) => {
+                return Err(anyhow::Error::new(e).context(format!(
+                    "the truth preset: {} on {}",
+                    learner.name(),
+                    m.mdp.name
+                )));
+            }
+        }
+    };
+    for (i, point) in points.iter_mut().enumerate() {
+        let cell = match (live.iter().position(|&l| l == i), &t) {
+            (Some(slot), Some(t)) => TruthCell {
+                learner,
+                agents: (0..seeds.len())
+                    .map(|j| {
+                        let k = slot * seeds.len() + j;
+                        judge(
+                            &m.mdp,
+                            m.gamma,
+                            point.beta,
+                            &t.pi[k],
+                            (learner == TruthLearner::Default).then_some(t.critic_start[k]),
+                            seeds[j],
+                        )
+                    })
+                    .collect(),
+                diverged: None,
+            },
+            _ => TruthCell {
+                learner,
+                agents: Vec::new(),
+                diverged: diverged.iter().find(|d| d.0 == i).map(|d| d.1.clone()),
+            },
+        };
+        point.cells.push(cell);
+    }
+    Ok(Some(()))
 }

@@ -223,79 +223,85 @@ pub(crate) fn truth_section(file: &TruthFile, claims: &[Claim]) -> String {
     }
     let _ = writeln!(s);
     for case in &file.cases {
-        let _ = writeln!(
-            s,
-            "### {} (γ = {}, {} episodes, rate {:e}, β* = {:.4}; risky action '{}')\n",
-            case.mdp, case.gamma, case.episodes, case.lr, case.beta_star, case.actions.1
-        );
-        let _ = writeln!(
-            s,
-            "Cells: seeds that find the β-optimal policy / seeds; mean value gap.\n"
-        );
-        let _ = writeln!(
-            s,
-            "| β | c | clear | DP takes '{}' | {} |",
-            case.actions.1,
-            TruthLearner::ALL
-                .iter()
-                .map(|l| format!("`{}`", l.name()))
-                .collect::<Vec<_>>()
-                .join(" | ")
-        );
-        let _ = writeln!(
-            s,
-            "|---|---|---|---|{}",
-            "---|".repeat(TruthLearner::ALL.len())
-        );
-        for p in &case.points {
-            let cells: Vec<String> = TruthLearner::ALL
-                .iter()
-                .map(|&l| {
-                    p.cells
-                        .iter()
-                        .find(|c| c.learner == l)
-                        .map_or("-".into(), |c| {
-                            if let Some(why) = &c.diverged {
-                                return format!("diverged: {why}");
-                            }
-                            let gaps: Vec<f64> = c.agents.iter().map(|a| a.value_gap).collect();
-                            format!(
-                                "{}/{}; {:.3}",
-                                c.found(),
-                                c.agents.len(),
-                                stats::mean(&gaps)
-                            )
-                        })
-                })
-                .collect();
-            let _ = writeln!(
-                s,
-                "| {:.3} | {} | {} | {} | {} |",
-                p.beta,
-                p.multiple,
-                if p.clear { "✓" } else { "" },
-                if p.optimal_risky { "yes" } else { "no" },
-                cells.join(" | ")
-            );
-        }
-        let critic: Vec<f64> = case
-            .points
-            .iter()
-            .flat_map(|p| p.cells.iter())
-            .filter(|c| c.learner == TruthLearner::Default)
-            .flat_map(|c| c.agents.iter().filter_map(|a| a.critic_gap))
-            .collect();
-        if !critic.is_empty() {
-            let _ = writeln!(
-                s,
-                "\n`default`'s critic at the start against the exact value of its own policy, \
-                 |u − u^π| / max(1, |u^π|): mean {:.3}, largest {:.3}.\n",
-                stats::mean(&critic),
-                critic.iter().copied().fold(0.0, f64::max)
-            );
-        }
+        case_table(&mut s, case);
     }
     s
+}
+
+/// One MDP's table: per grid point, each learner's seeds that find the optimum and its mean
+/// value gap; then `default`'s critic against the exact value of its own policy.
+fn case_table(s: &mut String, case: &TruthCase) {
+    let _ = writeln!(
+        s,
+        "### {} (γ = {}, {} episodes, rate {:e}, β* = {:.4}; risky action '{}')\n",
+        case.mdp, case.gamma, case.episodes, case.lr, case.beta_star, case.actions.1
+    );
+    let _ = writeln!(
+        s,
+        "Cells: seeds that find the β-optimal policy / seeds; mean value gap.\n"
+    );
+    let _ = writeln!(
+        s,
+        "| β | c | clear | DP takes '{}' | {} |",
+        case.actions.1,
+        TruthLearner::ALL
+            .iter()
+            .map(|l| format!("`{}`", l.name()))
+            .collect::<Vec<_>>()
+            .join(" | ")
+    );
+    let _ = writeln!(
+        s,
+        "|---|---|---|---|{}",
+        "---|".repeat(TruthLearner::ALL.len())
+    );
+    for p in &case.points {
+        let cells: Vec<String> = TruthLearner::ALL
+            .iter()
+            .map(|&l| {
+                p.cells
+                    .iter()
+                    .find(|c| c.learner == l)
+                    .map_or("-".into(), |c| {
+                        if let Some(why) = &c.diverged {
+                            return format!("diverged: {why}");
+                        }
+                        let gaps: Vec<f64> = c.agents.iter().map(|a| a.value_gap).collect();
+                        format!(
+                            "{}/{}; {:.3}",
+                            c.found(),
+                            c.agents.len(),
+                            stats::mean(&gaps)
+                        )
+                    })
+            })
+            .collect();
+        let _ = writeln!(
+            s,
+            "| {:.3} | {} | {} | {} | {} |",
+            p.beta,
+            p.multiple,
+            if p.clear { "✓" } else { "" },
+            if p.optimal_risky { "yes" } else { "no" },
+            cells.join(" | ")
+        );
+    }
+    let critic: Vec<f64> = case
+        .points
+        .iter()
+        .flat_map(|p| p.cells.iter())
+        .filter(|c| c.learner == TruthLearner::Default)
+        .flat_map(|c| c.agents.iter().filter_map(|a| a.critic_gap))
+        .collect();
+    if !critic.is_empty() {
+        let _ = writeln!(
+            s,
+            "\n`default`'s critic at the start against the exact value of its own policy, \
+             |u − u^π| / max(1, |u^π|): mean {:.3}, largest {:.3}.\n",
+            stats::mean(&critic),
+            critic.iter().copied().fold(0.0, f64::max)
+        );
+    }
 }
 
 #[cfg(test)]
