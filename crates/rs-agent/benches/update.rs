@@ -14,7 +14,7 @@
 //!
 //! Group `roofline`: this machine's memory bandwidth from a STREAM-like triad
 //! (a[i] = b[i] + s·c[i], f32, one thread) on arrays that fit L2, that fit L3 and that do
-//! not; `docs/roofline.py` turns those and the cases' times into the roofline table.
+//! not; `scripts/roofline.py` turns those and the cases' times into the roofline table.
 //!
 //! `cargo bench -p rs-agent --bench update` (`-- limit`, `-- psweep`, `-- roofline` for one
 //! group alone)

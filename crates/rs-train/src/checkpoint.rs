@@ -186,7 +186,7 @@ pub fn resolve(path: &Path) -> Result<(PathBuf, PathBuf), CliError> {
                 None => format!(
                     "no checkpoint yet (the run stopped before its first one); start it with \
                      `{}`",
-                    crate::commands::quoted_command(&["rs-train", "resume"], &run)
+                    crate::shell::quoted_command(&["rs-train", "resume"], &run)
                 ),
             },
         )),
@@ -320,7 +320,7 @@ fn damaged_or_new(
             format!(
                 "its checkpoints are damaged ({}); `{}` trains it again from the start",
                 why.join("; "),
-                crate::commands::quoted_command(&["rs-train", "resume", "--restart"], path)
+                crate::shell::quoted_command(&["rs-train", "resume", "--restart"], path)
             ),
         );
     }

@@ -22,6 +22,7 @@ pub mod output;
 pub mod report;
 pub mod run_dir;
 pub mod run_files;
+pub mod shell;
 pub mod signals;
 pub mod stats;
 

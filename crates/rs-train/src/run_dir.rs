@@ -8,10 +8,11 @@ use crate::config::RunConfig;
 use crate::error::CliError;
 use crate::run_files::{EvalReport, MetricsRow, TrainSummary};
 use anyhow::Context;
+use burn::backend::Autodiff;
 use burn::module::AutodiffModule;
 use indicatif::{ProgressBar, ProgressStyle};
-use rs_agent::PopulationBackend;
 use rs_agent::{AnyLearner, EpisodeRecord, Outcome, PopulationLearner, Trainer};
+use rs_agent::{PopulationBackend, PopulationOps, WithBackend};
 use std::collections::VecDeque;
 use std::io::{IsTerminal, Write};
 use std::path::Path;
@@ -422,7 +423,7 @@ pub fn train<B: PopulationBackend>(
         view.bar.abandon();
         return Err(CliError::Interrupted {
             signal: crate::signals::received().unwrap_or(crate::signals::StopSignal::Interrupt),
-            resume: crate::commands::quoted_command(&["rs-train", "resume"], run_dir),
+            resume: crate::shell::quoted_command(&["rs-train", "resume"], run_dir),
         }
         .into());
     }
@@ -526,7 +527,7 @@ fn final_test<B: PopulationBackend>(
         return Err(CliError::Stopped {
             signal: crate::signals::received().unwrap_or(crate::signals::StopSignal::Interrupt),
             during: "the final test (training is complete in its last checkpoint)".into(),
-            resume: Some(crate::commands::quoted_command(
+            resume: Some(crate::shell::quoted_command(
                 &["rs-train", "resume"],
                 run_dir,
             )),
@@ -638,6 +639,39 @@ fn save<B: PopulationBackend>(
 ) -> anyhow::Result<std::path::PathBuf> {
     let state = trainer.snapshot()?;
     checkpoint::save(run_dir, config, trainer.learner_mut(), state, metrics_bytes)
+}
+
+/// Train `config` in `run_dir` on its backend, afresh or from the checkpoint `resume`.
+pub fn train_on(
+    run_dir: &Path,
+    config: &RunConfig,
+    resume: Option<&Path>,
+    out: Output,
+) -> anyhow::Result<()> {
+    config.backend.run(Train {
+        run_dir,
+        config,
+        resume,
+        out,
+    })?;
+    Ok(())
+}
+
+/// [`crate::run_dir::train`] on the backend a name picks, with autodiff.
+struct Train<'a> {
+    run_dir: &'a Path,
+    config: &'a RunConfig,
+    resume: Option<&'a Path>,
+    out: Output,
+}
+
+impl WithBackend for Train<'_> {
+    type Output = anyhow::Result<()>;
+
+    fn run<B: PopulationOps>(self) -> Self::Output {
+        crate::run_dir::train::<Autodiff<B>>(self.run_dir, self.config, self.resume, self.out)?;
+        Ok(())
+    }
 }
 
 #[cfg(test)]

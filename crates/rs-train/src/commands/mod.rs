@@ -10,7 +10,6 @@ pub mod shared;
 mod train;
 
 use crate::args::{Cli, Command};
-pub use shared::quoted_command;
 
 /// Run a parsed command line.
 pub fn dispatch(cli: Cli) -> anyhow::Result<()> {

@@ -1,12 +1,12 @@
 //! `rs-train resume`: continue a run from its latest checkpoint (or start one that was stopped
 //! before its first).
 
-use super::shared::train_on;
 use crate::args::ResumeArgs;
 use crate::checkpoint;
 use crate::config::RunConfig;
 use crate::error::CliError;
 use crate::run_dir::Output;
+use crate::run_dir::train_on;
 
 /// Run `resume`.
 pub fn run(args: &ResumeArgs) -> anyhow::Result<()> {

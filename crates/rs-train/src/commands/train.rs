@@ -1,10 +1,10 @@
 //! `rs-train [train]`: a new run directory, its config.json, and the training.
 
-use super::shared::train_on;
 use crate::args::TrainArgs;
 use crate::config::{Algo, RunConfig};
 use crate::error::CliError;
 use crate::run_dir::Output;
+use crate::run_dir::train_on;
 use anyhow::Context;
 use std::path::{Path, PathBuf};
 

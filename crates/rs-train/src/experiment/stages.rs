@@ -4,14 +4,15 @@
 
 use crate::args::ExperimentArgs;
 use crate::checkpoint;
-use crate::commands::shared::{command_line, train_on};
 use crate::config::RunConfig;
 use crate::error::CliError;
 use crate::experiment::Job;
 use crate::experiment::perturb::{is_tested, perturbations, perturbed};
 use crate::files::prepare_out_dir;
+use crate::run_dir::train_on;
 use crate::run_dir::{self, Output};
 use crate::run_files::{PerturbFile, PerturbTest};
+use crate::shell::command_line;
 use anyhow::Context;
 use rs_agent::{AgentSpec, PopulationOps, WithBackend};
 use std::path::Path;

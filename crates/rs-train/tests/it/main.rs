@@ -5,5 +5,6 @@ mod abuse;
 mod agents;
 mod cli;
 mod common;
+mod layers;
 mod report;
 mod truth;

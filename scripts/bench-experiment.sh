@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # Time the paper's whole experimental section on this machine with the project's protocol:
 # every preset, 10 tuning seeds × the 7-rate grid, then the evaluation seeds (30; Cart-Pole
-# 120) at the chosen rates, then the report (whose "Time and machine" section lists every population's training
+# 120) at the chosen rates (and Figs 1 and 4 under perturbed physics), then the report (whose
+# "Time and machine" section lists every population's training
 # and test seconds). Prints the wall time of each part and the peak memory (maximum resident
 # set size, from GNU time) of the experiment.
 #
-#   bash docs/bench-experiment.sh [OUT]                # default OUT: runs/bench-all
-#   bash docs/bench-experiment.sh OUT per-preset       # each preset on its own, in OUT/<preset>
+#   bash scripts/bench-experiment.sh [OUT]                # default OUT: runs/bench-all
+#   bash scripts/bench-experiment.sh OUT per-preset       # each preset on its own, in OUT/<preset>
 #
 # Not a test: `all` takes 40–55 minutes on a 2-vCPU machine (see results/README.md).
 set -euo pipefail

@@ -18,7 +18,7 @@ size, up to the L3 size (both read from this machine's /sys/devices/system/cpu/c
 2 MiB and 32 MiB where that is missing), beyond that DRAM. Activations (a few hundred bytes an agent) are left out, so
 the roofline is a lower bound on the time: the ratio says how far a case is from it.
 
-python3 docs/roofline.py [CRITERION_DIR]
+python3 scripts/roofline.py [CRITERION_DIR]
 """
 
 import json

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# Run docs/slurm-experiment.sh under a real, single-node Slurm on this machine and check that
+# Run scripts/slurm-experiment.sh under a real, single-node Slurm on this machine and check that
 # the sharded run merges to the same report as an unsharded one.
 #
-#   sudo bash docs/slurm-test.sh            # as root on a Debian machine; a few minutes
+#   sudo bash scripts/slurm-test.sh            # as root on a Debian machine; a few minutes
 #
 # What it does: installs Debian's slurm-wlm and munge if they are missing, starts munged,
 # slurmctld and slurmd with a minimal configuration in a temporary directory (one node: this
@@ -83,16 +83,16 @@ export EXPTD_BIN="$bin" EXPTD_SEEDS=2 EXPTD_EVAL_SEEDS=2
 export EXPTD_ARGS="--lrs 3e-4,7e-4 --episodes 5 --eval-episodes 3 --perturb-episodes 3"
 # A copy of the script's directory layout: the array writes runs/ where it is submitted.
 sub="$work/submit"
-mkdir -p "$sub/docs"
-cp "$repo/docs/slurm-experiment.sh" "$sub/docs/"
+mkdir -p "$sub/scripts"
+cp "$repo/scripts/slurm-experiment.sh" "$sub/scripts/"
 cd "$sub"
 
 echo "== the tiny fig1 preset: a 2-task array per stage"
-sbatch --wait --array=1-2 --cpus-per-task=1 --mem=100M docs/slurm-experiment.sh fig1 tune
+sbatch --wait --array=1-2 --cpus-per-task=1 --mem=100M scripts/slurm-experiment.sh fig1 tune
 for i in 1 2; do
     grep -q . "runs/fig1/shard-$i-of-2/jobs.json"
 done
-sbatch --wait --array=1-2 --cpus-per-task=1 --mem=100M docs/slurm-experiment.sh fig1 eval
+sbatch --wait --array=1-2 --cpus-per-task=1 --mem=100M scripts/slurm-experiment.sh fig1 eval
 for i in 1 2; do
     grep -q . "runs/fig1/shard-$i-of-2/jobs-eval.json"
 done
@@ -106,7 +106,7 @@ echo "sharded report.json == unsharded report.json"
 echo "== preemption: SIGTERM to a running task, which checkpoints and requeues itself"
 export EXPTD_ARGS="--lrs 7e-4 --episodes 100000 --eval-episodes 3"
 export EXPTD_SEEDS=1
-job="$(sbatch --parsable --array=1-1 --cpus-per-task=1 --mem=100M docs/slurm-experiment.sh fig3 tune)"
+job="$(sbatch --parsable --array=1-1 --cpus-per-task=1 --mem=100M scripts/slurm-experiment.sh fig3 tune)"
 pop=""
 for _ in $(seq 120); do
     pop="$(find runs/fig3/shard-1-of-1 -maxdepth 1 -name 'pop-*' 2>/dev/null | head -1 || true)"

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Steps per second of rs-envs and of Gymnasium, side by side on this machine, and the ratio.
 #
-#   bash docs/bench-envs.sh
+#   bash scripts/bench-envs.sh
 #
 # Runs `cargo bench -p rs-envs --bench envs` (random actions, reset inside the timed loop, one
 # thread), then, where `python3` can import gymnasium, the same loop in Gymnasium on the

@@ -4,8 +4,8 @@
 # at the rates chosen on every shard's tuning agents).
 #
 #   cargo build --release -p rs-train                  # once, before submitting
-#   tune=$(sbatch --parsable --array=1-8 docs/slurm-experiment.sh all tune)
-#   sbatch --array=1-8 --dependency=afterok:$tune docs/slurm-experiment.sh all eval
+#   tune=$(sbatch --parsable --array=1-8 scripts/slurm-experiment.sh all tune)
+#   sbatch --array=1-8 --dependency=afterok:$tune scripts/slurm-experiment.sh all eval
 #
 # (from the repository's root). Every task trains its deterministic slice of the stage's job
 # list (`--shard I/N`) into its own directory, runs/PRESET/shard-I-of-N; an evaluation task
