@@ -486,3 +486,90 @@ fn a_diverging_tuning_agent_is_dropped_and_its_rate_never_chosen() {
     );
     assert!(stderr.contains("give --lrs lower rates"), "{stderr}");
 }
+
+/// The perturbation tests are the evaluation stage's: a population without its `perturb.json`
+/// is refused by `report` with what to run, and a re-run of the experiment tests it again (and
+/// only it), giving the same report; another `--perturb-episodes` tests every population again.
+#[test]
+fn the_evaluation_stage_tests_under_perturbations_and_a_rerun_completes_them() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("x");
+    let fig1 = |perturb: &str| {
+        let mut c = rs_train();
+        c.args(["experiment", "fig1", "--seeds", "1", "--eval-seeds", "2"])
+            .args(["--lrs", "1e-3", "--episodes", "5", "--eval-episodes", "3"])
+            .args([
+                "--perturb-episodes",
+                perturb,
+                "--workers",
+                "1",
+                "--quiet",
+                "--out",
+            ])
+            .arg(&out);
+        c.assert().success();
+    };
+    fig1("3");
+    let eval: serde_json::Value = serde_json::from_str(&read(&out.join("jobs-eval.json"))).unwrap();
+    let pops: Vec<std::path::PathBuf> = eval["populations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| out.join(p["dir"].as_str().unwrap()))
+        .collect();
+    let files: Vec<std::path::PathBuf> = pops.iter().map(|p| p.join("perturb.json")).collect();
+    assert!(
+        files.iter().all(|f| f.is_file()),
+        "every Fig. 1 population is tested"
+    );
+    let first: serde_json::Value = serde_json::from_str(&read(&files[0])).unwrap();
+    assert_eq!(first["episodes"], 3);
+    // Cart-Pole: 2 kinds × 7 lengths for each agent of the population
+    let agents = serde_json::from_str::<serde_json::Value>(&read(&pops[0].join("config.json")))
+        .unwrap()["agents"]
+        .as_array()
+        .unwrap()
+        .len();
+    assert_eq!(first["tests"].as_array().unwrap().len(), agents * 14);
+    let whole = tmp.path().join("r1");
+    report(&[&out], &whole).success();
+    let md = read(&whole.join("report.md"));
+    assert!(md.contains("under each perturbation: 3."), "{md}");
+
+    // A population that lost its tests: refused, naming the file and what to run.
+    let kept = read(&files[0]);
+    std::fs::remove_file(&files[0]).unwrap();
+    report(&[&out], &tmp.path().join("r2"))
+        .code(2)
+        .stderr(predicate::str::contains("perturb.json"))
+        .stderr(predicate::str::contains("--stage eval"));
+    // The re-run trains nothing and tests that population again, to the same bits.
+    let trained = read(&pops[0].join("metrics.csv"));
+    assert!(files.len() >= 2, "{files:?}");
+    let modified = |f: &Path| std::fs::metadata(f).unwrap().modified().unwrap();
+    let others: Vec<_> = files[1..].iter().map(|f| modified(f)).collect();
+    fig1("3");
+    assert_eq!(read(&files[0]), kept);
+    let after: Vec<_> = files[1..].iter().map(|f| modified(f)).collect();
+    assert_eq!(
+        after, others,
+        "the populations that kept their tests are not tested again"
+    );
+    assert_eq!(read(&pops[0].join("metrics.csv")), trained);
+    let again = tmp.path().join("r3");
+    report(&[&out], &again).success();
+    assert_eq!(
+        read(&again.join("report.json")),
+        read(&whole.join("report.json"))
+    );
+
+    // Another number of test episodes tests every population again.
+    fig1("4");
+    for f in &files {
+        let v: serde_json::Value = serde_json::from_str(&read(f)).unwrap();
+        assert_eq!(v["episodes"], 4, "{}", f.display());
+    }
+    let four = tmp.path().join("r4");
+    report(&[&out], &four).success();
+    assert!(read(&four.join("report.md")).contains("under each perturbation: 4."));
+}
