@@ -3,7 +3,7 @@
 //! run in [`crate::experiment::stages`] and land in each population's `perturb.json`
 //! ([`crate::run_files::PerturbFile`]).
 
-use crate::experiment::{Job, Preset};
+use crate::experiment::Preset;
 use rs_agent::{EnvKind, EnvSpec};
 
 /// The perturbations of an environment: (kind, values). Cart-Pole: the pole's `length`
@@ -39,9 +39,9 @@ pub fn perturbed(base: &EnvSpec, kind: &str, value: f64) -> EnvSpec {
     e
 }
 
-/// Whether an evaluation job is tested under perturbations (Figs 1 and 4).
-pub fn is_tested(job: &Job) -> bool {
-    matches!(job.setup.preset, Preset::Fig1 | Preset::Fig4)
+/// Whether a preset's evaluation agents are tested under perturbations (Figs 1 and 4).
+pub fn is_tested(preset: Preset) -> bool {
+    matches!(preset, Preset::Fig1 | Preset::Fig4)
 }
 
 #[cfg(test)]

@@ -223,9 +223,10 @@ fn train_populations(
         .map(|i| dir(i).join("summary.json").exists())
         .collect();
     // an evaluation population of Figs 1 and 4 is then tested under perturbed physics
-    let tested =
-        |i: usize| stage == Stage::Tune || !needs_tests(&dir(i), &groups[i], args.perturb_episodes);
-    let mut todo: Vec<usize> = (0..n).filter(|&i| !trained[i] || !tested(i)).collect();
+    let tested: Vec<bool> = (0..n)
+        .map(|i| stage == Stage::Tune || !needs_tests(&dir(i), &groups[i], args.perturb_episodes))
+        .collect();
+    let mut todo: Vec<usize> = (0..n).filter(|&i| !trained[i] || !tested[i]).collect();
     // The largest populations first (episodes × parameters an agent, a proxy for their
     // time), so that the workers finish together; the order changes no result.
     todo.sort_by_key(|&i| std::cmp::Reverse(population_work(&configs[i])));
@@ -276,7 +277,7 @@ fn train_populations(
                                 Stage::Eval => train_population(&run_dir, &configs[i], out),
                             }
                             .and_then(|()| {
-                                if tested(i) {
+                                if tested[i] {
                                     return Ok(());
                                 }
                                 args.backend.run(TestPopulation {
@@ -500,7 +501,8 @@ fn population_work(config: &RunConfig) -> u64 {
 
 /// Whether the population in `dir` still needs its `perturb.json` at `episodes` per test.
 fn needs_tests(dir: &Path, jobs: &[Job], episodes: usize) -> bool {
-    jobs.iter().any(is_tested) && PerturbFile::read(dir).is_none_or(|f| f.episodes != episodes)
+    jobs.iter().any(|j| is_tested(j.setup.preset))
+        && PerturbFile::read(dir).is_none_or(|f| f.episodes != episodes)
 }
 
 /// The perturbation tests of one finished evaluation population (its jobs `jobs`, in its
@@ -541,7 +543,11 @@ fn test_population<B: PopulationOps>(
     }
     let actor = checkpoint::load_actor::<B>(&ckpt, &state, &device)?;
     let (mut sel, mut envs, mut seeds, mut tests) = (vec![], vec![], vec![], vec![]);
-    for (k, job) in jobs.iter().enumerate().filter(|(_, j)| is_tested(j)) {
+    for (k, job) in jobs
+        .iter()
+        .enumerate()
+        .filter(|(_, j)| is_tested(j.setup.preset))
+    {
         for (kind, values) in perturbations(config.env.kind()) {
             for &value in &values {
                 sel.push(k);

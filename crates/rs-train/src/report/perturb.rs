@@ -5,7 +5,7 @@ use super::analysis::*;
 use crate::error::CliError;
 use crate::experiment::Preset;
 use crate::experiment::merge::*;
-use crate::experiment::perturb::perturbations;
+use crate::experiment::perturb::{is_tested, perturbations};
 use crate::run_files::PerturbFile;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -41,10 +41,7 @@ pub(crate) fn perturb_results(
     m: &Merged,
     configs: &[ConfigResult],
 ) -> Result<Vec<PerturbResult>, CliError> {
-    let chosen: Vec<&ConfigResult> = configs
-        .iter()
-        .filter(|c| matches!(c.preset, Preset::Fig1 | Preset::Fig4))
-        .collect();
+    let chosen: Vec<&ConfigResult> = configs.iter().filter(|c| is_tested(c.preset)).collect();
     // (config, kind, value bits) -> per seed: (seed, mean, CVaR10)
     type Point = (usize, String, u64);
     let mut results: HashMap<Point, Vec<(u64, f64, f64)>> = HashMap::new();
