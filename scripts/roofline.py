@@ -2,7 +2,7 @@
 """The roofline table of docs/performance.md, from the update bench's own output.
 
 Reads criterion's estimates under $CARGO_TARGET_DIR/criterion (written by
-`cargo bench -p rs-agent --bench update`): the triad bandwidths of group `roofline` and the
+`cargo bench -p exptd --bench update`): the triad bandwidths of group `roofline` and the
 times of the cases of groups `update_flex`, `psweep` and `limit`. For each case it states the
 bytes one agent-update moves and the flops it does (a model, below), the cache level its
 population's state fits in, the time that level's bandwidth allows, and the measured time as a

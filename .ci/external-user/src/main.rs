@@ -172,7 +172,10 @@ fn first(dir: &Path) -> Result<(), Box<dyn std::error::Error>> {
         parameters: parameters(&*straight.learner()),
         partial,
     };
-    std::fs::write(dir.join("straight.json"), serde_json::to_vec(&file)?)?;
+    // Written whole or not at all: a temporary file beside it, renamed over it.
+    let mut tmp = tempfile::NamedTempFile::new_in(dir)?;
+    serde_json::to_writer(&mut tmp, &file)?;
+    tmp.persist(dir.join("straight.json"))?;
     println!(
         "first: trained, cancelled after {} episodes, saved",
         file.partial.len()

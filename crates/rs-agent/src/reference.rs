@@ -1,5 +1,5 @@
 //! The population update written by hand: plain Rust, f32, no Burn, one thread — the limit
-//! that Burn's tensor program is measured against (`cargo bench -p rs-agent --bench update`),
+//! that Burn's tensor program is measured against (`cargo bench -p exptd --bench update`),
 //! and a second implementation of the same arithmetic for the tests to compare with.
 //!
 //! It computes what [`crate::td::ActorCritic`] computes for the default mathematics (neutral

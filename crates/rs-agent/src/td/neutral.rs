@@ -43,10 +43,9 @@ pub fn neutral_td<B: Backend>(value: Tensor<B, 3>, target: Tensor<B, 3>) -> TdTe
 #[cfg(test)]
 mod tests {
     use super::*;
-    use burn::backend::NdArray;
     use burn::tensor::TensorData;
 
-    type B = NdArray<f32>;
+    type B = crate::DefaultBackend;
 
     #[test]
     fn a_terminal_value_enters_the_target_only_on_termination() {

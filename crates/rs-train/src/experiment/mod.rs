@@ -671,7 +671,7 @@ impl Shard {
 pub const POPULATIONS_PER_ENV: usize = 2;
 
 /// The most agents a population of `env` holds: the size past which a population step costs
-/// more per agent, measured by `cargo bench -p rs-agent --bench update -- psweep` (flex, this
+/// more per agent, measured by `cargo bench -p exptd --bench update -- psweep` (flex, this
 /// project's 2-vCPU Xeon; `docs/performance.md`). Cart-Pole's h = 16 agents keep getting
 /// cheaper up to the largest size measured (1.37 M agent-updates/s at P = 850 against 0.70 M at
 /// 100: the per-step overhead is shared); Acrobot's h = 64 agents are cheapest at P = 200–350

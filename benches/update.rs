@@ -16,7 +16,7 @@
 //! (a[i] = b[i] + s·c[i], f32, one thread) on arrays that fit L2, that fit L3 and that do
 //! not; `scripts/roofline.py` turns those and the cases' times into the roofline table.
 //!
-//! `cargo bench -p rs-agent --bench update` (`-- limit`, `-- psweep`, `-- roofline` for one
+//! `cargo bench -p exptd --bench update` (`-- limit`, `-- psweep`, `-- roofline` for one
 //! group alone)
 #![allow(missing_docs)] // criterion_group! generates undocumented items
 
