@@ -222,6 +222,13 @@ fn pow2(x: f64) -> f64 {
     x.powf(std::hint::black_box(2.0))
 }
 
+/// `pow2` of the link lengths `dsdt` squares: l_c1², l_1², l_c2².
+struct LengthSquares {
+    lc1: f64,
+    l1: f64,
+    lc2: f64,
+}
+
 /// Beyond this many periods from the interval, [`wrap`] reduces in one step instead of looping.
 const WRAP_LOOP_LIMIT: f64 = 1024.0;
 
@@ -316,8 +323,9 @@ impl Acrobot {
         Ok(self.observation())
     }
 
-    /// Gymnasium's `_dsdt`: the derivative of (θ1, θ2, θ̇1, θ̇2) under torque `a`.
-    fn dsdt(&self, s: [f64; 4], a: f64) -> [f64; 4] {
+    /// Gymnasium's `_dsdt`: the derivative of (θ1, θ2, θ̇1, θ̇2) under torque `a`. `sq` holds
+    /// the squares of the lengths, `pow2` of the same values wherever they are taken.
+    fn dsdt(&self, s: [f64; 4], a: f64, sq: &LengthSquares) -> [f64; 4] {
         let c = &self.config;
         let (m1, m2) = (c.link_mass_1, c.link_mass_2);
         let l1 = c.link_length_1;
@@ -327,17 +335,15 @@ impl Acrobot {
         let [theta1, theta2, dtheta1, dtheta2] = s;
         let cos2 = theta2.cos();
         let sin2 = theta2.sin();
-        let d1 = (((m1 * pow2(lc1))
-            + (m2 * ((pow2(l1) + pow2(lc2)) + (((2.0 * l1) * lc2) * cos2))))
-            + i1)
-            + i2;
-        let d2 = (m2 * (pow2(lc2) + ((l1 * lc2) * cos2))) + i2;
+        let d1 =
+            (((m1 * sq.lc1) + (m2 * ((sq.l1 + sq.lc2) + (((2.0 * l1) * lc2) * cos2)))) + i1) + i2;
+        let d2 = (m2 * (sq.lc2 + ((l1 * lc2) * cos2))) + i2;
         let phi2 = ((m2 * lc2) * g) * ((theta1 + theta2) - (PI / 2.0)).cos();
         let phi1 = ((((((-m2) * l1) * lc2) * pow2(dtheta2)) * sin2)
             - ((((((2.0 * m2) * l1) * lc2) * dtheta2) * dtheta1) * sin2)
             + ((((m1 * lc1) + (m2 * l1)) * g) * (theta1 - (PI / 2.0)).cos()))
             + phi2;
-        let denom = ((m2 * pow2(lc2)) + i2) - (pow2(d2) / d1);
+        let denom = ((m2 * sq.lc2) + i2) - (pow2(d2) / d1);
         let ddtheta2 = match c.dynamics {
             AcrobotDynamics::Book => {
                 (((a + ((d2 / d1) * phi1)) - ((((m2 * l1) * lc2) * pow2(dtheta1)) * sin2)) - phi2)
@@ -356,10 +362,18 @@ impl Acrobot {
         let add = |y: [f64; 4], c: f64, k: [f64; 4]| -> [f64; 4] {
             std::array::from_fn(|i| y[i] + (c * k[i]))
         };
-        let k1 = self.dsdt(y0, torque);
-        let k2 = self.dsdt(add(y0, h2, k1), torque);
-        let k3 = self.dsdt(add(y0, h2, k2), torque);
-        let k4 = self.dsdt(add(y0, h, k3), torque);
+        // The lengths' squares once a step rather than in each of the four evaluations (libm's
+        // `pow` was the larger part of an Acrobot step).
+        let c = &self.config;
+        let sq = LengthSquares {
+            lc1: pow2(c.link_com_pos_1),
+            l1: pow2(c.link_length_1),
+            lc2: pow2(c.link_com_pos_2),
+        };
+        let k1 = self.dsdt(y0, torque, &sq);
+        let k2 = self.dsdt(add(y0, h2, k1), torque, &sq);
+        let k3 = self.dsdt(add(y0, h2, k2), torque, &sq);
+        let k4 = self.dsdt(add(y0, h, k3), torque, &sq);
         let h6 = h / 6.0;
         std::array::from_fn(|i| y0[i] + h6 * (((k1[i] + 2.0 * k2[i]) + 2.0 * k3[i]) + k4[i]))
     }
