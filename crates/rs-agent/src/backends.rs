@@ -20,14 +20,15 @@
 //! x·W + b        [P, N, in] × [P, in, out] + [P, 1, out] → [P, N, out]   population_linear
 //! log π(·|s)     [P, N, A] → [P, N, A]                                  population_log_softmax
 //! TD loss        V(s) [P, 1, 1], log π [P, 1, A] → Σ_k loss_k [1]        fused_td_loss
+//! relu           [P, N, h] → [P, N, h]                                  population_relu
 //! ```
 
 use crate::fused::td_loss::{AgentTerms, TdLossPlan, TdLossStep};
-use crate::fused::{Arithmetic, linear, log_softmax, td_loss};
+use crate::fused::{Arithmetic, linear, log_softmax, relu, td_loss};
 use burn::backend::Autodiff;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::tensor::Tensor;
-use burn::tensor::activation::log_softmax as burn_log_softmax;
+use burn::tensor::activation::{log_softmax as burn_log_softmax, relu as burn_relu};
 use burn::tensor::backend::{AutodiffBackend, Backend};
 use burn::tensor::ops::FloatTensor;
 use serde::{Deserialize, Serialize};
@@ -99,6 +100,21 @@ pub trait PopulationOps: Backend {
     fn population_log_softmax(x: Tensor<Self, 3>) -> Tensor<Self, 3> {
         Self::fused_log_softmax(x).unwrap_or_else(|x| burn_log_softmax(x, 2))
     }
+
+    /// A hidden layer's ReLU: Burn's `relu` (on autodiff, one node whose backward step is
+    /// [`PopulationOps::population_relu_backward`]).
+    fn population_relu(x: Tensor<Self, 3>) -> Tensor<Self, 3> {
+        burn_relu(x)
+    }
+
+    /// ReLU's backward step from its input x, ∂x = ∂y where x > 0: Burn's `relu_backward`
+    /// (the default), or a kernel with its bits.
+    fn population_relu_backward(
+        x: FloatTensor<Self>,
+        grad: FloatTensor<Self>,
+    ) -> FloatTensor<Self> {
+        Self::relu_backward(x, grad)
+    }
 }
 
 /// The fused layer's result: the output, or the arguments back.
@@ -123,7 +139,7 @@ where
 
 /// The host kernels on a host backend's own tensors.
 macro_rules! host_population_ops {
-    ($backend:ty, $arithmetic:expr, $values:expr) => {
+    ($backend:ty, $arithmetic:expr, $values:expr $(, $extra:item)*) => {
         impl PopulationOps for $backend {
             const HOST: Option<Arithmetic> = Some($arithmetic);
 
@@ -142,6 +158,8 @@ macro_rules! host_population_ops {
             fn fused_log_softmax(x: Tensor<Self, 3>) -> FusedLogSoftmax<Self> {
                 log_softmax::host(x)
             }
+
+            $($extra)*
         }
     };
 }
@@ -164,6 +182,15 @@ host_population_ops!(
     |t: &FloatTensor<Self>, f| match t {
         burn::backend::ndarray::NdArrayTensor::F32(s) => s.view().to_slice().map(f),
         _ => None,
+    },
+    /// Burn's default (ndarray has none of its own) in one pass: [`relu::host_backward`].
+    fn population_relu_backward(
+        x: FloatTensor<Self>,
+        grad: FloatTensor<Self>,
+    ) -> FloatTensor<Self> {
+        relu::host_backward::<Self>(&x, &grad).unwrap_or_else(|| {
+            <Self as burn::tensor::ops::ActivationOps<Self>>::relu_backward(x, grad)
+        })
     }
 );
 
@@ -199,6 +226,10 @@ impl<B: PopulationOps, C: CheckpointStrategy> PopulationOps for Autodiff<B, C> {
         step: &TdLossStep,
     ) -> FusedTdLoss<Self> {
         td_loss::autodiff::<B, C>(value, log_probs, plan, step)
+    }
+
+    fn population_relu(x: Tensor<Self, 3>) -> Tensor<Self, 3> {
+        relu::autodiff::<B, C>(x)
     }
 }
 

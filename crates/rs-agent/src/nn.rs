@@ -12,7 +12,6 @@ use crate::seeding::{Stream, stream};
 use crate::spec::float_tensor;
 use burn::config::Config;
 use burn::module::{Module, Param};
-use burn::tensor::activation::relu;
 use burn::tensor::backend::Backend;
 use burn::tensor::{Int, Tensor, TensorData};
 
@@ -138,7 +137,7 @@ impl<B: PopulationOps> PopulationMlp<B> {
         for (i, layer) in self.layers.iter().enumerate() {
             x = population_linear(x, param(&layer.weight), param(&layer.bias));
             if i < last {
-                x = relu(x);
+                x = B::population_relu(x);
             }
         }
         x

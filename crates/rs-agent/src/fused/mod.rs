@@ -5,7 +5,8 @@
 //! - [`linear`]: the population layer `x·W + b` (one small gemm call per agent in Burn);
 //! - [`log_softmax`]: the policy's log-probabilities (seven recorded operations in Burn);
 //! - [`td_loss`]: the TD actor-critic's summed loss from the critic's output and the
-//!   log-probabilities (up to eighteen recorded operations in Burn).
+//!   log-probabilities (up to eighteen recorded operations in Burn);
+//! - [`relu`]: the hidden layers' ReLU, Burn's forward, a one-pass backward on ndarray.
 //!
 //! A population step is dominated by per-operation costs — each Burn operation records a node
 //! in the autodiff graph and makes its own pass (or, for the batched matmul, P calls) — so
@@ -22,6 +23,7 @@
 
 pub mod linear;
 pub mod log_softmax;
+pub mod relu;
 pub mod td_loss;
 
 pub use linear::population_linear;

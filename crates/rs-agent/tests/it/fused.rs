@@ -550,3 +550,64 @@ fn another_checkpoint_strategy_fuses_too() {
         "the log-softmax is one node"
     );
 }
+
+/// Inputs for the ReLU: `values`, with NaN, ±∞, subnormals and the smallest normal mixed in.
+fn relu_inputs(n: usize, seed: &mut u64) -> Vec<f32> {
+    let mut v = values(n, seed);
+    let special = [
+        f32::NAN,
+        -f32::NAN,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        f32::from_bits(1),
+        -f32::from_bits(1),
+        f32::MIN_POSITIVE,
+        -f32::MIN_POSITIVE,
+    ];
+    for (i, s) in special.iter().enumerate() {
+        v[(7 * i + 3) % n] = *s;
+    }
+    v
+}
+
+/// `population_relu` (one node, with ndarray's one-pass backward) against Burn's `relu`: the
+/// same output and, after `(y·g).sum().backward()`, the same ∂x, every bit (NaN in x keeps its
+/// ∂y, as Burn's `x ≤ 0` mask does on ndarray; flex's `x > 0` zeroes it).
+fn relu_matches<B: PopulationBackend>() {
+    let mut seed = 21;
+    for (p, n, h) in [(1, 1, 16), (3, 1, 64), (100, 1, 16), (5, 20, 7)] {
+        let x = relu_inputs(p * n * h, &mut seed);
+        let mut g = relu_inputs(p * n * h, &mut seed);
+        zero_agents(&mut g, n * h);
+        let run = |fused: bool| {
+            let xt = tensor::<B>(&x, [p, n, h]).require_grad();
+            let y = if fused {
+                B::population_relu(xt.clone())
+            } else {
+                burn::tensor::activation::relu(xt.clone())
+            };
+            let grads = (y.clone() * tensor::<B>(&g, [p, n, h])).sum().backward();
+            (bits(y.inner()), bits(xt.grad(&grads).expect("∂x")))
+        };
+        assert_eq!(run(true), run(false), "P={p} N={n} h={h}");
+    }
+}
+
+#[test]
+fn the_relu_node_and_its_gradient_are_burns() {
+    use burn::backend::autodiff::checkpoint::strategy::BalancedCheckpointing;
+    use rs_agent::PopulationOps;
+    relu_matches::<Autodiff<Flex>>();
+    relu_matches::<Autodiff<NdArray<f32>>>();
+    relu_matches::<Autodiff<Flex, BalancedCheckpointing>>();
+    relu_matches::<Autodiff<NdArray<f32>, BalancedCheckpointing>>();
+    // and on the inner backends, where it is Burn's relu itself
+    let x = relu_inputs(40, &mut 5);
+    assert_eq!(
+        bits(NdArray::<f32>::population_relu(tensor(&x, [2, 1, 20]))),
+        bits(burn::tensor::activation::relu(tensor::<NdArray<f32>>(
+            &x,
+            [2, 1, 20]
+        )))
+    );
+}
