@@ -215,12 +215,30 @@ impl AcrobotConfig {
     }
 }
 
-/// C `pow(x, 2.0)`, which is what numpy's `x**2` computes. The black box stops LLVM from
-/// rewriting it into `x*x`, which rounds differently on ~0.08% of inputs.
+/// C `pow(x, 2.0)`, which is what numpy's `x**2` computes, and which rounds differently from
+/// `x*x` on ~0.08% of inputs (glibc's pow is accurate to 0.54 ULP, not correctly rounded).
+///
+/// Where x² lies within 0.45 ULP of the double `x*x` (the exact remainder of the product, by
+/// FMA, says so), every other double is more than 0.55 ULP from x², so pow's result, within
+/// 0.54 ULP of it, can only be `x*x`: that is returned. Elsewhere — x² near a midpoint (about
+/// one input in ten), a power of two (whose lower neighbour is closer), or outside the normal
+/// range — libm's pow itself is called (the black box stops LLVM from rewriting it as `x*x`).
+/// `tests::pow2_is_libms_pow` checks it against pow bit for bit.
 #[inline]
 fn pow2(x: f64) -> f64 {
+    let hi = x * x;
+    if hi > 1e-290 && hi < 1e300 && hi.to_bits() & MANTISSA != 0 {
+        let lo = x.mul_add(x, -hi);
+        let ulp = f64::from_bits(hi.to_bits() & !MANTISSA) * f64::EPSILON;
+        if lo.abs() <= 0.45 * ulp {
+            return hi;
+        }
+    }
     x.powf(std::hint::black_box(2.0))
 }
+
+/// The mantissa bits of an f64.
+const MANTISSA: u64 = (1 << 52) - 1;
 
 /// `pow2` of the link lengths `dsdt` squares: l_c1², l_1², l_c2².
 struct LengthSquares {
@@ -480,5 +498,57 @@ impl Env for Acrobot {
             s[2] as f32,
             s[3] as f32,
         ])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::pow2;
+
+    /// `pow2` against libm's `pow(x, 2.0)`, bit for bit, on a million inputs from 2^-40 to 2^40
+    /// (uniform in the exponent, so every binade and every position in it) and on the states'
+    /// own range, among them the ~0.08% where `x*x` rounds otherwise.
+    #[test]
+    fn pow2_is_libms_pow() {
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let (mut differs_from_product, mut n) = (0, 0);
+        for i in 0..1_000_000 {
+            let u = (next() >> 11) as f64 / (1u64 << 53) as f64;
+            let sign = if next() & 1 == 0 { 1.0 } else { -1.0 };
+            let x = if i % 2 == 0 {
+                sign * (u * 80.0 - 40.0).exp2()
+            } else {
+                sign * u * 30.0
+            };
+            let want = x.powf(std::hint::black_box(2.0));
+            assert_eq!(pow2(x).to_bits(), want.to_bits(), "x = {x:e}");
+            differs_from_product += usize::from((x * x).to_bits() != want.to_bits());
+            n += 1;
+        }
+        // the inputs include those where the shortcut must not be taken
+        assert!(differs_from_product > 100, "{differs_from_product} of {n}");
+        for x in [
+            0.0,
+            -0.0,
+            1.0,
+            2.0,
+            0.5,
+            f64::MIN_POSITIVE,
+            1e-200,
+            1e160,
+            1e300,
+        ] {
+            let want = x.powf(std::hint::black_box(2.0));
+            assert_eq!(pow2(x).to_bits(), want.to_bits(), "x = {x:e}");
+        }
+        assert!(pow2(f64::NAN).is_nan());
+        assert_eq!(pow2(f64::INFINITY), f64::INFINITY);
+        assert_eq!(pow2(f64::NEG_INFINITY), f64::INFINITY);
     }
 }
