@@ -27,15 +27,18 @@
 //! moments and step count exactly.
 //!
 //! The update runs on the host, fused: one pass over each parameter's values, gradients and
-//! moments, agent by agent, with the f32 operations above in the tensor formulation's order
-//! (so the bits are those of Burn's optimizer), vectorised for the machine's SIMD (`pulp`
-//! picks it at run time). Element-wise tensor operations would each make a pass over all P·n
-//! values — an Adam step was about fifteen of them. The moments live on the host; the parameters
-//! and gradients cross once each way per step (without a copy on flex, whose tensors are
-//! plain host buffers). Frozen agents are skipped.
+//! moments with the f32 operations above in the tensor formulation's order (so the bits are
+//! those of Burn's optimizer), vectorised for the machine's SIMD (`pulp` picks it at run
+//! time). Element-wise tensor operations would each make a pass over all P·n values — an Adam
+//! step was about fifteen of them. The moments live on the host laid out as the parameters are
+//! (`[P, a, b]` each), so consecutive agents with the same factors (learning rate and step
+//! count) are one contiguous pass rather than one short pass per agent (Cart-Pole's biases
+//! have one or two values an agent). The parameters and gradients cross once each way per
+//! step (without a copy on flex, whose tensors are plain host buffers). Frozen agents are
+//! skipped.
 
 use crate::backends::PopulationBackend;
-use crate::nn::PopulationMlp;
+use crate::nn::{PopulationLinear, PopulationMlp};
 use crate::spec::float_options;
 use burn::config::Config;
 use burn::module::Param;
@@ -74,8 +77,14 @@ impl PopulationAdamConfig {
             time: vec![0; p],
             shapes: net_shapes.to_vec(),
             n,
-            m: vec![0.0; p * n],
-            v: vec![0.0; p * n],
+            m: net_shapes
+                .iter()
+                .map(|s| vec![0.0; p * s[1] * s[2]])
+                .collect(),
+            v: net_shapes
+                .iter()
+                .map(|s| vec![0.0; p * s[1] * s[2]])
+                .collect(),
             device: device.clone(),
         }
     }
@@ -91,10 +100,11 @@ pub struct PopulationAdam<B: Backend> {
     shapes: Vec<[usize; 3]>,
     /// Parameters per agent.
     n: usize,
-    /// First moments of every parameter, flattened per agent: `[P, n]` row-major.
-    m: Vec<f32>,
+    /// First moments, one `[P, a, b]` row-major vector per parameter (as the parameter's
+    /// values are laid out).
+    m: Vec<Vec<f32>>,
     /// Second moments, like `m`.
-    v: Vec<f32>,
+    v: Vec<Vec<f32>>,
     device: B::Device,
 }
 
@@ -177,7 +187,6 @@ impl<B: Backend> PopulationAdam<B> {
         // Per-agent factors in f32, exactly as Burn's AdaptiveMomentum computes its scalars:
         // (√(1−β2^t) / (1−β1^t), ε·√(1−β2^t)).
         let (b1, b2) = (c.beta_1, c.beta_2);
-        let n = self.n;
         // The agents of a population usually share their step count: the factors of the
         // previous agent's t are reused (the same f32 function of the same t, so the same bits;
         // `powi` was 6% of a Cart-Pole step when computed per agent).
@@ -210,42 +219,51 @@ impl<B: Backend> PopulationAdam<B> {
                 })
             })
             .collect();
-        let mut offset = 0;
-        for (param, &shape) in net.params_mut().into_iter().zip(&self.shapes) {
-            let len = shape[1] * shape[2];
-            // Take the value out of the parameter, so that (after the backward pass has
-            // released the graph) nothing else holds its buffer and it is updated in place.
+        // Runs of consecutive agents with the same factors (frozen agents end a run).
+        let runs = runs_of(&rates);
+        let mut moments = self.m.iter_mut().zip(self.v.iter_mut());
+        let device = self.device.clone();
+        // Each parameter is taken out of the network by value (so that, once the backward pass
+        // has released the graph, nothing else holds its buffer and it is updated in place),
+        // updated and put back.
+        let mut update = |param: Param<Tensor<AB, 3>>| {
+            let (m, v) = moments.next().expect("one moment pair per parameter");
             let id = param.id;
-            let empty = Tensor::empty([0, 0, 0], &param.device());
-            let value = std::mem::replace(param, Param::initialized(id, empty)).into_value();
+            let value = param.into_value();
             let grad = value.grad_remove(grads).map(host_data);
             let mut theta = host_data(value.inner());
             let zeros;
             let grad: &[f32] = match &grad {
                 Some(g) => g.as_slice().expect("f32 data"),
                 None => {
-                    zeros = vec![0.0; p * len];
+                    zeros = vec![0.0; m.len()];
                     &zeros
                 }
             };
             let theta_values: &mut [f32] = theta.as_mut_slice().expect("f32 data");
+            let len = theta_values.len() / p;
             // Vectorised for the machine's widest SIMD (detected at run time); the same f32
             // operations per element, so the same bits.
             pulp::Arch::new().dispatch(ParameterPass {
                 theta: theta_values,
                 grad,
-                m: &mut self.m,
-                v: &mut self.v,
+                m,
+                v,
                 len,
-                stride: n,
-                offset,
-                rates: &rates,
+                runs: &runs,
             });
-            offset += len;
             let theta = theta.convert::<B::FloatElem>();
-            let value = Tensor::<B, 3>::from_data(theta, float_options::<B>(&self.device));
-            *param = Param::initialized(id, Tensor::from_inner(value).require_grad());
-        }
+            let value = Tensor::<B, 3>::from_data(theta, float_options::<B>(&device));
+            Param::initialized(id, Tensor::from_inner(value).require_grad())
+        };
+        net.layers = std::mem::take(&mut net.layers)
+            .into_iter()
+            .map(|layer| {
+                let weight = update(layer.weight);
+                let bias = update(layer.bias);
+                PopulationLinear { weight, bias }
+            })
+            .collect();
     }
 
     /// Set agent `agent`'s learning rate.
@@ -255,10 +273,15 @@ impl<B: Backend> PopulationAdam<B> {
 
     /// The optimizer of the agents at `rows` (distinct), in that order.
     pub fn select(&self, rows: &[usize]) -> Self {
-        let n = self.n;
-        let pick = |x: &[f32]| -> Vec<f32> {
-            rows.iter()
-                .flat_map(|&k| x[k * n..(k + 1) * n].iter().copied())
+        let pick = |x: &[Vec<f32>]| -> Vec<Vec<f32>> {
+            x.iter()
+                .zip(&self.shapes)
+                .map(|(x, s)| {
+                    let len = s[1] * s[2];
+                    rows.iter()
+                        .flat_map(|&k| x[k * len..(k + 1) * len].iter().copied())
+                        .collect()
+                })
                 .collect()
         };
         PopulationAdam {
@@ -270,7 +293,7 @@ impl<B: Backend> PopulationAdam<B> {
                 .iter()
                 .map(|s| [rows.len(), s[1], s[2]])
                 .collect(),
-            n,
+            n: self.n,
             m: pick(&self.m),
             v: pick(&self.v),
             device: self.device.clone(),
@@ -279,11 +302,16 @@ impl<B: Backend> PopulationAdam<B> {
 
     /// Write `part` (made by `self.select(rows)`) back into rows `rows`.
     pub fn absorb(&mut self, part: &Self, rows: &[usize]) {
-        let n = self.n;
         for (i, &k) in rows.iter().enumerate() {
             self.time[k] = part.time[i];
-            self.m[k * n..(k + 1) * n].copy_from_slice(&part.m[i * n..(i + 1) * n]);
-            self.v[k * n..(k + 1) * n].copy_from_slice(&part.v[i * n..(i + 1) * n]);
+        }
+        let moments = self.m.iter_mut().zip(&part.m);
+        let moments = moments.chain(self.v.iter_mut().zip(&part.v));
+        for ((full, sub), s) in moments.zip(self.shapes.iter().cycle()) {
+            let len = s[1] * s[2];
+            for (i, &k) in rows.iter().enumerate() {
+                full[k * len..(k + 1) * len].copy_from_slice(&sub[i * len..(i + 1) * len]);
+            }
         }
     }
 
@@ -292,39 +320,82 @@ impl<B: Backend> PopulationAdam<B> {
         AdamSnapshot {
             time: self.time.clone(),
             shapes: self.shapes.clone(),
-            m: self.m.clone(),
-            v: self.v.clone(),
+            m: self.agent_major(&self.m),
+            v: self.agent_major(&self.v),
         }
     }
 
     /// Restore a state taken by [`Self::snapshot`] (shapes must match).
     pub fn restore(&mut self, snap: &AdamSnapshot) -> Result<(), String> {
-        if snap.time.len() != self.time.len()
+        let p = self.time.len();
+        if snap.time.len() != p
             || snap.shapes != self.shapes
-            || snap.m.len() != self.m.len()
+            || snap.m.len() != p * self.n
             || snap.v.len() != snap.m.len()
         {
             return Err("optimizer state does not match the network".into());
         }
-        self.m.clone_from(&snap.m);
-        self.v.clone_from(&snap.v);
+        self.m = self.per_parameter(&snap.m);
+        self.v = self.per_parameter(&snap.v);
         self.time.clone_from(&snap.time);
         Ok(())
     }
+
+    /// Moments laid out per parameter as `[P, n]` agent-major (agent k's n values, parameter
+    /// after parameter: the snapshot's layout).
+    fn agent_major(&self, x: &[Vec<f32>]) -> Vec<f32> {
+        let mut out = Vec::with_capacity(self.time.len() * self.n);
+        for k in 0..self.time.len() {
+            for (x, s) in x.iter().zip(&self.shapes) {
+                let len = s[1] * s[2];
+                out.extend_from_slice(&x[k * len..(k + 1) * len]);
+            }
+        }
+        out
+    }
+
+    /// The inverse of [`Self::agent_major`].
+    fn per_parameter(&self, x: &[f32]) -> Vec<Vec<f32>> {
+        let mut offset = 0;
+        self.shapes
+            .iter()
+            .map(|s| {
+                let len = s[1] * s[2];
+                let out = (0..self.time.len())
+                    .flat_map(|k| &x[k * self.n + offset..k * self.n + offset + len])
+                    .copied()
+                    .collect();
+                offset += len;
+                out
+            })
+            .collect()
+    }
 }
 
-/// One parameter's update for every active agent: agent k's `len` values are at
-/// `k·len` in `theta` and `grad` and at `k·stride + offset` in the moments.
+/// The runs `[start, end)` of consecutive agents that take a step with the same factors
+/// (bit for bit); frozen agents belong to none.
+fn runs_of(rates: &[Option<Rates>]) -> Vec<(usize, usize, Rates)> {
+    let mut runs: Vec<(usize, usize, Rates)> = Vec::new();
+    for (k, r) in rates.iter().enumerate() {
+        let Some(r) = *r else { continue };
+        match runs.last_mut() {
+            Some((_, end, last)) if *end == k && last.bits() == r.bits() => *end = k + 1,
+            _ => runs.push((k, k + 1, r)),
+        }
+    }
+    runs
+}
+
+/// One parameter's update for every active agent: agent k's `len` values are at `k·len` in
+/// `theta`, `grad`, `m` and `v`; each run of agents with the same factors is one pass.
 struct ParameterPass<'a> {
     theta: &'a mut [f32],
     grad: &'a [f32],
     m: &'a mut [f32],
     v: &'a mut [f32],
     len: usize,
-    stride: usize,
-    offset: usize,
-    /// Per agent; `None` for a frozen one.
-    rates: &'a [Option<Rates>],
+    /// `[start, end)` and the factors of each run (see [`runs_of`]).
+    runs: &'a [(usize, usize, Rates)],
 }
 
 impl pulp::WithSimd for ParameterPass<'_> {
@@ -333,16 +404,14 @@ impl pulp::WithSimd for ParameterPass<'_> {
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
         let len = self.len;
-        for (k, rates) in self.rates.iter().enumerate() {
-            if let Some(rates) = rates {
-                let row = k * self.stride + self.offset;
-                rates.apply(
-                    &mut self.theta[k * len..(k + 1) * len],
-                    &self.grad[k * len..(k + 1) * len],
-                    &mut self.m[row..row + len],
-                    &mut self.v[row..row + len],
-                );
-            }
+        for &(start, end, rates) in self.runs {
+            let span = start * len..end * len;
+            rates.apply(
+                &mut self.theta[span.clone()],
+                &self.grad[span.clone()],
+                &mut self.m[span.clone()],
+                &mut self.v[span],
+            );
         }
     }
 }
@@ -360,7 +429,13 @@ struct Rates {
 }
 
 impl Rates {
-    /// The step on one agent's slice of one parameter (equal lengths).
+    /// The factors' bits, to tell runs apart.
+    fn bits(&self) -> [u32; 5] {
+        [self.b1, self.b2, self.combined, self.eps, self.lr].map(f32::to_bits)
+    }
+
+    /// The step on a slice of one parameter (of one agent or of a run of agents with these
+    /// factors; equal lengths).
     #[inline(always)]
     fn apply(&self, theta: &mut [f32], grad: &[f32], m: &mut [f32], v: &mut [f32]) {
         let Rates {
@@ -406,7 +481,88 @@ fn host_data<B: Backend, const D: usize>(t: Tensor<B, D>) -> TensorData {
 
 #[cfg(test)]
 mod tests {
-    use super::AdamSnapshot;
+    use super::{AdamSnapshot, Rates, runs_of};
+
+    fn rates(lr: f32, combined: f32) -> Option<Rates> {
+        Some(Rates {
+            b1: 0.9,
+            b2: 0.999,
+            combined,
+            eps: 1e-8,
+            lr,
+        })
+    }
+
+    /// Consecutive agents with the same factors are one run; a frozen agent or any factor
+    /// that differs (the learning rate, or the bias correction of another step count) ends it.
+    #[test]
+    fn runs_split_where_the_factors_differ() {
+        let r = [
+            rates(1e-3, 0.5),
+            rates(1e-3, 0.5),
+            None,
+            rates(1e-3, 0.5),
+            rates(2e-3, 0.5),
+            rates(2e-3, 0.5),
+            rates(2e-3, 0.25),
+            None,
+        ];
+        let spans: Vec<(usize, usize)> = runs_of(&r).iter().map(|&(a, b, _)| (a, b)).collect();
+        assert_eq!(spans, [(0, 2), (3, 4), (4, 6), (6, 7)]);
+        assert_eq!(runs_of(&r)[2].2.lr, 2e-3);
+        assert!(runs_of(&[None, None]).is_empty());
+    }
+
+    /// The moments live per parameter; snapshots keep the agent-major layout of the checkpoint
+    /// format, and selecting, absorbing and restoring move whole agents.
+    #[test]
+    fn moments_keep_the_snapshot_layout_and_move_by_agent() {
+        type B = crate::DefaultBackend;
+        // three agents, parameters of 2×2 and 1×2 values: n = 6
+        let shapes = [[3, 2, 2], [3, 1, 2]];
+        let mut adam =
+            super::PopulationAdamConfig::new().init::<B>(&[1e-3; 3], &shapes, &Default::default());
+        // moment value 100·agent + index within the agent's n values, in snapshot order
+        let m: Vec<f32> = (0..3)
+            .flat_map(|k| (0..6).map(move |i| (100 * k + i) as f32))
+            .collect();
+        let v: Vec<f32> = m.iter().map(|x| -x).collect();
+        let snap = AdamSnapshot {
+            time: vec![1, 2, 3],
+            shapes: shapes.to_vec(),
+            m: m.clone(),
+            v: v.clone(),
+        };
+        adam.restore(&snap).unwrap();
+        // per parameter: agent k's first parameter is its values 0..4, the second 4..6
+        assert_eq!(adam.m[0][4..8], [100.0, 101.0, 102.0, 103.0]);
+        assert_eq!(adam.m[1][2..4], [104.0, 105.0]);
+        assert_eq!(adam.snapshot(), snap);
+
+        let part = adam.select(&[2, 0]);
+        let picked = part.snapshot();
+        assert_eq!(picked.time, [3, 1]);
+        assert_eq!(picked.m[..6], m[12..18]);
+        assert_eq!(picked.m[6..], m[..6]);
+        assert_eq!(picked.v[..6], v[12..18]);
+
+        // back in with agent 2's moments changed: only agent 2 changes
+        let mut changed = picked.clone();
+        changed.m[0] = 0.5;
+        changed.v[5] = 0.25;
+        let mut part = part;
+        part.restore(&changed).unwrap();
+        adam.absorb(&part, &[2, 0]);
+        let after = adam.snapshot();
+        let (mut want_m, mut want_v) = (m.clone(), v.clone());
+        want_m[12] = 0.5;
+        want_v[17] = 0.25;
+        assert_eq!((after.m, after.v), (want_m, want_v));
+
+        let mut wrong = snap.clone();
+        wrong.m.pop();
+        assert!(adam.restore(&wrong).is_err());
+    }
 
     /// Found by `experiment all`: a diverging critic's g² overflowed f32, serde_json wrote the
     /// second moment as `null`, and the checkpoint could not be read back.
