@@ -305,12 +305,12 @@ impl<B: Backend> PopulationAdam<B> {
         for (i, &k) in rows.iter().enumerate() {
             self.time[k] = part.time[i];
         }
-        let moments = self.m.iter_mut().zip(&part.m);
-        let moments = moments.chain(self.v.iter_mut().zip(&part.v));
-        for ((full, sub), s) in moments.zip(self.shapes.iter().cycle()) {
+        for (j, s) in self.shapes.iter().enumerate() {
             let len = s[1] * s[2];
             for (i, &k) in rows.iter().enumerate() {
-                full[k * len..(k + 1) * len].copy_from_slice(&sub[i * len..(i + 1) * len]);
+                let (to, from) = (k * len..(k + 1) * len, i * len..(i + 1) * len);
+                self.m[j][to.clone()].copy_from_slice(&part.m[j][from.clone()]);
+                self.v[j][to].copy_from_slice(&part.v[j][from]);
             }
         }
     }
