@@ -263,9 +263,9 @@ pub fn grad_weight(a: Arithmetic, x: &[f32], dy: &[f32], d: Dims) -> Vec<f32> {
 }
 
 /// One kernel call, compiled for the machine's SIMD (pulp picks it at run time, so the
-/// `mul_add`s are the FMA instruction, not a call to libm's `fmaf`). The output is written in
-/// order into an empty vector (no zeroed allocation: for Acrobot's first layer, fresh zeroed
-/// pages cost more than the products).
+/// `mul_add`s are the FMA instruction, not a call to libm's `fmaf`). The output vector is
+/// sized once and each agent's values are written into their own slice of it, a row of a
+/// hidden layer eight lanes at a time (one AVX register).
 struct Kernel<'a> {
     a: Arithmetic,
     d: Dims,
@@ -314,34 +314,40 @@ impl Kernel<'_> {
     fn run<const OUT: usize>(self) {
         let Dims { p, input, output } = self.d;
         let a = self.a;
+        let per_agent = match self.pass {
+            Pass::Forward { .. } => output,
+            Pass::GradInput { .. } => input,
+            Pass::GradWeight { .. } => input * output,
+        };
+        self.out.resize(p * per_agent, 0.0);
+        let out = self.out.as_mut_slice();
         match self.pass {
-            Pass::Forward { x, w, b } if OUT > 0 => {
-                forward_small::<OUT>(a, x, w, b, self.out, p, input);
-            }
+            Pass::Forward { x, w, b } if OUT > 0 => forward_small::<OUT>(a, x, w, b, out, input),
             Pass::Forward { x, w, b } => {
-                for k in 0..p {
-                    self.out.resize((k + 1) * output, 0.0);
-                    forward_agent(
-                        a,
-                        &x[k * input..(k + 1) * input],
-                        &w[k * input * output..(k + 1) * input * output],
-                        &b[k * output..(k + 1) * output],
-                        &mut self.out[k * output..(k + 1) * output],
-                    );
+                let agents = out
+                    .chunks_exact_mut(output)
+                    .zip(x.chunks_exact(input))
+                    .zip(w.chunks_exact(input * output))
+                    .zip(b.chunks_exact(output));
+                for (((y, x), w), b) in agents {
+                    forward_agent(a, x, w, b, y);
                 }
             }
             Pass::GradInput { dy, w } => {
-                for k in 0..p {
-                    let g = &dy[k * output..(k + 1) * output];
-                    let w = &w[k * input * output..(k + 1) * input * output];
+                let agents = out
+                    .chunks_exact_mut(input)
+                    .zip(dy.chunks_exact(output))
+                    .zip(w.chunks_exact(input * output));
+                for ((dx, g), w) in agents {
+                    let rows = dx.iter_mut().zip(w.chunks_exact(output));
                     if OUT > 0 {
-                        let g: [f32; OUT] = g.try_into().expect("OUT outputs");
-                        for row in w.chunks_exact(OUT) {
-                            self.out.push(dot_small(a, &g, row));
+                        let g: &[f32; OUT] = g.try_into().expect("OUT outputs");
+                        for (dx, row) in rows {
+                            *dx = dot_small(a, g, row);
                         }
                     } else {
-                        for row in w.chunks_exact(output) {
-                            self.out.push(match a {
+                        for (dx, row) in rows {
+                            *dx = match a {
                                 Arithmetic::Flex => horizontal_dot(g, row),
                                 Arithmetic::NdArray => {
                                     let mut acc = 0.0f32;
@@ -350,29 +356,40 @@ impl Kernel<'_> {
                                     }
                                     matrixmultiply_store(acc)
                                 }
-                            });
+                            };
                         }
                     }
                 }
             }
             Pass::GradWeight { x, dy } => {
-                for k in 0..p {
-                    let x = &x[k * input..(k + 1) * input];
-                    let g = &dy[k * output..(k + 1) * output];
-                    if OUT > 0 {
-                        let g: [f32; OUT] = g.try_into().expect("OUT outputs");
-                        for &xi in x {
-                            let row: [f32; OUT] = std::array::from_fn(|q| outer_term(a, xi, g[q]));
-                            self.out.extend_from_slice(&row);
-                        }
-                    } else {
-                        for &xi in x {
-                            self.out.extend(g.iter().map(|&gj| outer_term(a, xi, gj)));
-                        }
+                let agents = out
+                    .chunks_exact_mut(input * output)
+                    .zip(x.chunks_exact(input))
+                    .zip(dy.chunks_exact(output));
+                for ((dw, x), g) in agents {
+                    for (row, &xi) in dw.chunks_exact_mut(output).zip(x) {
+                        each_lane(row, g, |_, gj| outer_term(a, xi, gj));
                     }
                 }
             }
         }
+    }
+}
+
+/// `y_j = f(y_j, v_j)` along a row, eight lanes at a time (the same operation on every
+/// element, so the same bits in any grouping).
+#[inline(always)]
+fn each_lane(y: &mut [f32], v: &[f32], f: impl Fn(f32, f32) -> f32) {
+    let v = &v[..y.len()];
+    let (y8, y_rest) = y.as_chunks_mut::<8>();
+    let (v8, v_rest) = v.as_chunks::<8>();
+    for (y, v) in y8.iter_mut().zip(v8) {
+        for l in 0..8 {
+            y[l] = f(y[l], v[l]);
+        }
+    }
+    for (y, &v) in y_rest.iter_mut().zip(v_rest) {
+        *y = f(*y, v);
     }
 }
 
@@ -411,68 +428,68 @@ fn dot_small<const OUT: usize>(a: Arithmetic, g: &[f32; OUT], w: &[f32]) -> f32 
     }
 }
 
-/// y = x·W + b for OUT outputs, eight agents at a time so that their sums, each a chain of
-/// dependent fused multiply-adds, run side by side (the agents left over one by one).
+/// y = x·W + b for OUT outputs into `y` (`[P, OUT]`), eight agents at a time so that their
+/// sums, each a chain of dependent fused multiply-adds, run side by side (the agents left
+/// over one by one).
 #[inline(always)]
 fn forward_small<const OUT: usize>(
     a: Arithmetic,
     x: &[f32],
     w: &[f32],
     b: &[f32],
-    y: &mut Vec<f32>,
-    p: usize,
+    y: &mut [f32],
     input: usize,
 ) {
     const BLOCK: usize = 8;
+    let p = y.len() / OUT;
     let per_w = input * OUT;
     let blocked = if a == Arithmetic::Flex && OUT == 1 {
         0 // gemm's horizontal kernel: lanes within each agent already
     } else {
         p / BLOCK * BLOCK
     };
-    for k0 in (0..blocked).step_by(BLOCK) {
-        let mut xs: [_; BLOCK] = std::array::from_fn(|m| x[(k0 + m) * input..][..input].iter());
-        let mut rows: [_; BLOCK] =
-            std::array::from_fn(|m| w[(k0 + m) * per_w..][..per_w].chunks_exact(OUT));
+    let blocks = y[..blocked * OUT]
+        .chunks_exact_mut(BLOCK * OUT)
+        .zip(x.chunks_exact(BLOCK * input))
+        .zip(w.chunks_exact(BLOCK * per_w))
+        .zip(b.chunks_exact(BLOCK * OUT));
+    for (((y, x), w), b) in blocks {
         let mut acc = [[0.0f32; OUT]; BLOCK];
         for i in 0..input {
-            for m in 0..BLOCK {
-                let xi = *xs[m].next().expect("input values");
-                let row = rows[m].next().expect("input rows");
+            for (m, acc) in acc.iter_mut().enumerate() {
+                let xi = x[m * input + i];
+                let row = &w[m * per_w + i * OUT..][..OUT];
                 for q in 0..OUT {
-                    acc[m][q] = match a {
+                    acc[q] = match a {
                         // gemv: the first term a product, then fused multiply-adds
                         Arithmetic::Flex if i == 0 => row[q] * xi,
-                        Arithmetic::Flex => row[q].mul_add(xi, acc[m][q]),
-                        Arithmetic::NdArray => xi.mul_add(row[q], acc[m][q]),
+                        Arithmetic::Flex => row[q].mul_add(xi, acc[q]),
+                        Arithmetic::NdArray => xi.mul_add(row[q], acc[q]),
                     };
                 }
             }
         }
-        for (m, acc) in acc.iter().enumerate() {
-            let k = k0 + m;
+        for ((y, acc), b) in y.chunks_exact_mut(OUT).zip(&acc).zip(b.chunks_exact(OUT)) {
             for q in 0..OUT {
                 let sum = match a {
                     Arithmetic::Flex => acc[q],
                     Arithmetic::NdArray => matrixmultiply_store(acc[q]),
                 };
-                y.push(sum + b[k * OUT + q]);
+                y[q] = sum + b[q];
             }
         }
     }
-    for k in blocked..p {
-        y.resize((k + 1) * OUT, 0.0);
-        forward_agent(
-            a,
-            &x[k * input..(k + 1) * input],
-            &w[k * per_w..(k + 1) * per_w],
-            &b[k * OUT..(k + 1) * OUT],
-            &mut y[k * OUT..(k + 1) * OUT],
-        );
+    let rest = y[blocked * OUT..]
+        .chunks_exact_mut(OUT)
+        .zip(x[blocked * input..].chunks_exact(input))
+        .zip(w[blocked * per_w..].chunks_exact(per_w))
+        .zip(b[blocked * OUT..].chunks_exact(OUT));
+    for (((y, x), w), b) in rest {
+        forward_agent(a, x, w, b, y);
     }
 }
 
-/// One agent's y = x·W + b.
+/// One agent's y = x·W + b (`y` zeroed on entry).
 #[inline(always)]
 fn forward_agent(a: Arithmetic, x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) {
     let output = y.len();
@@ -480,29 +497,20 @@ fn forward_agent(a: Arithmetic, x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) 
         (Arithmetic::Flex, 1) => y[0] = horizontal_dot(x, w),
         (Arithmetic::Flex, _) => {
             // gemv: the first term a product, then fused multiply-adds
-            for (y, &w0) in y.iter_mut().zip(&w[..output]) {
-                *y = w0 * x[0];
-            }
+            let x0 = x[0];
+            each_lane(y, w, |_, w0j| w0j * x0);
             for (&xi, row) in x.iter().zip(w.chunks_exact(output)).skip(1) {
-                for (y, &wij) in y.iter_mut().zip(row) {
-                    *y = wij.mul_add(xi, *y);
-                }
+                each_lane(y, row, |y, wij| wij.mul_add(xi, y));
             }
         }
         (Arithmetic::NdArray, _) => {
             for (&xi, row) in x.iter().zip(w.chunks_exact(output)) {
-                for (y, &wij) in y.iter_mut().zip(row) {
-                    *y = xi.mul_add(wij, *y);
-                }
+                each_lane(y, row, |y, wij| xi.mul_add(wij, y));
             }
-            for y in y.iter_mut() {
-                *y = matrixmultiply_store(*y);
-            }
+            each_lane(y, b, |y, _| matrixmultiply_store(y));
         }
     }
-    for (y, &bj) in y.iter_mut().zip(b) {
-        *y += bj;
-    }
+    each_lane(y, b, |y, bj| y + bj);
 }
 
 /// matrixmultiply's epilogue C = fma(α = 1, AB, β·C = +0): AB itself, except that −0 becomes +0.
