@@ -21,10 +21,11 @@
 //! log π(·|s)     [P, N, A] → [P, N, A]                                  population_log_softmax
 //! TD loss        V(s) [P, 1, 1], log π [P, 1, A] → Σ_k loss_k [1]        fused_td_loss
 //! relu           [P, N, h] → [P, N, h]                                  population_relu
+//! one-hidden-layer network  [P, 1, in] → [P, 1, out]                     population_mlp
 //! ```
 
 use crate::fused::td_loss::{AgentTerms, TdLossPlan, TdLossStep};
-use crate::fused::{Arithmetic, linear, log_softmax, relu, td_loss};
+use crate::fused::{Arithmetic, linear, log_softmax, mlp, relu, td_loss};
 use burn::backend::Autodiff;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::tensor::Tensor;
@@ -36,6 +37,10 @@ use std::sync::Arc;
 
 /// The arguments of the population layer, handed back where it is not fused.
 pub type LinearArgs<B> = (Tensor<B, 3>, Tensor<B, 3>, Tensor<B, 3>);
+
+/// The arguments of a network of one hidden layer: the input and `[W₁, b₁, W₂, b₂]`, handed
+/// back where it is not fused.
+pub type MlpArgs<B> = (Tensor<B, 3>, [Tensor<B, 3>; 4]);
 
 /// The arguments of the summed TD loss (V(s), log π), handed back where it is not fused.
 pub type TdLossArgs<B> = (Tensor<B, 3>, Tensor<B, 3>);
@@ -69,6 +74,12 @@ pub trait PopulationOps: Backend {
         Err((x, w, b))
     }
 
+    /// A network of one hidden layer, `relu(x·W₁ + b₁)·W₂ + b₂`, as one fused operation, or
+    /// the arguments back (the default: never fused).
+    fn fused_mlp(x: Tensor<Self, 3>, params: [Tensor<Self, 3>; 4]) -> FusedMlp<Self> {
+        Err((x, params))
+    }
+
     /// log-softmax over the last dimension as one fused operation, or the argument back (the
     /// default: never fused).
     fn fused_log_softmax(x: Tensor<Self, 3>) -> FusedLogSoftmax<Self> {
@@ -96,6 +107,16 @@ pub trait PopulationOps: Backend {
         Self::fused_linear(x, w, b).unwrap_or_else(|(x, w, b)| x.matmul(w) + b)
     }
 
+    /// A network of one hidden layer, `relu(x·W₁ + b₁)·W₂ + b₂` with `params` = `[W₁, b₁, W₂,
+    /// b₂]`: one fused operation where this backend fuses it, else its two layers and the
+    /// ReLU (the same bits either way).
+    fn population_mlp(x: Tensor<Self, 3>, params: [Tensor<Self, 3>; 4]) -> Tensor<Self, 3> {
+        Self::fused_mlp(x, params).unwrap_or_else(|(x, [w1, b1, w2, b2])| {
+            let z = Self::population_relu(Self::population_linear(x, w1, b1));
+            Self::population_linear(z, w2, b2)
+        })
+    }
+
     /// log π(·|s): fused where this backend fuses it, Burn's `log_softmax(x, 2)` otherwise.
     fn population_log_softmax(x: Tensor<Self, 3>) -> Tensor<Self, 3> {
         Self::fused_log_softmax(x).unwrap_or_else(|x| burn_log_softmax(x, 2))
@@ -119,6 +140,9 @@ pub trait PopulationOps: Backend {
 
 /// The fused layer's result: the output, or the arguments back.
 pub type FusedLinear<B> = Result<Tensor<B, 3>, LinearArgs<B>>;
+
+/// The fused network's result: the output, or the arguments back.
+pub type FusedMlp<B> = Result<Tensor<B, 3>, MlpArgs<B>>;
 
 /// The fused log-softmax's result: the output, or the argument back.
 pub type FusedLogSoftmax<B> = Result<Tensor<B, 3>, Tensor<B, 3>>;
@@ -213,6 +237,10 @@ impl<B: PopulationOps, C: CheckpointStrategy> PopulationOps for Autodiff<B, C> {
         b: Tensor<Self, 3>,
     ) -> FusedLinear<Self> {
         linear::autodiff::<B, C>(x, w, b)
+    }
+
+    fn fused_mlp(x: Tensor<Self, 3>, params: [Tensor<Self, 3>; 4]) -> FusedMlp<Self> {
+        mlp::autodiff::<B, C>(x, params)
     }
 
     fn fused_log_softmax(x: Tensor<Self, 3>) -> FusedLogSoftmax<Self> {

@@ -133,6 +133,11 @@ impl<B: PopulationOps> PopulationMlp<B> {
         mut x: Tensor<B, 3>,
         param: impl Fn(&Param<Tensor<B, 3>>) -> Tensor<B, 3>,
     ) -> Tensor<B, 3> {
+        if let [hidden, output] = &self.layers[..] {
+            // one hidden layer (the paper's networks): one fused node where the backend has it
+            let params = [&hidden.weight, &hidden.bias, &output.weight, &output.bias].map(param);
+            return B::population_mlp(x, params);
+        }
         let last = self.layers.len() - 1;
         for (i, layer) in self.layers.iter().enumerate() {
             x = population_linear(x, param(&layer.weight), param(&layer.bias));

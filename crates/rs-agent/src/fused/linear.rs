@@ -80,12 +80,25 @@ pub struct Dims {
 
 impl Dims {
     /// The sizes, when the call is one the kernels reproduce exactly.
-    fn of<B: Backend>(x: &Tensor<B, 3>, w: &Tensor<B, 3>, b: &Tensor<B, 3>) -> Option<Self> {
+    pub(crate) fn of<B: Backend>(
+        x: &Tensor<B, 3>,
+        w: &Tensor<B, 3>,
+        b: &Tensor<B, 3>,
+    ) -> Option<Self> {
         let [p, rows, input] = x.dims();
-        let [pw, iw, output] = w.dims();
-        let ok = rows == 1
-            && pw == p
-            && iw == input
+        let d = Dims::of_layer(p, w, b)?;
+        (rows == 1 && d.input == input).then_some(d)
+    }
+
+    /// The sizes of the layer `w`, `b` for one row per agent of P agents, when the kernels
+    /// reproduce it exactly.
+    pub(crate) fn of_layer<B: Backend>(
+        p: usize,
+        w: &Tensor<B, 3>,
+        b: &Tensor<B, 3>,
+    ) -> Option<Self> {
+        let [pw, input, output] = w.dims();
+        let ok = pw == p
             && b.dims() == [p, 1, output]
             && (3..=256).contains(&input)
             && (1..=256).contains(&output)
@@ -149,7 +162,7 @@ pub(crate) fn float<B: Backend>(t: &Tensor<B, 3>) -> FloatTensor<B> {
 
 /// y = x·W + b on the host, as a primitive of `I` (`None`: `I` runs no host kernels, or a
 /// tensor is not contiguous f32).
-fn forward_host<I: PopulationOps>(
+pub(crate) fn forward_host<I: PopulationOps>(
     x: &FloatTensor<I>,
     w: &FloatTensor<I>,
     b: &FloatTensor<I>,
@@ -188,35 +201,11 @@ impl<I: PopulationOps> Backward<I, 3> for LinearBackward {
         let LinearState { x, w, dims: d } = ops.state;
         let dy = grads.consume::<I>(&ops.node);
         let [node_x, node_w, node_b] = ops.parents;
-        let device = I::float_device(&dy);
-        // ∂x = ∂y·Wᵀ, ∂W = xᵀ·∂y on the host where ∂y is contiguous; else as Burn's matmul
-        // backward computes them.
-        let host = I::HOST.and_then(|a| {
-            I::host_values(&dy, |g| {
-                let dx = node_x
-                    .is_some()
-                    .then(|| I::host_values(&w, |w| grad_input(a, g, w, d)))
-                    .flatten();
-                let dw = node_w
-                    .is_some()
-                    .then(|| I::host_values(&x, |x| grad_weight(a, x, g, d)))
-                    .flatten();
-                (dx, dw)
-            })
-        });
-        let (dx, dw) = host.unwrap_or((None, None));
-        if let Some(node) = node_x {
-            let dx = match dx {
-                Some(v) => primitive::<I>(v, [d.p, 1, d.input], &device),
-                None => I::float_matmul(dy.clone(), I::float_transpose(w)),
-            };
+        let (dx, dw) = backward_host::<I>(x, w, &dy, d, node_x.is_some(), node_w.is_some());
+        if let (Some(node), Some(dx)) = (node_x, dx) {
             grads.register::<I>(node.id, dx);
         }
-        if let Some(node) = node_w {
-            let dw = match dw {
-                Some(v) => primitive::<I>(v, [d.p, d.input, d.output], &device),
-                None => I::float_matmul(I::float_transpose(x), dy.clone()),
-            };
+        if let (Some(node), Some(dw)) = (node_w, dw) {
             grads.register::<I>(node.id, dw);
         }
         // ∂b = ∂y (one row per agent: the bias add broadcasts nothing)
@@ -224,6 +213,40 @@ impl<I: PopulationOps> Backward<I, 3> for LinearBackward {
             grads.register::<I>(node.id, dy);
         }
     }
+}
+
+/// The layer's ∂x = ∂y·Wᵀ (when `want_x`) and ∂W = xᵀ·∂y (when `want_w`) for ∂y: on the host
+/// where ∂y is contiguous, else as Burn's matmul backward computes them.
+pub(crate) fn backward_host<I: PopulationOps>(
+    x: FloatTensor<I>,
+    w: FloatTensor<I>,
+    dy: &FloatTensor<I>,
+    d: Dims,
+    want_x: bool,
+    want_w: bool,
+) -> (Option<FloatTensor<I>>, Option<FloatTensor<I>>) {
+    let device = I::float_device(dy);
+    let host = I::HOST.and_then(|a| {
+        I::host_values(dy, |g| {
+            let dx = want_x
+                .then(|| I::host_values(&w, |w| grad_input(a, g, w, d)))
+                .flatten();
+            let dw = want_w
+                .then(|| I::host_values(&x, |x| grad_weight(a, x, g, d)))
+                .flatten();
+            (dx, dw)
+        })
+    });
+    let (dx, dw) = host.unwrap_or((None, None));
+    let dx = want_x.then(|| match dx {
+        Some(v) => primitive::<I>(v, [d.p, 1, d.input], &device),
+        None => I::float_matmul(dy.clone(), I::float_transpose(w)),
+    });
+    let dw = want_w.then(|| match dw {
+        Some(v) => primitive::<I>(v, [d.p, d.input, d.output], &device),
+        None => I::float_matmul(I::float_transpose(x), dy.clone()),
+    });
+    (dx, dw)
 }
 
 /// y = x·W + b, every agent (x `[P, in]`, W `[P, in, out]`, b `[P, out]` row-major).

@@ -6,7 +6,8 @@
 //! - [`log_softmax`]: the policy's log-probabilities (seven recorded operations in Burn);
 //! - [`td_loss`]: the TD actor-critic's summed loss from the critic's output and the
 //!   log-probabilities (up to eighteen recorded operations in Burn);
-//! - [`relu`]: the hidden layers' ReLU, Burn's forward, a one-pass backward on ndarray.
+//! - [`relu`]: the hidden layers' ReLU, Burn's forward, a one-pass backward on ndarray;
+//! - [`mlp`]: a network of one hidden layer (layer, ReLU, layer) as one node.
 //!
 //! A population step is dominated by per-operation costs — each Burn operation records a node
 //! in the autodiff graph and makes its own pass (or, for the batched matmul, P calls) — so
@@ -23,6 +24,7 @@
 
 pub mod linear;
 pub mod log_softmax;
+pub mod mlp;
 pub mod relu;
 pub mod td_loss;
 

@@ -611,3 +611,89 @@ fn the_relu_node_and_its_gradient_are_burns() {
         )))
     );
 }
+
+/// `population_mlp` (one node where both layers are fused) against its three nodes and
+/// against Burn's `relu(x.matmul(W₁) + b₁).matmul(W₂) + b₂`: the same output and, after
+/// `(y·g).sum().backward()`, the same gradients of x (tracked or not) and of every parameter
+/// (the first layer's frozen, too), every bit, with signed zeros and underflowing products in
+/// the data.
+fn mlp_matches<B: PopulationBackend>() {
+    let mut seed = 31;
+    for (p, input, h, output) in [
+        (100, 4, 16, 2),
+        (100, 4, 16, 1),
+        (35, 6, 64, 3),
+        (9, 5, 7, 4),
+        (3, 3, 256, 1),
+    ] {
+        for (track_x, track_first) in [(false, true), (true, true), (false, false)] {
+            let x = values(p * input, &mut seed);
+            let w1 = values(p * input * h, &mut seed);
+            let b1 = values(p * h, &mut seed);
+            let w2 = values(p * h * output, &mut seed);
+            let b2 = values(p * output, &mut seed);
+            let g = values(p * output, &mut seed);
+            let run = |how: u8| {
+                let mut xt = tensor::<B>(&x, [p, 1, input]);
+                if track_x {
+                    xt = xt.require_grad();
+                }
+                let mut w1t = tensor::<B>(&w1, [p, input, h]);
+                let mut b1t = tensor::<B>(&b1, [p, 1, h]);
+                if track_first {
+                    (w1t, b1t) = (w1t.require_grad(), b1t.require_grad());
+                }
+                let w2t = tensor::<B>(&w2, [p, h, output]).require_grad();
+                let b2t = tensor::<B>(&b2, [p, 1, output]).require_grad();
+                let params = [w1t.clone(), b1t.clone(), w2t.clone(), b2t.clone()];
+                let y = match how {
+                    0 => B::fused_mlp(xt.clone(), params)
+                        .unwrap_or_else(|_| panic!("fused: P={p} {input}-{h}-{output}")),
+                    1 => {
+                        let z = B::population_relu(B::population_linear(
+                            xt.clone(),
+                            w1t.clone(),
+                            b1t.clone(),
+                        ));
+                        B::population_linear(z, w2t.clone(), b2t.clone())
+                    }
+                    _ => {
+                        let z = burn::tensor::activation::relu(
+                            xt.clone().matmul(w1t.clone()) + b1t.clone(),
+                        );
+                        z.matmul(w2t.clone()) + b2t.clone()
+                    }
+                };
+                let grads = (y.clone() * tensor::<B>(&g, [p, 1, output]))
+                    .sum()
+                    .backward();
+                let grad = |t: &Tensor<B, 3>| t.grad(&grads).map(bits);
+                (
+                    bits(y.inner()),
+                    [grad(&xt), grad(&w1t), grad(&b1t), grad(&w2t), grad(&b2t)],
+                )
+            };
+            let fused = run(0);
+            assert_eq!(
+                fused.1.iter().map(Option::is_some).collect::<Vec<_>>(),
+                [track_x, track_first, track_first, true, true],
+                "the tracked tensors get gradients"
+            );
+            let case = format!("P={p} {input}-{h}-{output} x: {track_x} first: {track_first}");
+            assert_eq!(fused, run(1), "against the three nodes, {case}");
+            assert_eq!(fused, run(2), "against Burn's operations, {case}");
+        }
+    }
+}
+
+#[test]
+fn the_network_node_and_its_gradients_are_burns() {
+    use burn::backend::autodiff::checkpoint::strategy::BalancedCheckpointing;
+    if !kernels_here() {
+        return;
+    }
+    mlp_matches::<Autodiff<Flex>>();
+    mlp_matches::<Autodiff<NdArray<f32>>>();
+    mlp_matches::<Autodiff<Flex, BalancedCheckpointing>>();
+    mlp_matches::<Autodiff<NdArray<f32>, BalancedCheckpointing>>();
+}
