@@ -317,16 +317,16 @@ impl pulp::WithSimd for Kernel<'_> {
     type Output = ();
 
     #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+    fn with_simd<S: pulp::Simd>(self, simd: S) {
         // The networks' output layers (1 value, 2 or 3 actions) get loops unrolled over the
         // outputs, and interleaved over agents where a sum would otherwise be one latency-bound
         // chain; the arithmetic of every element is the same.
         match self.d.output {
-            1 => self.run::<1>(),
-            2 => self.run::<2>(),
-            3 => self.run::<3>(),
-            4 => self.run::<4>(),
-            _ => self.run::<0>(),
+            1 => self.run::<1, S>(simd),
+            2 => self.run::<2, S>(simd),
+            3 => self.run::<3, S>(simd),
+            4 => self.run::<4, S>(simd),
+            _ => self.run::<0, S>(simd),
         }
     }
 }
@@ -334,30 +334,30 @@ impl pulp::WithSimd for Kernel<'_> {
 impl Kernel<'_> {
     /// The pass, for `OUT` outputs (0: any number).
     #[inline(always)]
-    fn run<const OUT: usize>(self) {
+    fn run<const OUT: usize, S: pulp::Simd>(self, simd: S) {
         let Dims { p, input, output } = self.d;
         let a = self.a;
-        let per_agent = match self.pass {
-            Pass::Forward { .. } => output,
-            Pass::GradInput { .. } => input,
-            Pass::GradWeight { .. } => input * output,
-        };
-        self.out.resize(p * per_agent, 0.0);
-        let out = self.out.as_mut_slice();
         match self.pass {
-            Pass::Forward { x, w, b } if OUT > 0 => forward_small::<OUT>(a, x, w, b, out, input),
+            Pass::Forward { x, w, b } if OUT > 0 => {
+                self.out.resize(p * output, 0.0);
+                forward_small::<OUT>(a, x, w, b, self.out, input);
+            }
             Pass::Forward { x, w, b } => {
-                let agents = out
+                self.out.resize(p * output, 0.0);
+                let agents = self
+                    .out
                     .chunks_exact_mut(output)
                     .zip(x.chunks_exact(input))
                     .zip(w.chunks_exact(input * output))
                     .zip(b.chunks_exact(output));
                 for (((y, x), w), b) in agents {
-                    forward_agent(a, x, w, b, y);
+                    forward_lanes(simd, a, x, w, b, y);
                 }
             }
             Pass::GradInput { dy, w } => {
-                let agents = out
+                self.out.resize(p * input, 0.0);
+                let agents = self
+                    .out
                     .chunks_exact_mut(input)
                     .zip(dy.chunks_exact(output))
                     .zip(w.chunks_exact(input * output));
@@ -385,13 +385,15 @@ impl Kernel<'_> {
                 }
             }
             Pass::GradWeight { x, dy } => {
-                let agents = out
+                self.out.resize(p * input * output, 0.0);
+                let agents = self
+                    .out
                     .chunks_exact_mut(input * output)
                     .zip(x.chunks_exact(input))
                     .zip(dy.chunks_exact(output));
                 for ((dw, x), g) in agents {
                     for (row, &xi) in dw.chunks_exact_mut(output).zip(x) {
-                        each_lane(row, g, |_, gj| outer_term(a, xi, gj));
+                        outer_lanes(simd, a, xi, g, row);
                     }
                 }
             }
@@ -399,20 +401,81 @@ impl Kernel<'_> {
     }
 }
 
-/// `y_j = f(y_j, v_j)` along a row, eight lanes at a time (the same operation on every
-/// element, so the same bits in any grouping).
+/// One agent's y = x·W + b for a layer of any width (a hidden layer), a register of lanes
+/// of outputs at a time, each sum kept in the register over the inputs; the outputs past the
+/// last full register one by one. Every element's operations are [`forward_agent`]'s.
 #[inline(always)]
-fn each_lane(y: &mut [f32], v: &[f32], f: impl Fn(f32, f32) -> f32) {
-    let v = &v[..y.len()];
-    let (y8, y_rest) = y.as_chunks_mut::<8>();
-    let (v8, v_rest) = v.as_chunks::<8>();
-    for (y, v) in y8.iter_mut().zip(v8) {
-        for l in 0..8 {
-            y[l] = f(y[l], v[l]);
-        }
+fn forward_lanes<S: pulp::Simd>(
+    simd: S,
+    a: Arithmetic,
+    x: &[f32],
+    w: &[f32],
+    b: &[f32],
+    y: &mut [f32],
+) {
+    let output = y.len();
+    let zero = simd.splat_f32s(0.0);
+    let (y_lanes, y_rest) = S::as_mut_simd_f32s(y);
+    let (b_lanes, b_rest) = S::as_simd_f32s(b);
+    let done = output - y_rest.len();
+    for (c, (y, &b)) in y_lanes.iter_mut().zip(b_lanes).enumerate() {
+        let lanes = |row: &[f32]| S::as_simd_f32s(row).0[c];
+        let mut rows = x.iter().zip(w.chunks_exact(output));
+        let sum = match a {
+            // gemv: the first term a product, then fused multiply-adds
+            Arithmetic::Flex => {
+                let (&x0, row0) = rows.next().expect("one input at least");
+                let first = simd.mul_f32s(lanes(row0), simd.splat_f32s(x0));
+                rows.fold(first, |acc, (&xi, row)| {
+                    simd.mul_add_e_f32s(lanes(row), simd.splat_f32s(xi), acc)
+                })
+            }
+            // an fma chain from +0, stored as fma(1, sum, +0) = sum + 0
+            Arithmetic::NdArray => {
+                let sum = rows.fold(zero, |acc, (&xi, row)| {
+                    simd.mul_add_e_f32s(simd.splat_f32s(xi), lanes(row), acc)
+                });
+                simd.add_f32s(sum, zero)
+            }
+        };
+        *y = simd.add_f32s(sum, b);
     }
-    for (y, &v) in y_rest.iter_mut().zip(v_rest) {
-        *y = f(*y, v);
+    for (j, (y, &bj)) in y_rest.iter_mut().zip(b_rest).enumerate() {
+        let column = x
+            .iter()
+            .zip(w.chunks_exact(output).map(|row| row[done + j]));
+        let sum = match a {
+            Arithmetic::Flex => column.enumerate().fold(0.0, |acc, (i, (&xi, wij))| {
+                if i == 0 {
+                    wij * xi
+                } else {
+                    wij.mul_add(xi, acc)
+                }
+            }),
+            Arithmetic::NdArray => {
+                matrixmultiply_store(column.fold(0.0, |acc, (&xi, wij)| xi.mul_add(wij, acc)))
+            }
+        };
+        *y = sum + bj;
+    }
+}
+
+/// ∂W's row i of one agent, x_i·∂y, a register of lanes at a time (the rest one by one), each
+/// element as [`outer_term`].
+#[inline(always)]
+fn outer_lanes<S: pulp::Simd>(simd: S, a: Arithmetic, xi: f32, g: &[f32], row: &mut [f32]) {
+    let zero = simd.splat_f32s(0.0);
+    let x = simd.splat_f32s(xi);
+    let (row_lanes, row_rest) = S::as_mut_simd_f32s(row);
+    let (g_lanes, g_rest) = S::as_simd_f32s(g);
+    for (r, &g) in row_lanes.iter_mut().zip(g_lanes) {
+        *r = match a {
+            Arithmetic::Flex => simd.mul_f32s(x, g),
+            Arithmetic::NdArray => simd.add_f32s(simd.mul_add_e_f32s(x, g, zero), zero),
+        };
+    }
+    for (r, &gj) in row_rest.iter_mut().zip(g_rest) {
+        *r = outer_term(a, xi, gj);
     }
 }
 
@@ -512,7 +575,7 @@ fn forward_small<const OUT: usize>(
     }
 }
 
-/// One agent's y = x·W + b (`y` zeroed on entry).
+/// One agent's y = x·W + b for an output layer (`y` zeroed on entry).
 #[inline(always)]
 fn forward_agent(a: Arithmetic, x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) {
     let output = y.len();
@@ -520,20 +583,29 @@ fn forward_agent(a: Arithmetic, x: &[f32], w: &[f32], b: &[f32], y: &mut [f32]) 
         (Arithmetic::Flex, 1) => y[0] = horizontal_dot(x, w),
         (Arithmetic::Flex, _) => {
             // gemv: the first term a product, then fused multiply-adds
-            let x0 = x[0];
-            each_lane(y, w, |_, w0j| w0j * x0);
+            for (y, &w0) in y.iter_mut().zip(&w[..output]) {
+                *y = w0 * x[0];
+            }
             for (&xi, row) in x.iter().zip(w.chunks_exact(output)).skip(1) {
-                each_lane(y, row, |y, wij| wij.mul_add(xi, y));
+                for (y, &wij) in y.iter_mut().zip(row) {
+                    *y = wij.mul_add(xi, *y);
+                }
             }
         }
         (Arithmetic::NdArray, _) => {
             for (&xi, row) in x.iter().zip(w.chunks_exact(output)) {
-                each_lane(y, row, |y, wij| xi.mul_add(wij, y));
+                for (y, &wij) in y.iter_mut().zip(row) {
+                    *y = xi.mul_add(wij, *y);
+                }
             }
-            each_lane(y, b, |y, _| matrixmultiply_store(y));
+            for y in y.iter_mut() {
+                *y = matrixmultiply_store(*y);
+            }
         }
     }
-    each_lane(y, b, |y, bj| y + bj);
+    for (y, &bj) in y.iter_mut().zip(b) {
+        *y += bj;
+    }
 }
 
 /// matrixmultiply's epilogue C = fma(α = 1, AB, β·C = +0): AB itself, except that −0 becomes +0.
