@@ -362,14 +362,14 @@ impl Kernel<'_> {
                     .zip(dy.chunks_exact(output))
                     .zip(w.chunks_exact(input * output));
                 for ((dx, g), w) in agents {
-                    let rows = dx.iter_mut().zip(w.chunks_exact(output));
                     if OUT > 0 {
                         let g: &[f32; OUT] = g.try_into().expect("OUT outputs");
-                        for (dx, row) in rows {
+                        for (dx, row) in dx.iter_mut().zip(w.chunks_exact(OUT)) {
                             *dx = dot_small(a, g, row);
                         }
                     } else {
-                        for (dx, row) in rows {
+                        for (i, dx) in dx.iter_mut().enumerate() {
+                            let row = &w[i * output..][..output];
                             *dx = match a {
                                 Arithmetic::Flex => horizontal_dot(g, row),
                                 Arithmetic::NdArray => {
@@ -392,8 +392,8 @@ impl Kernel<'_> {
                     .zip(x.chunks_exact(input))
                     .zip(dy.chunks_exact(output));
                 for ((dw, x), g) in agents {
-                    for (row, &xi) in dw.chunks_exact_mut(output).zip(x) {
-                        outer_lanes(simd, a, xi, g, row);
+                    for (i, &xi) in x.iter().enumerate() {
+                        outer_lanes(simd, a, xi, g, &mut dw[i * output..][..output]);
                     }
                 }
             }
@@ -420,7 +420,11 @@ fn forward_lanes<S: pulp::Simd>(
     let done = output - y_rest.len();
     for (c, (y, &b)) in y_lanes.iter_mut().zip(b_lanes).enumerate() {
         let lanes = |row: &[f32]| S::as_simd_f32s(row).0[c];
-        let mut rows = x.iter().zip(w.chunks_exact(output));
+        // row i of W (no `chunks_exact` here: its length would be an integer division)
+        let mut rows = x
+            .iter()
+            .enumerate()
+            .map(|(i, xi)| (xi, &w[i * output..][..output]));
         let sum = match a {
             // gemv: the first term a product, then fused multiply-adds
             Arithmetic::Flex => {
@@ -443,7 +447,8 @@ fn forward_lanes<S: pulp::Simd>(
     for (j, (y, &bj)) in y_rest.iter_mut().zip(b_rest).enumerate() {
         let column = x
             .iter()
-            .zip(w.chunks_exact(output).map(|row| row[done + j]));
+            .enumerate()
+            .map(|(i, xi)| (xi, w[i * output + done + j]));
         let sum = match a {
             Arithmetic::Flex => column.enumerate().fold(0.0, |acc, (i, (&xi, wij))| {
                 if i == 0 {
