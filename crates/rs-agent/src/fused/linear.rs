@@ -340,7 +340,13 @@ impl Kernel<'_> {
         match self.pass {
             Pass::Forward { x, w, b } if OUT > 0 => {
                 self.out.resize(p * output, 0.0);
-                forward_small::<OUT>(a, x, w, b, self.out, input);
+                // BLOCK·OUT accumulators: 8, 12, 12, 12
+                match OUT {
+                    1 => forward_small::<OUT, 8>(a, x, w, b, self.out, input),
+                    2 => forward_small::<OUT, 6>(a, x, w, b, self.out, input),
+                    3 => forward_small::<OUT, 4>(a, x, w, b, self.out, input),
+                    _ => forward_small::<OUT, 3>(a, x, w, b, self.out, input),
+                }
             }
             Pass::Forward { x, w, b } => {
                 self.out.resize(p * output, 0.0);
@@ -392,8 +398,15 @@ impl Kernel<'_> {
                     .zip(x.chunks_exact(input))
                     .zip(dy.chunks_exact(output));
                 for ((dw, x), g) in agents {
-                    for (i, &xi) in x.iter().enumerate() {
-                        outer_lanes(simd, a, xi, g, &mut dw[i * output..][..output]);
+                    if OUT > 0 {
+                        let g: &[f32; OUT] = g.try_into().expect("OUT outputs");
+                        for (row, &xi) in dw.as_chunks_mut::<OUT>().0.iter_mut().zip(x) {
+                            *row = g.map(|gj| outer_term(a, xi, gj));
+                        }
+                    } else {
+                        for (i, &xi) in x.iter().enumerate() {
+                            outer_lanes(simd, a, xi, g, &mut dw[i * output..][..output]);
+                        }
                     }
                 }
             }
@@ -401,9 +414,10 @@ impl Kernel<'_> {
     }
 }
 
-/// One agent's y = x·W + b for a layer of any width (a hidden layer), a register of lanes
-/// of outputs at a time, each sum kept in the register over the inputs; the outputs past the
-/// last full register one by one. Every element's operations are [`forward_agent`]'s.
+/// One agent's y = x·W + b for a layer of any width (a hidden layer): groups of registers of
+/// outputs (8, 4, 2 or 1 registers of lanes), each sum kept in its register over the inputs,
+/// so that a group's chains of fused multiply-adds run side by side; the outputs past the last
+/// full register one by one. Every element's operations are [`forward_agent`]'s.
 #[inline(always)]
 fn forward_lanes<S: pulp::Simd>(
     simd: S,
@@ -414,35 +428,24 @@ fn forward_lanes<S: pulp::Simd>(
     y: &mut [f32],
 ) {
     let output = y.len();
-    let zero = simd.splat_f32s(0.0);
     let (y_lanes, y_rest) = S::as_mut_simd_f32s(y);
     let (b_lanes, b_rest) = S::as_simd_f32s(b);
     let done = output - y_rest.len();
-    for (c, (y, &b)) in y_lanes.iter_mut().zip(b_lanes).enumerate() {
-        let lanes = |row: &[f32]| S::as_simd_f32s(row).0[c];
-        // row i of W (no `chunks_exact` here: its length would be an integer division)
-        let mut rows = x
-            .iter()
-            .enumerate()
-            .map(|(i, xi)| (xi, &w[i * output..][..output]));
-        let sum = match a {
-            // gemv: the first term a product, then fused multiply-adds
-            Arithmetic::Flex => {
-                let (&x0, row0) = rows.next().expect("one input at least");
-                let first = simd.mul_f32s(lanes(row0), simd.splat_f32s(x0));
-                rows.fold(first, |acc, (&xi, row)| {
-                    simd.mul_add_e_f32s(lanes(row), simd.splat_f32s(xi), acc)
-                })
-            }
-            // an fma chain from +0, stored as fma(1, sum, +0) = sum + 0
-            Arithmetic::NdArray => {
-                let sum = rows.fold(zero, |acc, (&xi, row)| {
-                    simd.mul_add_e_f32s(simd.splat_f32s(xi), lanes(row), acc)
-                });
-                simd.add_f32s(sum, zero)
-            }
+    let layer = Lanes {
+        simd,
+        a,
+        x,
+        w,
+        output,
+    };
+    let mut c = 0;
+    while c < y_lanes.len() {
+        c += match y_lanes.len() - c {
+            8.. => layer.group::<8>(c, y_lanes, b_lanes),
+            4.. => layer.group::<4>(c, y_lanes, b_lanes),
+            2.. => layer.group::<2>(c, y_lanes, b_lanes),
+            _ => layer.group::<1>(c, y_lanes, b_lanes),
         };
-        *y = simd.add_f32s(sum, b);
     }
     for (j, (y, &bj)) in y_rest.iter_mut().zip(b_rest).enumerate() {
         let column = x
@@ -462,6 +465,64 @@ fn forward_lanes<S: pulp::Simd>(
             }
         };
         *y = sum + bj;
+    }
+}
+
+/// One agent's hidden layer, for [`forward_lanes`]: x `[in]`, W `[in, out]` row-major.
+#[derive(Clone, Copy)]
+struct Lanes<'a, S> {
+    simd: S,
+    a: Arithmetic,
+    x: &'a [f32],
+    w: &'a [f32],
+    output: usize,
+}
+
+impl<S: pulp::Simd> Lanes<'_, S> {
+    /// Registers `c … c+N` of y; returns N.
+    #[inline(always)]
+    fn group<const N: usize>(self, c: usize, y: &mut [S::f32s], b: &[S::f32s]) -> usize {
+        let Lanes {
+            simd,
+            a,
+            x,
+            w,
+            output,
+        } = self;
+        let zero = simd.splat_f32s(0.0);
+        // registers c … c+N of row i of W (no `chunks_exact`: its length would be an integer
+        // division)
+        let row = |i: usize| -> &[S::f32s; N] {
+            S::as_simd_f32s(&w[i * output..][..output]).0[c..c + N]
+                .try_into()
+                .expect("N registers")
+        };
+        let (&x0, rest) = x.split_first().expect("one input at least");
+        let (x0, row0) = (simd.splat_f32s(x0), row(0));
+        let mut acc: [S::f32s; N] = match a {
+            // gemv: the first term a product, then fused multiply-adds
+            Arithmetic::Flex => core::array::from_fn(|k| simd.mul_f32s(row0[k], x0)),
+            // an fma chain from +0
+            Arithmetic::NdArray => core::array::from_fn(|k| simd.mul_add_e_f32s(x0, row0[k], zero)),
+        };
+        for (i, &xi) in rest.iter().enumerate() {
+            let (xi, row) = (simd.splat_f32s(xi), row(i + 1));
+            for (acc, &r) in acc.iter_mut().zip(row) {
+                *acc = match a {
+                    Arithmetic::Flex => simd.mul_add_e_f32s(r, xi, *acc),
+                    Arithmetic::NdArray => simd.mul_add_e_f32s(xi, r, *acc),
+                };
+            }
+        }
+        for ((y, &b), acc) in y[c..c + N].iter_mut().zip(&b[c..c + N]).zip(acc) {
+            let sum = match a {
+                Arithmetic::Flex => acc,
+                // stored as fma(1, sum, +0) = sum + 0
+                Arithmetic::NdArray => simd.add_f32s(acc, zero),
+            };
+            *y = simd.add_f32s(sum, b);
+        }
+        N
     }
 }
 
@@ -519,11 +580,11 @@ fn dot_small<const OUT: usize>(a: Arithmetic, g: &[f32; OUT], w: &[f32]) -> f32 
     }
 }
 
-/// y = x·W + b for OUT outputs into `y` (`[P, OUT]`), eight agents at a time so that their
-/// sums, each a chain of dependent fused multiply-adds, run side by side (the agents left
-/// over one by one).
+/// y = x·W + b for OUT outputs into `y` (`[P, OUT]`), BLOCK agents at a time so that their
+/// sums, each a chain of dependent fused multiply-adds, run side by side (BLOCK·OUT ≤ 12 of
+/// them, so that they stay in registers; the agents left over one by one).
 #[inline(always)]
-fn forward_small<const OUT: usize>(
+fn forward_small<const OUT: usize, const BLOCK: usize>(
     a: Arithmetic,
     x: &[f32],
     w: &[f32],
@@ -531,7 +592,6 @@ fn forward_small<const OUT: usize>(
     y: &mut [f32],
     input: usize,
 ) {
-    const BLOCK: usize = 8;
     let p = y.len() / OUT;
     let per_w = input * OUT;
     let blocked = if a == Arithmetic::Flex && OUT == 1 {
@@ -545,15 +605,26 @@ fn forward_small<const OUT: usize>(
         .zip(w.chunks_exact(BLOCK * per_w))
         .zip(b.chunks_exact(BLOCK * OUT));
     for (((y, x), w), b) in blocks {
+        // agent m's inputs and W's rows
+        let xs: [&[f32]; BLOCK] = core::array::from_fn(|m| &x[m * input..][..input]);
+        let rows: [&[[f32; OUT]]; BLOCK] =
+            core::array::from_fn(|m| w[m * per_w..][..per_w].as_chunks::<OUT>().0);
         let mut acc = [[0.0f32; OUT]; BLOCK];
-        for i in 0..input {
+        for (m, acc) in acc.iter_mut().enumerate() {
+            let (x0, row) = (xs[m][0], &rows[m][0]);
+            for q in 0..OUT {
+                acc[q] = match a {
+                    // gemv: the first term a product, then fused multiply-adds
+                    Arithmetic::Flex => row[q] * x0,
+                    Arithmetic::NdArray => x0.mul_add(row[q], 0.0),
+                };
+            }
+        }
+        for i in 1..input {
             for (m, acc) in acc.iter_mut().enumerate() {
-                let xi = x[m * input + i];
-                let row = &w[m * per_w + i * OUT..][..OUT];
+                let (xi, row) = (xs[m][i], &rows[m][i]);
                 for q in 0..OUT {
                     acc[q] = match a {
-                        // gemv: the first term a product, then fused multiply-adds
-                        Arithmetic::Flex if i == 0 => row[q] * xi,
                         Arithmetic::Flex => row[q].mul_add(xi, acc[q]),
                         Arithmetic::NdArray => xi.mul_add(row[q], acc[q]),
                     };

@@ -15,9 +15,11 @@ use rs_agent::fused::log_softmax::{population_log_softmax, try_fused_log_softmax
 use rs_agent::fused::{Arithmetic, fused_kernels_available};
 
 /// (P, in, out): the paper's layers (Cart-Pole h16, Acrobot h64, actor and critic), the
-/// bounds (in 3 and 256, out 1 and 256), widths that are not multiples of the lanes, and
-/// populations of blocks of eight agents and a remainder for the unrolled outputs 1–4.
-const SHAPES: [(usize, usize, usize); 20] = [
+/// bounds (in 3 and 256, out 1 and 256), widths that are not multiples of the lanes or that
+/// need every group of registers (127: 8 + 4 + 2 + 1 registers and 7 lanes), and populations
+/// of whole blocks of agents and a remainder for the unrolled outputs 1–4 (blocks of 8, 6, 4
+/// and 3 agents).
+const SHAPES: [(usize, usize, usize); 22] = [
     (19, 16, 2),
     (17, 64, 3),
     (11, 16, 1),
@@ -38,6 +40,8 @@ const SHAPES: [(usize, usize, usize); 20] = [
     (4, 17, 5),
     (4, 100, 33),
     (7, 8, 8),
+    (10, 12, 4),
+    (3, 5, 127),
 ];
 
 /// Values in ±1 with exact +0 and −0 and tiny magnitudes (whose products underflow) mixed in.
