@@ -390,6 +390,15 @@ impl Kernel<'_> {
                     }
                 }
             }
+            // Wide rows (a hidden layer's ∂W, the largest output) are appended row by row, with
+            // no zero fill first; short rows would not repay each append's capacity check.
+            Pass::GradWeight { x, dy } if OUT == 0 && output >= 32 => {
+                for (x, g) in x.chunks_exact(input).zip(dy.chunks_exact(output)) {
+                    for &xi in x {
+                        self.out.extend(g.iter().map(|&gj| outer_term(a, xi, gj)));
+                    }
+                }
+            }
             Pass::GradWeight { x, dy } => {
                 self.out.resize(p * input * output, 0.0);
                 let agents = self
