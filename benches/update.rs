@@ -16,13 +16,18 @@
 //! (a[i] = b[i] + s·c[i], f32, one thread) on arrays that fit L2, that fit L3 and that do
 //! not; `scripts/roofline.py` turns those and the cases' times into the roofline table.
 //!
-//! `cargo bench -p exptd --bench update` (`-- limit`, `-- psweep`, `-- roofline` for one
-//! group alone)
+//! Group `kernel`: the fused linear layer's kernels alone (forward, ∂W, ∂x) at the paper's
+//! layer shapes, with flex's and ndarray's arithmetic.
+//!
+//! `cargo bench -p exptd --bench update` (`-- limit`, `-- psweep`, `-- roofline`, `-- kernel/`
+//! for one group alone)
 #![allow(missing_docs)] // criterion_group! generates undocumented items
 
 use burn::backend::{Autodiff, Flex, NdArray};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use rs_agent::PopulationBackend;
+use rs_agent::fused::Arithmetic;
+use rs_agent::fused::linear::{self, Dims};
 use rs_agent::reference::{ReferenceBatch, ReferencePopulation};
 use rs_agent::{
     ActorCriticConfig, AgentSpec, EnvSpec, LossPath, MlpConfig, PopulationDriver,
@@ -275,24 +280,76 @@ fn bench_roofline(c: &mut Criterion) {
     // 3 × 128 KiB (L2 is 2 MiB a core), 3 × 4 MiB (beyond L2, inside L3), and 3 × 512 MiB
     // (beyond any L3)
     for (level, n) in [("l2", 32usize << 10), ("l3", 1 << 20), ("dram", 128 << 20)] {
-        let b: Vec<f32> = (0..n).map(|i| i as f32).collect();
-        let cc: Vec<f32> = (0..n).map(|i| (n - i) as f32).collect();
-        let mut a = vec![0f32; n];
+        // made on the case's first run only: a filter that leaves the group out (or a
+        // profile of another case) does not pay for 1.5 GiB of zeroed pages
+        let mut arrays: Option<[Vec<f32>; 3]> = None;
         g.throughput(Throughput::Bytes(12 * n as u64));
         g.bench_function(format!("triad-{level}"), |bench| {
+            let [a, b, cc] = arrays.get_or_insert_with(|| {
+                [
+                    vec![0f32; n],
+                    (0..n).map(|i| i as f32).collect(),
+                    (0..n).map(|i| (n - i) as f32).collect(),
+                ]
+            });
             bench.iter(|| {
-                for ((x, y), z) in a.iter_mut().zip(&b).zip(&cc) {
+                for ((x, y), z) in a.iter_mut().zip(&*b).zip(&*cc) {
                     *x = y + 3.0 * z;
                 }
-                std::hint::black_box(&mut a);
+                std::hint::black_box(&mut *a);
             })
         });
     }
     g.finish();
 }
 
+/// The fused linear layer's three kernels alone (`rs_agent::fused::linear`), at the paper's
+/// layer shapes: Cart-Pole h = 16 at P = 100 and Acrobot h = 64 at P = 350, each with the
+/// arithmetic of flex and of ndarray.
+fn bench_kernels(c: &mut Criterion) {
+    let mut g = c.benchmark_group("kernel");
+    g.sample_size(15)
+        .warm_up_time(Duration::from_millis(300))
+        .measurement_time(Duration::from_secs(1));
+    let shapes = [
+        (100, 4, 16),
+        (100, 16, 2),
+        (100, 16, 1),
+        (350, 6, 64),
+        (350, 64, 3),
+        (350, 64, 1),
+    ];
+    for (name, a) in [("flex", Arithmetic::Flex), ("ndarray", Arithmetic::NdArray)] {
+        for (p, input, output) in shapes {
+            let d = Dims { p, input, output };
+            // values in ±0.5, none zero by construction of the pattern
+            let values = |n: usize, k: usize| -> Vec<f32> {
+                (0..n)
+                    .map(|i| ((i * k) % 1000) as f32 / 1000.0 - 0.4995)
+                    .collect()
+            };
+            let x = values(p * input, 7919);
+            let w = values(p * input * output, 104_729);
+            let b = values(p * output, 31);
+            let dy = values(p * output, 61);
+            let case = format!("{name}/{p}x{input}-{output}");
+            g.bench_function(format!("{case}/forward"), |bench| {
+                bench.iter(|| linear::forward(a, &x, &w, &b, d))
+            });
+            g.bench_function(format!("{case}/grad_weight"), |bench| {
+                bench.iter(|| linear::grad_weight(a, &x, &dy, d))
+            });
+            g.bench_function(format!("{case}/grad_input"), |bench| {
+                bench.iter(|| linear::grad_input(a, &dy, &w, d))
+            });
+        }
+    }
+    g.finish();
+}
+
 fn benches(c: &mut Criterion) {
     bench_roofline(c);
+    bench_kernels(c);
     bench_psweep(c);
     bench_backend::<Autodiff<NdArray<f32>>>(c, "ndarray");
     bench_backend::<Autodiff<Flex>>(c, "flex");
