@@ -319,19 +319,19 @@ fn bench_kernels(c: &mut Criterion) {
         (350, 64, 3),
         (350, 64, 1),
     ];
-    for (name, a) in [("flex", Arithmetic::Flex), ("ndarray", Arithmetic::NdArray)] {
-        for (p, input, output) in shapes {
-            let d = Dims { p, input, output };
-            // values in ±0.5, none zero by construction of the pattern
-            let values = |n: usize, k: usize| -> Vec<f32> {
-                (0..n)
-                    .map(|i| ((i * k) % 1000) as f32 / 1000.0 - 0.4995)
-                    .collect()
-            };
-            let x = values(p * input, 7919);
-            let w = values(p * input * output, 104_729);
-            let b = values(p * output, 31);
-            let dy = values(p * output, 61);
+    // values in ±0.5, none zero by construction of the pattern
+    let values = |n: usize, k: usize| -> Vec<f32> {
+        (0..n)
+            .map(|i| ((i * k) % 1000) as f32 / 1000.0 - 0.4995)
+            .collect()
+    };
+    for (p, input, output) in shapes {
+        let d = Dims { p, input, output };
+        let x = values(p * input, 7919);
+        let w = values(p * input * output, 104_729);
+        let b = values(p * output, 31);
+        let dy = values(p * output, 61);
+        for (name, a) in [("flex", Arithmetic::Flex), ("ndarray", Arithmetic::NdArray)] {
             let case = format!("{name}/{p}x{input}-{output}");
             g.bench_function(format!("{case}/forward"), |bench| {
                 bench.iter(|| linear::forward(a, &x, &w, &b, d))

@@ -288,7 +288,8 @@ pub fn grad_weight(a: Arithmetic, x: &[f32], dy: &[f32], d: Dims) -> Vec<f32> {
 /// One kernel call, compiled for the machine's SIMD (pulp picks it at run time, so the
 /// `mul_add`s are the FMA instruction, not a call to libm's `fmaf`). The output vector is
 /// sized once and each agent's values are written into their own slice of it, a row of a
-/// hidden layer eight lanes at a time (one AVX register).
+/// hidden layer eight lanes at a time (one AVX register); a hidden layer's wide ∂W is appended
+/// row by row instead.
 struct Kernel<'a> {
     a: Arithmetic,
     d: Dims,
