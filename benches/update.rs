@@ -270,16 +270,41 @@ fn bench_psweep(c: &mut Criterion) {
     g.finish();
 }
 
+/// The size in bytes of cpu0's cache `index` (2: L2, 3: L3), from sysfs ("512K", "8M").
+fn cache_bytes(index: u32) -> Option<usize> {
+    let path = format!("/sys/devices/system/cpu/cpu0/cache/index{index}/size");
+    let text = std::fs::read_to_string(path).ok()?;
+    let text = text.trim();
+    let (digits, unit) = match text.char_indices().last()? {
+        (i, 'K') => (&text[..i], 1 << 10),
+        (i, 'M') => (&text[..i], 1 << 20),
+        (i, 'G') => (&text[..i], 1 << 30),
+        _ => (text, 1),
+    };
+    digits.parse::<usize>().ok().map(|d| d * unit)
+}
+
+/// Elements per array of the triad at each level, from this machine's L2 and L3 sizes (2 MiB
+/// and 32 MiB where sysfs has none): the three arrays fill half of L2; half of L3, at most
+/// 8 × L2 (so a large shared L3 is not mistaken for this core's share of it), and always more
+/// than L2; and 1.5 GiB, beyond any L3. A fixed 12 MiB "L3" case measured DRAM on a machine
+/// with an 8 MiB L3.
+fn triad_sizes(l2: Option<usize>, l3: Option<usize>) -> [(&'static str, usize); 3] {
+    let l2 = l2.unwrap_or(2 << 20);
+    let l3 = l3.unwrap_or(32 << 20);
+    let in_l3 = (l3 / 2).min(8 * l2).max(2 * l2);
+    [("l2", l2 / 2 / 12), ("l3", in_l3 / 12), ("dram", 128 << 20)]
+}
+
 /// STREAM's triad on f32 arrays of `n` elements each (3 arrays; 12·n bytes moved a pass: two
-/// read, one written).
+/// read, one written), `n` from [`triad_sizes`]; the bytes are the case's throughput, which
+/// `scripts/roofline.py` reads back.
 fn bench_roofline(c: &mut Criterion) {
     let mut g = c.benchmark_group("roofline");
     g.sample_size(15)
         .warm_up_time(Duration::from_millis(500))
         .measurement_time(Duration::from_secs(2));
-    // 3 × 128 KiB (L2 is 2 MiB a core), 3 × 4 MiB (beyond L2, inside L3), and 3 × 512 MiB
-    // (beyond any L3)
-    for (level, n) in [("l2", 32usize << 10), ("l3", 1 << 20), ("dram", 128 << 20)] {
+    for (level, n) in triad_sizes(cache_bytes(2), cache_bytes(3)) {
         // made on the case's first run only: a filter that leaves the group out (or a
         // profile of another case) does not pay for 1.5 GiB of zeroed pages
         let mut arrays: Option<[Vec<f32>; 3]> = None;

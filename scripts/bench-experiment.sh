@@ -8,11 +8,15 @@
 #
 #   bash scripts/bench-experiment.sh [OUT]                # default OUT: runs/bench-all
 #   bash scripts/bench-experiment.sh OUT per-preset       # each preset on its own, in OUT/<preset>
+#   bash scripts/bench-experiment.sh OUT all ARGS...      # ARGS passed to `experiment`, e.g. the
+#       5-rate protocol: --lrs 0.0001,0.0003,0.0005,0.0007,0.001 --eval-seeds 30
 #
 # Not a test: `all` takes 40–55 minutes on a 2-vCPU machine (see results/README.md).
 set -euo pipefail
 out="${1:-runs/bench-all}"
 mode="${2:-all}"
+shift $(($# < 2 ? $# : 2))
+extra=("$@")
 cargo build --release -p rs-train
 bin="${CARGO_TARGET_DIR:-target}/release/rs-train"
 timed=()
@@ -22,15 +26,15 @@ fi
 if [ "$mode" = per-preset ]; then
     for preset in fig1 fig2 fig3 fig4 ablation; do
         start=$(date +%s)
-        "${timed[@]}" "$bin" experiment "$preset" --out "$out/$preset" --quiet
+        "${timed[@]}" "$bin" experiment "$preset" --out "$out/$preset" --quiet "${extra[@]}"
         echo "experiment $preset: $(($(date +%s) - start)) s"
     done
     exit 0
 fi
 start=$(date +%s)
-"${timed[@]}" "$bin" experiment all --out "$out" --quiet
+"${timed[@]}" "$bin" experiment all --out "$out" --quiet "${extra[@]}"
 trained=$(date +%s)
 "$bin" report "$out" --out "$out/report" --published results/published-code/runs.jsonl --quiet
 done_at=$(date +%s)
-echo "experiment all (10 tuning seeds x 7 rates, 30 evaluation seeds, Cart-Pole 120): $((trained - start)) s; report: $((done_at - trained)) s"
+echo "experiment all ${extra[*]:-(10 tuning seeds x 7 rates, 30 evaluation seeds, Cart-Pole 120)}: $((trained - start)) s; report: $((done_at - trained)) s"
 echo "per population: $out/report/report.md (section 'Time and machine')"

@@ -18,6 +18,10 @@ size, up to the L3 size (both read from this machine's /sys/devices/system/cpu/c
 2 MiB and 32 MiB where that is missing), beyond that DRAM. Activations (a few hundred bytes an agent) are left out, so
 the roofline is a lower bound on the time: the ratio says how far a case is from it.
 
+The triad's bytes per pass are read back from criterion's benchmark.json (the bench sizes its
+arrays from the same sysfs files), and the script stops with an error where a triad's arrays
+are not inside the level it stands for on this machine.
+
 python3 scripts/roofline.py [CRITERION_DIR]
 """
 
@@ -58,9 +62,30 @@ def params(d, h, a):
     return actor, critic
 
 
+def triad_bytes(level):
+    """The bytes one pass of the triad at `level` moves: the case's throughput, as the bench
+    sized it for the machine it ran on."""
+    path = os.path.join(ROOT, "roofline", f"triad-{level}", "new", "benchmark.json")
+    with open(path) as f:
+        return json.load(f)["throughput"]["Bytes"]
+
+
 TRIAD = {}
-for level, n in [("l2", 32 << 10), ("l3", 1 << 20), ("dram", 128 << 20)]:
-    TRIAD[level] = 12 * n / mean_ns("roofline", f"triad-{level}")  # bytes per ns = GB/s
+for level in ["l2", "l3", "dram"]:
+    TRIAD[level] = triad_bytes(level) / mean_ns("roofline", f"triad-{level}")  # GB/s
+
+# Each triad must have run inside its level here: a bench run on another machine, or one of
+# a build that sized the arrays for other caches, would give a level another's bandwidth.
+# (The pass moves 12·n bytes over 3 arrays of 4·n.)
+_spans = {"l2": (0, L2_BYTES), "l3": (L2_BYTES, L3_BYTES), "dram": (L3_BYTES, float("inf"))}
+for level, (low, high) in _spans.items():
+    arrays = triad_bytes(level)
+    if not low < arrays <= high:
+        span = f"more than {low / (1 << 20):.2f} MiB" + (
+            f" and at most {high / (1 << 20):.2f} MiB" if high != float("inf") else "")
+        sys.exit(f"roofline/triad-{level}: its arrays ({arrays / (1 << 20):.2f} MiB) are not "
+                 f"in this machine's {level.upper()} ({span}); re-run "
+                 "`cargo bench -p exptd --bench update -- roofline` here")
 
 # (label, criterion path parts, P, obs, hidden, actions)
 CASES = [
