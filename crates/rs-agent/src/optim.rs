@@ -200,7 +200,7 @@ impl<B: Backend> PopulationAdam<B> {
                 (combined, bc2_sqrt)
             }
         };
-        let rates: Vec<Option<Rates>> = self
+        let rates = self
             .time
             .iter_mut()
             .zip(active)
@@ -217,10 +217,9 @@ impl<B: Backend> PopulationAdam<B> {
                         lr,
                     }
                 })
-            })
-            .collect();
+            });
         // Runs of consecutive agents with the same factors (frozen agents end a run).
-        let runs = runs_of(&rates);
+        let runs = runs_of(rates);
         let mut moments = self.m.iter_mut().zip(self.v.iter_mut());
         let device = self.device.clone();
         // Each parameter is taken out of the network by value (so that, once the backward pass
@@ -374,10 +373,10 @@ impl<B: Backend> PopulationAdam<B> {
 
 /// The runs `[start, end)` of consecutive agents that take a step with the same factors
 /// (bit for bit); frozen agents belong to none.
-fn runs_of(rates: &[Option<Rates>]) -> Vec<(usize, usize, Rates)> {
+fn runs_of(rates: impl IntoIterator<Item = Option<Rates>>) -> Vec<(usize, usize, Rates)> {
     let mut runs: Vec<(usize, usize, Rates)> = Vec::new();
-    for (k, r) in rates.iter().enumerate() {
-        let Some(r) = *r else { continue };
+    for (k, r) in rates.into_iter().enumerate() {
+        let Some(r) = r else { continue };
         match runs.last_mut() {
             Some((_, end, last)) if *end == k && last.bits() == r.bits() => *end = k + 1,
             _ => runs.push((k, k + 1, r)),
@@ -507,10 +506,10 @@ mod tests {
             rates(2e-3, 0.25),
             None,
         ];
-        let spans: Vec<(usize, usize)> = runs_of(&r).iter().map(|&(a, b, _)| (a, b)).collect();
+        let spans: Vec<(usize, usize)> = runs_of(r).iter().map(|&(a, b, _)| (a, b)).collect();
         assert_eq!(spans, [(0, 2), (3, 4), (4, 6), (6, 7)]);
-        assert_eq!(runs_of(&r)[2].2.lr, 2e-3);
-        assert!(runs_of(&[None, None]).is_empty());
+        assert_eq!(runs_of(r)[2].2.lr, 2e-3);
+        assert!(runs_of([None, None]).is_empty());
     }
 
     /// The moments live per parameter; snapshots keep the agent-major layout of the checkpoint

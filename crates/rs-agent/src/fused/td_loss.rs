@@ -234,18 +234,21 @@ fn agent_value_grad(plan: &TdLossPlan, step: &TdLossStep, k: usize, v: f32, g: f
     total.expect("a plan has at least one branch")
 }
 
-/// The forward pass on host values: each agent's numbers and the summed loss.
+/// The forward pass on host values: each agent's numbers, its advantage A_k (which the
+/// backward pass needs again) and the summed loss.
 pub fn forward(
     plan: &TdLossPlan,
     step: &TdLossStep,
     value: &[f32],
     log_probs: &[f32],
-) -> (Vec<AgentTerms>, f32) {
+) -> (Vec<AgentTerms>, Vec<f32>, f32) {
     let a = log_probs.len() / value.len();
     let mut loss = 0.0;
+    let mut advantages = Vec::with_capacity(value.len());
     let terms = (0..value.len())
         .map(|k| {
             let (critic, advantage, ce) = owner_terms(plan, step, k, value[k]);
+            advantages.push(advantage);
             // actor loss = log π(a|s) · (−A)
             let t = [critic, log_probs[k * a + step.actions[k]] * -advantage, ce];
             let mut term = t[0] + t[1];
@@ -258,28 +261,28 @@ pub fn forward(
             t
         })
         .collect();
-    (terms, loss)
+    (terms, advantages, loss)
 }
 
-/// The backward pass on host values for the root's gradient `g0`: (∂value `[P]`,
-/// ∂log π `[P·A]`).
+/// The backward pass on host values for the root's gradient `g0`, with the forward pass's
+/// advantages and A actions: (∂value `[P]`, ∂log π `[P·A]`).
 pub fn backward(
     plan: &TdLossPlan,
     step: &TdLossStep,
     value: &[f32],
-    log_probs: &[f32],
+    advantages: &[f32],
+    num_actions: usize,
     g0: f32,
 ) -> (Vec<f32>, Vec<f32>) {
     let p = value.len();
-    let a = log_probs.len() / p;
+    let a = num_actions;
     let mut dv = Vec::with_capacity(p);
     let mut dlp = vec![0.0f32; p * a];
     for k in 0..p {
         let g = term_grad(step, k, g0);
         dv.push(agent_value_grad(plan, step, k, value[k], g));
         // the actor's term: g · (−A), scattered into zeros at the action
-        let (_, advantage, _) = owner_terms(plan, step, k, value[k]);
-        dlp[k * a + step.actions[k]] = 0.0 + g * -advantage;
+        dlp[k * a + step.actions[k]] = 0.0 + g * -advantages[k];
     }
     (dv, dlp)
 }
@@ -328,7 +331,7 @@ pub(crate) fn autodiff<I: PopulationOps, C: CheckpointStrategy>(
     else {
         return Err((value, log_probs));
     };
-    let (terms, loss) = forward(plan, step, &v, &lp);
+    let (terms, advantages, loss) = forward(plan, step, &v, &lp);
     let device = I::float_device(&vp.primitive);
     let out = I::float_from_data(burn::tensor::TensorData::new(vec![loss], [1]), &device);
     let node = match TdLossBackward
@@ -341,7 +344,8 @@ pub(crate) fn autodiff<I: PopulationOps, C: CheckpointStrategy>(
                 plan: Arc::clone(plan),
                 step: step.clone(),
                 value: v,
-                log_probs: lp,
+                advantages,
+                num_actions: a,
             },
             out,
         ),
@@ -350,13 +354,15 @@ pub(crate) fn autodiff<I: PopulationOps, C: CheckpointStrategy>(
     Ok((Tensor::from_primitive(TensorPrimitive::Float(node)), terms))
 }
 
-/// What the backward pass needs: the inputs (it recomputes every intermediate value).
+/// What the backward pass needs: the plan, the step, the critic's values and the forward
+/// pass's advantages (it recomputes every other intermediate value), and the number of actions.
 #[derive(Debug, Clone)]
 struct TdLossState {
     plan: Arc<TdLossPlan>,
     step: TdLossStep,
     value: Vec<f32>,
-    log_probs: Vec<f32>,
+    advantages: Vec<f32>,
+    num_actions: usize,
 }
 
 /// The summed loss's node in the autodiff graph.
@@ -383,9 +389,16 @@ impl<I: PopulationOps> Backward<I, 2> for TdLossBackward {
                 .next()
                 .unwrap_or(1.0)
         });
-        let (dv, dlp) = backward(&state.plan, &state.step, &state.value, &state.log_probs, g0);
+        let (dv, dlp) = backward(
+            &state.plan,
+            &state.step,
+            &state.value,
+            &state.advantages,
+            state.num_actions,
+            g0,
+        );
         let p = state.value.len();
-        let a = state.log_probs.len() / p;
+        let a = state.num_actions;
         let [value_node, log_probs_node] = ops.parents;
         if let Some(node) = value_node {
             grads.register::<I>(node.id, primitive::<I>(dv, [p, 1, 1], &device));
