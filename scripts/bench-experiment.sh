@@ -11,14 +11,27 @@
 #   bash scripts/bench-experiment.sh OUT all ARGS...      # ARGS passed to `experiment`, e.g. the
 #       5-rate protocol: --lrs 0.0001,0.0003,0.0005,0.0007,0.001 --eval-seeds 30
 #
+# It times $EXPTD_BIN where that is set (e.g. the rs-train that `cargo test --workspace
+# --release` built, as .ci/run passes it to slurm-test.sh), else it builds one with `cargo build
+# --release -p rs-train` (whose feature set differs from the test build's, so that build
+# compiles Burn once more).
+#
 # Not a test: `all` takes 40–55 minutes on a 2-vCPU machine (see results/README.md).
 set -euo pipefail
 out="${1:-runs/bench-all}"
 mode="${2:-all}"
 shift $(($# < 2 ? $# : 2))
 extra=("$@")
-cargo build --release -p rs-train
-bin="${CARGO_TARGET_DIR:-target}/release/rs-train"
+if [ -n "${EXPTD_BIN:-}" ]; then
+    bin="$EXPTD_BIN"
+    if [ ! -x "$bin" ]; then
+        echo "EXPTD_BIN=$bin is not an executable file" >&2
+        exit 2
+    fi
+else
+    cargo build --release -p rs-train
+    bin="${CARGO_TARGET_DIR:-target}/release/rs-train"
+fi
 timed=()
 if [ -x /usr/bin/time ]; then
     timed=(/usr/bin/time -f "peak memory (max RSS): %M KiB")
