@@ -124,8 +124,9 @@ pub struct ExperimentArgs {
     /// evaluation stage's robustness tests, in each population's `perturb.json`).
     #[arg(long, default_value_t = paper::EVAL_EPISODES)]
     pub perturb_episodes: usize,
-    /// Populations trained at once, one thread each (default: the machine's CPUs). Results
-    /// do not depend on it: every population is its own computation.
+    /// Populations trained at once, one thread each (default: the machine's CPUs), in both
+    /// stages and in the truth preset. Results do not depend on it: every population is its
+    /// own computation.
     #[arg(long)]
     pub workers: Option<usize>,
     /// No progress output.

@@ -84,6 +84,7 @@ pub(crate) fn run_truth(
         .run(TruthPreset {
             seeds: &seeds,
             episodes: plan.episodes,
+            workers: worker_count(args, truth::mdps().len() * truth::TruthLearner::ALL.len()),
             stop: &stop,
         })?
         .ok_or_else(|| CliError::Stopped {
@@ -99,7 +100,8 @@ pub(crate) fn run_truth(
 struct TruthPreset<'a> {
     seeds: &'a [u64],
     episodes: Option<u64>,
-    stop: &'a dyn Fn() -> bool,
+    workers: usize,
+    stop: &'a (dyn Fn() -> bool + Sync),
 }
 
 impl rs_agent::WithBackend for TruthPreset<'_> {
@@ -109,6 +111,7 @@ impl rs_agent::WithBackend for TruthPreset<'_> {
         crate::experiment::truth::run_preset::<burn::backend::Autodiff<B>>(
             self.seeds,
             self.episodes,
+            self.workers,
             self.stop,
         )
     }
@@ -230,10 +233,7 @@ fn train_populations(
     // The largest populations first (episodes × parameters an agent, a proxy for their
     // time), so that the workers finish together; the order changes no result.
     todo.sort_by_key(|&i| std::cmp::Reverse(population_work(&configs[i])));
-    let workers = args
-        .workers
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |c| c.get()))
-        .clamp(1, todo.len().max(1));
+    let workers = worker_count(args, todo.len());
     let shared = std::sync::Arc::new(run_dir::SharedProgress::default());
     let untrained = || todo.iter().filter(|&&i| !trained[i]);
     let total_episodes: u64 = untrained()
@@ -311,6 +311,14 @@ fn train_populations(
             .collect()
     });
     first_error(errors)
+}
+
+/// Threads for `tasks` independent tasks: `--workers` (default: the machine's CPUs), at most
+/// one a task.
+fn worker_count(args: &ExperimentArgs, tasks: usize) -> usize {
+    args.workers
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |c| c.get()))
+        .clamp(1, tasks.max(1))
 }
 
 /// The workers' errors as the stage's: a signal stops every worker, and what continues is the

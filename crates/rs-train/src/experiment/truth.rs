@@ -284,16 +284,66 @@ pub fn judge(
 
 /// Train and judge every learner on every MDP of [`mdps`] at every β of its grid, `seeds`
 /// agents per cell, with `episodes` overriding each MDP's budget; `None` when `stop` fired.
+///
+/// Each (MDP, learner) pair is a population of its own, independent of the others: the pairs
+/// train on `workers` threads, the longest budgets first, and are put together in the order
+/// of [`mdps`] and [`TruthLearner::ALL`], so the file's bits do not depend on `workers`.
 pub fn run_preset<B: rs_agent::PopulationBackend>(
     seeds: &[u64],
     episodes: Option<u64>,
-    stop: &dyn Fn() -> bool,
+    workers: usize,
+    stop: &(dyn Fn() -> bool + Sync),
 ) -> anyhow::Result<Option<TruthFile>> {
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering::SeqCst};
+    let mdps = mdps();
+    let budget = |i: usize| episodes.unwrap_or(mdps[i].episodes);
+    // (MDP, learner) in the file's order; `order` takes them longest first
+    let pairs: Vec<(usize, TruthLearner)> = (0..mdps.len())
+        .flat_map(|i| TruthLearner::ALL.into_iter().map(move |l| (i, l)))
+        .collect();
+    let mut order: Vec<usize> = (0..pairs.len()).collect();
+    order.sort_by_key(|&t| std::cmp::Reverse(budget(pairs[t].0)));
+    // The first error stops the other workers (between steps, as a signal does).
+    let failed = AtomicBool::new(false);
+    let halt = || stop() || failed.load(SeqCst);
+    let next = AtomicUsize::new(0);
+    let slots: Vec<std::sync::Mutex<Option<PairCells>>> =
+        pairs.iter().map(|_| Default::default()).collect();
+    std::thread::scope(|scope| {
+        for _ in 0..workers.clamp(1, pairs.len()) {
+            scope.spawn(|| {
+                while let Some(&t) = order.get(next.fetch_add(1, SeqCst)) {
+                    if failed.load(SeqCst) {
+                        break;
+                    }
+                    let (i, learner) = pairs[t];
+                    let cells = learner_cells::<B>(&mdps[i], learner, seeds, budget(i), &halt);
+                    if cells.is_err() {
+                        failed.store(true, SeqCst);
+                    }
+                    *slots[t].lock().expect("a worker panicked") = Some(cells);
+                }
+            });
+        }
+    });
+    // The first error in the file's order; else `None` if any pair was stopped.
+    let mut cells = Vec::with_capacity(pairs.len());
+    let mut stopped = false;
+    for slot in slots {
+        match slot.into_inner().expect("a worker panicked") {
+            Some(Ok(Some(c))) => cells.push(c),
+            Some(Err(e)) => return Err(e),
+            Some(Ok(None)) | None => stopped = true,
+        }
+    }
+    if stopped {
+        return Ok(None);
+    }
+    let mut cells = cells.into_iter();
     let mut cases = Vec::new();
-    for m in mdps() {
-        let episodes = episodes.unwrap_or(m.episodes);
-        let grid = m.grid();
-        let mut points: Vec<TruthPoint> = grid
+    for (i, m) in mdps.iter().enumerate() {
+        let mut points: Vec<TruthPoint> = m
+            .grid()
             .iter()
             .zip(MULTIPLES)
             .map(|(&beta, multiple)| {
@@ -308,9 +358,10 @@ pub fn run_preset<B: rs_agent::PopulationBackend>(
                 }
             })
             .collect();
-        for learner in TruthLearner::ALL {
-            if learner_cells::<B>(&m, learner, seeds, episodes, stop, &mut points)?.is_none() {
-                return Ok(None);
+        // one cell per grid point from each learner, in TruthLearner::ALL's order
+        for learner_cells in cells.by_ref().take(TruthLearner::ALL.len()) {
+            for (point, cell) in points.iter_mut().zip(learner_cells) {
+                point.cells.push(cell);
             }
         }
         let safe = (0..m.mdp.num_actions())
@@ -323,7 +374,7 @@ pub fn run_preset<B: rs_agent::PopulationBackend>(
                 m.mdp.action_names[m.mdp.risky_action].clone(),
             ),
             gamma: m.gamma,
-            episodes,
+            episodes: budget(i),
             lr: m.lr,
             beta_star: m.beta_star,
             points,
@@ -336,16 +387,18 @@ pub fn run_preset<B: rs_agent::PopulationBackend>(
     }))
 }
 
-/// One learner on `m` at every point of its grid, `seeds` agents each, a cell pushed onto each
-/// of `points`; `None` when `stop` fired.
+/// What [`learner_cells`] returns for one (MDP, learner) pair.
+type PairCells = anyhow::Result<Option<Vec<TruthCell>>>;
+
+/// One learner on `m` at every point of its grid, `seeds` agents each: one cell per grid
+/// point, in the grid's order; `None` when `stop` fired.
 fn learner_cells<B: rs_agent::PopulationBackend>(
     m: &TruthMdp,
     learner: TruthLearner,
     seeds: &[u64],
     episodes: u64,
     stop: &dyn Fn() -> bool,
-    points: &mut [TruthPoint],
-) -> anyhow::Result<Option<()>> {
+) -> PairCells {
     let grid = m.grid();
     // Agents are independent, so a grid point whose agent diverges is dropped and the
     // rest trained again: the others' results are the same bits either way.
@@ -384,32 +437,32 @@ fn learner_cells<B: rs_agent::PopulationBackend>(
             }
         }
     };
-    for (i, point) in points.iter_mut().enumerate() {
-        let cell = match (live.iter().position(|&l| l == i), &t) {
-            (Some(slot), Some(t)) => TruthCell {
-                learner,
-                agents: (0..seeds.len())
-                    .map(|j| {
-                        let k = slot * seeds.len() + j;
-                        judge(
-                            &m.mdp,
-                            m.gamma,
-                            point.beta,
-                            &t.pi[k],
-                            (learner == TruthLearner::Default).then_some(t.critic_start[k]),
-                            seeds[j],
-                        )
-                    })
-                    .collect(),
-                diverged: None,
-            },
-            _ => TruthCell {
-                learner,
-                agents: Vec::new(),
-                diverged: diverged.iter().find(|d| d.0 == i).map(|d| d.1.clone()),
-            },
-        };
-        point.cells.push(cell);
-    }
-    Ok(Some(()))
+    let cells =
+        grid.iter()
+            .enumerate()
+            .map(|(i, &beta)| match (live.iter().position(|&l| l == i), &t) {
+                (Some(slot), Some(t)) => TruthCell {
+                    learner,
+                    agents: (0..seeds.len())
+                        .map(|j| {
+                            let k = slot * seeds.len() + j;
+                            judge(
+                                &m.mdp,
+                                m.gamma,
+                                beta,
+                                &t.pi[k],
+                                (learner == TruthLearner::Default).then_some(t.critic_start[k]),
+                                seeds[j],
+                            )
+                        })
+                        .collect(),
+                    diverged: None,
+                },
+                _ => TruthCell {
+                    learner,
+                    agents: Vec::new(),
+                    diverged: diverged.iter().find(|d| d.0 == i).map(|d| d.1.clone()),
+                },
+            });
+    Ok(Some(cells.collect()))
 }

@@ -208,6 +208,11 @@ fn shards_merge_into_the_unsharded_report() {
     // its section and plots are in the report.
     assert!(whole.join("truth.json").is_file() && s1.join("truth.json").is_file());
     assert!(!s2.join("truth.json").exists());
+    // One worker (whole) and two (shard 1) train its 16 populations to the same bytes.
+    assert_eq!(
+        read(&whole.join("truth.json")),
+        read(&s1.join("truth.json"))
+    );
     let truth = file.truth.as_ref().expect("the truth preset's results");
     assert_eq!(truth.cases.len(), 4);
     for case in &truth.cases {
