@@ -70,16 +70,16 @@ def triad_bytes(level):
         return json.load(f)["throughput"]["Bytes"]
 
 
-TRIAD = {}
-for level in ["l2", "l3", "dram"]:
-    TRIAD[level] = triad_bytes(level) / mean_ns("roofline", f"triad-{level}")  # GB/s
+LEVELS = ["l2", "l3", "dram"]
+TRIAD_BYTES = {level: triad_bytes(level) for level in LEVELS}
+TRIAD = {level: TRIAD_BYTES[level] / mean_ns("roofline", f"triad-{level}") for level in LEVELS}  # GB/s
 
 # Each triad must have run inside its level here: a bench run on another machine, or one of
 # a build that sized the arrays for other caches, would give a level another's bandwidth.
 # (The pass moves 12·n bytes over 3 arrays of 4·n.)
 _spans = {"l2": (0, L2_BYTES), "l3": (L2_BYTES, L3_BYTES), "dram": (L3_BYTES, float("inf"))}
 for level, (low, high) in _spans.items():
-    arrays = triad_bytes(level)
+    arrays = TRIAD_BYTES[level]
     if not low < arrays <= high:
         span = f"more than {low / (1 << 20):.2f} MiB" + (
             f" and at most {high / (1 << 20):.2f} MiB" if high != float("inf") else "")

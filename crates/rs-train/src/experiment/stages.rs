@@ -68,14 +68,16 @@ pub(crate) fn run_truth(
     let _lock = crate::lock::DirLock::acquire(&args.out)?;
     crate::signals::install();
     let seeds: Vec<u64> = truth::SEEDS.collect();
-    let agents = truth::mdps()
+    let mdps = truth::mdps();
+    let learners = truth::TruthLearner::ALL.len();
+    let agents = mdps
         .iter()
-        .map(|m| m.grid().len() * seeds.len() * truth::TruthLearner::ALL.len())
+        .map(|m| m.grid().len() * seeds.len() * learners)
         .sum();
     if !args.quiet {
         crate::errln!(
             "[truth] {agents} agents on {} MDPs solved exactly",
-            truth::mdps().len()
+            mdps.len()
         );
     }
     let stop = || crate::signals::received().is_some();
@@ -84,7 +86,7 @@ pub(crate) fn run_truth(
         .run(TruthPreset {
             seeds: &seeds,
             episodes: plan.episodes,
-            workers: worker_count(args, truth::mdps().len() * truth::TruthLearner::ALL.len()),
+            workers: worker_count(args, mdps.len() * learners),
             stop: &stop,
         })?
         .ok_or_else(|| CliError::Stopped {
