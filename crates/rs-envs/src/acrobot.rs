@@ -216,26 +216,35 @@ impl AcrobotConfig {
 }
 
 /// C `pow(x, 2.0)`, which is what numpy's `x**2` computes, and which rounds differently from
-/// `x*x` on ~0.08% of inputs (glibc's pow is accurate to 0.54 ULP, not correctly rounded).
+/// `x*x` on ~0.08% of inputs (glibc's pow is not correctly rounded).
 ///
-/// Where x² lies within 0.45 ULP of the double `x*x` (the exact remainder of the product, by
-/// FMA, says so), every other double is more than 0.55 ULP from x², so pow's result, within
-/// 0.54 ULP of it, can only be `x*x`: that is returned. Elsewhere — x² near a midpoint (about
-/// one input in ten), a power of two (whose lower neighbour is closer), or outside the normal
-/// range — libm's pow itself is called (the black box stops LLVM from rewriting it as `x*x`).
-/// `tests::pow2_is_libms_pow` checks it against pow bit for bit.
+/// glibc's pow (Arm's optimized-routines algorithm, glibc 2.28 on) computes exp(y·ln x) with
+/// the error bound `ulperr_exp + |y·ln x|·relerr_log·2^53` ULP, where exp's error is
+/// 0.509 ULP (0.511 without FMA) and log's relative error 1.3·2^-68 (1.5·2^-68 without FMA):
+/// 0.54 ULP over pow's whole range. For y = 2 and x² in (1e-80, 1e80), |y·ln x| ≤ 184, so
+/// the result is within 0.5195 ULP of x². Where x² lies within 0.48 ULP of the double `x*x`
+/// (the exact remainder of the product, by FMA, says so), every other double is more than
+/// 0.52 ULP from x², so pow's result can only be `x*x`: that is returned. Elsewhere — x²
+/// near a midpoint (about one input in 25), a power of two (whose lower neighbour is
+/// closer), or outside that range — libm's pow itself is called (the black box stops LLVM
+/// from rewriting it as `x*x`). The closest to a midpoint that pow was seen to return the
+/// other neighbour is 0.4916 ULP (`tests::pow2_near_midpoints`, which checks the band
+/// beside the threshold bit for bit; `tests::pow2_is_libms_pow` checks the whole range).
 #[inline]
 fn pow2(x: f64) -> f64 {
     let hi = x * x;
-    if hi > 1e-290 && hi < 1e300 && hi.to_bits() & MANTISSA != 0 {
+    if hi > 1e-80 && hi < 1e80 && hi.to_bits() & MANTISSA != 0 {
         let lo = x.mul_add(x, -hi);
         let ulp = f64::from_bits(hi.to_bits() & !MANTISSA) * f64::EPSILON;
-        if lo.abs() <= 0.45 * ulp {
+        if lo.abs() <= POW2_SHORTCUT * ulp {
             return hi;
         }
     }
     x.powf(std::hint::black_box(2.0))
 }
+
+/// The distance from x² to `x*x`, in ULP, below which [`pow2`] returns `x*x`.
+const POW2_SHORTCUT: f64 = 0.48;
 
 /// The mantissa bits of an f64.
 const MANTISSA: u64 = (1 << 52) - 1;
@@ -503,7 +512,7 @@ impl Env for Acrobot {
 
 #[cfg(test)]
 mod tests {
-    use super::pow2;
+    use super::{MANTISSA, POW2_SHORTCUT, pow2};
 
     /// `pow2` against libm's `pow(x, 2.0)`, bit for bit, on a million inputs from 2^-40 to 2^40
     /// (uniform in the exponent, so every binade and every position in it) and on the states'
@@ -550,5 +559,48 @@ mod tests {
         assert!(pow2(f64::NAN).is_nan());
         assert_eq!(pow2(f64::INFINITY), f64::INFINITY);
         assert_eq!(pow2(f64::NEG_INFINITY), f64::INFINITY);
+    }
+
+    /// The band beside the shortcut's threshold, bit for bit: four million inputs (the states'
+    /// range and 2^-40 to 2^40) of which the ~12% with x² from 0.44 to 0.5 ULP from `x*x` are
+    /// checked against libm's pow. pow does return the other neighbour there, but not within
+    /// 0.49 ULP (its error bound leaves 0.4805): the threshold has room on both sides.
+    #[test]
+    fn pow2_near_midpoints() {
+        let mut state = 0x2545_F491_4F6C_DD1Du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let (mut checked, mut differs, mut closest) = (0, 0, 1.0f64);
+        for i in 0..4_000_000 {
+            let u = (next() >> 11) as f64 / (1u64 << 53) as f64;
+            let x = if i % 2 == 0 {
+                (u * 80.0 - 40.0).exp2()
+            } else {
+                u * 30.0
+            };
+            let hi = x * x;
+            let ulp = f64::from_bits(hi.to_bits() & !MANTISSA) * f64::EPSILON;
+            let distance = x.mul_add(x, -hi).abs() / ulp;
+            if !(0.44..0.5).contains(&distance) {
+                continue;
+            }
+            let want = x.powf(std::hint::black_box(2.0));
+            assert_eq!(pow2(x).to_bits(), want.to_bits(), "x = {x:e}");
+            checked += 1;
+            if want.to_bits() != hi.to_bits() {
+                differs += 1;
+                closest = closest.min(distance);
+            }
+        }
+        assert!(checked > 400_000, "{checked} inputs in the band");
+        assert!(differs > 500, "{differs} inputs where pow is not x*x");
+        assert!(
+            closest > POW2_SHORTCUT + 0.01,
+            "pow differs at {closest} ULP"
+        );
     }
 }
