@@ -3,7 +3,7 @@
 
 use crate::args::ExperimentArgs;
 use crate::error::CliError;
-use crate::experiment::stages::{run_stage, run_truth};
+use crate::experiment::stages::{run_stage, run_truth, truth_tasks};
 use clap::ValueEnum;
 
 /// Run `experiment`.
@@ -35,7 +35,17 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
     let start = std::time::Instant::now();
     let mut agents = 0;
     if stage != Some(Stage::Eval) {
-        agents += run_stage(args, &plan, Stage::Tune, plan.training_jobs(), Vec::new())?;
+        // The truth preset trains with the tuning stage (it needs no tuned rate), on the
+        // threads the tuning populations leave idle: unsharded, or with the first shard.
+        let truth = truth_tasks(args, &plan);
+        agents += run_stage(
+            args,
+            &plan,
+            Stage::Tune,
+            plan.training_jobs(),
+            Vec::new(),
+            truth,
+        )?;
     }
     if stage != Some(Stage::Tune) {
         let tuned = if args.tuned.is_empty() {
@@ -45,11 +55,9 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
         };
         let chosen = crate::experiment::rates::choose_rates(&tuned)?;
         let jobs = plan.eval_jobs(&chosen).map_err(CliError::Usage)?;
-        agents += run_stage(args, &plan, Stage::Eval, jobs, chosen)?;
-        // The truth preset once per experiment: unsharded, or with the first shard.
-        if plan.presets.contains(&Preset::Truth) && args.shard.is_none_or(|s| s.index == 1) {
-            agents += run_truth(args, &plan)?;
-        }
+        agents += run_stage(args, &plan, Stage::Eval, jobs, chosen, None)?;
+        // A directory whose tuning stage ran without the truth preset gets it now.
+        agents += run_truth(args, &plan)?;
     }
     if !args.quiet {
         crate::outln!(

@@ -54,68 +54,107 @@ pub(crate) fn population_config(
     Ok(config)
 }
 
-/// The truth preset ([`crate::experiment::truth`]) into `truth.json`, unless an earlier run wrote it;
-/// returns the number of agents trained.
+/// The truth preset's tasks ([`crate::experiment::truth`]) where this invocation owes
+/// `truth.json`: the plan has the preset, this is the unsharded run or the first shard, and no
+/// earlier run wrote the file.
+pub(crate) fn truth_tasks(
+    args: &ExperimentArgs,
+    plan: &crate::experiment::Plan,
+) -> Option<crate::experiment::truth::TruthTasks> {
+    use crate::experiment::truth::{self, TruthFile, TruthTasks};
+    let owed = plan.presets.contains(&crate::experiment::Preset::Truth)
+        && args.shard.is_none_or(|s| s.index == 1)
+        && !args.out.join(TruthFile::NAME).exists();
+    owed.then(|| {
+        let seeds: Vec<u64> = truth::SEEDS.collect();
+        TruthTasks::new(truth::mdps(), &seeds, plan.episodes)
+    })
+}
+
+/// The truth preset on its own, into `truth.json`, where the tuning stage did not write it (a
+/// directory whose tuning ran without the preset's tasks); returns the number of agents.
 pub(crate) fn run_truth(
     args: &ExperimentArgs,
     plan: &crate::experiment::Plan,
 ) -> anyhow::Result<usize> {
-    use crate::experiment::truth::{self, TruthFile};
-    let path = args.out.join(TruthFile::NAME);
-    if path.exists() {
+    let Some(tasks) = truth_tasks(args, plan) else {
         return Ok(0);
-    }
+    };
     let _lock = crate::lock::DirLock::acquire(&args.out)?;
     crate::signals::install();
-    let seeds: Vec<u64> = truth::SEEDS.collect();
-    let mdps = truth::mdps();
-    let learners = truth::TruthLearner::ALL.len();
-    let agents = mdps
-        .iter()
-        .map(|m| m.grid().len() * seeds.len() * learners)
-        .sum();
-    if !args.quiet {
-        crate::errln!(
-            "[truth] {agents} agents on {} MDPs solved exactly",
-            mdps.len()
-        );
-    }
-    let stop = || crate::signals::received().is_some();
-    let file = plan
-        .backend
-        .run(TruthPreset {
-            seeds: &seeds,
-            episodes: plan.episodes,
-            workers: worker_count(args, mdps.len() * learners),
-            stop: &stop,
-        })?
-        .ok_or_else(|| CliError::Stopped {
-            signal: crate::signals::received().unwrap_or(crate::signals::StopSignal::Interrupt),
-            during: "the truth preset".into(),
-            resume: Some(command_line()),
-        })?;
-    crate::files::write_atomic(&path, &serde_json::to_vec_pretty(&file)?)?;
+    announce_truth(args, &tasks, "");
+    let failed = std::sync::atomic::AtomicBool::new(false);
+    std::thread::scope(|scope| {
+        for _ in 0..worker_count(args, tasks.len()) {
+            scope.spawn(|| truth_worker(args, &tasks, &failed));
+        }
+    });
+    let agents = tasks.agents();
+    write_truth(args, tasks)?;
     Ok(agents)
 }
 
-/// [`truth::run_preset`](crate::experiment::truth::run_preset) on the backend a name picks.
-struct TruthPreset<'a> {
-    seeds: &'a [u64],
-    episodes: Option<u64>,
-    workers: usize,
-    stop: &'a (dyn Fn() -> bool + Sync),
+fn announce_truth(args: &ExperimentArgs, tasks: &crate::experiment::truth::TruthTasks, how: &str) {
+    if !args.quiet {
+        crate::errln!(
+            "[truth] {} agents on {} MDPs solved exactly{how}",
+            tasks.agents(),
+            tasks.mdps().len()
+        );
+    }
 }
 
-impl rs_agent::WithBackend for TruthPreset<'_> {
-    type Output = anyhow::Result<Option<crate::experiment::truth::TruthFile>>;
+/// Take the truth preset's tasks until none is left, a signal stops them, or one fails (which
+/// `failed` then tells the other workers).
+fn truth_worker(
+    args: &ExperimentArgs,
+    tasks: &crate::experiment::truth::TruthTasks,
+    failed: &std::sync::atomic::AtomicBool,
+) {
+    use std::sync::atomic::Ordering::SeqCst;
+    let stop = || crate::signals::received().is_some() || failed.load(SeqCst);
+    while !failed.load(SeqCst) {
+        match args.backend.run(TruthTask { tasks, stop: &stop }) {
+            None => return,
+            Some(ok) => {
+                if !ok {
+                    failed.store(true, SeqCst);
+                }
+            }
+        }
+    }
+}
+
+/// `truth.json` from the finished tasks (atomically), or the experiment's "stopped" error.
+fn write_truth(
+    args: &ExperimentArgs,
+    tasks: crate::experiment::truth::TruthTasks,
+) -> anyhow::Result<()> {
+    use crate::experiment::truth::TruthFile;
+    let file = tasks.finish()?.ok_or_else(|| CliError::Stopped {
+        signal: crate::signals::received().unwrap_or(crate::signals::StopSignal::Interrupt),
+        during: "the truth preset".into(),
+        resume: Some(command_line()),
+    })?;
+    crate::files::write_atomic(
+        &args.out.join(TruthFile::NAME),
+        &serde_json::to_vec_pretty(&file)?,
+    )?;
+    Ok(())
+}
+
+/// [`TruthTasks::run_next`](crate::experiment::truth::TruthTasks::run_next) on the backend a
+/// name picks.
+struct TruthTask<'a> {
+    tasks: &'a crate::experiment::truth::TruthTasks,
+    stop: &'a dyn Fn() -> bool,
+}
+
+impl rs_agent::WithBackend for TruthTask<'_> {
+    type Output = Option<bool>;
 
     fn run<B: rs_agent::PopulationOps>(self) -> Self::Output {
-        crate::experiment::truth::run_preset::<burn::backend::Autodiff<B>>(
-            self.seeds,
-            self.episodes,
-            self.workers,
-            self.stop,
-        )
+        self.tasks.run_next::<burn::backend::Autodiff<B>>(self.stop)
     }
 }
 
@@ -127,6 +166,7 @@ pub(crate) fn run_stage(
     stage: crate::experiment::Stage,
     all: Vec<crate::experiment::Job>,
     chosen: Vec<crate::experiment::ChosenRate>,
+    truth: Option<crate::experiment::truth::TruthTasks>,
 ) -> anyhow::Result<usize> {
     use crate::experiment::{self, Manifest, PopulationEntry, Stage};
     let jobs = match args.shard {
@@ -160,8 +200,16 @@ pub(crate) fn run_stage(
         .collect::<Result<_, _>>()?;
     let _lock = open_stage(args, stage, &manifest)?;
     crate::signals::install();
-    train_populations(args, stage, &manifest, &groups, &configs)?;
-    Ok(manifest.jobs.len())
+    if let Some(tasks) = &truth {
+        announce_truth(args, tasks, ", beside the stage's populations");
+    }
+    train_populations(args, stage, &manifest, &groups, &configs, truth.as_ref())?;
+    let mut agents = manifest.jobs.len();
+    if let Some(tasks) = truth {
+        agents += tasks.agents();
+        write_truth(args, tasks)?;
+    }
+    Ok(agents)
 }
 
 /// Make or reopen the experiment directory for `stage`: a re-run must be the same experiment,
@@ -212,13 +260,15 @@ fn open_stage(
 }
 
 /// Train the stage's populations not finished earlier on `--workers` threads, the largest
-/// first; a signal stops them all (each leaving a checkpoint).
+/// first, then `truth`'s tasks on the threads the populations leave idle; a signal stops them
+/// all (each population leaving a checkpoint).
 fn train_populations(
     args: &ExperimentArgs,
     stage: crate::experiment::Stage,
     manifest: &crate::experiment::Manifest,
     groups: &[Vec<crate::experiment::Job>],
     configs: &[RunConfig],
+    truth: Option<&crate::experiment::truth::TruthTasks>,
 ) -> anyhow::Result<()> {
     use crate::experiment::Stage;
     let n = groups.len();
@@ -235,7 +285,7 @@ fn train_populations(
     // The largest populations first (episodes × parameters an agent, a proxy for their
     // time), so that the workers finish together; the order changes no result.
     todo.sort_by_key(|&i| std::cmp::Reverse(population_work(&configs[i])));
-    let workers = worker_count(args, todo.len());
+    let workers = worker_count(args, todo.len() + truth.map_or(0, |t| t.len()));
     let shared = std::sync::Arc::new(run_dir::SharedProgress::default());
     let untrained = || todo.iter().filter(|&&i| !trained[i]);
     let total_episodes: u64 = untrained()
@@ -255,7 +305,7 @@ fn train_populations(
                     let result = (|| {
                         while !failed.load(SeqCst) {
                             let Some(&i) = todo.get(next.fetch_add(1, SeqCst)) else {
-                                return Ok(());
+                                break;
                             };
                             let run_dir = args.out.join(&manifest.populations[i].dir);
                             if !args.quiet {
@@ -292,6 +342,11 @@ fn train_populations(
                                 failed.store(true, SeqCst);
                                 return Err(e);
                             }
+                        }
+                        // The truth preset's tasks fill the threads the populations leave idle
+                        // (its errors are `write_truth`'s).
+                        if let Some(tasks) = truth {
+                            truth_worker(args, tasks, &failed);
                         }
                         Ok(())
                     })();

@@ -282,109 +282,151 @@ pub fn judge(
     }
 }
 
-/// Train and judge every learner on every MDP of [`mdps`] at every β of its grid, `seeds`
-/// agents per cell, with `episodes` overriding each MDP's budget; `None` when `stop` fired.
-///
-/// Each (MDP, learner) pair is a population of its own, independent of the others: the pairs
-/// train on `workers` threads, the longest budgets first, and are put together in the order
-/// of [`mdps`] and [`TruthLearner::ALL`], so the file's bits do not depend on `workers`.
-pub fn run_preset<B: rs_agent::PopulationBackend>(
-    seeds: &[u64],
+/// The truth preset as independent tasks, one per (MDP, learner) pair, each a population of
+/// its own: every learner trained and judged on every MDP at every β of its grid. Worker
+/// threads take the tasks by [`TruthTasks::run_next`], the longest budgets first, and
+/// [`TruthTasks::finish`] puts their results together in the order of the MDPs and of
+/// [`TruthLearner::ALL`], so the file's bits do not depend on who ran which.
+pub struct TruthTasks {
+    mdps: Vec<TruthMdp>,
+    seeds: Vec<u64>,
     episodes: Option<u64>,
-    workers: usize,
-    stop: &(dyn Fn() -> bool + Sync),
-) -> anyhow::Result<Option<TruthFile>> {
-    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering::SeqCst};
-    let mdps = mdps();
-    let budget = |i: usize| episodes.unwrap_or(mdps[i].episodes);
-    // (MDP, learner) in the file's order; `order` takes them longest first
-    let pairs: Vec<(usize, TruthLearner)> = (0..mdps.len())
-        .flat_map(|i| TruthLearner::ALL.into_iter().map(move |l| (i, l)))
-        .collect();
-    let mut order: Vec<usize> = (0..pairs.len()).collect();
-    order.sort_by_key(|&t| std::cmp::Reverse(budget(pairs[t].0)));
-    // The first error stops the other workers (between steps, as a signal does).
-    let failed = AtomicBool::new(false);
-    let halt = || stop() || failed.load(SeqCst);
-    let next = AtomicUsize::new(0);
-    let slots: Vec<std::sync::Mutex<Option<PairCells>>> =
-        pairs.iter().map(|_| Default::default()).collect();
-    std::thread::scope(|scope| {
-        for _ in 0..workers.clamp(1, pairs.len()) {
-            scope.spawn(|| {
-                while let Some(&t) = order.get(next.fetch_add(1, SeqCst)) {
-                    if failed.load(SeqCst) {
-                        break;
-                    }
-                    let (i, learner) = pairs[t];
-                    let cells = learner_cells::<B>(&mdps[i], learner, seeds, budget(i), &halt);
-                    if cells.is_err() {
-                        failed.store(true, SeqCst);
-                    }
-                    *slots[t].lock().expect("a worker panicked") = Some(cells);
-                }
-            });
-        }
-    });
-    // The first error in the file's order; else `None` if any pair was stopped.
-    let mut cells = Vec::with_capacity(pairs.len());
-    let mut stopped = false;
-    for slot in slots {
-        match slot.into_inner().expect("a worker panicked") {
-            Some(Ok(Some(c))) => cells.push(c),
-            Some(Err(e)) => return Err(e),
-            Some(Ok(None)) | None => stopped = true,
-        }
-    }
-    if stopped {
-        return Ok(None);
-    }
-    let mut cells = cells.into_iter();
-    let mut cases = Vec::new();
-    for (i, m) in mdps.iter().enumerate() {
-        let mut points: Vec<TruthPoint> = m
-            .grid()
-            .iter()
-            .zip(MULTIPLES)
-            .map(|(&beta, multiple)| {
-                let opt = solve(&m.mdp, beta, m.gamma, 1e-13);
-                TruthPoint {
-                    beta,
-                    multiple,
-                    clear: is_clear(multiple),
-                    optimal_risky: opt.policy[m.mdp.decision_state] == m.mdp.risky_action,
-                    optimal_value: opt.certainty_equivalent(m.mdp.start, beta),
-                    cells: Vec::new(),
-                }
-            })
+    /// (MDP, learner) in the file's order.
+    pairs: Vec<(usize, TruthLearner)>,
+    /// Indices into `pairs`, the longest budgets first.
+    order: Vec<usize>,
+    /// The next position in `order` to take.
+    next: std::sync::atomic::AtomicUsize,
+    /// Each pair's result, once run.
+    slots: Vec<std::sync::Mutex<Option<PairCells>>>,
+}
+
+impl TruthTasks {
+    /// The tasks on `mdps` (the preset's are [`mdps`]), `seeds` agents per cell, with
+    /// `episodes` overriding each MDP's budget.
+    pub fn new(mdps: Vec<TruthMdp>, seeds: &[u64], episodes: Option<u64>) -> Self {
+        let pairs: Vec<(usize, TruthLearner)> = (0..mdps.len())
+            .flat_map(|i| TruthLearner::ALL.into_iter().map(move |l| (i, l)))
             .collect();
-        // one cell per grid point from each learner, in TruthLearner::ALL's order
-        for learner_cells in cells.by_ref().take(TruthLearner::ALL.len()) {
-            for (point, cell) in points.iter_mut().zip(learner_cells) {
-                point.cells.push(cell);
+        let mut order: Vec<usize> = (0..pairs.len()).collect();
+        order.sort_by_key(|&t| std::cmp::Reverse(episodes.unwrap_or(mdps[pairs[t].0].episodes)));
+        let slots = pairs.iter().map(|_| Default::default()).collect();
+        Self {
+            mdps,
+            seeds: seeds.to_vec(),
+            episodes,
+            pairs,
+            order,
+            next: Default::default(),
+            slots,
+        }
+    }
+
+    /// The number of tasks.
+    pub fn len(&self) -> usize {
+        self.pairs.len()
+    }
+
+    /// Whether there are no tasks (no MDPs).
+    pub fn is_empty(&self) -> bool {
+        self.pairs.is_empty()
+    }
+
+    /// The MDPs.
+    pub fn mdps(&self) -> &[TruthMdp] {
+        &self.mdps
+    }
+
+    /// The agents of all the tasks.
+    pub fn agents(&self) -> usize {
+        let per_mdp: usize = self
+            .mdps
+            .iter()
+            .map(|m| m.grid().len() * self.seeds.len())
+            .sum();
+        per_mdp * TruthLearner::ALL.len()
+    }
+
+    /// Take the next task not yet taken and train it, checking `stop` between steps: `None`
+    /// when every task is taken, else whether it succeeded (its error is [`Self::finish`]'s).
+    pub fn run_next<B: rs_agent::PopulationBackend>(
+        &self,
+        stop: &dyn Fn() -> bool,
+    ) -> Option<bool> {
+        let k = self.next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        let t = *self.order.get(k)?;
+        let (i, learner) = self.pairs[t];
+        let budget = self.episodes.unwrap_or(self.mdps[i].episodes);
+        let cells = learner_cells::<B>(&self.mdps[i], learner, &self.seeds, budget, stop);
+        let ok = cells.is_ok();
+        *self.slots[t].lock().expect("a worker panicked") = Some(cells);
+        Some(ok)
+    }
+
+    /// The file from the tasks' results: the first error in the file's order, else `None` if
+    /// a task was stopped or not run.
+    pub fn finish(self) -> anyhow::Result<Option<TruthFile>> {
+        let mut cells = Vec::with_capacity(self.pairs.len());
+        let mut stopped = false;
+        for slot in self.slots {
+            match slot.into_inner().expect("a worker panicked") {
+                Some(Ok(Some(c))) => cells.push(c),
+                Some(Err(e)) => return Err(e),
+                Some(Ok(None)) | None => stopped = true,
             }
         }
-        let safe = (0..m.mdp.num_actions())
-            .find(|&a| a != m.mdp.risky_action)
-            .unwrap_or(0);
-        cases.push(TruthCase {
-            mdp: m.mdp.name.clone(),
-            actions: (
-                m.mdp.action_names[safe].clone(),
-                m.mdp.action_names[m.mdp.risky_action].clone(),
-            ),
-            gamma: m.gamma,
-            episodes: budget(i),
-            lr: m.lr,
-            beta_star: m.beta_star,
-            points,
-        });
+        if stopped {
+            return Ok(None);
+        }
+        let (mdps, seeds, episodes) = (&self.mdps, &self.seeds, self.episodes);
+        let budget = |i: usize| episodes.unwrap_or(mdps[i].episodes);
+        let mut cells = cells.into_iter();
+        let mut cases = Vec::new();
+        for (i, m) in mdps.iter().enumerate() {
+            let mut points: Vec<TruthPoint> = m
+                .grid()
+                .iter()
+                .zip(MULTIPLES)
+                .map(|(&beta, multiple)| {
+                    let opt = solve(&m.mdp, beta, m.gamma, 1e-13);
+                    TruthPoint {
+                        beta,
+                        multiple,
+                        clear: is_clear(multiple),
+                        optimal_risky: opt.policy[m.mdp.decision_state] == m.mdp.risky_action,
+                        optimal_value: opt.certainty_equivalent(m.mdp.start, beta),
+                        cells: Vec::new(),
+                    }
+                })
+                .collect();
+            // one cell per grid point from each learner, in TruthLearner::ALL's order
+            for learner_cells in cells.by_ref().take(TruthLearner::ALL.len()) {
+                for (point, cell) in points.iter_mut().zip(learner_cells) {
+                    point.cells.push(cell);
+                }
+            }
+            let safe = (0..m.mdp.num_actions())
+                .find(|&a| a != m.mdp.risky_action)
+                .unwrap_or(0);
+            cases.push(TruthCase {
+                mdp: m.mdp.name.clone(),
+                actions: (
+                    m.mdp.action_names[safe].clone(),
+                    m.mdp.action_names[m.mdp.risky_action].clone(),
+                ),
+                gamma: m.gamma,
+                episodes: budget(i),
+                lr: m.lr,
+                beta_star: m.beta_star,
+                points,
+            });
+        }
+        Ok(Some(TruthFile {
+            found: FOUND,
+            seeds: seeds.to_vec(),
+            cases,
+        }))
     }
-    Ok(Some(TruthFile {
-        found: FOUND,
-        seeds: seeds.to_vec(),
-        cases,
-    }))
 }
 
 /// What [`learner_cells`] returns for one (MDP, learner) pair.

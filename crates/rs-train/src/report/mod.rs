@@ -200,8 +200,9 @@ fn read_truth(
     }
     found.map(Some).ok_or_else(|| {
         CliError::usage(format!(
-            "no truth.json in {}: the truth preset runs with the evaluation stage (unsharded, \
-             or shard 1); run that `rs-train experiment … --stage eval` again",
+            "no truth.json in {}: the truth preset runs with the tuning stage (unsharded, or \
+             shard 1), or where that did not write it with the evaluation stage; run that \
+             `rs-train experiment … --stage eval` again",
             dirs.iter()
                 .map(|d| d.display().to_string())
                 .collect::<Vec<_>>()

@@ -49,6 +49,8 @@ fn experiment_sharded(s1: &Path, s2: &Path, seeds: &str) {
             &["--shard", shard, "--workers", "2", "--stage", "tune"],
         );
     }
+    // The truth preset trains with the first shard's tuning stage, beside its populations.
+    assert!(s1.join("truth.json").is_file() && !s2.join("truth.json").exists());
     for (dir, shard) in [(s1, "1/2"), (s2, "2/2")] {
         experiment_with(
             dir,
@@ -213,6 +215,26 @@ fn shards_merge_into_the_unsharded_report() {
         read(&whole.join("truth.json")),
         read(&s1.join("truth.json"))
     );
+    // Where the tuning stage left no truth.json (an earlier rs-train's), the evaluation stage
+    // trains the preset on its own: the same bytes.
+    std::fs::rename(s1.join("truth.json"), t.join("truth-s1.json")).unwrap();
+    let tuned = [s1.to_str().unwrap(), s2.to_str().unwrap()];
+    experiment_with(
+        &s1,
+        "2",
+        &[
+            "--shard",
+            "1/2",
+            "--workers",
+            "2",
+            "--stage",
+            "eval",
+            "--tuned",
+            tuned[0],
+            tuned[1],
+        ],
+    );
+    assert_eq!(read(&s1.join("truth.json")), read(&t.join("truth-s1.json")));
     let truth = file.truth.as_ref().expect("the truth preset's results");
     assert_eq!(truth.cases.len(), 4);
     for case in &truth.cases {
