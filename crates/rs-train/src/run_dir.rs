@@ -351,12 +351,12 @@ impl CheckpointSchedule {
         }
     }
 
-    /// Whether a checkpoint is due now; the schedule moves on when it is.
-    fn due<B: PopulationBackend>(&mut self, trainer: &Trainer<B>) -> bool {
-        let due =
-            self.every > 0 && trainer.checkpoint_episodes() >= self.next && !trainer.is_done();
+    /// Whether a checkpoint is due now, the slowest agent having completed `episodes` (the
+    /// trainer's [`Trainer::checkpoint_episodes`]); the schedule moves on when it is.
+    fn due<B: PopulationBackend>(&mut self, trainer: &Trainer<B>, episodes: u64) -> bool {
+        let due = self.every > 0 && episodes >= self.next && !trainer.is_done();
         if due {
-            self.next = next_multiple(trainer.checkpoint_episodes(), self.every);
+            self.next = next_multiple(episodes, self.every);
         }
         due
     }
@@ -402,12 +402,14 @@ pub fn train<B: PopulationBackend>(
     // checkpoint schedule.
     let outcome = trainer.run(|trainer, finished| -> anyhow::Result<()> {
         metrics.record(config, finished)?;
-        if !finished.is_empty() {
-            crate::fault::episode(trainer.checkpoint_episodes());
+        // The slowest agent's count (a pass over the agents) moves only when episodes end.
+        let episodes = (!finished.is_empty()).then(|| trainer.checkpoint_episodes());
+        if let Some(episodes) = episodes {
+            crate::fault::episode(episodes);
         }
         view.record(trainer, finished);
         metrics.tick()?;
-        if schedule.due(trainer) {
+        if episodes.is_some_and(|e| schedule.due(trainer, e)) {
             let bytes = metrics.flush()?;
             save(run_dir, config, trainer, bytes)?;
         }
