@@ -132,6 +132,12 @@ pub struct ExperimentArgs {
     /// No progress output.
     #[arg(long)]
     pub quiet: bool,
+    /// Internal: train one population of a stage in this process and report its progress on
+    /// standard output (`tune:DIR` or `eval:DIR`, DIR a population's directory name). An
+    /// experiment with several workers runs each population so, in a process of its own:
+    /// Burn's autodiff serialises the threads of one process on one lock.
+    #[arg(long, hide = true, value_name = "STAGE:DIR")]
+    pub worker_population: Option<String>,
 }
 
 /// Named sets of the variant switches.

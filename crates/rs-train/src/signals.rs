@@ -79,6 +79,28 @@ pub fn install() {
     });
 }
 
+/// Stop as if `signal` had been received (a parent process's request, passed on).
+pub fn request(signal: StopSignal) {
+    let _ = RECEIVED.compare_exchange(
+        0,
+        signal.number() as usize,
+        Ordering::SeqCst,
+        Ordering::SeqCst,
+    );
+    token().cancel();
+}
+
+/// The signal with this number, if it is one of the three.
+pub fn from_number(number: i32) -> Option<StopSignal> {
+    [
+        StopSignal::Interrupt,
+        StopSignal::Terminate,
+        StopSignal::Hangup,
+    ]
+    .into_iter()
+    .find(|s| s.number() == number)
+}
+
 /// The stop signal received so far, if any.
 pub fn received() -> Option<StopSignal> {
     match RECEIVED.load(Ordering::SeqCst) as i32 {

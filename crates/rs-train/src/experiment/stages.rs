@@ -316,28 +316,22 @@ fn train_populations(
                                     groups[i].len()
                                 );
                             }
-                            let out = Output {
-                                quiet: args.quiet || workers > 1,
-                                json: false,
-                                shared: Some(shared.clone()),
+                            // With several workers, each population trains in a process
+                            // of its own (see `spawn_population`).
+                            let done = if workers > 1 {
+                                spawn_population(args, stage, &manifest.populations[i].dir, &shared)
+                            } else {
+                                let out = Output {
+                                    quiet: args.quiet,
+                                    json: false,
+                                    shared: Some(shared.clone()),
+                                };
+                                let task = PopulationTask {
+                                    trained: trained[i],
+                                    tested: tested[i],
+                                };
+                                task.run(args, stage, &run_dir, &groups[i], &configs[i], out)
                             };
-                            let done = match stage {
-                                _ if trained[i] => Ok(()),
-                                Stage::Tune => {
-                                    train_tuning_population(&run_dir, &groups[i], args, out)
-                                }
-                                Stage::Eval => train_population(&run_dir, &configs[i], out),
-                            }
-                            .and_then(|()| {
-                                if tested[i] {
-                                    return Ok(());
-                                }
-                                args.backend.run(TestPopulation {
-                                    dir: &run_dir,
-                                    jobs: &groups[i],
-                                    episodes: args.perturb_episodes,
-                                })
-                            });
                             if let Err(e) = done {
                                 failed.store(true, SeqCst);
                                 return Err(e);
@@ -368,6 +362,223 @@ fn train_populations(
             .collect()
     });
     first_error(errors)
+}
+
+/// What a population still needs: training (unless `trained`), then its tests under perturbed
+/// physics (unless `tested`).
+struct PopulationTask {
+    trained: bool,
+    tested: bool,
+}
+
+impl PopulationTask {
+    /// Of the population of `group` (`config`) in `run_dir`, in `stage`.
+    fn of(
+        args: &ExperimentArgs,
+        stage: crate::experiment::Stage,
+        run_dir: &Path,
+        group: &[Job],
+    ) -> Self {
+        use crate::experiment::Stage;
+        Self {
+            trained: run_dir.join("summary.json").exists(),
+            tested: stage == Stage::Tune || !needs_tests(run_dir, group, args.perturb_episodes),
+        }
+    }
+
+    /// Train and test it in this thread.
+    fn run(
+        self,
+        args: &ExperimentArgs,
+        stage: crate::experiment::Stage,
+        run_dir: &Path,
+        group: &[Job],
+        config: &RunConfig,
+        out: Output,
+    ) -> anyhow::Result<()> {
+        use crate::experiment::Stage;
+        match stage {
+            _ if self.trained => Ok(()),
+            Stage::Tune => train_tuning_population(run_dir, group, args, out),
+            Stage::Eval => train_population(run_dir, config, out),
+        }?;
+        if self.tested {
+            return Ok(());
+        }
+        args.backend.run(TestPopulation {
+            dir: run_dir,
+            jobs: group,
+            episodes: args.perturb_episodes,
+        })
+    }
+}
+
+/// The line a worker process writes for its progress: episodes, steps, populations testing.
+const PROGRESS: &str = "progress";
+
+/// Train the population `dir` of `stage` in a child `rs-train` (this command line with
+/// `--worker-population`), passing its progress on to `shared` and a stop signal on to it.
+///
+/// Burn's autodiff keeps every thread's graphs behind one process-wide lock, which each
+/// recorded operation takes, so populations trained as threads of one process wait on each
+/// other (docs/performance.md, "Two workers in one process"); as processes they do not. The
+/// child writes its error, if any, to the shared standard error.
+fn spawn_population(
+    args: &ExperimentArgs,
+    stage: crate::experiment::Stage,
+    dir: &str,
+    shared: &run_dir::SharedProgress,
+) -> anyhow::Result<()> {
+    use crate::experiment::Stage;
+    use std::io::{BufRead, Write};
+    use std::sync::atomic::Ordering::Relaxed;
+    let stage_name = match stage {
+        Stage::Tune => "tune",
+        Stage::Eval => "eval",
+    };
+    let exe = std::env::current_exe().context("finding rs-train's own executable")?;
+    let mut child = std::process::Command::new(exe)
+        .args(std::env::args_os().skip(1))
+        .arg("--worker-population")
+        .arg(format!("{stage_name}:{dir}"))
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::inherit())
+        .spawn()
+        .context("starting a worker process")?;
+    let mut stdin = child.stdin.take();
+    let stdout = child.stdout.take().expect("piped");
+    // The child's totals so far, added to the experiment's as they grow.
+    let (mut episodes, mut steps, mut testing) = (0u64, 0u64, 0usize);
+    for line in std::io::BufReader::new(stdout).lines() {
+        let line = line.context("reading a worker process's progress")?;
+        let mut fields = line.split(' ');
+        if fields.next() == Some(PROGRESS) {
+            let mut next = || {
+                fields
+                    .next()
+                    .and_then(|f| f.parse::<u64>().ok())
+                    .unwrap_or(0)
+            };
+            let (e, st, t) = (next(), next(), next() as usize);
+            shared
+                .episodes
+                .fetch_add(e.saturating_sub(episodes), Relaxed);
+            shared.steps.fetch_add(st.saturating_sub(steps), Relaxed);
+            if t > testing {
+                shared.testing.fetch_add(t - testing, Relaxed);
+            } else {
+                shared.testing.fetch_sub(testing - t, Relaxed);
+            }
+            (episodes, steps, testing) = (e.max(episodes), st.max(steps), t);
+        }
+        // A stop signal to this process is passed on once (the child checkpoints and exits).
+        if let Some(signal) = crate::signals::received()
+            && let Some(mut pipe) = stdin.take()
+        {
+            let _ = writeln!(pipe, "stop {}", signal.number());
+        }
+    }
+    shared.testing.fetch_sub(testing, Relaxed);
+    drop(stdin);
+    let status = child.wait().context("waiting for a worker process")?;
+    if status.success() {
+        return Ok(());
+    }
+    if let Some(signal) = crate::signals::received() {
+        return Err(CliError::Interrupted {
+            signal,
+            resume: command_line(),
+        }
+        .into());
+    }
+    // A fault-injection crash of the child is the experiment's (see `crate::fault`).
+    if status.code() == Some(137) {
+        std::process::exit(137);
+    }
+    Err(anyhow::anyhow!(
+        "{}: its worker process failed ({status})",
+        args.out.join(dir).display()
+    ))
+}
+
+/// `experiment … --worker-population STAGE:DIR`: train and test that one population of the
+/// stage (from `all`, the stage's jobs of every shard) in this process, writing its progress to
+/// standard output every quarter second and stopping when the parent asks on standard input
+/// (or closes it).
+pub(crate) fn run_population_worker(
+    args: &ExperimentArgs,
+    stage: crate::experiment::Stage,
+    all: Vec<Job>,
+    dir: &str,
+) -> anyhow::Result<()> {
+    use crate::experiment::{self, Stage};
+    use std::io::{BufRead, Write};
+    use std::sync::atomic::Ordering::Relaxed;
+    let jobs = match args.shard {
+        Some(sh) => sh.select(&all),
+        None => all,
+    };
+    let prefix = match stage {
+        Stage::Tune => "",
+        Stage::Eval => "eval-",
+    };
+    let groups = experiment::populations(&jobs);
+    let group = groups
+        .iter()
+        .find(|g| format!("{prefix}{}", experiment::population_name(g)) == dir)
+        .ok_or_else(|| CliError::usage(format!("no population {dir} in this stage")))?;
+    let config = population_config(group, args)?;
+    let run_dir = args.out.join(dir);
+    let task = PopulationTask::of(args, stage, &run_dir, group);
+    crate::signals::install();
+    std::thread::spawn(|| {
+        let mut line = String::new();
+        let _ = std::io::stdin().lock().read_line(&mut line);
+        let signal = line
+            .strip_prefix("stop ")
+            .and_then(|n| n.trim().parse().ok())
+            .and_then(crate::signals::from_number)
+            .unwrap_or(crate::signals::StopSignal::Terminate);
+        crate::signals::request(signal);
+    });
+    let shared = std::sync::Arc::new(run_dir::SharedProgress::default());
+    let report = || {
+        let mut out = std::io::stdout().lock();
+        let _ = writeln!(
+            out,
+            "{PROGRESS} {} {} {}",
+            shared.episodes.load(Relaxed),
+            shared.steps.load(Relaxed),
+            shared.testing.load(Relaxed)
+        );
+        let _ = out.flush();
+    };
+    let finished = std::sync::atomic::AtomicBool::new(false);
+    std::thread::scope(|scope| {
+        scope.spawn(|| {
+            while !finished.load(Relaxed) {
+                std::thread::sleep(std::time::Duration::from_millis(250));
+                report();
+            }
+        });
+        let out = Output {
+            quiet: true,
+            json: false,
+            shared: Some(shared.clone()),
+        };
+        let done = task.run(args, stage, &run_dir, group, &config, out);
+        finished.store(true, Relaxed);
+        report();
+        // Stopped (its checkpoint written): the parent tells the user how to resume the
+        // experiment, so the child exits with the signal's status and no message of its own.
+        if done.is_err()
+            && let Some(signal) = crate::signals::received()
+        {
+            std::process::exit(signal.exit_code());
+        }
+        done
+    })
 }
 
 /// Threads for `tasks` independent tasks: `--workers` (default: the machine's CPUs), at most

@@ -387,6 +387,111 @@ fn ctrl_c_checkpoints_and_prints_the_resume_command() {
     rs_train().arg("info").arg(&run).assert().success();
 }
 
+/// SIGTERM to an experiment with two workers, whose populations train in worker processes of
+/// their own: each population writes a checkpoint, the experiment prints one resume command and
+/// exits 143, no worker is left running, and the re-run finishes with the metrics of a run that
+/// was not stopped.
+#[cfg(unix)]
+#[test]
+fn sigterm_stops_an_experiments_worker_processes_and_it_resumes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let args = |out: &Path| {
+        let mut a: Vec<String> = [
+            "experiment",
+            "fig1",
+            "--seeds",
+            "2",
+            "--eval-seeds",
+            "2",
+            "--lrs",
+            "7e-4",
+            "--episodes",
+            "2000",
+            "--eval-episodes",
+            "3",
+            "--stage",
+            "tune",
+            "--workers",
+            "2",
+            "--quiet",
+            "--out",
+        ]
+        .map(String::from)
+        .to_vec();
+        a.push(out.display().to_string());
+        a
+    };
+    let (run, whole) = (tmp.path().join("run"), tmp.path().join("whole"));
+    let bin = assert_cmd::cargo::cargo_bin("rs-train");
+    let mut child = std::process::Command::new(&bin)
+        .args(args(&run))
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until both populations have metrics rows, then stop the experiment (not its workers).
+    let rows =
+        |p: &Path| std::fs::read_to_string(p.join("metrics.csv")).map_or(0, |s| s.lines().count());
+    let pops = |dir: &Path| -> Vec<std::path::PathBuf> {
+        let mut v: Vec<_> = std::fs::read_dir(dir)
+            .map(|d| {
+                d.map(|e| e.unwrap().path())
+                    .filter(|p| p.is_dir())
+                    .collect()
+            })
+            .unwrap_or_default();
+        v.sort();
+        v
+    };
+    let t0 = std::time::Instant::now();
+    while pops(&run).len() < 2 || pops(&run).iter().any(|p| rows(p) < 5) {
+        if t0.elapsed().as_secs() > 60 {
+            child.kill().unwrap();
+            panic!("training did not start");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let status = std::process::Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(out.status.code(), Some(143), "{stderr}");
+    assert_eq!(stderr.matches("Continue with").count(), 1, "{stderr}");
+    assert!(!stderr.contains("--worker-population"), "{stderr}");
+    for pop in pops(&run) {
+        assert!(
+            pop.join("checkpoints/latest").is_file(),
+            "{}",
+            pop.display()
+        );
+        assert!(
+            !pop.join("summary.json").exists(),
+            "{} finished",
+            pop.display()
+        );
+    }
+    let ps = std::process::Command::new("pgrep")
+        .args(["-f", run.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(ps.stdout.is_empty(), "workers left running");
+    // The same command again finishes; its metrics are those of an uninterrupted run.
+    rs_train().args(args(&run)).assert().success();
+    rs_train().args(args(&whole)).assert().success();
+    let (a, b) = (pops(&run), pops(&whole));
+    assert_eq!(a.len(), 2);
+    for (a, b) in a.iter().zip(&b) {
+        assert_eq!(
+            std::fs::read(a.join("metrics.csv")).unwrap(),
+            std::fs::read(b.join("metrics.csv")).unwrap(),
+            "{}",
+            a.display()
+        );
+    }
+}
+
 /// A tiny preset end to end: shards 1/2 and 2/2 together train exactly the agents of the
 /// unsharded run, with the same results; a re-run skips finished populations.
 #[test]
