@@ -124,9 +124,10 @@ pub struct ExperimentArgs {
     /// evaluation stage's robustness tests, in each population's `perturb.json`).
     #[arg(long, default_value_t = paper::EVAL_EPISODES)]
     pub perturb_episodes: usize,
-    /// Populations trained at once, one thread each (default: the machine's CPUs), in both
-    /// stages and in the truth preset. Results do not depend on it: every population is its
-    /// own computation.
+    /// Populations trained at once (default: the machine's CPUs), in both stages and in the
+    /// truth preset. With more than one, each population trains in a worker process of its own
+    /// (the truth preset's tasks in threads). Results do not depend on it: every population is
+    /// its own computation.
     #[arg(long)]
     pub workers: Option<usize>,
     /// No progress output.

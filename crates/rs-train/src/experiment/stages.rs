@@ -1,6 +1,7 @@
-//! The experiment's stages on disk: each stage's populations trained on worker threads
-//! (skipping those finished earlier), a diverging tuning agent dropped, the evaluation
-//! stage's perturbation tests, and the truth preset; resumable and shardable.
+//! The experiment's stages on disk: each stage's populations trained by the workers, each in a
+//! child process of its own where there are several (skipping those finished earlier), a
+//! diverging tuning agent dropped, the evaluation stage's perturbation tests, and the truth
+//! preset; resumable and shardable.
 
 use crate::args::ExperimentArgs;
 use crate::checkpoint;
