@@ -514,18 +514,22 @@ impl Env for Acrobot {
 mod tests {
     use super::{MANTISSA, POW2_SHORTCUT, pow2};
 
+    /// A xorshift64 stream of test inputs.
+    fn xorshift(mut state: u64) -> impl FnMut() -> u64 {
+        move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        }
+    }
+
     /// `pow2` against libm's `pow(x, 2.0)`, bit for bit, on a million inputs from 2^-40 to 2^40
     /// (uniform in the exponent, so every binade and every position in it) and on the states'
     /// own range, among them the ~0.08% where `x*x` rounds otherwise.
     #[test]
     fn pow2_is_libms_pow() {
-        let mut state = 0x9E37_79B9_7F4A_7C15u64;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut next = xorshift(0x9E37_79B9_7F4A_7C15);
         let (mut differs_from_product, mut n) = (0, 0);
         for i in 0..1_000_000 {
             let u = (next() >> 11) as f64 / (1u64 << 53) as f64;
@@ -567,13 +571,7 @@ mod tests {
     /// 0.49 ULP (its error bound leaves 0.4805): the threshold has room on both sides.
     #[test]
     fn pow2_near_midpoints() {
-        let mut state = 0x2545_F491_4F6C_DD1Du64;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut next = xorshift(0x2545_F491_4F6C_DD1D);
         let (mut checked, mut differs, mut closest) = (0, 0, 1.0f64);
         for i in 0..4_000_000 {
             let u = (next() >> 11) as f64 / (1u64 << 53) as f64;

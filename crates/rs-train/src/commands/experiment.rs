@@ -22,7 +22,7 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
     check_args(args, &presets)?;
     let plan = plan_of(args, presets);
     if let Some(spec) = &args.worker_population {
-        return run_worker(args, &plan, spec);
+        return run_worker(args, spec);
     }
     let stage = args.stage;
     if stage != Some(Stage::Eval) && !args.tuned.is_empty() {
@@ -73,31 +73,14 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
 }
 
 /// `--worker-population STAGE:DIR`: that one population of the stage, in this process.
-fn run_worker(
-    args: &ExperimentArgs,
-    plan: &crate::experiment::Plan,
-    spec: &str,
-) -> anyhow::Result<()> {
+fn run_worker(args: &ExperimentArgs, spec: &str) -> anyhow::Result<()> {
     use crate::experiment::Stage;
-    let bad = || CliError::usage(format!("--worker-population {spec}: not STAGE:DIR"));
-    let (stage, dir) = spec.split_once(':').ok_or_else(bad)?;
-    let (stage, jobs) = match stage {
-        "tune" => (Stage::Tune, plan.training_jobs()),
-        "eval" => {
-            let tuned = if args.tuned.is_empty() {
-                vec![args.out.clone()]
-            } else {
-                args.tuned.clone()
-            };
-            let chosen = crate::experiment::rates::choose_rates(&tuned)?;
-            (
-                Stage::Eval,
-                plan.eval_jobs(&chosen).map_err(CliError::Usage)?,
-            )
-        }
-        _ => return Err(bad().into()),
-    };
-    crate::experiment::stages::run_population_worker(args, stage, jobs, dir)
+    let stage = spec
+        .split_once(':')
+        .and_then(|(stage, dir)| Some((Stage::from_str(stage, false).ok()?, dir)));
+    let (stage, dir) = stage
+        .ok_or_else(|| CliError::usage(format!("--worker-population {spec}: not STAGE:DIR")))?;
+    crate::experiment::stages::run_population_worker(args, stage, dir)
 }
 
 /// Refuse flags that make no experiment, or one too large, before anything is built.

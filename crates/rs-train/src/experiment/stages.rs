@@ -213,6 +213,18 @@ pub(crate) fn run_stage(
     Ok(agents)
 }
 
+/// A stage's manifest (`jobs.json`, `jobs-eval.json`).
+fn read_manifest(path: &Path) -> anyhow::Result<crate::experiment::Manifest> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    serde_json::from_slice(&bytes).map_err(|e| {
+        CliError::bad_run(
+            path,
+            format!("not the jobs.json of an rs-train experiment ({e}); use another --out"),
+        )
+        .into()
+    })
+}
+
 /// Make or reopen the experiment directory for `stage`: a re-run must be the same experiment,
 /// and a directory that is not an experiment's is refused. Writes the manifest and returns the
 /// directory's lock, held while the stage trains.
@@ -221,21 +233,11 @@ fn open_stage(
     stage: crate::experiment::Stage,
     manifest: &crate::experiment::Manifest,
 ) -> anyhow::Result<crate::lock::DirLock> {
-    use crate::experiment::{Manifest, Stage};
+    use crate::experiment::Stage;
     let manifest_path = args.out.join(stage.manifest());
     if manifest_path.exists() {
         // A re-run (a killed shard resuming) must be the same experiment.
-        let old: Manifest = serde_json::from_slice(
-            &std::fs::read(&manifest_path)
-                .with_context(|| format!("reading {}", manifest_path.display()))?,
-        )
-        .map_err(|e| {
-            CliError::bad_run(
-                &manifest_path,
-                format!("not the jobs.json of an rs-train experiment ({e}); use another --out"),
-            )
-        })?;
-        if old != *manifest {
+        if read_manifest(&manifest_path)? != *manifest {
             return Err(CliError::Usage(format!(
                 "{} holds a different experiment (other preset, seeds, rates, shard or \
                  version); use another --out",
@@ -271,24 +273,21 @@ fn train_populations(
     configs: &[RunConfig],
     truth: Option<&crate::experiment::truth::TruthTasks>,
 ) -> anyhow::Result<()> {
-    use crate::experiment::Stage;
     let n = groups.len();
     let dir = |i: usize| args.out.join(&manifest.populations[i].dir);
-    // finished earlier (a re-run of a killed shard skips it)
-    let trained: Vec<bool> = (0..n)
-        .map(|i| dir(i).join("summary.json").exists())
+    // what each still needs (a re-run of a killed shard skips what is done)
+    let tasks: Vec<PopulationTask> = (0..n)
+        .map(|i| PopulationTask::of(args, stage, &dir(i), &groups[i]))
         .collect();
-    // an evaluation population of Figs 1 and 4 is then tested under perturbed physics
-    let tested: Vec<bool> = (0..n)
-        .map(|i| stage == Stage::Tune || !needs_tests(&dir(i), &groups[i], args.perturb_episodes))
+    let mut todo: Vec<usize> = (0..n)
+        .filter(|&i| !tasks[i].trained || !tasks[i].tested)
         .collect();
-    let mut todo: Vec<usize> = (0..n).filter(|&i| !trained[i] || !tested[i]).collect();
     // The largest populations first (episodes × parameters an agent, a proxy for their
     // time), so that the workers finish together; the order changes no result.
     todo.sort_by_key(|&i| std::cmp::Reverse(population_work(&configs[i])));
     let workers = worker_count(args, todo.len() + truth.map_or(0, |t| t.len()));
     let shared = std::sync::Arc::new(run_dir::SharedProgress::default());
-    let untrained = || todo.iter().filter(|&&i| !trained[i]);
+    let untrained = || todo.iter().filter(|&&i| !tasks[i].trained);
     let total_episodes: u64 = untrained()
         .map(|&i| configs[i].budgets().iter().sum::<u64>())
         .sum();
@@ -327,11 +326,7 @@ fn train_populations(
                                     json: false,
                                     shared: Some(shared.clone()),
                                 };
-                                let task = PopulationTask {
-                                    trained: trained[i],
-                                    tested: tested[i],
-                                };
-                                task.run(args, stage, &run_dir, &groups[i], &configs[i], out)
+                                tasks[i].run(args, stage, &run_dir, &groups[i], &configs[i], out)
                             };
                             if let Err(e) = done {
                                 failed.store(true, SeqCst);
@@ -365,8 +360,9 @@ fn train_populations(
     first_error(errors)
 }
 
-/// What a population still needs: training (unless `trained`), then its tests under perturbed
-/// physics (unless `tested`).
+/// What a population still needs: training (unless `trained`: finished earlier), then, for an
+/// evaluation population of Figs 1 and 4, its tests under perturbed physics (unless `tested`).
+#[derive(Debug, Clone, Copy)]
 struct PopulationTask {
     trained: bool,
     tested: bool,
@@ -389,7 +385,7 @@ impl PopulationTask {
 
     /// Train and test it in this thread.
     fn run(
-        self,
+        &self,
         args: &ExperimentArgs,
         stage: crate::experiment::Stage,
         run_dir: &Path,
@@ -430,13 +426,14 @@ fn spawn_population(
     dir: &str,
     shared: &run_dir::SharedProgress,
 ) -> anyhow::Result<()> {
-    use crate::experiment::Stage;
+    use clap::ValueEnum;
     use std::io::{BufRead, Write};
     use std::sync::atomic::Ordering::Relaxed;
-    let stage_name = match stage {
-        Stage::Tune => "tune",
-        Stage::Eval => "eval",
-    };
+    let stage_name = stage
+        .to_possible_value()
+        .expect("no stage is skipped")
+        .get_name()
+        .to_string();
     let exe = std::env::current_exe().context("finding rs-train's own executable")?;
     let mut child = std::process::Command::new(exe)
         .args(std::env::args_os().skip(1))
@@ -504,31 +501,32 @@ fn spawn_population(
 }
 
 /// `experiment … --worker-population STAGE:DIR`: train and test that one population of the
-/// stage (from `all`, the stage's jobs of every shard) in this process, writing its progress to
-/// standard output every quarter second and stopping when the parent asks on standard input
-/// (or closes it).
+/// stage, as the stage's manifest (which the parent wrote) lists it, in this process, writing its
+/// progress to standard output every quarter second and stopping when the parent asks on
+/// standard input (or closes it).
 pub(crate) fn run_population_worker(
     args: &ExperimentArgs,
     stage: crate::experiment::Stage,
-    all: Vec<Job>,
     dir: &str,
 ) -> anyhow::Result<()> {
-    use crate::experiment::{self, Stage};
     use std::io::{BufRead, Write};
     use std::sync::atomic::Ordering::Relaxed;
-    let jobs = match args.shard {
-        Some(sh) => sh.select(&all),
-        None => all,
-    };
-    let prefix = match stage {
-        Stage::Tune => "",
-        Stage::Eval => "eval-",
-    };
-    let groups = experiment::populations(&jobs);
-    let group = groups
+    let manifest = read_manifest(&args.out.join(stage.manifest()))?;
+    let missing = || CliError::usage(format!("no population {dir} in this stage"));
+    let entry = manifest
+        .populations
         .iter()
-        .find(|g| format!("{prefix}{}", experiment::population_name(g)) == dir)
-        .ok_or_else(|| CliError::usage(format!("no population {dir} in this stage")))?;
+        .find(|p| p.dir == dir)
+        .ok_or_else(missing)?;
+    let by_index: std::collections::HashMap<usize, &Job> =
+        manifest.jobs.iter().map(|j| (j.index, j)).collect();
+    let group: Vec<Job> = entry
+        .jobs
+        .iter()
+        .map(|i| by_index.get(i).map(|&j| j.clone()))
+        .collect::<Option<_>>()
+        .ok_or_else(missing)?;
+    let group = &group[..];
     let config = population_config(group, args)?;
     let run_dir = args.out.join(dir);
     let task = PopulationTask::of(args, stage, &run_dir, group);

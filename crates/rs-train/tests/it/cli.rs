@@ -1,9 +1,12 @@
 //! End-to-end tests through the `rs-train` binary: the README's quick start, resume
 //! equivalence, backend swap, and every bad input (one-line message, exit code 2).
 
-use crate::common::{actor_weights, rs_train, short_run, sorted_metrics};
+use crate::common::{
+    actor_weights, rs_train, short_run, signal, sorted_metrics, spawn, wait_for_rows,
+};
 use burn::backend::{Flex, NdArray};
 use predicates::prelude::*;
+use std::ffi::OsStr;
 use std::path::Path;
 
 #[test]
@@ -422,15 +425,8 @@ fn sigterm_stops_an_experiments_worker_processes_and_it_resumes() {
         a
     };
     let (run, whole) = (tmp.path().join("run"), tmp.path().join("whole"));
-    let bin = assert_cmd::cargo::cargo_bin("rs-train");
-    let mut child = std::process::Command::new(&bin)
-        .args(args(&run))
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    // Wait until both populations have metrics rows, then stop the experiment (not its workers).
-    let rows =
-        |p: &Path| std::fs::read_to_string(p.join("metrics.csv")).map_or(0, |s| s.lines().count());
+    let run_args = args(&run);
+    let mut child = spawn(&run_args.iter().map(OsStr::new).collect::<Vec<_>>());
     let pops = |dir: &Path| -> Vec<std::path::PathBuf> {
         let mut v: Vec<_> = std::fs::read_dir(dir)
             .map(|d| {
@@ -442,19 +438,16 @@ fn sigterm_stops_an_experiments_worker_processes_and_it_resumes() {
         v.sort();
         v
     };
+    // Both populations under way, then the experiment (not its workers) is stopped.
     let t0 = std::time::Instant::now();
-    while pops(&run).len() < 2 || pops(&run).iter().any(|p| rows(p) < 5) {
-        if t0.elapsed().as_secs() > 60 {
-            child.kill().unwrap();
-            panic!("training did not start");
-        }
+    while pops(&run).len() < 2 {
+        assert!(t0.elapsed().as_secs() < 60, "the populations did not start");
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
-    let status = std::process::Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(status.success());
+    for pop in pops(&run) {
+        wait_for_rows(&mut child, &pop, 5);
+    }
+    signal(&child, "-TERM");
     let out = child.wait_with_output().unwrap();
     let stderr = String::from_utf8(out.stderr).unwrap();
     assert_eq!(out.status.code(), Some(143), "{stderr}");
