@@ -9,10 +9,12 @@
 //! steps and its parameters, optimizer moments and step count stay as they were.
 
 use super::stopping::{AuthorsStopping, StopEvent, StopState};
-use crate::backends::PopulationBackend;
-use crate::learner::{PopulationLearner, Transitions};
+use crate::backends::{PopulationBackend, PopulationOps};
+use crate::learner::{PopulationLearner, Transitions, UpdateStats};
+use crate::nn::Actor;
 use crate::seeding::{Stream, sample_categorical, stream};
 use crate::spec::{AgentError, EpisodeRecord, float_tensor};
+use burn::module::AutodiffModule;
 use burn::tensor::Tensor;
 use rs_envs::{Env, NumpyRng, SavedEnv};
 use serde::{Deserialize, Serialize};
@@ -66,12 +68,23 @@ pub struct DriverState {
     pub envs: Vec<SavedEnv>,
 }
 
+/// The population as the driver steps it once it has split (see [`PopulationDriver::step`]).
+struct Split<B: PopulationBackend, L> {
+    /// A learner of the agents that learned when it was made, and their indices (`None`: no
+    /// agent learned).
+    learners: Option<(L, Vec<usize>)>,
+    /// The actors (on the inner backend) of the agents that a stopping rule had stopped while
+    /// they had episodes left, and their indices (`None`: none had). These agents play on and
+    /// never learn, so their parameters stay those of the whole learner.
+    players: Option<(Actor<B::InnerBackend>, Vec<usize>)>,
+}
+
 /// P environments and a population learner, stepped together.
 pub struct PopulationDriver<B: PopulationBackend, L: PopulationLearner<B>> {
     learner: L,
-    /// While at most three quarters of the agents in training are active: a learner of the active
-    /// agents alone and their indices (see [`PopulationDriver::step`]).
-    part: Option<(L, Vec<usize>)>,
+    /// Once at most seven eighths of a part's agents still do what it steps them for (learn,
+    /// or play): the population as parts of their own (see [`PopulationDriver::step`]).
+    split: Option<Split<B, L>>,
     /// False once the learner refused to be split.
     splittable: bool,
     envs: Vec<Box<dyn Env + Send>>,
@@ -82,6 +95,206 @@ pub struct PopulationDriver<B: PopulationBackend, L: PopulationLearner<B>> {
     /// Per agent, the published stopping rule it follows, if any.
     stop_rules: Vec<Option<AuthorsStopping>>,
     _backend: std::marker::PhantomData<B>,
+}
+
+/// The driver's agents as one step sees them, and what the step gathers.
+struct Agents<'a> {
+    envs: &'a mut [Box<dyn Env + Send>],
+    obs: &'a mut [f32],
+    progress: &'a mut [AgentProgress],
+    stop_rules: &'a [Option<AuthorsStopping>],
+    obs_size: usize,
+    num_actions: usize,
+    /// The actions taken, by agent (`None`: the agent did not play).
+    actions: Vec<Option<usize>>,
+    /// The episodes that ended.
+    finished: Vec<EpisodeRecord>,
+}
+
+/// One environment step of some agents (`rows`), row by row; inactive rows keep zeros and s.
+struct Played {
+    active: Vec<bool>,
+    /// s, `rows × obs_size`.
+    obs: Vec<f32>,
+    /// s' (the episode's last observation when it ended).
+    next_obs: Vec<f32>,
+    actions: Vec<usize>,
+    /// Rewards as the environment gave them.
+    rewards: Vec<f64>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+    done: Vec<bool>,
+    /// Each agent's step within its episode before this step.
+    steps_in_episode: Vec<u64>,
+}
+
+impl Agents<'_> {
+    /// One environment step and the update of the agents at `rows` with `learner` (a part of
+    /// the population or the whole).
+    fn learn<B: PopulationBackend, L: PopulationLearner<B>>(
+        &mut self,
+        learner: &mut L,
+        rows: &[usize],
+    ) -> Result<(), AgentError> {
+        let d = self.obs_size;
+        let obs_rows = self.observations(rows);
+        let obs: Tensor<B, 3> =
+            float_tensor(obs_rows.clone(), [rows.len(), 1, d], learner.device());
+        // Act: each agent samples from its own π(·|s) with its own stream.
+        let (probs, pending) = learner.act(obs.clone());
+        let played = self.play(rows, obs_rows, &probs)?;
+        // Learn.
+        let scales: Vec<f64> = (0..rows.len()).map(|i| learner.reward_scale(i)).collect();
+        let rewards: Vec<f32> = played
+            .rewards
+            .iter()
+            .zip(&scales)
+            .map(|(&r, &scale)| (r * scale) as f32)
+            .collect();
+        let learning: Vec<bool> = rows.iter().map(|&k| self.progress[k].learning()).collect();
+        let transitions = Transitions {
+            obs: &played.obs,
+            next_obs: &played.next_obs,
+            actions: &played.actions,
+            rewards: &rewards,
+            terminated: &played.terminated,
+            done: &played.done,
+            step_in_episode: &played.steps_in_episode,
+            active: &learning,
+            obs_size: d,
+        };
+        let stats = learner.learn(pending, obs, &transitions)?;
+        self.record(rows, &played, &stats, &scales)
+    }
+
+    /// One environment step of the agents at `rows`, which only act (with `actor`, the actors
+    /// of those agents alone, on the inner backend: no graph is recorded).
+    fn act<B: PopulationOps>(
+        &mut self,
+        actor: &Actor<B>,
+        rows: &[usize],
+    ) -> Result<(), AgentError> {
+        let obs_rows = self.observations(rows);
+        let probs = actor.action_probs(&obs_rows);
+        let played = self.play(rows, obs_rows, &probs)?;
+        self.record(
+            rows,
+            &played,
+            &vec![None; rows.len()],
+            &vec![1.0; rows.len()],
+        )
+    }
+
+    /// The current observations of the agents at `rows`, `rows × obs_size`.
+    fn observations(&self, rows: &[usize]) -> Vec<f32> {
+        let d = self.obs_size;
+        rows.iter()
+            .flat_map(|&k| self.obs[k * d..(k + 1) * d].iter().copied())
+            .collect()
+    }
+
+    /// Each active agent at `rows` draws its action from `probs` (its row of π(·|s)) with its
+    /// own stream and steps its environment.
+    fn play(&mut self, rows: &[usize], obs: Vec<f32>, probs: &[f32]) -> Result<Played, AgentError> {
+        let (d, n_act, q) = (self.obs_size, self.num_actions, rows.len());
+        let mut played = Played {
+            active: rows.iter().map(|&k| self.progress[k].active()).collect(),
+            next_obs: obs.clone(),
+            obs,
+            actions: vec![0; q],
+            rewards: vec![0.0; q],
+            terminated: vec![false; q],
+            truncated: vec![false; q],
+            done: vec![false; q],
+            steps_in_episode: rows
+                .iter()
+                .map(|&k| self.progress[k].step_in_episode)
+                .collect(),
+        };
+        for (i, &k) in rows.iter().enumerate() {
+            if !played.active[i] {
+                continue;
+            }
+            let prog = &mut self.progress[k];
+            let a = sample_categorical(&probs[i * n_act..(i + 1) * n_act], &mut prog.action_rng);
+            let step = self.envs[k].step(a)?;
+            self.actions[k] = Some(a);
+            played.actions[i] = a;
+            played.rewards[i] = step.reward;
+            played.terminated[i] = step.terminated;
+            played.truncated[i] = step.truncated;
+            played.next_obs[i * d..(i + 1) * d].copy_from_slice(&step.observation);
+            played.done[i] = step.terminated || step.truncated;
+            prog.episode_return += step.reward;
+        }
+        Ok(played)
+    }
+
+    /// Each active agent at `rows` counts its step and its update's numbers (`stats`, in
+    /// rewards scaled by `scales`), ends its episode where it ended (the stopping rule
+    /// decides then) and moves on to its next observation.
+    fn record(
+        &mut self,
+        rows: &[usize],
+        played: &Played,
+        stats: &[Option<UpdateStats>],
+        scales: &[f64],
+    ) -> Result<(), AgentError> {
+        let d = self.obs_size;
+        for (i, &k) in rows.iter().enumerate() {
+            if !played.active[i] {
+                continue;
+            }
+            let prog = &mut self.progress[k];
+            if let Some(s) = stats[i] {
+                if !(s.critic_loss.is_finite() && s.actor_loss.is_finite()) {
+                    return Err(AgentError::NonFinite {
+                        agent: k,
+                        episode: prog.episodes_done,
+                        step: prog.step_in_episode,
+                        critic_loss: s.critic_loss,
+                        actor_loss: s.actor_loss,
+                    });
+                }
+                prog.sums[0] += f64::from(s.certainty_equivalent) / scales[i];
+                prog.sums[1] += f64::from(s.critic_loss);
+                prog.sums[2] += f64::from(s.actor_loss);
+                prog.updates += 1;
+            }
+            prog.step_in_episode += 1;
+            prog.total_steps += 1;
+            if played.done[i] {
+                let n = prog.updates.max(1) as f64;
+                self.finished.push(EpisodeRecord {
+                    agent: k,
+                    episode: prog.episodes_done,
+                    episode_return: prog.episode_return,
+                    length: prog.step_in_episode,
+                    mean_certainty_equivalent: prog.sums[0] / n,
+                    mean_critic_loss: prog.sums[1] / n,
+                    mean_actor_loss: prog.sums[2] / n,
+                    terminated: played.terminated[i],
+                    truncated: played.truncated[i],
+                });
+                if let Some(rule) = self.stop_rules[k] {
+                    // sets `stopped`: the agent learns no more from its next step on
+                    let _: Option<StopEvent> = prog.stop.after_episode(rule, prog.episode_return);
+                }
+                prog.episodes_done += 1;
+                prog.step_in_episode = 0;
+                prog.episode_return = 0.0;
+                prog.sums = [0.0; 3];
+                prog.updates = 0;
+            }
+            super::next_observation(
+                self.envs[k].as_mut(),
+                &played.next_obs[i * d..(i + 1) * d],
+                played.done[i],
+                &mut self.obs[k * d..(k + 1) * d],
+            );
+        }
+        Ok(())
+    }
 }
 
 impl<B: PopulationBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
@@ -113,7 +326,7 @@ impl<B: PopulationBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
         PopulationDriver {
             stop_rules: vec![None; agents.len()],
             learner,
-            part: None,
+            split: None,
             splittable: true,
             envs,
             obs,
@@ -151,7 +364,7 @@ impl<B: PopulationBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
             obs_size: envs[0].observation_size(),
             num_actions: envs[0].num_actions(),
             learner,
-            part: None,
+            split: None,
             splittable: true,
             envs,
             obs: state.obs,
@@ -173,7 +386,7 @@ impl<B: PopulationBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
     where
         L: Clone,
     {
-        match &self.part {
+        match self.split.as_ref().and_then(|s| s.learners.as_ref()) {
             None => std::borrow::Cow::Borrowed(&self.learner),
             Some((part, keep)) => {
                 let mut whole = self.learner.clone();
@@ -195,43 +408,83 @@ impl<B: PopulationBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
         self.learner
     }
 
+    /// Write the learning part back into the whole learner and step the population whole
+    /// again (the players, who never learn, have nothing to write back).
     fn merge_part(&mut self) {
-        if let Some((part, keep)) = self.part.take() {
+        if let Some(Split {
+            learners: Some((part, keep)),
+            ..
+        }) = self.split.take()
+        {
             self.learner.absorb(part, &keep);
         }
     }
 
-    /// When at most three quarters of the agents in training are still active (and there are
-    /// at least [`Self::MIN_SPLIT`]), train a learner of the active agents alone: a population
-    /// step costs in proportion to its size, and late in a run most agents have spent their
-    /// budgets while a few slow ones go on. (A split copies the active agents' parameters and
-    /// optimizer state once; a population of 700 splits about 18 times on its way down to 4.)
+    /// Split the population when at most seven eighths of a part's agents still do what it
+    /// steps them for (and it has at least [`Self::MIN_SPLIT`]): the agents that learn become
+    /// a learner of their own, and the agents that a stopping rule stopped, which play on
+    /// without learning, one that only acts. A population step costs in proportion to its
+    /// size, and acting alone costs a fraction of a learning update: late in a run most agents
+    /// have spent their budgets while a few slow ones go on, and the published code's rules
+    /// stop most `authors` agents from learning long before their budgets are spent. (A split
+    /// copies the parts' parameters and optimizer state once; a population of 700 splits about
+    /// 40 times on its way down to 4.)
     fn maybe_split(&mut self) {
         if !self.splittable {
             return;
         }
-        let in_training = self
-            .part
-            .as_ref()
-            .map_or(self.progress.len(), |(_, k)| k.len());
-        let active: Vec<usize> = (0..self.progress.len())
-            .filter(|&k| self.progress[k].active())
-            .collect();
-        if !super::should_shrink(active.len(), in_training) {
+        let p = self.progress.len();
+        let learning: Vec<usize> = (0..p).filter(|&k| self.progress[k].learning()).collect();
+        let (learner_rows, players_now) = match &self.split {
+            None => (p, None),
+            Some(s) => (
+                s.learners.as_ref().map_or(0, |(_, rows)| rows.len()),
+                s.players.as_ref().map(|(_, rows)| {
+                    let playing = rows.iter().filter(|&&k| self.progress[k].active()).count();
+                    (rows.len(), playing)
+                }),
+            ),
+        };
+        let stale = |rows: usize, useful: usize| rows >= Self::MIN_SPLIT && useful * 8 <= rows * 7;
+        if !(stale(learner_rows, learning.len())
+            || players_now.is_some_and(|(rows, playing)| stale(rows, playing)))
+        {
             return;
         }
+        let playing: Vec<usize> = (0..p)
+            .filter(|&k| self.progress[k].active() && self.progress[k].stop.stopped)
+            .collect();
         self.merge_part();
-        match self.learner.select_agents(&active) {
-            Some(part) => self.part = Some((part, active)),
-            None => self.splittable = false,
+        let learners = match learning.is_empty() {
+            true => None,
+            false => match self.learner.select_agents(&learning) {
+                Some(part) => Some((part, learning)),
+                None => {
+                    self.splittable = false;
+                    return;
+                }
+            },
+        };
+        let players =
+            (!playing.is_empty()).then(|| (self.learner.actor().valid().select(&playing), playing));
+        self.split = Some(Split { learners, players });
+    }
+
+    /// How many agents the learner currently trains (all, or the learning part; 0 once none
+    /// learns).
+    pub fn agents_in_training(&self) -> usize {
+        match &self.split {
+            None => self.progress.len(),
+            Some(s) => s.learners.as_ref().map_or(0, |(_, rows)| rows.len()),
         }
     }
 
-    /// How many agents the learner currently trains (all, or the active part).
-    pub fn agents_in_training(&self) -> usize {
-        self.part
+    /// How many agents play without learning in a part of their own (stopped by a rule).
+    pub fn agents_playing_apart(&self) -> usize {
+        self.split
             .as_ref()
-            .map_or(self.progress.len(), |(_, k)| k.len())
+            .and_then(|s| s.players.as_ref())
+            .map_or(0, |(_, rows)| rows.len())
     }
 
     /// The smallest population worth splitting.
@@ -280,128 +533,40 @@ impl<B: PopulationBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
     }
 
     /// One environment step and the learner's updates for every active agent. Returns the
-    /// episodes that ended in this step, and the actions taken (inactive agents: `None`).
+    /// episodes that ended in this step (by agent), and the actions taken (inactive agents:
+    /// `None`).
     ///
-    /// The learner sees the agents in training: all of them, or, once at most three quarters
-    /// are active, a part made of the active ones (see [`PopulationLearner::select_agents`]).
+    /// The learner sees the agents in training: all of them, or, once the population has split
+    /// (see [`Self::maybe_split`] and [`PopulationLearner::select_agents`]), a part made of
+    /// the agents that learn, while the agents that a stopping rule stopped act from a part of
+    /// their own. Every agent's arithmetic is its own, whatever the part.
     pub fn step(&mut self) -> Result<(Vec<EpisodeRecord>, Vec<Option<usize>>), AgentError> {
         self.maybe_split();
         let p = self.progress.len();
-        let d = self.obs_size;
-        let n_act = self.num_actions;
-        let (learner, rows): (&mut L, Vec<usize>) = match &mut self.part {
-            Some((part, keep)) => (part, keep.clone()),
-            None => (&mut self.learner, (0..p).collect()),
+        let mut agents = Agents {
+            envs: &mut self.envs,
+            obs: &mut self.obs,
+            progress: &mut self.progress,
+            stop_rules: &self.stop_rules,
+            obs_size: self.obs_size,
+            num_actions: self.num_actions,
+            actions: vec![None; p],
+            finished: Vec::new(),
         };
-        let q = rows.len();
-        let device = learner.device().clone();
-        let active: Vec<bool> = rows.iter().map(|&k| self.progress[k].active()).collect();
-        let learning: Vec<bool> = rows.iter().map(|&k| self.progress[k].learning()).collect();
-        let obs_rows: Vec<f32> = rows
-            .iter()
-            .flat_map(|&k| self.obs[k * d..(k + 1) * d].iter().copied())
-            .collect();
-        let obs: Tensor<B, 3> = float_tensor(obs_rows.clone(), [q, 1, d], &device);
-        let scales: Vec<f64> = (0..q).map(|i| learner.reward_scale(i)).collect();
-
-        // Act: each agent samples from its own π(·|s) with its own stream.
-        let (probs, pending) = learner.act(obs.clone());
-        let mut actions = vec![None; p];
-        let mut action_ids = vec![0usize; q];
-        let mut rewards = vec![0f32; q];
-        let mut terminated = vec![false; q];
-        let mut truncated = vec![false; q];
-        let mut next_obs = obs_rows.clone();
-        let mut done = vec![false; q];
-        let steps_in_episode: Vec<u64> = rows
-            .iter()
-            .map(|&k| self.progress[k].step_in_episode)
-            .collect();
-        for (i, &k) in rows.iter().enumerate() {
-            if !active[i] {
-                continue;
-            }
-            let prog = &mut self.progress[k];
-            let a = sample_categorical(&probs[i * n_act..(i + 1) * n_act], &mut prog.action_rng);
-            let step = self.envs[k].step(a)?;
-            actions[k] = Some(a);
-            action_ids[i] = a;
-            rewards[i] = (step.reward * scales[i]) as f32;
-            terminated[i] = step.terminated;
-            truncated[i] = step.truncated;
-            next_obs[i * d..(i + 1) * d].copy_from_slice(&step.observation);
-            done[i] = step.terminated || step.truncated;
-            prog.episode_return += step.reward;
-        }
-
-        // Learn.
-        let transitions = Transitions {
-            obs: &obs_rows,
-            next_obs: &next_obs,
-            actions: &action_ids,
-            rewards: &rewards,
-            terminated: &terminated,
-            done: &done,
-            step_in_episode: &steps_in_episode,
-            active: &learning,
-            obs_size: d,
-        };
-        let stats = learner.learn(pending, obs, &transitions)?;
-
-        let mut finished = Vec::new();
-        for (i, &k) in rows.iter().enumerate() {
-            if !active[i] {
-                continue;
-            }
-            let prog = &mut self.progress[k];
-            if let Some(s) = stats[i] {
-                if !(s.critic_loss.is_finite() && s.actor_loss.is_finite()) {
-                    return Err(AgentError::NonFinite {
-                        agent: k,
-                        episode: prog.episodes_done,
-                        step: prog.step_in_episode,
-                        critic_loss: s.critic_loss,
-                        actor_loss: s.actor_loss,
-                    });
+        match &mut self.split {
+            None => agents.learn(&mut self.learner, &(0..p).collect::<Vec<_>>())?,
+            Some(split) => {
+                if let Some((learner, rows)) = &mut split.learners {
+                    agents.learn(learner, rows)?;
                 }
-                prog.sums[0] += f64::from(s.certainty_equivalent) / scales[i];
-                prog.sums[1] += f64::from(s.critic_loss);
-                prog.sums[2] += f64::from(s.actor_loss);
-                prog.updates += 1;
-            }
-            prog.step_in_episode += 1;
-            prog.total_steps += 1;
-            if done[i] {
-                let n = prog.updates.max(1) as f64;
-                finished.push(EpisodeRecord {
-                    agent: k,
-                    episode: prog.episodes_done,
-                    episode_return: prog.episode_return,
-                    length: prog.step_in_episode,
-                    mean_certainty_equivalent: prog.sums[0] / n,
-                    mean_critic_loss: prog.sums[1] / n,
-                    mean_actor_loss: prog.sums[2] / n,
-                    terminated: terminated[i],
-                    truncated: truncated[i],
-                });
-                if let Some(rule) = self.stop_rules[k] {
-                    // sets `stopped`: the agent learns no more from its next step on
-                    let _: Option<StopEvent> = prog.stop.after_episode(rule, prog.episode_return);
+                if let Some((players, rows)) = &split.players {
+                    agents.act(players, rows)?;
                 }
-                prog.episodes_done += 1;
-                prog.step_in_episode = 0;
-                prog.episode_return = 0.0;
-                prog.sums = [0.0; 3];
-                prog.updates = 0;
+                // the order of a population stepped whole (one episode an agent at most)
+                agents.finished.sort_by_key(|e| e.agent);
             }
-            super::next_observation(
-                self.envs[k].as_mut(),
-                &next_obs[i * d..(i + 1) * d],
-                done[i],
-                &mut self.obs[k * d..(k + 1) * d],
-            );
         }
-        Ok((finished, actions))
+        Ok((agents.finished, agents.actions))
     }
 
     /// Step until every agent has spent its budget, calling `on_episode` for each finished

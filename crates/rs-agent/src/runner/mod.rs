@@ -1,7 +1,8 @@
 //! Running a population: P environments stepped together, each with its own agent, for
 //! training ([`driver`]) and for testing ([`evaluation`]). Both share what follows: the
-//! autoreset of an environment whose episode ended, and the rule by which the batch shrinks
-//! to the agents still playing.
+//! autoreset of an environment whose episode ended, and the smallest batch worth shrinking;
+//! the tests shrink their batch to the agents still playing by [`should_shrink`] (training
+//! splits its population by a rule of its own, `PopulationDriver::step`).
 
 pub mod driver;
 pub mod evaluation;

@@ -77,7 +77,8 @@ fn population_agents_match_agents_trained_alone() {
     }
     let steps = 2_500;
     let (together, in_training) = train(&config(), &agents, &budgets, steps);
-    // split at 6 of 8 active, again at 4 of 6, and once agent 7 froze inside that part, at 3
+    // a split at each freeze (at most seven eighths active: 7 of 8, 6 of 7, 5 of 6, 4 of 5),
+    // and once agent 7 froze inside that part, at 3 of 4
     assert_eq!(in_training, 3, "the active agents train alone");
     for (k, agent) in agents.iter().enumerate() {
         let (alone, _) = train(&config(), &[*agent], &budgets[k..=k], steps);

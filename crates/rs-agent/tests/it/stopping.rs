@@ -4,7 +4,10 @@
 
 use burn::backend::{Autodiff, NdArray};
 use rs_agent::runner::stopping::AuthorsStopping;
-use rs_agent::{ActorCritic, ActorCriticConfig, AgentSpec, EnvSpec, MlpConfig, PopulationDriver};
+use rs_agent::{
+    ActorCritic, ActorCriticConfig, AgentSpec, EnvSpec, MlpConfig, PopulationBackend,
+    PopulationDriver,
+};
 use rs_envs::{Env, EnvError, Observation, Step};
 
 type B = Autodiff<NdArray<f32>>;
@@ -45,14 +48,18 @@ impl Env for OneStep {
 }
 
 fn learner(agents: &[AgentSpec]) -> ActorCritic<B> {
+    learner_on::<B>(agents)
+}
+
+fn learner_on<AB: PopulationBackend>(agents: &[AgentSpec]) -> ActorCritic<AB> {
     ActorCriticConfig::new()
         .with_actor(MlpConfig::new().with_hidden(vec![8]))
         .with_critic(MlpConfig::new().with_hidden(vec![8]))
-        .init::<B>(agents, 4, 2, false, &Default::default())
+        .init::<AB>(agents, 4, 2, false, &Default::default())
 }
 
 /// Agent k's actor and critic parameters, flattened.
-fn params(l: &ActorCritic<B>, k: usize) -> Vec<f32> {
+fn params<AB: PopulationBackend>(l: &ActorCritic<AB>, k: usize) -> Vec<f32> {
     let mut out = Vec::new();
     for p in l
         .actor
@@ -186,4 +193,95 @@ fn without_rules_nothing_changes() {
         params(d.learner(), 0)
     };
     assert_eq!(run(None), run(Some(vec![None])));
+}
+
+/// What one run of [`stopped_agents_act_apart`] gives, per
+/// agent: its actions, its episodes (index and the bits of return and mean losses) and its
+/// final parameters; and after each step how many agents learned and how many acted apart.
+type Played = (
+    Vec<Vec<usize>>,
+    Vec<Vec<[u64; 4]>>,
+    Vec<Vec<f32>>,
+    Vec<(usize, usize)>,
+);
+
+#[test]
+fn stopped_agents_act_from_a_part_of_their_own_bit_for_bit() {
+    stopped_agents_act_apart::<B>();
+    stopped_agents_act_apart::<Autodiff<burn::backend::Flex>>();
+}
+
+fn stopped_agents_act_apart<AB: PopulationBackend>() {
+    // Ten agents; the even ones have the goal rule. Agents 0, 2, 6 and 8 reach the goal
+    // (reward −50) and stop after episode 209; agent 4 never does (−150). Agent 6 spends its
+    // budget at 250 episodes, the others at 400. Stepped together, the driver splits them
+    // into a learning part and a part that only acts, and splits again once agent 6 is done.
+    // Each agent's actions, episodes and parameters must be those it has when trained alone
+    // (a driver of one agent never splits).
+    let goal = AuthorsStopping::FlatOrGoal { goal: -100.0 };
+    let n = 10;
+    let agents: Vec<AgentSpec> = (0..n)
+        .map(|k| AgentSpec::new(40 + k as u64, [0.0, 0.01, -0.01][k % 3], 1e-3))
+        .collect();
+    let run = |ks: &[usize]| -> Played {
+        let envs = ks
+            .iter()
+            .map(|&k| {
+                Box::new(OneStep {
+                    reward: if k == 4 { -150.0 } else { -50.0 },
+                    obs: [0.1 * k as f32, -0.2, 0.3, 0.05],
+                }) as Box<dyn Env + Send>
+            })
+            .collect();
+        let own: Vec<AgentSpec> = ks.iter().map(|&k| agents[k]).collect();
+        let mut driver = PopulationDriver::new(learner_on::<AB>(&own), envs, 0);
+        let budgets: Vec<u64> = ks.iter().map(|&k| if k == 6 { 250 } else { 400 }).collect();
+        driver.set_episode_budgets(&budgets);
+        driver.set_stop_rules(ks.iter().map(|&k| (k % 2 == 0).then_some(goal)).collect());
+        let mut actions = vec![Vec::new(); ks.len()];
+        let mut episodes = vec![Vec::new(); ks.len()];
+        let mut parts = Vec::new();
+        while !driver.is_done() {
+            let (finished, acts) = driver.step().unwrap();
+            let order: Vec<usize> = finished.iter().map(|e| e.agent).collect();
+            assert!(order.is_sorted(), "episodes in agent order: {order:?}");
+            for e in finished {
+                episodes[e.agent].push([
+                    e.episode,
+                    e.episode_return.to_bits(),
+                    e.mean_critic_loss.to_bits(),
+                    e.mean_actor_loss.to_bits(),
+                ]);
+            }
+            for (i, a) in acts.into_iter().enumerate() {
+                actions[i].extend(a);
+            }
+            parts.push((driver.agents_in_training(), driver.agents_playing_apart()));
+        }
+        let l = driver.learner();
+        let params = (0..ks.len()).map(|i| params(l, i)).collect();
+        (actions, episodes, params, parts)
+    };
+    let all: Vec<usize> = (0..n).collect();
+    let (actions, episodes, params, parts) = run(&all);
+    // whole for 210 steps (the stops take effect from the 211th), then 6 learning and 4
+    // acting apart, then 3 once agent 6 is done
+    assert_eq!(parts[209], (10, 0));
+    assert_eq!(parts[210], (6, 4));
+    assert_eq!(parts[260], (6, 3));
+    assert_eq!(parts.len(), 400);
+    for k in 0..n {
+        let (a, e, p, _) = run(&[k]);
+        assert_eq!(actions[k], a[0], "agent {k}: actions");
+        assert_eq!(episodes[k], e[0], "agent {k}: episodes");
+        assert!(
+            params[k]
+                .iter()
+                .zip(&p[0])
+                .all(|(x, y)| x.to_bits() == y.to_bits()),
+            "agent {k}: parameters"
+        );
+    }
+    assert_eq!(actions[6].len(), 250);
+    assert_eq!(actions[4].len(), 400);
 }
