@@ -665,9 +665,12 @@ impl Shard {
 }
 
 /// How many populations an environment's agents are dealt into (alternately, in job order),
-/// so that two workers (`experiment --workers 2`, this machine's two vCPUs) each train one
-/// half of the long Acrobot run. A fixed number, not the worker count: the populations, and so
-/// a run directory's layout, do not depend on the machine.
+/// or a multiple of it where [`max_population`] needs more, so that two workers (`experiment
+/// --workers 2`, this machine's two vCPUs) each train the same share of every environment: the
+/// evaluation stage's 930 Acrobot agents as three populations of 310 had left one worker
+/// training the third while the other finished Cart-Pole and then idled (55–68 s). A fixed
+/// number, not the worker count: the populations, and so a run directory's layout, do not
+/// depend on the machine.
 pub const POPULATIONS_PER_ENV: usize = 2;
 
 /// The most agents a population of `env` holds: the size past which a population step costs
@@ -685,8 +688,8 @@ pub fn max_population(env: EnvKind) -> usize {
 }
 
 /// Jobs grouped into populations: per environment and learner (one network architecture),
-/// [`POPULATIONS_PER_ENV`] populations, or more where that many would exceed
-/// [`max_population`]; variant, reward scale, episodes, β, learning rate and seed vary within
+/// [`POPULATIONS_PER_ENV`] populations, or the next multiple of it where that many would
+/// exceed [`max_population`]; variant, reward scale, episodes, β, learning rate and seed vary within
 /// them (each agent carries its own). Every population step costs a fixed overhead besides
 /// its per-agent work, and a population runs as long as its slowest agent, so few large
 /// populations beat many small ones until a population's state leaves the cache. Jobs are
@@ -697,7 +700,11 @@ pub fn populations(jobs: &[Job]) -> Vec<Vec<Job>> {
         .into_iter()
         .flat_map(|g| {
             let cap = max_population(g[0].setup.env);
-            let parts = POPULATIONS_PER_ENV.max(g.len().div_ceil(cap)).min(g.len());
+            let parts = g
+                .len()
+                .div_ceil(cap)
+                .next_multiple_of(POPULATIONS_PER_ENV)
+                .clamp(1, g.len());
             (0..parts)
                 .map(|i| g.iter().skip(i).step_by(parts).cloned().collect::<Vec<_>>())
                 .collect::<Vec<_>>()
@@ -921,7 +928,8 @@ mod tests {
     #[test]
     fn populations_are_split_at_the_cache_size() {
         // the tuning stage of Fig. 4: 7 configurations × 5 rates × 10 seeds = 350 Acrobot jobs,
-        // and with 30 seeds 1,050: three populations of 350
+        // and with 30 seeds 1,050: more than three populations of 350, so four (an even
+        // number, for two workers)
         let seeds: Vec<u64> = (0..10).collect();
         let groups = populations(&jobs(&[Preset::Fig4], &seeds, &LRS));
         assert_eq!(groups.iter().map(Vec::len).collect::<Vec<_>>(), [175, 175]);
@@ -929,10 +937,13 @@ mod tests {
         let groups = populations(&jobs(&[Preset::Fig4], &seeds, &LRS));
         assert_eq!(
             groups.iter().map(Vec::len).collect::<Vec<_>>(),
-            [350, 350, 350]
+            [263, 263, 262, 262]
         );
-        // dealt alternately: every third job
-        assert!(groups[1].iter().all(|j| j.index % 3 == 1));
+        // dealt alternately: every fourth job
+        assert!(groups[1].iter().all(|j| j.index % 4 == 1));
+        // one agent: one population
+        let one = &jobs(&[Preset::Fig4], &seeds, &LRS)[..1];
+        assert_eq!(populations(one).len(), 1);
         // Cart-Pole keeps two populations up to 2 × 1000 agents
         let groups = populations(&jobs(&[Preset::Fig3], &seeds, &LRS));
         assert_eq!(groups.len(), 2);
