@@ -145,11 +145,12 @@ impl Agents<'_> {
         let played = self.play(rows, obs_rows, &probs)?;
         // Learn.
         let scales: Vec<f64> = (0..rows.len()).map(|i| learner.reward_scale(i)).collect();
-        let rewards: Vec<f32> = played
-            .rewards
-            .iter()
-            .zip(&scales)
-            .map(|(&r, &scale)| (r * scale) as f32)
+        // scaled where the agent played (a row that did not keeps 0)
+        let rewards: Vec<f32> = (0..rows.len())
+            .map(|i| match played.active[i] {
+                true => (played.rewards[i] * scales[i]) as f32,
+                false => 0.0,
+            })
             .collect();
         let learning: Vec<bool> = rows.iter().map(|&k| self.progress[k].learning()).collect();
         let transitions = Transitions {
