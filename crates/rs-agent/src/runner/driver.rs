@@ -94,7 +94,6 @@ pub struct PopulationDriver<B: PopulationBackend, L: PopulationLearner<B>> {
     num_actions: usize,
     /// Per agent, the published stopping rule it follows, if any.
     stop_rules: Vec<Option<AuthorsStopping>>,
-    _backend: std::marker::PhantomData<B>,
 }
 
 /// The driver's agents as one step sees them, and what the step gathers.
@@ -334,7 +333,6 @@ impl<B: PopulationBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
             progress,
             obs_size,
             num_actions,
-            _backend: std::marker::PhantomData,
         }
     }
 
@@ -370,7 +368,6 @@ impl<B: PopulationBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
             envs,
             obs: state.obs,
             progress: state.progress,
-            _backend: std::marker::PhantomData,
         }
     }
 
@@ -435,7 +432,8 @@ impl<B: PopulationBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
             return;
         }
         let p = self.progress.len();
-        let learning: Vec<usize> = (0..p).filter(|&k| self.progress[k].learning()).collect();
+        let learning = |k: &usize| self.progress[*k].learning();
+        let learning_now = (0..p).filter(learning).count();
         let (learner_rows, players_now) = match &self.split {
             None => (p, None),
             Some(s) => (
@@ -447,11 +445,12 @@ impl<B: PopulationBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
             ),
         };
         let stale = |rows: usize, useful: usize| rows >= Self::MIN_SPLIT && useful * 8 <= rows * 7;
-        if !(stale(learner_rows, learning.len())
+        if !(stale(learner_rows, learning_now)
             || players_now.is_some_and(|(rows, playing)| stale(rows, playing)))
         {
             return;
         }
+        let learning: Vec<usize> = (0..p).filter(learning).collect();
         let playing: Vec<usize> = (0..p)
             .filter(|&k| self.progress[k].active() && self.progress[k].stop.stopped)
             .collect();
