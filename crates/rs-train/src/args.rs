@@ -139,6 +139,16 @@ pub struct ExperimentArgs {
     /// Burn's autodiff serialises the threads of one process on one lock.
     #[arg(long, hide = true, value_name = "STAGE:DIR")]
     pub worker_population: Option<String>,
+    /// Internal: train the truth preset's task T (an index into its (MDP, learner) pairs) in
+    /// this process, into the experiment's `truth-tasks/` directory. An experiment with
+    /// several workers runs each task so, for the same reason as `--worker-population`.
+    #[arg(
+        long,
+        hide = true,
+        value_name = "T",
+        conflicts_with = "worker_population"
+    )]
+    pub worker_truth: Option<usize>,
 }
 
 /// Named sets of the variant switches.

@@ -11,7 +11,10 @@
 //!   previous one;
 //! - `checkpoint-latest`: `latest` is switched, old checkpoints are not yet pruned;
 //! - `episode-N`: the slowest agent has just completed N episodes, whose `metrics.csv` rows
-//!   may or may not have reached the file.
+//!   may or may not have reached the file;
+//! - `truth-task-T`: the truth preset's task T is kept in `truth-tasks/`, `truth.json` not yet
+//!   written (in the process that trained it: an experiment's worker child with several
+//!   workers, whose status the experiment passes on).
 //!
 //! Without the variable (every ordinary run) each point is one comparison with `None`.
 

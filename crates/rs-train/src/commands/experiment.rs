@@ -24,6 +24,9 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
     if let Some(spec) = &args.worker_population {
         return run_worker(args, spec);
     }
+    if let Some(t) = args.worker_truth {
+        return crate::experiment::stages::run_truth_worker(args, &plan, t);
+    }
     let stage = args.stage;
     if stage != Some(Stage::Eval) && !args.tuned.is_empty() {
         return Err(CliError::usage("--tuned is for --stage eval").into());

@@ -62,14 +62,26 @@ pub(crate) fn truth_tasks(
     args: &ExperimentArgs,
     plan: &crate::experiment::Plan,
 ) -> Option<crate::experiment::truth::TruthTasks> {
-    use crate::experiment::truth::{self, TruthFile, TruthTasks};
+    use crate::experiment::truth::TruthFile;
     let owed = plan.presets.contains(&crate::experiment::Preset::Truth)
         && args.shard.is_none_or(|s| s.index == 1)
         && !args.out.join(TruthFile::NAME).exists();
-    owed.then(|| {
-        let seeds: Vec<u64> = truth::SEEDS.collect();
-        TruthTasks::new(truth::mdps(), &seeds, plan.episodes)
-    })
+    owed.then(|| all_truth_tasks(args, plan))
+}
+
+/// The directory of an experiment where the truth preset's finished tasks are kept until
+/// `truth.json` is written.
+pub(crate) const TRUTH_TASKS_DIR: &str = "truth-tasks";
+
+/// Every task of the truth preset, those finished earlier (in [`TRUTH_TASKS_DIR`]) taken as
+/// done.
+fn all_truth_tasks(
+    args: &ExperimentArgs,
+    plan: &crate::experiment::Plan,
+) -> crate::experiment::truth::TruthTasks {
+    use crate::experiment::truth::{self, TruthTasks};
+    let seeds: Vec<u64> = truth::SEEDS.collect();
+    TruthTasks::new(truth::mdps(), &seeds, plan.episodes).keep_in(args.out.join(TRUTH_TASKS_DIR))
 }
 
 /// The truth preset on its own, into `truth.json`, where the tuning stage did not write it (a
@@ -85,9 +97,11 @@ pub(crate) fn run_truth(
     crate::signals::install();
     announce_truth(args, &tasks, "");
     let failed = std::sync::atomic::AtomicBool::new(false);
+    let workers = worker_count(args, tasks.pending());
+    let shared = run_dir::SharedProgress::default();
     std::thread::scope(|scope| {
-        for _ in 0..worker_count(args, tasks.len()) {
-            scope.spawn(|| truth_worker(args, &tasks, &failed));
+        for _ in 0..workers {
+            scope.spawn(|| truth_worker(args, &tasks, &failed, workers > 1, &shared));
         }
     });
     let agents = tasks.agents();
@@ -97,8 +111,12 @@ pub(crate) fn run_truth(
 
 fn announce_truth(args: &ExperimentArgs, tasks: &crate::experiment::truth::TruthTasks, how: &str) {
     if !args.quiet {
+        let earlier = match tasks.len() - tasks.pending() {
+            0 => String::new(),
+            done => format!(" ({done} of its {} tasks finished earlier)", tasks.len()),
+        };
         crate::errln!(
-            "[truth] {} agents on {} MDPs solved exactly{how}",
+            "[truth] {} agents on {} MDPs solved exactly{how}{earlier}",
             tasks.agents(),
             tasks.mdps().len()
         );
@@ -106,56 +124,117 @@ fn announce_truth(args: &ExperimentArgs, tasks: &crate::experiment::truth::Truth
 }
 
 /// Take the truth preset's tasks until none is left, a signal stops them, or one fails (which
-/// `failed` then tells the other workers).
+/// `failed` then tells the other workers): each in a child process of its own where
+/// `processes` (see [`spawn_worker`]; `shared` takes its progress), else in this thread.
 fn truth_worker(
     args: &ExperimentArgs,
     tasks: &crate::experiment::truth::TruthTasks,
     failed: &std::sync::atomic::AtomicBool,
+    processes: bool,
+    shared: &run_dir::SharedProgress,
 ) {
     use std::sync::atomic::Ordering::SeqCst;
     let stop = || crate::signals::received().is_some() || failed.load(SeqCst);
-    while !failed.load(SeqCst) {
-        match args.backend.run(TruthTask { tasks, stop: &stop }) {
-            None => return,
-            Some(ok) => {
-                if !ok {
-                    failed.store(true, SeqCst);
-                }
+    while !stop() {
+        let Some(t) = tasks.take() else {
+            return;
+        };
+        let ok = if processes {
+            let what = format!("the truth preset's task {}", tasks.describe(t));
+            match spawn_worker("--worker-truth", &t.to_string(), &what, shared) {
+                Ok(()) => tasks.record_from_file(t),
+                // stopped: the task stays unfinished (`write_truth` says so)
+                Err(_) if crate::signals::received().is_some() => true,
+                Err(e) => tasks.record(t, Err(e)),
             }
+        } else {
+            let result = args.backend.run(TruthTask {
+                tasks,
+                task: t,
+                stop: &stop,
+            });
+            tasks.record(t, result)
+        };
+        if !ok {
+            failed.store(true, SeqCst);
         }
     }
 }
 
-/// `truth.json` from the finished tasks (atomically), or the experiment's "stopped" error.
+/// `experiment … --worker-truth T`: train the truth preset's task `T` in this process into
+/// its file in [`TRUTH_TASKS_DIR`] (unless an earlier run left it there), stopping when the
+/// parent asks on standard input (or closes it).
+pub(crate) fn run_truth_worker(
+    args: &ExperimentArgs,
+    plan: &crate::experiment::Plan,
+    t: usize,
+) -> anyhow::Result<()> {
+    let tasks = all_truth_tasks(args, plan);
+    if t >= tasks.len() {
+        return Err(CliError::usage(format!(
+            "--worker-truth {t}: the truth preset has {} tasks",
+            tasks.len()
+        ))
+        .into());
+    }
+    worker_process(|_| {
+        if tasks.finished_earlier(t) {
+            return Ok(());
+        }
+        let stop = || crate::signals::received().is_some();
+        let run = TruthTask {
+            tasks: &tasks,
+            task: t,
+            stop: &stop,
+        };
+        match args.backend.run(run)? {
+            Some(cells) => tasks.keep(t, &cells),
+            None => Err(CliError::Stopped {
+                signal: crate::signals::received().unwrap_or(crate::signals::StopSignal::Terminate),
+                during: tasks.describe(t),
+                resume: None,
+            }
+            .into()),
+        }
+    })
+}
+
+/// `truth.json` from the finished tasks (atomically), or the experiment's "interrupted" error
+/// (its finished tasks kept in [`TRUTH_TASKS_DIR`]).
 fn write_truth(
     args: &ExperimentArgs,
     tasks: crate::experiment::truth::TruthTasks,
 ) -> anyhow::Result<()> {
     use crate::experiment::truth::TruthFile;
-    let file = tasks.finish()?.ok_or_else(|| CliError::Stopped {
+    let file = tasks.finish()?.ok_or_else(|| CliError::Interrupted {
         signal: crate::signals::received().unwrap_or(crate::signals::StopSignal::Interrupt),
-        during: "the truth preset".into(),
-        resume: Some(command_line()),
+        resume: command_line(),
     })?;
     crate::files::write_atomic(
         &args.out.join(TruthFile::NAME),
         &serde_json::to_vec_pretty(&file)?,
     )?;
+    // The tasks' files are in `truth.json` now.
+    let dir = args.out.join(TRUTH_TASKS_DIR);
+    if dir.exists() {
+        std::fs::remove_dir_all(&dir).with_context(|| format!("removing {}", dir.display()))?;
+    }
     Ok(())
 }
 
-/// [`TruthTasks::run_next`](crate::experiment::truth::TruthTasks::run_next) on the backend a
-/// name picks.
+/// [`TruthTasks::train_task`](crate::experiment::truth::TruthTasks::train_task) on the
+/// backend a name picks.
 struct TruthTask<'a> {
     tasks: &'a crate::experiment::truth::TruthTasks,
+    task: usize,
     stop: &'a dyn Fn() -> bool,
 }
 
 impl rs_agent::WithBackend for TruthTask<'_> {
-    type Output = Option<bool>;
+    type Output = anyhow::Result<Option<Vec<crate::experiment::truth::TruthCell>>>;
 
     fn run<B: rs_agent::PopulationOps>(self) -> Self::Output {
-        self.tasks.run_next::<burn::backend::Autodiff<B>>(self.stop)
+        (self.tasks).train_task::<burn::backend::Autodiff<B>>(self.task, self.stop)
     }
 }
 
@@ -319,7 +398,10 @@ fn train_populations(
                             // With several workers, each population trains in a process
                             // of its own (see `spawn_population`).
                             let done = if workers > 1 {
-                                spawn_population(args, stage, &manifest.populations[i].dir, &shared)
+                                let dir = &manifest.populations[i].dir;
+                                let spec = format!("{}:{dir}", stage_name(stage));
+                                let what = args.out.join(dir).display().to_string();
+                                spawn_worker("--worker-population", &spec, &what, &shared)
                             } else {
                                 let out = Output {
                                     quiet: args.quiet,
@@ -336,7 +418,7 @@ fn train_populations(
                         // The truth preset's tasks fill the threads the populations leave idle
                         // (its errors are `write_truth`'s).
                         if let Some(tasks) = truth {
-                            truth_worker(args, tasks, &failed);
+                            truth_worker(args, tasks, &failed, workers > 1, &shared);
                         }
                         Ok(())
                     })();
@@ -413,32 +495,34 @@ impl PopulationTask {
 /// The line a worker process writes for its progress: episodes, steps, populations testing.
 const PROGRESS: &str = "progress";
 
-/// Train the population `dir` of `stage` in a child `rs-train` (this command line with
-/// `--worker-population`), passing its progress on to `shared` and a stop signal on to it.
+/// The stage's name on the command line (`tune`, `eval`).
+fn stage_name(stage: crate::experiment::Stage) -> String {
+    use clap::ValueEnum;
+    let value = stage.to_possible_value().expect("no stage is skipped");
+    value.get_name().to_string()
+}
+
+/// Run one task of the experiment (`flag value`: `--worker-population STAGE:DIR` or
+/// `--worker-truth T`) in a child `rs-train`, this command line with the flag, passing its
+/// progress on to `shared` and a stop signal on to it; `what` names the task in an error.
 ///
 /// Burn's autodiff keeps every thread's graphs behind one process-wide lock, which each
 /// recorded operation takes, so populations trained as threads of one process wait on each
 /// other (docs/performance.md, "Two workers in one process"); as processes they do not. The
 /// child writes its error, if any, to the shared standard error.
-fn spawn_population(
-    args: &ExperimentArgs,
-    stage: crate::experiment::Stage,
-    dir: &str,
+fn spawn_worker(
+    flag: &str,
+    value: &str,
+    what: &str,
     shared: &run_dir::SharedProgress,
 ) -> anyhow::Result<()> {
-    use clap::ValueEnum;
     use std::io::{BufRead, Write};
     use std::sync::atomic::Ordering::Relaxed;
-    let stage_name = stage
-        .to_possible_value()
-        .expect("no stage is skipped")
-        .get_name()
-        .to_string();
     let exe = std::env::current_exe().context("finding rs-train's own executable")?;
     let mut child = std::process::Command::new(exe)
         .args(std::env::args_os().skip(1))
-        .arg("--worker-population")
-        .arg(format!("{stage_name}:{dir}"))
+        .arg(flag)
+        .arg(value)
         .stdin(std::process::Stdio::piped())
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::inherit())
@@ -495,8 +579,7 @@ fn spawn_population(
         std::process::exit(137);
     }
     Err(anyhow::anyhow!(
-        "{}: its worker process failed ({status})",
-        args.out.join(dir).display()
+        "{what}: its worker process failed ({status})"
     ))
 }
 
@@ -509,8 +592,6 @@ pub(crate) fn run_population_worker(
     stage: crate::experiment::Stage,
     dir: &str,
 ) -> anyhow::Result<()> {
-    use std::io::{BufRead, Write};
-    use std::sync::atomic::Ordering::Relaxed;
     let manifest = read_manifest(&args.out.join(stage.manifest()))?;
     let missing = || CliError::usage(format!("no population {dir} in this stage"));
     let entry = manifest
@@ -530,6 +611,17 @@ pub(crate) fn run_population_worker(
     let config = population_config(group, args)?;
     let run_dir = args.out.join(dir);
     let task = PopulationTask::of(args, stage, &run_dir, group);
+    worker_process(|out| task.run(args, stage, &run_dir, group, &config, out))
+}
+
+/// The body of a worker process ([`spawn_worker`]'s child): `work`, given the output that
+/// counts its progress, while a thread writes that progress to standard output every quarter
+/// second and another stops the work when the parent asks on standard input (or closes it).
+/// Stopped, the child exits with the signal's status and no message of its own: the parent
+/// tells the user how to resume the experiment.
+fn worker_process(work: impl FnOnce(Output) -> anyhow::Result<()>) -> anyhow::Result<()> {
+    use std::io::{BufRead, Write};
+    use std::sync::atomic::Ordering::Relaxed;
     crate::signals::install();
     std::thread::spawn(|| {
         let mut line = String::new();
@@ -566,11 +658,10 @@ pub(crate) fn run_population_worker(
             json: false,
             shared: Some(shared.clone()),
         };
-        let done = task.run(args, stage, &run_dir, group, &config, out);
+        let done = work(out);
         finished.store(true, Relaxed);
         report();
-        // Stopped (its checkpoint written): the parent tells the user how to resume the
-        // experiment, so the child exits with the signal's status and no message of its own.
+        // Stopped (a population's checkpoint written)
         if done.is_err()
             && let Some(signal) = crate::signals::received()
         {

@@ -488,6 +488,54 @@ fn a_run_stopped_before_its_first_checkpoint_resumes_from_its_config() {
     );
 }
 
+/// The truth preset killed after its second task (one worker; with every budget the same,
+/// the tasks run in the file's order) keeps those two; run again, with two workers, it trains the other 14 and
+/// writes the bytes of a preset never stopped, then drops the kept tasks.
+#[test]
+fn a_killed_truth_preset_trains_only_its_unfinished_tasks() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (straight, killed) = (tmp.path().join("straight"), tmp.path().join("killed"));
+    let run = |dir: &Path, workers: &str| {
+        let mut c = rs_train();
+        c.args([
+            "experiment",
+            "truth",
+            "--episodes",
+            "4",
+            "--workers",
+            workers,
+        ])
+        .arg("--out")
+        .arg(dir);
+        c
+    };
+    run(&straight, "1").arg("--quiet").assert().success();
+    let crashed = run(&killed, "1")
+        .arg("--quiet")
+        .env("EXPTD_CRASH_AT", "truth-task-1")
+        .assert()
+        .failure();
+    assert_eq!(crashed.get_output().status.code(), Some(137));
+    let mut kept: Vec<String> = std::fs::read_dir(killed.join("truth-tasks"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    kept.sort();
+    assert_eq!(kept, ["00-gamble-default.json", "01-gamble-linear.json"]);
+    assert!(!killed.join("truth.json").exists());
+    run(&killed, "2")
+        .assert()
+        .success()
+        .stderr(predicate::str::contains(
+            "(2 of its 16 tasks finished earlier)",
+        ));
+    assert_eq!(
+        std::fs::read(killed.join("truth.json")).unwrap(),
+        std::fs::read(straight.join("truth.json")).unwrap()
+    );
+    assert!(!killed.join("truth-tasks").exists());
+}
+
 /// Kill a run at every point of a checkpoint save (and between checkpoints, with rows of
 /// `metrics.csv` written after the last one); `resume` continues bit-identically each time.
 #[test]

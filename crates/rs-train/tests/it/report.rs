@@ -49,8 +49,10 @@ fn experiment_sharded(s1: &Path, s2: &Path, seeds: &str) {
             &["--shard", shard, "--workers", "2", "--stage", "tune"],
         );
     }
-    // The truth preset trains with the first shard's tuning stage, beside its populations.
+    // The truth preset trains with the first shard's tuning stage, beside its populations
+    // (its tasks in worker processes, each kept in truth-tasks/ until truth.json is written).
     assert!(s1.join("truth.json").is_file() && !s2.join("truth.json").exists());
+    assert!(!s1.join("truth-tasks").exists());
     for (dir, shard) in [(s1, "1/2"), (s2, "2/2")] {
         experiment_with(
             dir,
@@ -235,6 +237,7 @@ fn shards_merge_into_the_unsharded_report() {
         ],
     );
     assert_eq!(read(&s1.join("truth.json")), read(&t.join("truth-s1.json")));
+    assert!(!s1.join("truth-tasks").exists() && !whole.join("truth-tasks").exists());
     let truth = file.truth.as_ref().expect("the truth preset's results");
     assert_eq!(truth.cases.len(), 4);
     for case in &truth.cases {

@@ -175,3 +175,54 @@ fn the_authors_sign_rule_against_the_exact_optimum() {
         }
     }
 }
+
+/// The preset's finished tasks are kept as files of their own until `truth.json` is written:
+/// tasks run again in that directory train nothing and give the same file, a kept file is
+/// taken as it is (not trained again), a file of other settings (seeds, budget) is not taken,
+/// and a stopped task leaves no file.
+#[test]
+fn finished_truth_tasks_are_kept_and_taken_back() {
+    use rs_train::experiment::truth::{TruthLearner, TruthTasks, mdps};
+    let dir = tempfile::tempdir().unwrap();
+    let keep = dir.path().join("truth-tasks");
+    let seeds = [1000, 1001];
+    let tasks = |seeds: &[u64], episodes| {
+        TruthTasks::new(mdps(), seeds, Some(episodes)).keep_in(keep.clone())
+    };
+    // stopped at once: no task finished, nothing kept
+    let stopped = tasks(&seeds, 3);
+    assert_eq!(stopped.run_next::<B>(&|| true), Some(true));
+    assert!(stopped.finish().unwrap().is_none());
+    assert!(!keep.exists());
+    let all = tasks(&seeds, 3);
+    assert_eq!((all.len(), all.pending()), (16, 16));
+    while let Some(ok) = all.run_next::<B>(&|| false) {
+        assert!(ok);
+    }
+    let first = all.finish().unwrap().unwrap();
+    assert_eq!(std::fs::read_dir(&keep).unwrap().count(), 16);
+    let again = tasks(&seeds, 3);
+    assert_eq!(again.pending(), 0);
+    assert!(again.take().is_none());
+    assert_eq!(again.finish().unwrap().unwrap(), first);
+    // Task 5 is the second MDP's `linear` learner: its first agent at the first grid point,
+    // edited in its file, is the one truth.json gets.
+    let path = tasks(&seeds, 3).task_path(5).unwrap();
+    let mut file: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    assert_eq!(file["learner"], "linear");
+    file["cells"][0]["agents"][0]["p_risky"] = 0.125.into();
+    std::fs::write(&path, serde_json::to_vec(&file).unwrap()).unwrap();
+    let edited = tasks(&seeds, 3).finish().unwrap().unwrap();
+    let cell = &edited.cases[1].points[0].cells[1];
+    assert_eq!(cell.learner, TruthLearner::Linear);
+    assert_eq!(cell.agents[0].p_risky, 0.125);
+    assert_ne!(edited, first);
+    // other seeds or another budget: nothing finished
+    assert_eq!(tasks(&[1000, 1002], 3).pending(), 16);
+    assert_eq!(tasks(&seeds, 4).pending(), 16);
+    // a file that does not parse is a task to run
+    std::fs::write(&path, "{").unwrap();
+    let damaged = tasks(&seeds, 3);
+    assert_eq!((damaged.pending(), damaged.take()), (1, Some(5)));
+}
