@@ -428,7 +428,7 @@ fn train_populations(
             })
             .collect();
         if !args.quiet {
-            experiment_progress(&shared, &running, total_episodes, total_agents);
+            experiment_progress(&shared, &running, total_episodes, total_agents, truth);
         }
         handles
             .into_iter()
@@ -708,6 +708,7 @@ fn experiment_progress(
     running: &std::sync::atomic::AtomicUsize,
     total_episodes: u64,
     total_agents: usize,
+    truth: Option<&crate::experiment::truth::TruthTasks>,
 ) {
     use std::io::IsTerminal;
     use std::sync::atomic::Ordering::Relaxed;
@@ -736,14 +737,13 @@ fn experiment_progress(
         let testing = shared.testing.load(Relaxed);
         let steps = shared.steps.load(Relaxed);
         let rate = steps as f64 / started.elapsed().as_secs_f64().max(1e-9);
-        let msg = format!(
-            "{total_agents} agents  {rate:9.0} steps/s  ETA {left}{}",
-            if testing > 0 {
-                format!("  ({testing} populations testing)")
-            } else {
-                String::new()
-            }
-        );
+        let mut msg = format!("{total_agents} agents  {rate:9.0} steps/s  ETA {left}");
+        if testing > 0 {
+            msg += &format!("  ({testing} populations testing)");
+        }
+        if let Some(tasks) = truth {
+            msg += &format!("  truth preset {}/{} tasks", tasks.finished(), tasks.len());
+        }
         bar.set_position(done);
         bar.set_message(msg.clone());
         if !tty && last_line.elapsed().as_secs() >= 30 {

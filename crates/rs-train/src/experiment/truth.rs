@@ -373,6 +373,17 @@ impl TruthTasks {
         self.order.len()
     }
 
+    /// The number of tasks finished (here or earlier), failed ones included.
+    pub fn finished(&self) -> usize {
+        let done = |s: &std::sync::Mutex<Option<PairCells>>| {
+            matches!(
+                *s.lock().expect("a worker panicked"),
+                Some(Ok(Some(_)) | Err(_))
+            )
+        };
+        self.slots.iter().filter(|s| done(s)).count()
+    }
+
     /// The MDPs.
     pub fn mdps(&self) -> &[TruthMdp] {
         &self.mdps
