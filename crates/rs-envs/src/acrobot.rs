@@ -250,10 +250,34 @@ const POW2_SHORTCUT: f64 = 0.48;
 const MANTISSA: u64 = (1 << 52) - 1;
 
 /// `pow2` of the link lengths `dsdt` squares: l_c1², l_1², l_c2².
+#[derive(Debug, Clone, Copy)]
 struct LengthSquares {
     lc1: f64,
     l1: f64,
     lc2: f64,
+}
+
+impl LengthSquares {
+    fn of(c: &AcrobotConfig) -> Self {
+        LengthSquares {
+            lc1: pow2(c.link_com_pos_1),
+            l1: pow2(c.link_length_1),
+            lc2: pow2(c.link_com_pos_2),
+        }
+    }
+}
+
+/// The [`LengthSquares`] of an environment's (fixed) configuration, computed at its first step
+/// and kept: the default lengths 1 and 0.5 square to powers of two, which [`pow2`] hands to
+/// libm's `pow` (three calls a step, about a seventh of an Acrobot step). A function of the
+/// configuration, so it is not saved, and two environments are equal whatever it holds.
+#[derive(Debug, Clone, Copy, Default)]
+struct SquaresOnce(Option<LengthSquares>);
+
+impl PartialEq for SquaresOnce {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
 }
 
 /// Beyond this many periods from the interval, [`wrap`] reduces in one step instead of looping.
@@ -298,6 +322,8 @@ pub struct Acrobot {
     rng: Option<NumpyRng>,
     time: TimeLimit,
     ready: bool,
+    #[serde(skip)]
+    squares: SquaresOnce,
 }
 
 impl Acrobot {
@@ -310,6 +336,7 @@ impl Acrobot {
             state_is_f32: false,
             rng: None,
             ready: false,
+            squares: SquaresOnce::default(),
         }
     }
 
@@ -382,25 +409,19 @@ impl Acrobot {
         [dtheta1, dtheta2, ddtheta1, ddtheta2]
     }
 
-    /// One RK4 step of `dt` from `y0` (Gymnasium's `rk4` over `[0, dt]`).
-    fn rk4(&self, y0: [f64; 4], torque: f64) -> [f64; 4] {
+    /// One RK4 step of `dt` from `y0` (Gymnasium's `rk4` over `[0, dt]`); `sq` holds the
+    /// lengths' squares (Gymnasium takes them in each of the four evaluations: the same bits
+    /// each time).
+    fn rk4(&self, y0: [f64; 4], torque: f64, sq: &LengthSquares) -> [f64; 4] {
         let h = self.config.dt - 0.0;
         let h2 = h / 2.0;
         let add = |y: [f64; 4], c: f64, k: [f64; 4]| -> [f64; 4] {
             std::array::from_fn(|i| y[i] + (c * k[i]))
         };
-        // The lengths' squares once a step rather than in each of the four evaluations (libm's
-        // `pow` was the larger part of an Acrobot step).
-        let c = &self.config;
-        let sq = LengthSquares {
-            lc1: pow2(c.link_com_pos_1),
-            l1: pow2(c.link_length_1),
-            lc2: pow2(c.link_com_pos_2),
-        };
-        let k1 = self.dsdt(y0, torque, &sq);
-        let k2 = self.dsdt(add(y0, h2, k1), torque, &sq);
-        let k3 = self.dsdt(add(y0, h2, k2), torque, &sq);
-        let k4 = self.dsdt(add(y0, h, k3), torque, &sq);
+        let k1 = self.dsdt(y0, torque, sq);
+        let k2 = self.dsdt(add(y0, h2, k1), torque, sq);
+        let k3 = self.dsdt(add(y0, h2, k2), torque, sq);
+        let k4 = self.dsdt(add(y0, h, k3), torque, sq);
         let h6 = h / 6.0;
         std::array::from_fn(|i| y0[i] + h6 * (((k1[i] + 2.0 * k2[i]) + 2.0 * k3[i]) + k4[i]))
     }
@@ -444,7 +465,11 @@ impl Env for Acrobot {
             Some(rng) if noise > 0.0 => base + rng.uniform(-noise, noise),
             _ => base,
         };
-        let ns = self.rk4(self.state, torque);
+        let sq = *self
+            .squares
+            .0
+            .get_or_insert_with(|| LengthSquares::of(&self.config));
+        let ns = self.rk4(self.state, torque, &sq);
         let c = &self.config;
         self.state = [
             wrap(ns[0], -PI, PI),

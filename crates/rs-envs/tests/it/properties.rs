@@ -175,6 +175,8 @@ fn snapshots_continue_bit_for_bit() {
     });
     b.restore(serde_json::from_str::<rs_envs::SavedEnv>(&json).unwrap())
         .unwrap();
+    // `a` has stepped (and keeps its lengths' squares), `b` not yet: the same environment
+    assert_eq!(a, b);
     for t in 0..50 {
         let (x, y) = (a.step(t % 3).unwrap(), b.step(t % 3).unwrap());
         assert_eq!(x, y);
