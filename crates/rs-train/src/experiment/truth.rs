@@ -314,6 +314,8 @@ struct TaskFile {
     learner: TruthLearner,
     episodes: u64,
     seeds: Vec<u64>,
+    /// The grid's β values, one cell each.
+    betas: Vec<f64>,
     cells: Vec<TruthCell>,
 }
 
@@ -482,6 +484,7 @@ impl TruthTasks {
             learner,
             episodes: self.episodes.unwrap_or(self.mdps[i].episodes),
             seeds: self.seeds.clone(),
+            betas: self.mdps[i].grid(),
             cells,
         }
     }
@@ -511,10 +514,11 @@ impl TruthTasks {
         let text = crate::files::read_regular_text(&path, 64 << 20).ok()?;
         let file: TaskFile = serde_json::from_str(&text).ok()?;
         let want = self.task_file(t, Vec::new());
+        let bits = |b: &[f64]| b.iter().map(|b| b.to_bits()).collect::<Vec<u64>>();
         let same = (&file.mdp, file.learner, file.episodes, &file.seeds)
-            == (&want.mdp, want.learner, want.episodes, &want.seeds);
-        let cells_each = self.mdps[self.pairs[t].0].grid().len();
-        (same && file.cells.len() == cells_each).then_some(file.cells)
+            == (&want.mdp, want.learner, want.episodes, &want.seeds)
+            && bits(&file.betas) == bits(&want.betas);
+        (same && file.cells.len() == want.betas.len()).then_some(file.cells)
     }
 
     /// The file from the tasks' results: the first error in the file's order, else `None` if

@@ -178,8 +178,8 @@ fn the_authors_sign_rule_against_the_exact_optimum() {
 
 /// The preset's finished tasks are kept as files of their own until `truth.json` is written:
 /// tasks run again in that directory train nothing and give the same file, a kept file is
-/// taken as it is (not trained again), a file of other settings (seeds, budget) is not taken,
-/// and a stopped task leaves no file.
+/// taken as it is (not trained again), a file of other settings (seeds, budget, β grid) is not
+/// taken, and a stopped task leaves no file.
 #[test]
 fn finished_truth_tasks_are_kept_and_taken_back() {
     use rs_train::experiment::truth::{TruthLearner, TruthTasks, mdps};
@@ -221,6 +221,15 @@ fn finished_truth_tasks_are_kept_and_taken_back() {
     // other seeds or another budget: nothing finished
     assert_eq!(tasks(&[1000, 1002], 3).pending(), 16);
     assert_eq!(tasks(&seeds, 4).pending(), 16);
+    // nor a file whose grid is another (a β changed in its last bit)
+    let kept = std::fs::read(&path).unwrap();
+    let mut other: serde_json::Value = serde_json::from_slice(&kept).unwrap();
+    let beta = other["betas"][3].as_f64().unwrap();
+    other["betas"][3] = f64::from_bits(beta.to_bits() + 1).into();
+    std::fs::write(&path, serde_json::to_vec(&other).unwrap()).unwrap();
+    assert_eq!(tasks(&seeds, 3).pending(), 1);
+    std::fs::write(&path, &kept).unwrap();
+    assert_eq!(tasks(&seeds, 3).pending(), 0);
     // a file that does not parse is a task to run
     std::fs::write(&path, "{").unwrap();
     let damaged = tasks(&seeds, 3);
