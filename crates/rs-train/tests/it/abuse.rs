@@ -489,8 +489,8 @@ fn a_run_stopped_before_its_first_checkpoint_resumes_from_its_config() {
 }
 
 /// The truth preset killed after its second task (one worker; with every budget the same,
-/// the tasks run in the file's order) keeps those two; run again, with two workers, it trains the other 14 and
-/// writes the bytes of a preset never stopped, then drops the kept tasks.
+/// the tasks run in the file's order) keeps those two; run again, with two workers, it trains
+/// the other 14 and writes the bytes of a preset never stopped, then drops the kept tasks.
 #[test]
 fn a_killed_truth_preset_trains_only_its_unfinished_tasks() {
     let tmp = tempfile::tempdir().unwrap();
