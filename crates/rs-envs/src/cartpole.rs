@@ -269,6 +269,15 @@ impl CartPole {
         if !self.state.iter().all(|v| v.is_finite()) {
             return Err("its state is not finite".into());
         }
+        if self
+            .steps_beyond_terminated
+            .is_some_and(|n| n > crate::COUNTER_LIMIT)
+        {
+            return Err(format!(
+                "steps_beyond_terminated is above {} (not a count a run reaches)",
+                crate::COUNTER_LIMIT
+            ));
+        }
         Ok(())
     }
 
@@ -376,7 +385,7 @@ impl Env for CartPole {
                      'terminated = True' -- any further steps are undefined behavior."
                 );
             }
-            *beyond += 1;
+            *beyond = beyond.saturating_add(1);
             if sutton_barto { -1.0 } else { 0.0 }
         };
         let truncated = self.time.tick();

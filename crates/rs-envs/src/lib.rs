@@ -24,6 +24,11 @@
 //! assert!(!step.terminated && !step.truncated);
 //! ```
 
+/// The largest count (steps, updates, episodes) a saved state may hold: far beyond any run
+/// (2^62 steps), so a larger one can only be damage, and a run continuing from one below it
+/// cannot overflow a 64-bit counter.
+pub const COUNTER_LIMIT: u64 = 1 << 62;
+
 pub mod acrobot;
 pub mod cartpole;
 pub mod f32trig;

@@ -387,11 +387,33 @@ pub fn parse_seeds(s: &str) -> Result<Vec<u64>, CliError> {
     Ok(seeds)
 }
 
+/// End the process for a parse result that is not a command: `--help` and `--version` print
+/// to standard output and exit 0, or 1 with a message when standard output cannot take them
+/// (a full disk; a closed pipe is fine); anything else is clap's usage error (exit 2).
+fn exit_with(e: &clap::Error) -> ! {
+    use clap::error::ErrorKind;
+    use std::io::Write;
+    if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) {
+        let text = e.render().to_string();
+        let mut out = std::io::stdout().lock();
+        match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+            Err(err) if err.kind() != std::io::ErrorKind::BrokenPipe => {
+                let _ = writeln!(std::io::stderr(), "error: writing standard output: {err}");
+                std::process::exit(1);
+            }
+            _ => std::process::exit(0),
+        }
+    }
+    e.exit()
+}
+
 impl Cli {
     /// Parse the process's arguments, remembering which `train` flags were given.
     pub fn parse_args() -> Self {
         use clap::{CommandFactory, FromArgMatches};
-        let matches = Cli::command().get_matches();
+        let matches = Cli::command()
+            .try_get_matches()
+            .unwrap_or_else(|e| exit_with(&e));
         let mut cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
         let given = |m: &clap::ArgMatches| -> Vec<String> {
             m.ids()
@@ -418,8 +440,10 @@ impl TrainArgs {
         let Some(path) = &self.config else {
             return Ok(flags);
         };
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| CliError::usage(format!("--config {}: {e}", path.display())))?;
+        let bytes = crate::files::read_user_file(path, crate::files::Input::Config, "--config")?;
+        let text = String::from_utf8(bytes).map_err(|_| {
+            CliError::usage(format!("--config {}: is not UTF-8 text", path.display()))
+        })?;
         let mut base: RunConfig = serde_json::from_str(&text).map_err(|e| {
             CliError::usage(format!(
                 "--config {}: not a run's config.json ({e})",

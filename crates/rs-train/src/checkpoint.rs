@@ -33,6 +33,10 @@ pub struct RunPayload {
     pub min_episodes: u64,
     /// Length in bytes of `metrics.csv` when the checkpoint was taken.
     pub metrics_bytes: u64,
+    /// The SHA-256 of those bytes (format 4 on): a resumed run continues only the file it
+    /// wrote.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub metrics_sha256: Option<String>,
 }
 
 /// `state.json` of a checkpoint: the library's part and the run's payload.
@@ -47,6 +51,8 @@ struct ReadPayload {
     min_episodes: Option<u64>,
     #[serde(default)]
     metrics_bytes: Option<u64>,
+    #[serde(default)]
+    metrics_sha256: Option<String>,
 }
 
 /// A failed save: an I/O error (exit 1, `writing FILE: why`) or the command line's error.
@@ -121,7 +127,7 @@ pub fn save<B: PopulationBackend>(
     config: &RunConfig,
     learner: &AnyLearner<B>,
     driver: DriverState,
-    metrics_bytes: u64,
+    metrics: crate::run_dir::MetricsMark,
 ) -> anyhow::Result<PathBuf> {
     let min_episodes = driver
         .progress
@@ -132,7 +138,8 @@ pub fn save<B: PopulationBackend>(
     let payload = RunPayload {
         config: config.clone(),
         min_episodes,
-        metrics_bytes,
+        metrics_bytes: metrics.bytes,
+        metrics_sha256: Some(metrics.sha256),
     };
     let episodes = checkpoint_episodes(&driver.progress);
     let config_json = serde_json::to_vec_pretty(config)?;
@@ -345,10 +352,12 @@ pub fn read_state(ckpt: &Path) -> Result<CheckpointState, CliError> {
             config: Some(config),
             min_episodes: Some(min_episodes),
             metrics_bytes: Some(metrics_bytes),
+            metrics_sha256,
         } => RunPayload {
             config,
             min_episodes,
             metrics_bytes,
+            metrics_sha256,
         },
         ReadPayload {
             config: Some(_), ..
@@ -373,6 +382,7 @@ pub fn read_state(ckpt: &Path) -> Result<CheckpointState, CliError> {
                     .min()
                     .unwrap_or(0),
                 metrics_bytes: 0,
+                metrics_sha256: None,
             }
         }
     };
@@ -541,6 +551,7 @@ fn validate_driver(s: &CheckpointState, c: &RunConfig) -> Result<(), String> {
             return Err(format!("driver.progress[{k}].episode_return is not finite"));
         }
     }
+    s.learner.driver.check_counters()?;
     let min_done = s
         .learner
         .driver
@@ -643,8 +654,8 @@ pub struct Checked {
 }
 
 /// Check a checkpoint against its run's `config.json`: same algorithm, environment,
-/// architecture and agents (a resumed run may have changed only its episode budget and its
-/// checkpoint retention).
+/// architecture, agents and every learner setting (a resumed run may have changed only its
+/// episode budget, its checkpoint retention and how it is tested: [`RESUMABLE_FIELDS`]).
 pub fn check_belongs(
     ckpt: &Path,
     state: &CheckpointState,
@@ -652,31 +663,62 @@ pub fn check_belongs(
 ) -> Result<(), CliError> {
     let c = &state.payload.config;
     let what = if c.algo != run.algo {
-        Some("algorithm")
+        Some("algorithm".to_string())
     } else if c.env != run.env {
-        Some("environment")
+        Some("environment".to_string())
     } else if c.hidden != run.hidden {
-        Some("network architecture")
+        Some("network architecture".to_string())
     } else if c.agents != run.agents {
-        Some("agents")
-    } else if c.variant != run.variant
-        || c.gamma != run.gamma
-        || c.reward_scale != run.reward_scale
-        || c.critic_loss != run.critic_loss
-        || c.baseline != run.baseline
-    {
-        Some("learner settings")
+        Some("agents".to_string())
     } else {
-        None
+        // every field of the learner's settings, whatever fields they gain
+        let differs = run_settings(c).differences(&run_settings(run));
+        (!differs.is_empty()).then(|| format!("learner settings: {}", differs.join(", ")))
     };
-    match what {
-        None => Ok(()),
-        Some(w) => Err(CliError::bad_run(
+    if let Some(w) = what {
+        return Err(CliError::bad_run(
             ckpt.join("state.json"),
             format!("checkpoint does not belong to this run's config.json (its {w} differs)"),
-        )),
+        ));
     }
+    // config.json's budgets must cover what the checkpoint's agents have trained
+    let budgets = run.budgets();
+    let progress = &state.learner.driver.progress;
+    if let Some((k, (q, b))) = progress
+        .iter()
+        .zip(&budgets)
+        .enumerate()
+        .find(|(_, (q, b))| q.episodes_done > **b)
+    {
+        return Err(CliError::bad_run(
+            ckpt.parent()
+                .and_then(Path::parent)
+                .map_or_else(|| ckpt.join("config.json"), |r| r.join("config.json")),
+            format!(
+                "gives agent {k} {b} episodes, but checkpoint {} has trained it {}: a run can \
+                 only be extended",
+                ckpt.display(),
+                q.episodes_done
+            ),
+        ));
+    }
+    Ok(())
 }
+
+/// The fields of a run's `config.json` that may differ from its checkpoints' (a resumed run may
+/// change them): every other field is a learner setting or the run's identity, and a change to
+/// it is refused by [`check_belongs`].
+pub const RESUMABLE_FIELDS: [&str; 9] = [
+    "exptd_version",
+    "episodes",
+    "backend",
+    "checkpoint_every",
+    "eval_episodes",
+    "eval_seed",
+    "keep_checkpoints",
+    "keep_every",
+    "final_test",
+];
 
 /// The actor of a checkpoint on any backend, for evaluation (no autodiff).
 pub fn load_actor<B: Backend>(
@@ -697,11 +739,16 @@ pub fn load_actor<B: Backend>(
                 device,
             ),
     };
+    let digest = state
+        .learner
+        .digest_of(state.format, "actor.mpk")
+        .map_err(|e| CliError::bad_run(ckpt.join("state.json"), e))?;
     rs_agent::checkpoint::load_net(
         actor,
         ckpt.join("actor"),
         |a| &a.net,
         &state.learner.shapes.0,
+        digest,
         device,
     )
     .map_err(cli_error)
@@ -718,4 +765,109 @@ pub fn load_trainer<B: PopulationBackend>(
     let envs = config.agents.iter().map(|_| config.env.make()).collect();
     rs_agent::Trainer::resume_from(ckpt, state.format, state.learner, learner, envs, device)
         .map_err(cli_error)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rs_agent::AgentSpec;
+    use rs_envs::EnvKind;
+
+    /// A copy of `c` with its JSON field `field` changed to another valid value.
+    fn changed(c: &RunConfig, field: &str) -> RunConfig {
+        let mut v = serde_json::to_value(c).unwrap();
+        let old = v[field].clone();
+        let new = match field {
+            "algo" => serde_json::json!(if c.algo == Algo::Ac {
+                "reinforce"
+            } else {
+                "ac"
+            }),
+            "env" => serde_json::to_value(rs_envs::EnvSpec::paper(EnvKind::Acrobot)).unwrap(),
+            "agents" => serde_json::to_value(vec![AgentSpec::new(7, 0.5, 1e-3)]).unwrap(),
+            "hidden" => serde_json::json!([3]),
+            "critic_loss" => serde_json::json!("relative"),
+            "variant" => serde_json::to_value(rs_agent::Variant::authors()).unwrap(),
+            "backend" => serde_json::json!("flex"),
+            "exptd_version" => serde_json::json!("0.1.99"),
+            "keep_every" => serde_json::json!(5),
+            _ => match &old {
+                serde_json::Value::Bool(b) => serde_json::json!(!b),
+                serde_json::Value::Number(n) if n.is_u64() => {
+                    serde_json::json!(n.as_u64().unwrap() + 3)
+                }
+                serde_json::Value::Number(n) => {
+                    serde_json::json!(n.as_f64().unwrap() * 0.5 - 0.25)
+                }
+                other => panic!("field {field} ({other}): say how to change it in this test"),
+            },
+        };
+        assert_ne!(old, new, "{field}");
+        v[field] = new;
+        serde_json::from_value(v).unwrap_or_else(|e| panic!("{field}: {e}"))
+    }
+
+    /// A checkpoint's state whose config is `config` (what `check_belongs` reads of it).
+    fn state_of(config: RunConfig) -> CheckpointState {
+        let adam = || rs_agent::AdamSnapshot {
+            time: Vec::new(),
+            shapes: Vec::new(),
+            m: Vec::new(),
+            v: Vec::new(),
+        };
+        CheckpointState {
+            format: FORMAT_VERSION,
+            settings: None,
+            learner: rs_agent::checkpoint::LearnerState {
+                driver: DriverState {
+                    obs: Vec::new(),
+                    progress: Vec::new(),
+                    envs: Vec::new(),
+                },
+                actor_adam: adam(),
+                critic_adam: adam(),
+                learner_state: None,
+                shapes: Default::default(),
+                digests: Default::default(),
+            },
+            payload: RunPayload {
+                config,
+                min_episodes: 0,
+                metrics_bytes: 0,
+                metrics_sha256: None,
+            },
+        }
+    }
+
+    /// Every field of `config.json` is either one a resume may change ([`RESUMABLE_FIELDS`]) or
+    /// one whose change `check_belongs` refuses, for the actor-critic or for REINFORCE: a field
+    /// added to `RunConfig` fails here until it is put on one side.
+    #[test]
+    fn every_config_field_is_compared_or_declared_resumable() {
+        let ac = RunConfig::paper(EnvKind::Cartpole, vec![AgentSpec::new(0, 0.0, 7e-4)]);
+        let mut reinforce = ac.clone();
+        reinforce.algo = Algo::Reinforce;
+        let dir = Path::new("ckpt");
+        let serde_json::Value::Object(fields) = serde_json::to_value(&ac).unwrap() else {
+            unreachable!()
+        };
+        for f in fields.keys() {
+            let refused = [&ac, &reinforce].iter().any(|base| {
+                check_belongs(dir, &state_of((*base).clone()), &changed(base, f)).is_err()
+            });
+            let resumable = RESUMABLE_FIELDS.contains(&f.as_str());
+            assert!(
+                refused != resumable,
+                "config.json's `{f}`: refused when changed = {refused}, declared resumable = \
+                 {resumable}; a field is exactly one of the two"
+            );
+        }
+        // terminal_value, the field once forgotten, is named
+        let mut edited = ac.clone();
+        edited.terminal_value = -100.0;
+        let err = check_belongs(dir, &state_of(ac), &edited)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("terminal_value"), "{err}");
+    }
 }

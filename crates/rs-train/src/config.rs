@@ -30,8 +30,10 @@ pub use rs_agent::BackendKind;
 #[cfg(not(any(feature = "ndarray", feature = "flex", feature = "wgpu")))]
 compile_error!("rs-train needs a backend: enable the feature ndarray, flex or wgpu");
 
-/// Everything that defines a run.
+/// Everything that defines a run. A key it does not know is refused (a misspelt field would
+/// otherwise be ignored and its default trained).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RunConfig {
     /// Version of exptd that wrote it.
     pub exptd_version: String,
@@ -457,7 +459,7 @@ impl RunConfig {
     pub fn load(run_dir: &Path) -> Result<Self, CliError> {
         let path = run_dir.join("config.json");
         // never through a link, never blocking on a FIFO
-        let text = crate::files::read_regular_text(&path, CONFIG_LIMIT)?;
+        let text = crate::files::read_input_text(&path, crate::files::Input::Config)?;
         let config: RunConfig = serde_json::from_str(&text).map_err(|e| CliError::BadRun {
             path: path.clone(),
             reason: format!("not a valid config.json: {e}"),

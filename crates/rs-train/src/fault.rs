@@ -48,3 +48,20 @@ pub fn episode(episodes: u64) {
         crash();
     }
 }
+
+/// Send this process SIGINT here if `EXPTD_SIGNAL_AT` names this point, and return once the
+/// signal has been recorded (see `signals`): tests of what a stop leaves behind stop a command
+/// at a chosen moment instead of racing it with `kill`. `report-figures`: `report` has drawn
+/// its figures into its staging directory, report.json and report.md are not written.
+pub fn signal_point(name: &str) {
+    static AT: OnceLock<Option<String>> = OnceLock::new();
+    let at = AT.get_or_init(|| std::env::var("EXPTD_SIGNAL_AT").ok());
+    if at.as_deref() != Some(name) {
+        return;
+    }
+    let _ = signal_hook::low_level::raise(signal_hook::consts::SIGINT);
+    let t0 = std::time::Instant::now();
+    while crate::signals::received().is_none() && t0.elapsed().as_secs() < 5 {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+}

@@ -26,7 +26,7 @@ impl DirLock {
     pub fn acquire(dir: &Path) -> anyhow::Result<DirLock> {
         let path = dir.join(LOCK_FILE);
         // Never through a link: a lock symlinked to another file would overwrite that file.
-        let mut file = crate::files::open_regular(
+        let mut file = crate::files::open_for_write(
             &path,
             OpenOptions::new()
                 .read(true)

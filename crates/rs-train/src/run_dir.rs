@@ -146,32 +146,64 @@ fn csv_bytes(rows: &[MetricsRow], header: bool) -> anyhow::Result<Vec<u8>> {
 
 /// `metrics.csv`, one row per finished episode: an observer of the trainer's records. Rows
 /// reach the file at least every second (and at every checkpoint), so it can be followed while
-/// the run goes on.
+/// the run goes on. It keeps the SHA-256 of everything it holds, which each checkpoint records
+/// with the length, so a resumed run continues only a file whose prefix is the one it wrote.
 struct MetricsLog {
     path: std::path::PathBuf,
     file: std::io::BufWriter<std::fs::File>,
     last_flush: Instant,
+    hasher: sha2::Sha256,
+    written: u64,
+}
+
+/// What a checkpoint records of `metrics.csv`: its length and the SHA-256 of those bytes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct MetricsMark {
+    /// The file's length.
+    pub bytes: u64,
+    /// The SHA-256 of its bytes, in lower-case hexadecimal.
+    pub sha256: String,
 }
 
 impl MetricsLog {
     /// A new file holding only the header line.
     fn create(path: std::path::PathBuf) -> anyhow::Result<Self> {
-        let mut f = crate::files::open_regular(
+        let mut f = crate::files::open_for_write(
             &path,
             std::fs::OpenOptions::new()
                 .write(true)
                 .create(true)
                 .truncate(true),
         )?;
-        f.write_all(&csv_bytes(&[], true)?)
+        let header = csv_bytes(&[], true)?;
+        f.write_all(&header)
             .with_context(|| format!("writing {}", path.display()))?;
-        Ok(Self::of(path, f))
+        let mut log = Self::of(path, f);
+        log.hashed(&header);
+        Ok(log)
+    }
+
+    fn hashed(&mut self, bytes: &[u8]) {
+        use sha2::Digest;
+        self.hasher.update(bytes);
+        self.written += bytes.len() as u64;
     }
 
     /// The file cut back to the `bytes` it held when checkpoint `ckpt` was taken: rows
-    /// written after it are replayed by the resumed run.
-    fn reopen(path: std::path::PathBuf, bytes: u64, ckpt: &Path) -> anyhow::Result<Self> {
-        let mut f = crate::files::open_regular(&path, std::fs::OpenOptions::new().write(true))?;
+    /// written after it are replayed by the resumed run. The first `bytes` must be those the
+    /// run wrote: their SHA-256 the checkpoint's `sha256` (where it records one; an older
+    /// checkpoint's prefix must at least end a row), else the file is refused as it is.
+    fn reopen(
+        path: std::path::PathBuf,
+        bytes: u64,
+        sha256: Option<&str>,
+        ckpt: &Path,
+    ) -> anyhow::Result<Self> {
+        use sha2::Digest;
+        let mut f = crate::files::open_for_write(
+            &path,
+            std::fs::OpenOptions::new().read(true).write(true),
+        )?;
         // Only ever cut back to the checkpoint's length: a shorter file lost rows the
         // checkpoint's agents have trained past, and padding it would forge them.
         let len = f
@@ -189,10 +221,34 @@ impl MetricsLog {
             )
             .into());
         }
+        let prefix = crate::files::read_prefix(&mut f, bytes, &path)?;
+        let refuse = |why: String| -> anyhow::Error { CliError::bad_run(&path, why).into() };
+        match sha256 {
+            Some(want) if format!("{:x}", sha2::Sha256::digest(&prefix)) != want => {
+                return Err(refuse(format!(
+                    "its first {bytes} bytes are not those the run had written when checkpoint \
+                     {} was taken (their SHA-256 differs): the file was changed, so the run \
+                     cannot continue from it",
+                    ckpt.display()
+                )));
+            }
+            Some(_) => {}
+            None if !(prefix.starts_with(&csv_bytes(&[], true)?) && prefix.ends_with(b"\n")) => {
+                return Err(refuse(format!(
+                    "its first {bytes} bytes (the length checkpoint {} records) are not the \
+                     header and whole rows: the file was changed, so the run cannot continue \
+                     from it",
+                    ckpt.display()
+                )));
+            }
+            None => {}
+        }
         f.set_len(bytes)
             .and_then(|()| std::io::Seek::seek(&mut f, std::io::SeekFrom::End(0)).map(drop))
             .with_context(|| format!("truncating {}", path.display()))?;
-        Ok(Self::of(path, f))
+        let mut log = Self::of(path, f);
+        log.hashed(&prefix);
+        Ok(log)
     }
 
     fn of(path: std::path::PathBuf, f: std::fs::File) -> Self {
@@ -200,6 +256,8 @@ impl MetricsLog {
             path,
             file: std::io::BufWriter::new(f),
             last_flush: Instant::now(),
+            hasher: <sha2::Sha256 as sha2::Digest>::new(),
+            written: 0,
         }
     }
 
@@ -211,6 +269,7 @@ impl MetricsLog {
             self.file
                 .write_all(&bytes)
                 .with_context(|| format!("writing {}", self.path.display()))?;
+            self.hashed(&bytes);
         }
         Ok(())
     }
@@ -223,13 +282,17 @@ impl MetricsLog {
         Ok(())
     }
 
-    /// Every row on disk; returns the file's length (what a checkpoint records).
-    fn flush(&mut self) -> anyhow::Result<u64> {
+    /// Every row on disk; returns the file's length and digest (what a checkpoint records).
+    fn flush(&mut self) -> anyhow::Result<MetricsMark> {
+        use sha2::Digest;
         self.file
             .flush()
             .with_context(|| format!("writing {}", self.path.display()))?;
         self.last_flush = Instant::now();
-        Ok(self.file.get_ref().metadata()?.len())
+        Ok(MetricsMark {
+            bytes: self.written,
+            sha256: format!("{:x}", self.hasher.clone().finalize()),
+        })
     }
 }
 
@@ -383,8 +446,16 @@ pub fn train<B: PopulationBackend>(
             checkpoint::mark_latest(run_dir, ckpt)?;
             let state = checkpoint::read_state(ckpt)?;
             let metrics_bytes = state.payload.metrics_bytes;
+            let sha256 = state.payload.metrics_sha256.clone();
+            if state.format >= 4 && sha256.is_none() {
+                return Err(CliError::bad_run(
+                    ckpt.join("state.json"),
+                    "truncated or corrupt: missing field `metrics_sha256`",
+                )
+                .into());
+            }
             let trainer = checkpoint::load_trainer::<B>(ckpt, state, &device)?;
-            let log = MetricsLog::reopen(metrics_path, metrics_bytes, ckpt)?;
+            let log = MetricsLog::reopen(metrics_path, metrics_bytes, sha256.as_deref(), ckpt)?;
             (trainer, log)
         }
     };
@@ -637,10 +708,10 @@ fn save<B: PopulationBackend>(
     run_dir: &Path,
     config: &RunConfig,
     trainer: &mut Trainer<B>,
-    metrics_bytes: u64,
+    metrics: MetricsMark,
 ) -> anyhow::Result<std::path::PathBuf> {
     let state = trainer.snapshot()?;
-    checkpoint::save(run_dir, config, trainer.learner_mut(), state, metrics_bytes)
+    checkpoint::save(run_dir, config, trainer.learner_mut(), state, metrics)
 }
 
 /// Train `config` in `run_dir` on its backend, afresh or from the checkpoint `resume`.

@@ -127,10 +127,9 @@ impl DivergedFile {
     /// The population directory's diverged agents (none when it has no such file).
     pub fn read(dir: &Path) -> Result<Self, CliError> {
         let path = dir.join(Self::NAME);
-        match std::fs::read(&path) {
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Self::default()),
-            Err(e) => Err(CliError::bad_run(&path, e.to_string())),
-            Ok(bytes) => serde_json::from_slice(&bytes)
+        match crate::files::read_input_if_any(&path, crate::files::Input::Summary)? {
+            None => Ok(Self::default()),
+            Some(bytes) => serde_json::from_slice(&bytes)
                 .map_err(|e| CliError::bad_run(&path, format!("not a diverged.json: {e}"))),
         }
     }
@@ -175,7 +174,8 @@ impl PerturbFile {
     /// The population directory's perturbation tests (`None` when it has none, or a file that
     /// is not one: the evaluation stage then tests it again).
     pub fn read(dir: &Path) -> Option<Self> {
-        let bytes = std::fs::read(dir.join(Self::NAME)).ok()?;
+        let bytes =
+            crate::files::read_input(&dir.join(Self::NAME), crate::files::Input::Summary).ok()?;
         serde_json::from_slice(&bytes).ok()
     }
 
@@ -261,6 +261,41 @@ impl TruthCell {
     pub fn risky(&self) -> usize {
         self.agents.iter().filter(|a| a.p_risky > 0.5).count()
     }
+
+    /// What a cell the preset wrote is: one agent per seed of `seeds`, in order (none where
+    /// training diverged, which it then says), probabilities in [0, 1], `optimal` as
+    /// `p_optimal` ≥ `found` says, finite gaps. `Err` names the field.
+    pub fn check(&self, seeds: &[u64], found: f64) -> Result<(), String> {
+        let learner = format!("{:?}", self.learner).to_lowercase();
+        if self.diverged.is_none() && self.agents.len() != seeds.len() {
+            return Err(format!(
+                "{learner}: {} agents for {} seeds (and no divergence recorded)",
+                self.agents.len(),
+                seeds.len()
+            ));
+        }
+        for (k, a) in self.agents.iter().enumerate() {
+            let at = |f: &str| format!("{learner}: agents[{k}].{f}");
+            if seeds.get(k) != Some(&a.seed) {
+                return Err(format!("{} is not the seed {k} of the preset", at("seed")));
+            }
+            for (f, p) in [("p_risky", a.p_risky), ("p_optimal", a.p_optimal)] {
+                if !(0.0..=1.0).contains(&p) {
+                    return Err(format!("{} is {p}, not a probability", at(f)));
+                }
+            }
+            if a.optimal != (a.p_optimal >= found) {
+                return Err(format!(
+                    "{} disagrees with its p_optimal and the threshold {found}",
+                    at("optimal")
+                ));
+            }
+            if !a.value_gap.is_finite() || a.critic_gap.is_some_and(|g| !g.is_finite()) {
+                return Err(format!("{} is not finite", at("value_gap or critic_gap")));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// One β of an MDP's grid.
@@ -316,8 +351,91 @@ impl TruthFile {
 
     /// Read an experiment's `truth.json`.
     pub fn read(path: &std::path::Path) -> Result<Self, CliError> {
-        let text = crate::files::read_regular_text(path, 64 << 20)?;
-        serde_json::from_str(&text)
-            .map_err(|e| CliError::bad_run(path, format!("not a truth.json: {e}")))
+        let text = crate::files::read_input_text(path, crate::files::Input::Truth)?;
+        let file: Self = serde_json::from_str(&text)
+            .map_err(|e| CliError::bad_run(path, format!("not a truth.json: {e}")))?;
+        file.check().map_err(|e| CliError::bad_run(path, e))?;
+        Ok(file)
+    }
+
+    /// Every cell checked ([`TruthCell::check`]), the threshold a probability, seeds given,
+    /// every MDP with a grid.
+    pub fn check(&self) -> Result<(), String> {
+        if !(self.found > 0.0 && self.found <= 1.0) {
+            return Err(format!(
+                "found is {}, not a probability above 0",
+                self.found
+            ));
+        }
+        if self.seeds.is_empty() || self.cases.is_empty() {
+            return Err("holds no seeds or no MDPs".into());
+        }
+        for case in &self.cases {
+            if case.points.is_empty() {
+                return Err(format!("{}: no grid points", case.mdp));
+            }
+            for (i, point) in case.points.iter().enumerate() {
+                if !point.beta.is_finite() || !point.optimal_value.is_finite() {
+                    return Err(format!("{}: points[{i}] is not finite", case.mdp));
+                }
+                for cell in &point.cells {
+                    cell.check(&self.seeds, self.found)
+                        .map_err(|e| format!("{}: points[{i}]: {e}", case.mdp))?;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn agent(seed: u64, p_risky: f64) -> TruthAgent {
+        TruthAgent {
+            seed,
+            p_risky,
+            p_optimal: 1.0 - p_risky,
+            optimal: 1.0 - p_risky >= 0.9,
+            value_gap: 0.0,
+            critic_gap: None,
+        }
+    }
+
+    /// A truth cell that is not what the preset writes is refused by name, before a
+    /// statistic of an empty sample or an impossible probability reaches the report.
+    #[test]
+    fn a_truth_cell_is_the_presets_or_refused() {
+        let seeds = [100, 101];
+        let cell = |agents: Vec<TruthAgent>, diverged: Option<String>| TruthCell {
+            learner: TruthLearner::Default,
+            agents,
+            diverged,
+        };
+        cell(vec![agent(100, 0.0), agent(101, 0.05)], None)
+            .check(&seeds, 0.9)
+            .unwrap();
+        // no agents, and no divergence said: the empty sample that once panicked
+        let err = cell(Vec::new(), None).check(&seeds, 0.9).unwrap_err();
+        assert!(err.contains("0 agents for 2 seeds"), "{err}");
+        cell(Vec::new(), Some("diverged".into()))
+            .check(&seeds, 0.9)
+            .unwrap();
+        // p_risky = 1e308, a seed out of order, `optimal` against its probability
+        let err = cell(vec![agent(100, 1e308), agent(101, 0.0)], None)
+            .check(&seeds, 0.9)
+            .unwrap_err();
+        assert!(err.contains("p_risky is 1e308, not a probability"), "{err}");
+        let err = cell(vec![agent(101, 0.0), agent(100, 0.0)], None)
+            .check(&seeds, 0.9)
+            .unwrap_err();
+        assert!(err.contains("agents[0].seed"), "{err}");
+        let mut lie = agent(101, 0.5);
+        lie.optimal = true;
+        let err = cell(vec![agent(100, 0.0), lie], None)
+            .check(&seeds, 0.9)
+            .unwrap_err();
+        assert!(err.contains("agents[1].optimal"), "{err}");
     }
 }

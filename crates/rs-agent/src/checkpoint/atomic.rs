@@ -25,6 +25,53 @@ pub fn parent_and_name<'a>(path: &'a Path, fallback: &str) -> (&'a Path, String)
     (parent, name)
 }
 
+/// Read a checkpoint's file: only a regular file (never through a symbolic link, never a FIFO
+/// or a device, which could block or read without end) of at most `limit` bytes.
+pub fn read_file(path: &Path, limit: u64) -> Result<Vec<u8>, CheckpointError> {
+    use std::io::Read;
+    let invalid = |reason: String| CheckpointError::Invalid {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let regular = |m: &std::fs::Metadata| -> Result<(), CheckpointError> {
+        if m.file_type().is_file() {
+            Ok(())
+        } else if m.file_type().is_symlink() {
+            Err(invalid(
+                "is a symbolic link; checkpoint files must be regular files".into(),
+            ))
+        } else {
+            Err(invalid("is not a regular file".into()))
+        }
+    };
+    regular(&std::fs::symlink_metadata(path).map_err(io(path))?)?;
+    let mut options = std::fs::OpenOptions::new();
+    options.read(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        options.custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK);
+    }
+    let file = options.open(path).map_err(io(path))?;
+    regular(&file.metadata().map_err(io(path))?)?;
+    let mut bytes = Vec::new();
+    file.take(limit.saturating_add(1))
+        .read_to_end(&mut bytes)
+        .map_err(io(path))?;
+    if bytes.len() as u64 > limit {
+        return Err(invalid(format!(
+            "is larger than {limit} bytes; not a checkpoint file"
+        )));
+    }
+    Ok(bytes)
+}
+
+/// The SHA-256 of `bytes`, in lower-case hexadecimal.
+pub fn digest(bytes: &[u8]) -> String {
+    use sha2::Digest;
+    format!("{:x}", sha2::Sha256::digest(bytes))
+}
+
 /// Flush a file's data to the disk.
 pub fn sync_file(path: &Path) -> Result<(), CheckpointError> {
     std::fs::File::open(path)

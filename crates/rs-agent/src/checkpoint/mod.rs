@@ -20,8 +20,10 @@
 //! same settings. The command line's checkpoints are checkpoints of this format whose payload
 //! is its run's config and the length of its metrics file.
 //!
-//! Every file is checked before Burn reads it (structure and every tensor's shape, see
-//! [`mpk`]): a truncated file, or one of another architecture, is an error, never a panic.
+//! Every file is checked before Burn reads it (structure, every tensor's shape, element type and
+//! length, see [`mpk`]; the networks' values finite; from format 4 on, each network file's
+//! SHA-256 against the one `state.json` records): a truncated file, one of another
+//! architecture, or one taken from another checkpoint is an error, never a panic.
 
 pub mod atomic;
 mod learners;
@@ -38,7 +40,6 @@ use crate::learner::PopulationLearner;
 use crate::nn::{Actor, Critic, PopulationMlp};
 use crate::optim::{AdamSnapshot, PopulationAdam};
 use crate::runner::driver::DriverState;
-use atomic::io;
 use burn::module::Module;
 use burn::record::{FullPrecisionSettings, NamedMpkFileRecorder};
 use burn::tensor::Tensor;
@@ -47,10 +48,16 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// The version of the checkpoint layout this build writes. Versions 1 (Adam's moments as JSON
-/// numbers in `state.json`), 2 (moments in [`OPTIMIZER_FILE`]) and 3 (the learner's settings
-/// in `state.json`) are read; any other is refused with [`CheckpointError::Version`], never
-/// misread.
-pub const FORMAT_VERSION: u32 = 3;
+/// numbers in `state.json`), 2 (moments in [`OPTIMIZER_FILE`]), 3 (the learner's settings
+/// in `state.json`) and 4 (the SHA-256 of each network file in `state.json`) are read; any
+/// other is refused with [`CheckpointError::Version`], never misread.
+pub const FORMAT_VERSION: u32 = 4;
+
+/// The most bytes a checkpoint's `state.json` may hold.
+pub const STATE_LIMIT: u64 = 1 << 30;
+
+/// The most bytes one network or optimizer file may hold.
+pub const NETWORK_LIMIT: u64 = 1 << 30;
 
 /// The metadata file of a checkpoint.
 pub const STATE_FILE: &str = "state.json";
@@ -89,6 +96,24 @@ pub struct LearnerState {
     pub learner_state: Option<serde_json::Value>,
     /// Parameter shapes of the actor and the critic (checked on load).
     pub shapes: (Vec<[usize; 3]>, Vec<[usize; 3]>),
+    /// The SHA-256 of each of [`NETWORK_FILES`] (format 4 on), checked before the file is
+    /// read: the network files belong to this `state.json` and no other.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub digests: std::collections::BTreeMap<String, String>,
+}
+
+impl LearnerState {
+    /// The digest `file` must have in a checkpoint of layout `format`: the recorded one from
+    /// format 4 on (an error where none is recorded), none before.
+    pub fn digest_of(&self, format: u32, file: &str) -> Result<Option<&str>, String> {
+        if format < 4 {
+            return Ok(None);
+        }
+        self.digests
+            .get(file)
+            .map(|d| Some(d.as_str()))
+            .ok_or_else(|| format!("digests holds no SHA-256 of {file}"))
+    }
 }
 
 fn format_v1() -> u32 {
@@ -351,8 +376,11 @@ pub fn write_learner<B: PopulationBackend, L: CheckpointLearner<B>>(
         "critic.mpk",
         critic.clone().save_file(dir.join("critic"), &recorder()),
     )?;
+    let mut digests = std::collections::BTreeMap::new();
     for file in NETWORK_FILES {
         sync_file(&dir.join(file))?;
+        let written = atomic::read_file(&dir.join(file), NETWORK_LIMIT)?;
+        digests.insert(file.to_string(), atomic::digest(&written));
     }
     Ok(LearnerState {
         driver,
@@ -360,6 +388,7 @@ pub fn write_learner<B: PopulationBackend, L: CheckpointLearner<B>>(
         critic_adam,
         learner_state: learner.save_state(),
         shapes: (shapes(&actor.net), shapes(&critic.net)),
+        digests,
     })
 }
 
@@ -389,14 +418,44 @@ pub fn write_checkpoint<B: PopulationBackend, L: CheckpointLearner<B>, P: Serial
     Ok(())
 }
 
+/// Read a checkpoint's `.mpk` file and check it before Burn sees it: its SHA-256 against
+/// `digest` (where the checkpoint records one), its structure, and each tensor's element type
+/// and length ([`mpk::check_f32_tensors`], values finite when `finite`). Returns the tensors'
+/// shapes in file order.
+fn checked_record(
+    path: &Path,
+    digest: Option<&str>,
+    finite: bool,
+    what: &str,
+) -> Result<Vec<Vec<usize>>, CheckpointError> {
+    let bad = |r: String| invalid(path, r);
+    let bytes = atomic::read_file(path, NETWORK_LIMIT)?;
+    if let Some(want) = digest
+        && atomic::digest(&bytes) != want
+    {
+        return Err(bad(
+            "its SHA-256 is not the one state.json records: a file of another checkpoint, or \
+             damaged"
+                .into(),
+        ));
+    }
+    let entries = mpk::tensors(&bytes)
+        .map_err(|e| bad(format!("cannot read: not a complete {what} record ({e})")))?;
+    mpk::check_f32_tensors(&bytes, &entries, finite)
+        .map_err(|e| bad(format!("cannot read: {e}")))?;
+    Ok(entries.into_iter().map(|t| t.shape).collect())
+}
+
 /// Load a saved network into `module`'s architecture, refusing a file of another shape. The
-/// file is checked (structure, every tensor's shape) before Burn reads it, so a truncated or
-/// corrupt file, or one of another depth, is an error rather than a panic inside Burn.
+/// file is checked (its digest where one is given, its structure, every tensor's shape, type,
+/// length and finite values) before Burn reads it, so a truncated, corrupt or foreign file, or
+/// one of another depth, is an error rather than a panic inside Burn or a silent evaluation.
 pub fn load_net<B: Backend, M: Module<B>>(
     module: M,
     file: PathBuf,
     nets: impl Fn(&M) -> &PopulationMlp<B>,
     expected: &[[usize; 3]],
+    digest: Option<&str>,
     device: &B::Device,
 ) -> Result<M, CheckpointError> {
     let mpk = file.with_extension("mpk");
@@ -407,9 +466,7 @@ pub fn load_net<B: Backend, M: Module<B>>(
             "checkpoint is for another architecture: parameters {expected:?}, config gives {got:?}"
         )));
     }
-    let bytes = std::fs::read(&mpk).map_err(|e| bad(format!("cannot read: {e}")))?;
-    let in_file = mpk::tensor_shapes(&bytes)
-        .map_err(|e| bad(format!("cannot read: not a complete network record ({e})")))?;
+    let in_file = checked_record(&mpk, digest, true, "network")?;
     let want: Vec<Vec<usize>> = expected.iter().map(|d| d.to_vec()).collect();
     if in_file != want {
         return Err(bad(format!(
@@ -432,6 +489,7 @@ pub fn load_net<B: Backend, M: Module<B>>(
 /// checked in the file before Burn reads it.
 fn load_moments<B: Backend>(
     dir: &Path,
+    format: u32,
     state: &LearnerState,
     device: &B::Device,
 ) -> Result<[Vec<f32>; 4], CheckpointError> {
@@ -440,12 +498,10 @@ fn load_moments<B: Backend>(
     let p = state.driver.progress.len();
     let n = |shapes: &[[usize; 3]]| shapes.iter().map(|d| d[1] * d[2]).sum::<usize>();
     let (na, nc) = (n(&state.shapes.0), n(&state.shapes.1));
-    let bytes = std::fs::read(&path).map_err(|e| bad(format!("cannot read: {e}")))?;
-    let in_file = mpk::tensor_shapes(&bytes).map_err(|e| {
-        bad(format!(
-            "cannot read: not a complete optimizer record ({e})"
-        ))
-    })?;
+    let digest = state
+        .digest_of(format, OPTIMIZER_FILE)
+        .map_err(|e| invalid(&dir.join(STATE_FILE), e))?;
+    let in_file = checked_record(&path, digest, false, "optimizer")?;
     // the record's fields in their (alphabetical) order: actor_m, actor_v, critic_m, critic_v
     let want = vec![vec![p, na], vec![p, na], vec![p, nc], vec![p, nc]];
     if in_file != want {
@@ -497,6 +553,7 @@ pub fn read_learner<B: PopulationBackend, L: CheckpointLearner<B>>(
             state.driver.progress.len()
         )));
     }
+    state.driver.check_counters().map_err(bad)?;
     let obs_size = state.shapes.0.first().map_or(0, |d| d[1]);
     if state.driver.obs.len() != p * obs_size {
         return Err(bad(format!(
@@ -508,12 +565,15 @@ pub fn read_learner<B: PopulationBackend, L: CheckpointLearner<B>>(
     learner
         .restore_state(state.learner_state.as_ref())
         .map_err(bad)?;
+    let digest = |file: &str| state.digest_of(format, file).map_err(&bad);
+    let (actor_digest, critic_digest) = (digest(NETWORK_FILES[0])?, digest(NETWORK_FILES[1])?);
     let (actor, critic, actor_opt, critic_opt) = learner.networks_mut();
     *actor = load_net(
         actor.clone(),
         dir.join("actor"),
         |a| &a.net,
         &state.shapes.0,
+        actor_digest,
         device,
     )?;
     *critic = load_net(
@@ -521,11 +581,12 @@ pub fn read_learner<B: PopulationBackend, L: CheckpointLearner<B>>(
         dir.join("critic"),
         |c| &c.net,
         &state.shapes.1,
+        critic_digest,
         device,
     )?;
     let (mut actor_adam, mut critic_adam) = (state.actor_adam.clone(), state.critic_adam.clone());
     if format >= 2 {
-        let [am, av, cm, cv] = load_moments::<B::InnerBackend>(dir, state, device)?;
+        let [am, av, cm, cv] = load_moments::<B::InnerBackend>(dir, format, state, device)?;
         (actor_adam.m, actor_adam.v, critic_adam.m, critic_adam.v) = (am, av, cm, cv);
     }
     actor_opt.restore(&actor_adam).map_err(bad)?;
@@ -564,8 +625,8 @@ pub fn restore_envs(
 /// Read and parse `dir/state.json` as `T` (a [`CheckpointFile`] of the caller's payload).
 pub fn read_state_file<T: serde::de::DeserializeOwned>(dir: &Path) -> Result<T, CheckpointError> {
     let path = dir.join(STATE_FILE);
-    let text = std::fs::read_to_string(&path).map_err(io(&path))?;
-    serde_json::from_str(&text).map_err(|e| invalid(&path, format!("truncated or corrupt: {e}")))
+    let bytes = atomic::read_file(&path, STATE_LIMIT)?;
+    serde_json::from_slice(&bytes).map_err(|e| invalid(&path, format!("truncated or corrupt: {e}")))
 }
 
 /// The learner settings saved in the checkpoint `dir` (none for formats 1 and 2).

@@ -19,7 +19,6 @@
 
 use super::atomic::{self, io};
 use super::{CheckpointError, NETWORK_FILES, OPTIMIZER_FILE, STATE_FILE};
-use std::io::Read;
 use std::path::{Path, PathBuf};
 
 /// Which checkpoints a store keeps when it saves a new one.
@@ -194,16 +193,13 @@ impl CheckpointStore {
         if !meta.file_type().is_file() {
             return Err(format!("{} is not a regular file", path.display()));
         }
-        let mut text = String::new();
-        std::fs::File::open(&path)
-            .and_then(|f| f.take(LATEST_LIMIT + 1).read_to_string(&mut text))
-            .map_err(|e| format!("{}: {e}", path.display()))?;
-        if text.len() as u64 > LATEST_LIMIT {
-            return Err(format!(
-                "{} holds more than {LATEST_LIMIT} bytes",
-                path.display()
-            ));
-        }
+        let bytes = atomic::read_file(&path, LATEST_LIMIT).map_err(|e| match e {
+            CheckpointError::Invalid { reason, .. } if reason.contains("larger than") => {
+                format!("{} holds more than {LATEST_LIMIT} bytes", path.display())
+            }
+            other => other.to_string(),
+        })?;
+        let text = String::from_utf8_lossy(&bytes);
         let name = text.trim();
         if checkpoint_order(name).is_none() || name.contains('/') {
             return Err(format!(
@@ -243,7 +239,7 @@ impl CheckpointStore {
     /// checkpoints of that many episodes exist (a run stopped and resumed before its slowest
     /// agent finished another episode), K one above the largest. A new checkpoint always
     /// sorts after every existing one, and never takes a name retention freed.
-    fn fresh_name(&self, episodes: u64) -> String {
+    fn fresh_name(&self, episodes: u64) -> Result<String, CheckpointError> {
         let base = format!("ep-{episodes:06}");
         let taken = self
             .entries()
@@ -251,11 +247,19 @@ impl CheckpointStore {
             .filter(|((n, _), _)| *n == episodes)
             .map(|((_, k), _)| k)
             .max();
-        match taken {
+        Ok(match taken {
             None if std::fs::symlink_metadata(self.root.join(&base)).is_err() => base,
             None => format!("{base}.1"),
-            Some(k) => format!("{base}.{}", k + 1),
-        }
+            Some(k) => {
+                let next = k.checked_add(1).ok_or_else(|| CheckpointError::Invalid {
+                    path: self.root.join(format!("{base}.{k}")),
+                    reason: "its suffix is the largest there is, so no later checkpoint of \
+                             this episode count can be named: not a checkpoint this store made"
+                        .into(),
+                })?;
+                format!("{base}.{next}")
+            }
+        })
     }
 
     /// Save a checkpoint of `episodes`: `write` puts its files into the temporary directory
@@ -267,7 +271,7 @@ impl CheckpointStore {
         write: impl FnOnce(&Path) -> Result<(), CheckpointError>,
     ) -> Result<PathBuf, CheckpointError> {
         std::fs::create_dir_all(&self.root).map_err(io(&self.root))?;
-        let name = self.fresh_name(episodes);
+        let name = self.fresh_name(episodes)?;
         // A `.tmp-` directory is an unfinished save of a crashed process.
         let dest = self.root.join(&name);
         let tmp = atomic::temp_dir_for(&dest, "")?;
@@ -279,14 +283,16 @@ impl CheckpointStore {
         self.point("checkpoint-renamed");
         atomic::write_atomic(&self.root.join("latest"), name.as_bytes())?;
         self.point("checkpoint-latest");
-        self.prune()?;
+        self.prune(&dest)?;
         Ok(dest)
     }
 
     /// Delete the checkpoints the retention does not keep. A checkpoint directory holding
     /// anything besides its own files (an evaluation written there, a user's notes) is kept
-    /// whole: a store deletes only what it wrote.
-    fn prune(&self) -> Result<(), CheckpointError> {
+    /// whole: a store deletes only what it wrote. The checkpoint just written (`newest`) and
+    /// the one `latest` names are never deleted, whatever the other directories are called
+    /// (a copy of an old checkpoint under a later name sorts after them).
+    fn prune(&self, newest: &Path) -> Result<(), CheckpointError> {
         if self.retention.keep_last == 0 {
             return Ok(());
         }
@@ -295,7 +301,11 @@ impl CheckpointStore {
             return Ok(());
         };
         let own: Vec<&str> = self.files().into_iter().chain([OPTIMIZER_FILE]).collect();
+        let named = self.named_latest().ok().flatten();
         for ckpt in &all[..cut] {
+            if ckpt == newest || named.as_deref() == Some(ckpt.as_path()) {
+                continue;
+            }
             let name = ckpt.file_name().map(|n| n.to_string_lossy().into_owned());
             let episodes = name.as_deref().and_then(checkpoint_order).map(|o| o.0);
             if let (Some(every), Some(ep)) = (self.retention.keep_every, episodes)
@@ -330,5 +340,23 @@ impl CheckpointStore {
             std::fs::remove_dir(ckpt).map_err(io(ckpt))?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_name_past_the_largest_suffix_is_an_error_not_a_wrap() {
+        let tmp = tempfile::tempdir().unwrap();
+        let store = CheckpointStore::new(tmp.path());
+        assert_eq!(store.fresh_name(5).unwrap(), "ep-000005");
+        std::fs::create_dir(tmp.path().join("ep-000005")).unwrap();
+        assert_eq!(store.fresh_name(5).unwrap(), "ep-000005.1");
+        std::fs::create_dir(tmp.path().join(format!("ep-000005.{}", u64::MAX))).unwrap();
+        let err = store.fresh_name(5).unwrap_err().to_string();
+        assert!(err.contains("largest there is"), "{err}");
+        assert_eq!(store.fresh_name(6).unwrap(), "ep-000006");
     }
 }

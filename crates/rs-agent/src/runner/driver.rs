@@ -68,6 +68,45 @@ pub struct DriverState {
     pub envs: Vec<SavedEnv>,
 }
 
+impl DriverState {
+    /// Refuse counters no run reaches (above [`rs_envs::COUNTER_LIMIT`]: only damage gives
+    /// them, and continuing from them could overflow) and stopping-rule state no run has (a
+    /// rate factor outside (0, 1], means that are not finite); `Err` names the field
+    /// (`driver.progress[3].total_steps`).
+    pub fn check_counters(&self) -> Result<(), String> {
+        for (k, q) in self.progress.iter().enumerate() {
+            for (name, v) in [
+                ("episodes_done", q.episodes_done),
+                ("episode_budget", q.episode_budget),
+                ("step_in_episode", q.step_in_episode),
+                ("total_steps", q.total_steps),
+                ("updates", q.updates),
+            ] {
+                if v > rs_envs::COUNTER_LIMIT {
+                    return Err(format!(
+                        "driver.progress[{k}].{name} is {v}, above {} (not a count a run \
+                         reaches)",
+                        rs_envs::COUNTER_LIMIT
+                    ));
+                }
+            }
+            let s = &q.stop;
+            if !(s.rate_factor > 0.0 && s.rate_factor <= 1.0) {
+                return Err(format!(
+                    "driver.progress[{k}].stop.rate_factor is {}, not a factor in (0, 1]",
+                    s.rate_factor
+                ));
+            }
+            if !s.loop_mean.is_finite() || s.loop_means.iter().any(|m| !m.is_finite()) {
+                return Err(format!(
+                    "driver.progress[{k}].stop holds a loop mean that is not finite"
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// The population as the driver steps it once it has split (see [`PopulationDriver::step`]).
 struct Split<B: PopulationBackend, L> {
     /// A learner of the agents that learned when it was made, and their indices (`None`: no

@@ -27,6 +27,8 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
     if let Some(t) = args.worker_truth {
         return crate::experiment::stages::run_truth_worker(args, &plan, t);
     }
+    // The preset's kept tasks: a real directory inside the experiment, or none.
+    crate::files::check_run_subdir(&args.out.join(crate::experiment::stages::TRUTH_TASKS_DIR))?;
     let stage = args.stage;
     if stage != Some(Stage::Eval) && !args.tuned.is_empty() {
         return Err(CliError::usage("--tuned is for --stage eval").into());
@@ -59,7 +61,7 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
         } else {
             args.tuned.clone()
         };
-        let chosen = crate::experiment::rates::choose_rates(&tuned)?;
+        let chosen = crate::experiment::rates::choose_rates(&tuned, &plan)?;
         let jobs = plan.eval_jobs(&chosen).map_err(CliError::Usage)?;
         agents += run_stage(args, &plan, Stage::Eval, jobs, chosen, None)?;
         // A directory whose tuning stage ran without the truth preset gets it now.

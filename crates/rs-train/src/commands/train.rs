@@ -68,7 +68,7 @@ fn new_run_dir(args: &TrainArgs, config: &RunConfig) -> Result<PathBuf, CliError
         ))
     };
     let Some(dir) = &args.out else {
-        let betas: Vec<String> = args.beta.iter().map(|b| b.to_string()).collect();
+        let betas = run_betas(config);
         let algo = match config.algo {
             Algo::Ac => "ac",
             Algo::Reinforce => "reinforce",
@@ -98,6 +98,20 @@ fn new_run_dir(args: &TrainArgs, config: &RunConfig) -> Result<PathBuf, CliError
     check_fresh_dir(dir)?;
     std::fs::create_dir_all(dir).map_err(|e| cannot(dir, e))?;
     Ok(dir.clone())
+}
+
+/// The β values of the agents actually trained, each once, in the order the agents first give
+/// them (the flags' `--beta` list for a run from flags, a `--config` file's agents otherwise).
+fn run_betas(config: &RunConfig) -> Vec<String> {
+    let mut seen: Vec<u64> = Vec::new();
+    let mut out = Vec::new();
+    for a in &config.agents {
+        if !seen.contains(&a.beta.to_bits()) {
+            seen.push(a.beta.to_bits());
+            out.push(a.beta.to_string());
+        }
+    }
+    out
 }
 
 /// Refuse a `--out` that is a run already, or a file, or a directory with anything in it.

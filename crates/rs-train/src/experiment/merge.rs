@@ -148,7 +148,12 @@ pub(crate) fn merge(dirs: &[PathBuf], stage: Stage) -> Result<Merged, CliError> 
             if let Some(timing) = loaded {
                 train_seconds += timing.train_seconds;
                 eval_seconds += timing.eval_seconds;
-                env_steps += timing.env_steps;
+                env_steps = env_steps.checked_add(timing.env_steps).ok_or_else(|| {
+                    bad(
+                        &d.join(&timing.dir).join("summary.json"),
+                        "env_steps out of range: the experiment's steps overflow a 64-bit count",
+                    )
+                })?;
                 populations.push(timing);
             }
         }
@@ -177,19 +182,23 @@ fn read_manifests(dirs: &[PathBuf], stage: Stage) -> Result<Vec<(PathBuf, Manife
     let mut manifests: Vec<(PathBuf, Manifest)> = Vec::new();
     for d in dirs {
         let path = d.join(stage.manifest());
-        let bytes = std::fs::read(&path).map_err(|_| match stage {
-            Stage::Tune => bad(
-                d,
-                "not an experiment directory (no jobs.json); make one with `rs-train experiment`",
-            ),
-            Stage::Eval => bad(
-                d,
-                "its evaluation stage has not run (no jobs-eval.json); run `rs-train experiment \
-                 … --stage eval` for it",
-            ),
-        })?;
+        let Some(bytes) = crate::files::read_input_if_any(&path, crate::files::Input::Manifest)?
+        else {
+            return Err(match stage {
+                Stage::Tune => bad(
+                    d,
+                    "not an experiment directory (no jobs.json); make one with `rs-train experiment`",
+                ),
+                Stage::Eval => bad(
+                    d,
+                    "its evaluation stage has not run (no jobs-eval.json); run `rs-train experiment \
+                     … --stage eval` for it",
+                ),
+            });
+        };
         let m: Manifest =
             serde_json::from_slice(&bytes).map_err(|e| bad(&path, format!("unreadable: {e}")))?;
+        m.check(stage).map_err(|e| bad(&path, e))?;
         manifests.push((d.clone(), m));
     }
     let (first_dir, first) = &manifests[0];
@@ -337,11 +346,12 @@ fn load_population(
         return Ok(None);
     }
     let summary_path = dir.join("summary.json");
-    let summary: crate::run_files::TrainSummary = match std::fs::read(&summary_path) {
-        Err(_) => return Err(bad(&dir, format!("unfinished (no summary.json); {rerun}"))),
-        Ok(b) => serde_json::from_slice(&b)
-            .map_err(|e| bad(&summary_path, format!("not a run's summary.json: {e}")))?,
-    };
+    let summary: crate::run_files::TrainSummary =
+        match crate::files::read_input_if_any(&summary_path, crate::files::Input::Summary)? {
+            None => return Err(bad(&dir, format!("unfinished (no summary.json); {rerun}"))),
+            Some(b) => serde_json::from_slice(&b)
+                .map_err(|e| bad(&summary_path, format!("not a run's summary.json: {e}")))?,
+        };
     let timing = PopulationTiming {
         dir: pop.dir.clone(),
         jobs: live.clone(),
@@ -418,10 +428,13 @@ pub(crate) fn read_training_returns(
 ) -> Result<Vec<Vec<f64>>, CliError> {
     let agents = episodes.len();
     let path = dir.join("metrics.csv");
-    let mut reader = csv::Reader::from_path(&path).map_err(|e| bad(&path, e.to_string()))?;
+    let bytes = crate::files::read_input(&path, crate::files::Input::Metrics)?;
+    let mut reader = csv::Reader::from_reader(&bytes[..]);
+    // capacity from the file's size, not from a budget a config may overstate
+    let rows_at_most = bytes.len() / 8 + 1;
     let mut out: Vec<Vec<f64>> = episodes
         .iter()
-        .map(|&e| Vec::with_capacity(e as usize))
+        .map(|&e| Vec::with_capacity((e as usize).min(rows_at_most)))
         .collect();
     for row in reader.deserialize::<crate::run_files::MetricsRow>() {
         let row = row.map_err(|e| bad(&path, format!("bad row: {e}")))?;
@@ -450,7 +463,10 @@ pub(crate) fn read_test_summaries(
     episodes: usize,
 ) -> Result<Vec<(Summary, Vec<f64>)>, CliError> {
     let path = dir.join("eval.json");
-    let bytes = std::fs::read(&path).map_err(|_| bad(&path, "missing or unreadable"))?;
+    let bytes = match crate::files::read_input_if_any(&path, crate::files::Input::Summary)? {
+        Some(b) => b,
+        None => return Err(bad(&path, "missing")),
+    };
     let v: crate::run_files::EvalReport = serde_json::from_slice(&bytes)
         .map_err(|e| bad(&path, format!("not a run's eval.json: {e}")))?;
     if v.episodes != episodes {
@@ -461,6 +477,15 @@ pub(crate) fn read_test_summaries(
     }
     if v.agents.len() != agents {
         return Err(bad(&path, "not one entry per agent"));
+    }
+    if let Some((k, a)) = v.agents.iter().enumerate().find(|(k, a)| a.agent != *k) {
+        return Err(bad(
+            &path,
+            format!(
+                "entry {k} is agent {}: one entry per agent, in order (duplicated or out of range)",
+                a.agent
+            ),
+        ));
     }
     v.agents
         .into_iter()

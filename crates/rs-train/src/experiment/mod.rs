@@ -471,6 +471,72 @@ fn tune_stage() -> Stage {
     Stage::Tune
 }
 
+impl Manifest {
+    /// What a manifest read from `stage`'s file must be to be this program's: of that stage,
+    /// of this exptd's version, a shard `I/N` with 1 ≤ I ≤ N, at least one job, every job of
+    /// the plan's range and every population's job among the directory's, each population's
+    /// directory a plain name inside the experiment (no `/`, no `..`). `Err` says which.
+    pub fn check(&self, stage: Stage) -> Result<(), String> {
+        if self.stage != stage {
+            return Err(format!(
+                "records the {:?} stage; {} is the {stage:?} stage's manifest",
+                self.stage,
+                stage.manifest()
+            ));
+        }
+        crate::config::check_version(&self.plan.exptd_version).map_err(|e| format!("plan: {e}"))?;
+        if let Some(s) = &self.shard
+            && (s.count == 0 || s.index == 0 || s.index > s.count)
+        {
+            return Err(format!("shard {}/{} does not exist", s.index, s.count));
+        }
+        if self.jobs.is_empty() && self.total_jobs > 0 {
+            return Err(format!("holds none of the plan's {} jobs", self.total_jobs));
+        }
+        if let Some(j) = self.jobs.iter().find(|j| j.index >= self.total_jobs) {
+            return Err(format!(
+                "job {} is beyond the plan's {} jobs",
+                j.index, self.total_jobs
+            ));
+        }
+        let mut seen = std::collections::HashSet::new();
+        for p in &self.populations {
+            if !is_plain_name(&p.dir) {
+                return Err(format!(
+                    "population directory {:?} is not a name inside the experiment",
+                    p.dir
+                ));
+            }
+            if p.jobs.is_empty() {
+                return Err(format!("population {} holds no jobs", p.dir));
+            }
+            for &j in &p.jobs {
+                if !self.jobs.iter().any(|x| x.index == j) || !seen.insert(j) {
+                    return Err(format!(
+                        "population {} names job {j}, which is not one of this directory's \
+                         (or is named twice)",
+                        p.dir
+                    ));
+                }
+            }
+        }
+        if seen.len() != self.jobs.len() {
+            return Err(format!(
+                "its populations hold {} of its {} jobs",
+                seen.len(),
+                self.jobs.len()
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// A single path component that stays where it is put: not empty, not `.` or `..`, no
+/// separator.
+pub fn is_plain_name(name: &str) -> bool {
+    !name.is_empty() && name != "." && name != ".." && !name.contains(['/', '\\', '\0'])
+}
+
 impl Stage {
     /// The manifest's file name.
     pub fn manifest(self) -> &'static str {

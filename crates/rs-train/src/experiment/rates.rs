@@ -115,9 +115,23 @@ pub(crate) fn chosen_rates(tune: &Merged) -> Vec<ChosenRate> {
 }
 
 /// Each tuned configuration's learning rate, chosen on the tuning stage of `dirs` (every
-/// shard's directory) by [`LR_RULE`].
-pub fn choose_rates(dirs: &[std::path::PathBuf]) -> Result<Vec<ChosenRate>, CliError> {
-    let chosen = chosen_rates(&merge(dirs, Stage::Tune)?);
+/// shard's directory) by [`LR_RULE`]; the directories must have been tuned under `plan`, the
+/// plan of the evaluation stage about to train (a tuning directory of other flags would choose
+/// rates outside this plan's grid).
+pub fn choose_rates(
+    dirs: &[std::path::PathBuf],
+    plan: &crate::experiment::Plan,
+) -> Result<Vec<ChosenRate>, CliError> {
+    let tuned = merge(dirs, Stage::Tune)?;
+    if tuned.plan != *plan {
+        return Err(CliError::usage(format!(
+            "--tuned {}: tuned under another plan than this command's ({}); give the same \
+             flags as its tuning stage",
+            dirs[0].display(),
+            super::merge::plan_difference(plan, &tuned.plan)
+        )));
+    }
+    let chosen = chosen_rates(&tuned);
     if let Some(c) = chosen.iter().find(|c| c.lr.is_nan()) {
         return Err(CliError::usage(format!(
             "{} {}: a tuning seed diverged at every rate of the grid (their diverged.json \

@@ -216,6 +216,7 @@ fn write_truth(
     )?;
     // The tasks' files are in `truth.json` now.
     let dir = args.out.join(TRUTH_TASKS_DIR);
+    crate::files::check_run_subdir(&dir)?;
     if dir.exists() {
         std::fs::remove_dir_all(&dir).with_context(|| format!("removing {}", dir.display()))?;
     }
@@ -292,16 +293,22 @@ pub(crate) fn run_stage(
     Ok(agents)
 }
 
-/// A stage's manifest (`jobs.json`, `jobs-eval.json`).
-fn read_manifest(path: &Path) -> anyhow::Result<crate::experiment::Manifest> {
-    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    serde_json::from_slice(&bytes).map_err(|e| {
+/// A stage's manifest (`jobs.json`, `jobs-eval.json`), checked ([`Manifest::check`]).
+///
+/// [`Manifest::check`]: crate::experiment::Manifest::check
+fn read_manifest(
+    path: &Path,
+    stage: crate::experiment::Stage,
+) -> anyhow::Result<crate::experiment::Manifest> {
+    let bytes = crate::files::read_input(path, crate::files::Input::Manifest)?;
+    let m: crate::experiment::Manifest = serde_json::from_slice(&bytes).map_err(|e| {
         CliError::bad_run(
             path,
             format!("not the jobs.json of an rs-train experiment ({e}); use another --out"),
         )
-        .into()
-    })
+    })?;
+    m.check(stage).map_err(|e| CliError::bad_run(path, e))?;
+    Ok(m)
 }
 
 /// Make or reopen the experiment directory for `stage`: a re-run must be the same experiment,
@@ -316,7 +323,7 @@ fn open_stage(
     let manifest_path = args.out.join(stage.manifest());
     if manifest_path.exists() {
         // A re-run (a killed shard resuming) must be the same experiment.
-        if read_manifest(&manifest_path)? != *manifest {
+        if read_manifest(&manifest_path, stage)? != *manifest {
             return Err(CliError::Usage(format!(
                 "{} holds a different experiment (other preset, seeds, rates, shard or \
                  version); use another --out",
@@ -592,7 +599,7 @@ pub(crate) fn run_population_worker(
     stage: crate::experiment::Stage,
     dir: &str,
 ) -> anyhow::Result<()> {
-    let manifest = read_manifest(&args.out.join(stage.manifest()))?;
+    let manifest = read_manifest(&args.out.join(stage.manifest()), stage)?;
     let missing = || CliError::usage(format!("no population {dir} in this stage"));
     let entry = manifest
         .populations

@@ -501,6 +501,8 @@ impl TruthTasks {
             return Ok(());
         };
         let dir = path.parent().expect("a file in a directory");
+        // a real directory inside the experiment, never a link to somewhere else
+        crate::files::check_run_subdir(dir)?;
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         let file = self.task_file(t, cells.to_vec());
         crate::files::write_atomic(&path, &serde_json::to_vec(&file)?)?;
@@ -511,14 +513,18 @@ impl TruthTasks {
     /// Task `t`'s cells from its file, if it is there and was trained under these settings.
     fn read_task(&self, t: usize) -> Option<Vec<TruthCell>> {
         let path = self.task_path(t)?;
-        let text = crate::files::read_regular_text(&path, 64 << 20).ok()?;
+        let text = crate::files::read_input_text(&path, crate::files::Input::Truth).ok()?;
         let file: TaskFile = serde_json::from_str(&text).ok()?;
         let want = self.task_file(t, Vec::new());
         let bits = |b: &[f64]| b.iter().map(|b| b.to_bits()).collect::<Vec<u64>>();
         let same = (&file.mdp, file.learner, file.episodes, &file.seeds)
             == (&want.mdp, want.learner, want.episodes, &want.seeds)
             && bits(&file.betas) == bits(&want.betas);
-        (same && file.cells.len() == want.betas.len()).then_some(file.cells)
+        let sound = file
+            .cells
+            .iter()
+            .all(|c| c.check(&self.seeds, FOUND).is_ok());
+        (same && sound && file.cells.len() == want.betas.len()).then_some(file.cells)
     }
 
     /// The file from the tasks' results: the first error in the file's order, else `None` if

@@ -46,6 +46,7 @@ use crate::experiment::merge::merge;
 use crate::experiment::rates::chosen_rates;
 use crate::files::prepare_out_dir;
 use analysis::analyse;
+use anyhow::Context;
 use claims::claims;
 use figures::draw;
 use markdown::markdown;
@@ -84,7 +85,7 @@ impl ReportFile {
     /// Read a report's `report.json`.
     pub fn read(path: &std::path::Path) -> Result<Self, CliError> {
         let bad = |r: String| CliError::bad_run(path.to_path_buf(), r);
-        let text = std::fs::read_to_string(path).map_err(|e| bad(e.to_string()))?;
+        let text = crate::files::read_input_text(path, crate::files::Input::Report)?;
         serde_json::from_str(&text).map_err(|e| bad(format!("not a report.json: {e}")))
     }
 }
@@ -96,8 +97,25 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
             CliError::Usage("report: give at least one experiment directory".into()).into(),
         );
     }
-    // The output directory first: a bad --out is refused before reading the runs.
-    prepare_out_dir(&opts.out, "--out")?;
+    // Every input directory, and --out, checked before anything is read or made.
+    for d in &opts.dirs {
+        if !d.is_dir() {
+            return Err(CliError::usage(format!(
+                "report {}: not a directory (give rs-train experiment's --out)",
+                d.display()
+            ))
+            .into());
+        }
+    }
+    if opts.out.exists() && !opts.out.is_dir() {
+        return Err(CliError::usage(format!(
+            "--out {} is a file, not a directory",
+            opts.out.display()
+        ))
+        .into());
+    }
+    // Ctrl-C, SIGTERM and SIGHUP stop the report between steps, leaving nothing of it.
+    crate::signals::install();
     let start = std::time::Instant::now();
     let tuned = merge(&opts.dirs, Stage::Tune)?;
     let merged = merge(&opts.dirs, Stage::Eval)?;
@@ -122,10 +140,18 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
     if let Some(t) = &truth {
         claims.extend(truth::truth_claims(t));
     }
-    let mut figures = draw(&opts.out, &configs, &perturbs, &claims)?;
+    stop_point()?;
+    // Everything is written into a staging directory inside --out, then moved into place.
+    prepare_out_dir(&opts.out, "--out")?;
+    let staging = Staging::new(&opts.out)?;
+    let dir = staging.dir.clone();
+    let mut figures = draw(&dir, &configs, &perturbs, &claims)?;
+    stop_point()?;
     if let Some(t) = &truth {
-        figures.extend(truth::truth_figures(&opts.out, t)?);
+        figures.extend(truth::truth_figures(&dir, t)?);
     }
+    crate::fault::signal_point("report-figures");
+    stop_point()?;
     let file = ReportFile {
         plan: merged.plan.clone(),
         lr_rule: LR_RULE.into(),
@@ -138,10 +164,7 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
         published: compared,
         robustness: robustness::robustness(&tuned),
     };
-    crate::files::write_atomic(
-        &opts.out.join("report.json"),
-        &serde_json::to_vec_pretty(&file)?,
-    )?;
+    crate::files::write_atomic(&dir.join("report.json"), &serde_json::to_vec_pretty(&file)?)?;
     let md = markdown(
         &tuned,
         &merged,
@@ -161,7 +184,9 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
             )),
         start.elapsed().as_secs_f64(),
     );
-    crate::files::write_atomic(&opts.out.join("report.md"), md.as_bytes())?;
+    crate::files::write_atomic(&dir.join("report.md"), md.as_bytes())?;
+    stop_point()?;
+    staging.commit()?;
     if !opts.quiet {
         crate::outln!(
             "report of {} agents ({} configurations) in {}",
@@ -171,6 +196,66 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// A stop signal received: the report ends there (exit 128 + n), its staging removed.
+fn stop_point() -> Result<(), CliError> {
+    match crate::signals::received() {
+        Some(_) => Err(CliError::stopped("the report")),
+        None => Ok(()),
+    }
+}
+
+/// The report's files before they are in place: `OUT/.report-PID.tmp`, removed when dropped
+/// unless [`Staging::commit`] moved its files into `OUT` (each by a rename, report.md last,
+/// so a reader sees the figures the markdown names).
+struct Staging {
+    out: std::path::PathBuf,
+    dir: std::path::PathBuf,
+    done: bool,
+}
+
+impl Staging {
+    fn new(out: &std::path::Path) -> anyhow::Result<Self> {
+        let dir = out.join(format!(".report-{}.tmp", std::process::id()));
+        if std::fs::symlink_metadata(&dir).is_ok() {
+            std::fs::remove_dir_all(&dir).with_context(|| format!("removing {}", dir.display()))?;
+        }
+        std::fs::create_dir(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        Ok(Staging {
+            out: out.to_path_buf(),
+            dir,
+            done: false,
+        })
+    }
+
+    fn commit(mut self) -> anyhow::Result<()> {
+        let mut names: Vec<std::ffi::OsString> = std::fs::read_dir(&self.dir)
+            .with_context(|| format!("reading {}", self.dir.display()))?
+            .map(|e| e.map(|e| e.file_name()))
+            .collect::<Result<_, _>>()
+            .with_context(|| format!("reading {}", self.dir.display()))?;
+        // report.json and report.md last: whoever sees them sees their figures
+        names.sort_by_key(|n| (n == "report.json" || n == "report.md", n == "report.md"));
+        for n in names {
+            let to = self.out.join(&n);
+            std::fs::rename(self.dir.join(&n), &to)
+                .with_context(|| format!("writing {}", to.display()))?;
+        }
+        crate::files::sync_dir(&self.out)?;
+        std::fs::remove_dir(&self.dir)
+            .with_context(|| format!("removing {}", self.dir.display()))?;
+        self.done = true;
+        Ok(())
+    }
+}
+
+impl Drop for Staging {
+    fn drop(&mut self) {
+        if !self.done {
+            let _ = std::fs::remove_dir_all(&self.dir);
+        }
+    }
 }
 
 /// The experiment's `truth.json` where its plan has the truth preset: from whichever of

@@ -147,8 +147,11 @@ fn save(
     Ok(())
 }
 
+/// The axis range `lo..hi` with 5% room each side; (0, 1) where there is no range to show
+/// (no finite value was seen, so `lo > hi`, or a span beyond f64): plotters would otherwise
+/// lay out ticks over an inverted or infinite range without end.
 fn padded(lo: f64, hi: f64) -> (f64, f64) {
-    let (lo, hi) = if lo.is_finite() && hi.is_finite() {
+    let (lo, hi) = if lo.is_finite() && hi.is_finite() && lo <= hi && (hi - lo).is_finite() {
         (lo, hi)
     } else {
         (0.0, 1.0)
@@ -180,9 +183,15 @@ fn draw_lines<DB: DrawingBackend>(
     c: &LineChart,
 ) -> Result<(), String> {
     root.fill(&WHITE).map_err(err)?;
-    let pts = c.series.iter().flat_map(|s| s.points.iter());
+    // points with a NaN or infinite coordinate are left out (and said so when none is left)
+    let finite = |p: &&(f64, f64, f64, f64)| {
+        p.0.is_finite() && p.1.is_finite() && p.2.is_finite() && p.3.is_finite()
+    };
+    let pts = c.series.iter().flat_map(|s| s.points.iter()).filter(finite);
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    let mut any = false;
     for &(x, y, lo, hi) in pts {
+        any = true;
         x0 = x0.min(x);
         x1 = x1.max(x);
         y0 = y0.min(lo.min(y));
@@ -190,8 +199,13 @@ fn draw_lines<DB: DrawingBackend>(
     }
     let (x0, x1) = padded(x0, x1);
     let (y0, y1) = padded(y0, y1);
+    let title = if any {
+        c.title.clone()
+    } else {
+        format!("{} (no finite values to plot)", c.title)
+    };
     let mut chart = ChartBuilder::on(&root)
-        .caption(&c.title, ("sans-serif", 16))
+        .caption(&title, ("sans-serif", 16))
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(56)
@@ -210,15 +224,16 @@ fn draw_lines<DB: DrawingBackend>(
         let band: Vec<(f64, f64)> = s
             .points
             .iter()
+            .filter(finite)
             .map(|p| (p.0, p.3))
-            .chain(s.points.iter().rev().map(|p| (p.0, p.2)))
+            .chain(s.points.iter().rev().filter(finite).map(|p| (p.0, p.2)))
             .collect();
         chart
             .draw_series(std::iter::once(Polygon::new(band, col.mix(0.18).filled())))
             .map_err(err)?;
         chart
             .draw_series(LineSeries::new(
-                s.points.iter().map(|p| (p.0, p.1)),
+                s.points.iter().filter(finite).map(|p| (p.0, p.1)),
                 col.stroke_width(2),
             ))
             .map_err(err)?
@@ -520,4 +535,39 @@ pub fn forest_plot(
         |r| draw_forest(r, title, x_label, rows, groups, margin),
         |r| draw_forest(r, title, x_label, rows, groups, margin),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A chart whose every value is NaN (an evaluation population whose returns are all NaN)
+    /// is drawn, with a note in its title, instead of laying out ticks without end.
+    #[test]
+    fn a_chart_of_nan_values_is_drawn_and_says_so() {
+        let out = tempfile::tempdir().unwrap();
+        let chart = LineChart {
+            title: "fig".into(),
+            x_label: "episode".into(),
+            y_label: "return".into(),
+            series: vec![Series {
+                label: "β = 0".into(),
+                points: (0..50)
+                    .map(|i| (f64::from(i), f64::NAN, f64::NAN, f64::NAN))
+                    .collect(),
+            }],
+        };
+        line_chart(out.path(), "nan", &chart).unwrap();
+        let svg = std::fs::read_to_string(out.path().join("nan.svg")).unwrap();
+        assert!(svg.contains("no finite values to plot"));
+        assert!(out.path().join("nan.png").is_file());
+        for (lo, hi) in [(f64::MAX, f64::MIN), (f64::NAN, 1.0), (-1e308, 1e308)] {
+            let (a, b) = padded(lo, hi);
+            assert!(
+                a.is_finite() && b.is_finite() && a < b,
+                "{lo} {hi}: {a} {b}"
+            );
+        }
+        assert_eq!(padded(0.0, 10.0), (-0.5, 10.5));
+    }
 }

@@ -89,7 +89,9 @@ type Key = (String, f64, f64);
 /// The published runs of `path` (JSON lines), keyed by configuration in file order.
 fn read_runs(path: &Path) -> Result<Vec<(Key, RunStats)>, CliError> {
     let bad = |line: usize, r: String| CliError::bad_run(path, format!("line {line}: {r}"));
-    let text = std::fs::read_to_string(path).map_err(|e| CliError::bad_run(path, e.to_string()))?;
+    let bytes = crate::files::read_user_file(path, crate::files::Input::Published, "--published")?;
+    let text =
+        String::from_utf8(bytes).map_err(|_| CliError::bad_run(path, "is not UTF-8 text"))?;
     let mut out = Vec::new();
     for (i, line) in text
         .lines()

@@ -4,30 +4,12 @@
 //! never deleting or overwriting what the program did not write.
 
 use crate::common::{
-    actor_weights, rs_train, short_run, signal, sorted_metrics, spawn, wait_for_rows,
+    actor_weights, latest, os, refused, rs_train, short_run, signal, sorted_metrics, spawn,
+    tiny_run, wait_for_rows, write_with_digest,
 };
 use predicates::prelude::*;
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
-
-/// Run `rs-train ARGS` and expect exit 2, `message` on stderr in one `error:` line (clap adds
-/// a usage hint below its own), and no panic.
-fn refused(args: &[&OsStr], message: &str) {
-    let a = rs_train()
-        .args(args)
-        .assert()
-        .code(2)
-        .stderr(predicate::str::contains(message));
-    let stderr = String::from_utf8(a.get_output().stderr.clone()).unwrap();
-    assert!(!stderr.contains("panicked"), "{stderr}");
-    let errors: Vec<&str> = stderr.lines().filter(|l| l.starts_with("error:")).collect();
-    assert_eq!(errors.len(), 1, "one error line: {stderr}");
-    assert!(errors[0].contains(message), "{stderr}");
-}
-
-fn os<'a>(args: &'a [&'a str]) -> Vec<&'a OsStr> {
-    args.iter().map(OsStr::new).collect()
-}
 
 /// `train ARGS --quiet --out TMP/run`, expected refused with `message`.
 fn train_refused(args: &[&str], message: &str) {
@@ -41,27 +23,6 @@ fn train_refused(args: &[&str], message: &str) {
         !out.join("config.json").exists(),
         "nothing written for {args:?}"
     );
-}
-
-/// Two agents, 3 episodes, one checkpoint at the end; `extra` flags replace these defaults.
-fn tiny_run(dir: &Path, extra: &[&str]) {
-    let defaults = [
-        ("--seeds", "0..2"),
-        ("--episodes", "3"),
-        ("--eval-episodes", "2"),
-        ("--checkpoint-every", "0"),
-    ];
-    let mut c = rs_train();
-    for (flag, value) in defaults {
-        if !extra.contains(&flag) {
-            c.args([flag, value]);
-        }
-    }
-    c.args(extra)
-        .args(["--quiet", "--out"])
-        .arg(dir)
-        .assert()
-        .success();
 }
 
 /// The first population directory of an experiment, once it exists.
@@ -83,11 +44,6 @@ fn first_population(exp: &Path) -> PathBuf {
         );
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
-}
-
-fn latest(run: &Path) -> PathBuf {
-    let name = std::fs::read_to_string(run.join("checkpoints/latest")).unwrap();
-    run.join("checkpoints").join(name.trim())
 }
 
 #[test]
@@ -217,14 +173,18 @@ fn broken_checkpoints_are_refused_never_panic() {
         }
     };
 
-    // a network of another depth
-    std::fs::copy(latest(&deep).join("actor.mpk"), ckpt.join("actor.mpk")).unwrap();
+    // a network of another depth: refused by its digest, and with the digest forged, by
+    // its shapes
+    let deep_actor = std::fs::read(latest(&deep).join("actor.mpk")).unwrap();
+    std::fs::write(ckpt.join("actor.mpk"), &deep_actor).unwrap();
+    all_commands_but_info(&run, "its SHA-256 is not the one state.json records");
+    write_with_digest(&ckpt, "actor.mpk", &deep_actor);
     all_commands_but_info(&run, "another env or architecture");
     restore();
 
     // a truncated network file: this project's message, not Burn's format hint
     let actor = &pristine[0].1;
-    std::fs::write(ckpt.join("actor.mpk"), &actor[..actor.len() / 3]).unwrap();
+    write_with_digest(&ckpt, "actor.mpk", &actor[..actor.len() / 3]);
     let a = rs_train().arg("eval").arg(&run).assert().code(2);
     let stderr = String::from_utf8(a.get_output().stderr.clone()).unwrap();
     assert!(stderr.contains("not a complete network record"), "{stderr}");
@@ -241,7 +201,7 @@ fn broken_checkpoints_are_refused_never_panic() {
     corrupt[at] = 0xc5;
     corrupt[at + 1] = 0xff;
     corrupt[at + 2] = 0xff;
-    std::fs::write(ckpt.join("actor.mpk"), &corrupt).unwrap();
+    write_with_digest(&ckpt, "actor.mpk", &corrupt);
     all_commands_but_info(&run, "runs past the end of the file");
     restore();
 

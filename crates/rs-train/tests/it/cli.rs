@@ -282,9 +282,14 @@ fn bad_checkpoints_exit_2_with_a_message() {
         "truncated or corrupt",
     );
 
-    // corrupt actor.mpk
+    // corrupt actor.mpk: its digest differs; with the digest forged, it is no record
     let ckpt = run.join("checkpoints/ep-000020");
     std::fs::write(ckpt.join("actor.mpk"), b"not a messagepack record").unwrap();
+    expect(
+        vec!["eval".as_ref(), ckpt.as_os_str()],
+        "its SHA-256 is not",
+    );
+    crate::common::write_with_digest(&ckpt, "actor.mpk", b"not a messagepack record");
     expect(vec!["eval".as_ref(), ckpt.as_os_str()], "cannot read");
 
     // a checkpoint of another environment's network in this run's checkpoint
@@ -305,11 +310,11 @@ fn bad_checkpoints_exit_2_with_a_message() {
         .assert()
         .success();
     let ckpt = run.join("checkpoints/ep-000030");
-    std::fs::copy(
-        acro.join("checkpoints/ep-000001/actor.mpk"),
-        ckpt.join("actor.mpk"),
-    )
-    .unwrap();
+    crate::common::write_with_digest(
+        &ckpt,
+        "actor.mpk",
+        &std::fs::read(acro.join("checkpoints/ep-000001/actor.mpk")).unwrap(),
+    );
     expect(
         vec!["eval".as_ref(), ckpt.as_os_str()],
         "another env or architecture",

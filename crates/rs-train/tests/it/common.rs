@@ -3,7 +3,9 @@
 
 use assert_cmd::Command;
 use burn::backend::NdArray;
-use std::path::Path;
+use predicates::prelude::*;
+use std::ffi::OsStr;
+use std::path::{Path, PathBuf};
 
 /// The `rs-train` binary, with colour off.
 pub fn rs_train() -> Command {
@@ -87,4 +89,62 @@ pub fn signal(child: &std::process::Child, sig: &str) {
         .status()
         .unwrap();
     assert!(status.success());
+}
+
+/// Run `rs-train ARGS` and expect exit 2, `message` on stderr in one `error:` line (clap adds
+/// a usage hint below its own), and no panic.
+pub fn refused(args: &[&OsStr], message: &str) {
+    let a = rs_train()
+        .args(args)
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains(message));
+    let stderr = String::from_utf8(a.get_output().stderr.clone()).unwrap();
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    let errors: Vec<&str> = stderr.lines().filter(|l| l.starts_with("error:")).collect();
+    assert_eq!(errors.len(), 1, "one error line: {stderr}");
+    assert!(errors[0].contains(message), "{stderr}");
+}
+
+/// `args` as `OsStr`s.
+pub fn os<'a>(args: &'a [&'a str]) -> Vec<&'a OsStr> {
+    args.iter().map(OsStr::new).collect()
+}
+
+/// Two agents, 3 episodes, one checkpoint at the end; `extra` flags replace these defaults.
+pub fn tiny_run(dir: &Path, extra: &[&str]) {
+    let defaults = [
+        ("--seeds", "0..2"),
+        ("--episodes", "3"),
+        ("--eval-episodes", "2"),
+        ("--checkpoint-every", "0"),
+    ];
+    let mut c = rs_train();
+    for (flag, value) in defaults {
+        if !extra.contains(&flag) {
+            c.args([flag, value]);
+        }
+    }
+    c.args(extra)
+        .args(["--quiet", "--out"])
+        .arg(dir)
+        .assert()
+        .success();
+}
+
+/// The checkpoint `checkpoints/latest` of `run` names.
+pub fn latest(run: &Path) -> PathBuf {
+    let name = std::fs::read_to_string(run.join("checkpoints/latest")).unwrap();
+    run.join("checkpoints").join(name.trim())
+}
+
+/// Write `bytes` as the checkpoint's network file `file` and record their SHA-256 in its
+/// `state.json`, as a forger would: what the checks behind the digest see.
+pub fn write_with_digest(ckpt: &Path, file: &str, bytes: &[u8]) {
+    std::fs::write(ckpt.join(file), bytes).unwrap();
+    let path = ckpt.join("state.json");
+    let mut s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    s["digests"][file] = rs_agent::checkpoint::atomic::digest(bytes).into();
+    std::fs::write(&path, serde_json::to_vec(&s).unwrap()).unwrap();
 }

@@ -109,3 +109,57 @@ fn the_training_layer_knows_no_part_above_it() {
         "the training layer names a part above it: {found:#?}"
     );
 }
+
+/// Every file a command reads goes through the guarded readers (`files::read_input`,
+/// `files::read_user_file`, `files::open_regular`; rs-agent's `checkpoint::atomic::read_file`):
+/// regular files only, a size cap per kind. A direct read anywhere else would hang on a FIFO
+/// or read a link to /dev/zero without end.
+#[test]
+fn every_file_is_read_through_the_guarded_readers() {
+    let direct = [
+        "fs::read(",
+        "fs::read_to_string(",
+        "File::open(",
+        "from_path(",
+        "read_to_end(",
+    ];
+    let mut found = Vec::new();
+    let crates = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    for (krate, allowed) in [
+        ("rs-train", &["src/files.rs"][..]),
+        ("rs-agent", &["src/checkpoint/atomic.rs"][..]),
+    ] {
+        let root = crates.join(krate);
+        let mut stack = vec![root.join("src")];
+        while let Some(d) = stack.pop() {
+            for e in std::fs::read_dir(&d).unwrap() {
+                let p = e.unwrap().path();
+                if p.is_dir() {
+                    stack.push(p);
+                    continue;
+                }
+                let rel = p
+                    .strip_prefix(&root)
+                    .unwrap()
+                    .to_string_lossy()
+                    .into_owned();
+                if p.extension().is_none_or(|x| x != "rs") || allowed.contains(&rel.as_str()) {
+                    continue;
+                }
+                let text = std::fs::read_to_string(&p).unwrap();
+                // unit tests read what they wrote
+                let text = text.split("#[cfg(test)]").next().unwrap_or("");
+                for (i, line) in code(text).lines().enumerate() {
+                    // the machine's description reads /proc, which is no input of a command
+                    if direct.iter().any(|d| line.contains(d)) && !line.contains("\"/proc/") {
+                        found.push(format!("{krate}/{rel}:{}: {}", i + 1, line.trim()));
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        found.is_empty(),
+        "files read around the guarded readers: {found:#?}"
+    );
+}
