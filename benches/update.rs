@@ -55,7 +55,7 @@ fn bench_backend<B: PopulationBackend>(c: &mut Criterion, name: &str) {
                 .with_critic(MlpConfig::new().with_hidden(vec![h]))
                 .init::<B>(&agents, 4, 2, false, &Default::default());
             let envs = agents.iter().map(|_| env.make()).collect();
-            let mut driver = PopulationDriver::new(learner, envs, u64::MAX);
+            let mut driver = PopulationDriver::new(learner, envs, u64::MAX).unwrap();
             g.throughput(Throughput::Elements(p as u64));
             g.bench_with_input(BenchmarkId::new(format!("h{h}"), p), &p, |b, _| {
                 b.iter(|| driver.step().unwrap())
@@ -71,7 +71,7 @@ fn bench_backend<B: PopulationBackend>(c: &mut Criterion, name: &str) {
         .init::<B>(&agents, 4, 2, false, &Default::default());
     let env = EnvSpec::paper_cartpole();
     let envs = agents.iter().map(|_| env.make()).collect();
-    let mut driver = PopulationDriver::new(learner, envs, u64::MAX);
+    let mut driver = PopulationDriver::new(learner, envs, u64::MAX).unwrap();
     let budgets: Vec<u64> = (0..100)
         .map(|k| if k % 2 == 0 { u64::MAX } else { 0 })
         .collect();
@@ -93,7 +93,7 @@ fn bench_backend<B: PopulationBackend>(c: &mut Criterion, name: &str) {
         .with_critic(MlpConfig::new().with_hidden(vec![64]))
         .init::<B>(&agents, 6, 3, true, &Default::default());
     let envs = agents.iter().map(|_| env.make()).collect();
-    let mut driver = PopulationDriver::new(learner, envs, u64::MAX);
+    let mut driver = PopulationDriver::new(learner, envs, u64::MAX).unwrap();
     g.throughput(Throughput::Elements(350));
     g.bench_function("acrobot-h64-mixed/350", |b| {
         b.iter(|| driver.step().unwrap())
@@ -243,7 +243,7 @@ fn case_driver<B: PopulationBackend>(
         .with_critic(MlpConfig::new().with_hidden(vec![h]))
         .init::<B>(&agents, d, n_act, acrobot, &Default::default());
     let envs = agents.iter().map(|_| env.make()).collect();
-    PopulationDriver::new(learner, envs, u64::MAX)
+    PopulationDriver::new(learner, envs, u64::MAX).unwrap()
 }
 
 fn bench_psweep(c: &mut Criterion) {

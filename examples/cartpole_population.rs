@@ -19,7 +19,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .with_critic(MlpConfig::new().with_hidden(vec![16]))
         .init::<Autodiff<NdArray>>(&agents, 4, 2, env.negative_rewards(), &device);
     let envs = agents.iter().map(|_| env.make()).collect();
-    let mut trainer = Trainer::new(learner, envs, 500);
+    let mut trainer = Trainer::new(learner, envs, 500)?;
     let mut sums = vec![0.0; agents.len()];
     trainer.run_episodes(|e| {
         sums[e.agent] += e.episode_return;

@@ -72,7 +72,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let envs: Vec<Box<dyn Env + Send>> = agents.iter().map(|_| Box::new(make()) as _).collect();
     // Over each agent's last 500 episodes: how often it took the shortcut (walking pays 4).
     let mut shortcuts = [0u32; 2];
-    for e in Trainer::new(learner, envs, 2000).episodes() {
+    for e in Trainer::new(learner, envs, 2000)?.episodes() {
         let e = e?;
         if e.episode >= 1500 && e.episode_return != 4.0 {
             shortcuts[e.agent % 2] += 1;

@@ -21,7 +21,7 @@ fn run(agents: &[AgentSpec]) -> Vec<u64> {
             &Default::default(),
         );
     let envs = agents.iter().map(|_| env.make()).collect();
-    let mut driver = PopulationDriver::new(learner, envs, 20);
+    let mut driver = PopulationDriver::new(learner, envs, 20).unwrap();
     let mut bits = Vec::new();
     driver
         .run(|e| bits.extend([e.agent as u64, e.episode_return.to_bits(), e.length]))

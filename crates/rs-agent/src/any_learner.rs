@@ -104,6 +104,16 @@ impl<B: PopulationBackend> PopulationLearner<B> for AnyLearner<B> {
         }
     }
 
+    fn stop_rules(
+        &self,
+        env: Option<rs_envs::EnvKind>,
+    ) -> Result<Vec<Option<crate::variant::AuthorsStopping>>, String> {
+        match self {
+            AnyLearner::Ac(l) => l.stop_rules(env),
+            AnyLearner::Reinforce(l) => l.stop_rules(env),
+        }
+    }
+
     fn set_rate_factor(&mut self, agent: usize, factor: f64) {
         match self {
             AnyLearner::Ac(l) => l.set_rate_factor(agent, factor),

@@ -84,6 +84,17 @@ pub trait PopulationLearner<B: PopulationBackend> {
         Self: Sized,
     {
     }
+    /// Per agent, the published stopping rules it follows, if any, for an environment of kind
+    /// `env` (`None`: not a built-in one): the rules a learner's settings ask for, which
+    /// [`crate::Trainer`] applies. `Err` says why they cannot be had (rules asked for on an
+    /// environment with no rules of its own and none given). Default: no agent stops.
+    fn stop_rules(
+        &self,
+        env: Option<rs_envs::EnvKind>,
+    ) -> Result<Vec<Option<crate::variant::AuthorsStopping>>, String> {
+        let _ = env;
+        Ok(vec![None; self.agents().len()])
+    }
     /// Set agent `agent`'s actor and critic learning rates to `factor` times its own
     /// ([`AgentSpec::lr_actor`], [`AgentSpec::lr_critic`]).
     fn set_rate_factor(&mut self, agent: usize, factor: f64);

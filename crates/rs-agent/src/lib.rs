@@ -32,7 +32,9 @@
 //!   metadata, the learner's settings and the caller's payload in `state.json`) and a
 //!   [`checkpoint::CheckpointStore`] of them (`ep-NNNNNN`, `latest`, retention);
 //! - [`trainer`]: the training loop as an API — per-episode records through a callback or an
-//!   iterator, a cancellation token, checkpoint and resume;
+//!   iterator, a cancellation token, checkpoint and resume, the episode history;
+//! - [`monitor`]: what the run's callback feeds — a [`monitor::Monitor`] (rolling means per β,
+//!   a progress line), periodic evaluation and stopping at a threshold;
 //! - `burn_rl` (feature `burn-rl`): the environments behind Burn's `burn_rl::Environment`;
 //! - [`prelude`]: what a program that trains needs, in one `use`.
 //!
@@ -49,7 +51,7 @@
 //!     .with_actor(MlpConfig::new().with_hidden(vec![16]))
 //!     .with_critic(MlpConfig::new().with_hidden(vec![16]))
 //!     .init_for::<Autodiff<DefaultBackend>>(&agents, &*env.make(), &device);
-//! let mut trainer = Trainer::new(learner, boxed_envs(agents.iter().map(|_| env.make())), 3);
+//! let mut trainer = Trainer::new(learner, boxed_envs(agents.iter().map(|_| env.make())), 3)?;
 //! trainer.run(|_, episodes| {
 //!     for e in episodes {
 //!         assert!(e.terminated || e.truncated);
@@ -77,6 +79,7 @@ pub mod burn_rl;
 pub mod checkpoint;
 pub mod fused;
 pub mod learner;
+pub mod monitor;
 pub mod nn;
 pub mod optim;
 pub mod reference;
@@ -103,7 +106,7 @@ pub use optim::{AdamSnapshot, PopulationAdam, PopulationAdamConfig};
 pub use reinforce::{Reinforce, ReinforceConfig};
 pub use rs_envs::{EnvKind, EnvSpec};
 pub use runner::driver::{AgentProgress, DriverState, PopulationDriver};
-pub use runner::evaluation::{Evaluation, evaluate_envs, evaluate_policy};
+pub use runner::evaluation::{EvalConfig, Evaluation, evaluate_envs, evaluate_policy};
 pub use spec::{AgentError, AgentSpec, EpisodeRecord, float_options, float_tensor};
 pub use td::{ActorCritic, ActorCriticConfig, CriticLoss, LossPath, Targets, TdBatch};
 pub use trainer::{CancelToken, Outcome, StepControl, Trainer, TrainerConfig};
@@ -116,24 +119,54 @@ pub use backends::{BackendKind, PopulationBackend, PopulationOps, WithBackend};
 /// the environment trait and its types (no second dependency on `rs-envs`), the learners'
 /// configs, the trainer, checkpoints, evaluation, and the backends the features enable.
 pub mod prelude {
-    #[cfg(any(feature = "ndarray", feature = "flex", feature = "wgpu"))]
-    pub use crate::DefaultBackend;
     pub use crate::backends::{BackendKind, PopulationBackend, PopulationOps};
     pub use crate::burn::backend::Autodiff;
     #[cfg(feature = "flex")]
     pub use crate::burn::backend::Flex;
     #[cfg(feature = "ndarray")]
     pub use crate::burn::backend::NdArray;
+    /// A backend's device (`Device<Autodiff<DefaultBackend>>`), without naming `burn::tensor`.
+    pub use crate::burn::tensor::Device;
     pub use crate::checkpoint::{
         CheckpointError, CheckpointLearner, CheckpointStore, LearnerSettings, Retention,
     };
-    pub use crate::runner::evaluation::{Evaluation, evaluate_envs, evaluate_policy};
+    pub use crate::monitor::{EvalCallback, Monitor, StopOnThreshold};
+    pub use crate::runner::evaluation::{EvalConfig, Evaluation, evaluate_envs, evaluate_policy};
     pub use crate::stats::Summary;
     pub use crate::trainer::{CancelToken, Outcome, Trainer, TrainerConfig};
+    pub use crate::variant::{AuthorsStopping, CriticSpace, StopRule};
     pub use crate::{
-        ActorCriticConfig, AgentError, AgentSpec, AnyLearner, EpisodeRecord, MlpConfig,
-        PopulationAdamConfig, PopulationLearner, ReinforceConfig, Variant,
+        Actor, ActorCritic, ActorCriticConfig, AgentError, AgentSpec, AnyLearner, EpisodeRecord,
+        MlpConfig, PopulationAdamConfig, PopulationLearner, ReinforceConfig, Variant,
     };
-    pub use rs_envs::{Env, EnvError, EnvSpec, Observation, SavedEnv, Step, boxed, boxed_envs};
+    #[cfg(any(feature = "ndarray", feature = "flex", feature = "wgpu"))]
+    pub use crate::{DefaultBackend, DefaultTrainer};
+    pub use rs_envs::{
+        Env, EnvCheckError, EnvError, EnvReport, EnvSpec, NumpyRng, Observation, SavedEnv, Step,
+        boxed, boxed_envs, check_env,
+    };
+    /// serde's derives, for a user's environment that saves itself ([`SavedEnv`]): with
+    /// `#[serde(crate = "rs_agent::serde")]` it needs no serde dependency of its own.
+    pub use serde::{Deserialize, Serialize};
 }
+
+/// serde, as this crate uses it (see [`prelude`]).
+pub use serde;
+
+/// A [`Trainer`] on [`DefaultBackend`] with autodiff, of either learner ([`AnyLearner`]): the
+/// type [`Trainer::load`] gives there, named without a turbofish.
+#[cfg(any(feature = "ndarray", feature = "flex", feature = "wgpu"))]
+pub type DefaultTrainer = Trainer<burn::backend::Autodiff<DefaultBackend>>;
+
+// The code of the README, of docs/learners.md and of this crate's README, compiled and run by
+// `cargo test --doc`: an example there that does not compile fails the tests.
+#[cfg(doctest)]
+#[doc = include_str!("../../../README.md")]
+struct ReadmeDoctests;
+#[cfg(doctest)]
+#[doc = include_str!("../../../docs/learners.md")]
+struct LearnersDoctests;
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct CrateReadmeDoctests;
 pub use variant::{CriticSpace, SignRule, TerminalValue, Variant};

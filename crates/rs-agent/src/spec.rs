@@ -125,4 +125,22 @@ pub enum AgentError {
     /// The environment refused a step.
     #[error("environment error: {0}")]
     Env(#[from] rs_envs::EnvError),
+    /// An environment gave what no learner can train on: an observation of another length
+    /// than the learner's, a NaN or infinite observation, a NaN or infinite reward. Training
+    /// through it would corrupt the agent (a NaN observation turns every first-layer weight
+    /// NaN while the losses stay finite).
+    #[error(
+        "agent {agent}'s environment {what}: an environment must give observations of the \
+         learner's length with finite values, and finite rewards"
+    )]
+    BadEnvironment {
+        /// Agent index.
+        agent: usize,
+        /// What it gave, and when (`returned the reward inf at step 3 of episode 0`).
+        what: String,
+    },
+    /// The learner and the environments do not fit together, or there is nothing to train
+    /// (no agent, one environment too few, spaces that differ).
+    #[error("{0}")]
+    Mismatch(String),
 }

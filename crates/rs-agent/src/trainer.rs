@@ -8,7 +8,7 @@
 //! let learner = ActorCriticConfig::new().init_for::<Autodiff<DefaultBackend>>(
 //!     &agents, &*env.make(), &Default::default());
 //! let envs = boxed_envs(agents.iter().map(|_| env.make()));
-//! let mut trainer = Trainer::new(learner, envs, 100);
+//! let mut trainer = Trainer::new(learner, envs, 100)?;
 //! let stop = trainer.cancel_token(); // hand it to another thread, a signal handler, a UI…
 //! let outcome = trainer.run_episodes(|e| {
 //!     if e.episode_return > 150.0 { stop.cancel() }
@@ -109,12 +109,13 @@ pub struct TrainerConfig {
 }
 
 impl TrainerConfig {
-    /// A trainer of `learner`'s agents, agent k in `envs[k]` (reset with its seed now).
+    /// A trainer of `learner`'s agents, agent k in `envs[k]` (reset with its seed now); see
+    /// [`Trainer::new`] for what is refused.
     pub fn init<B: PopulationBackend, L: PopulationLearner<B>>(
         &self,
         learner: L,
         envs: Vec<Box<dyn Env + Send>>,
-    ) -> Trainer<B, L> {
+    ) -> Result<Trainer<B, L>, AgentError> {
         Trainer::new(learner, envs, self.episodes)
     }
 }
@@ -123,13 +124,31 @@ impl TrainerConfig {
 pub struct Trainer<B: PopulationBackend, L: PopulationLearner<B> = AnyLearner<B>> {
     driver: PopulationDriver<B, L>,
     cancel: CancelToken,
+    history: Option<Vec<EpisodeRecord>>,
 }
 
 impl<B: PopulationBackend, L: PopulationLearner<B>> Trainer<B, L> {
     /// Train `learner`'s agents for `episodes` episodes each, agent k in `envs[k]` (reset with
-    /// its seed now).
-    pub fn new(learner: L, envs: Vec<Box<dyn Env + Send>>, episodes: u64) -> Self {
-        Self::from_driver(PopulationDriver::new(learner, envs, episodes))
+    /// its seed now), each agent stopping by the published rules where its variant asks
+    /// ([`PopulationLearner::stop_rules`]). Refused with an [`AgentError`]: a learner with no
+    /// agents, not one environment per agent, an environment whose observation size or action
+    /// count is not the learner's, a first observation of another length or not finite, rules
+    /// asked for that the environment does not give.
+    pub fn new(
+        learner: L,
+        envs: Vec<Box<dyn Env + Send>>,
+        episodes: u64,
+    ) -> Result<Self, AgentError> {
+        let kind = envs.first().and_then(|e| e.kind());
+        let mut driver = PopulationDriver::new(learner, envs, episodes)?;
+        let rules = driver
+            .learner()
+            .stop_rules(kind)
+            .map_err(AgentError::Mismatch)?;
+        if rules.iter().any(Option::is_some) {
+            driver.set_stop_rules(rules);
+        }
+        Ok(Self::from_driver(driver))
     }
 
     /// A trainer around a driver (fresh or restored).
@@ -137,7 +156,22 @@ impl<B: PopulationBackend, L: PopulationLearner<B>> Trainer<B, L> {
         Trainer {
             driver,
             cancel: CancelToken::new(),
+            history: None,
         }
+    }
+
+    /// Keep every finished episode's record ([`Self::history`]), and save them with the
+    /// checkpoints ([`Self::save`], [`Self::save_to`]): a run loaded from one has its whole
+    /// learning curve. A loaded run whose checkpoint holds records keeps them on.
+    pub fn with_history(mut self) -> Self {
+        self.history.get_or_insert_with(Vec::new);
+        self
+    }
+
+    /// The records of every episode finished so far, in the order they finished, where
+    /// [`Self::with_history`] asked for them (`None` otherwise).
+    pub fn history(&self) -> Option<&[EpisodeRecord]> {
+        self.history.as_deref()
     }
 
     /// Use `token` (shared with other trainers, or with a signal handler) to cancel.
@@ -228,7 +262,11 @@ impl<B: PopulationBackend, L: PopulationLearner<B>> Trainer<B, L> {
     /// One environment step of every agent still training, and its updates; the episodes that
     /// ended in it. (Ignores the cancellation token: [`Self::run`] checks it.)
     pub fn step(&mut self) -> Result<Vec<EpisodeRecord>, AgentError> {
-        Ok(self.driver.step()?.0)
+        let finished = self.driver.step()?.0;
+        if let Some(h) = &mut self.history {
+            h.extend_from_slice(&finished);
+        }
+        Ok(finished)
     }
 
     /// Step until every agent is done or the token is cancelled, calling `on_step` after
@@ -314,7 +352,15 @@ impl<B: PopulationBackend, L: CheckpointLearner<B>> Trainer<B, L> {
         }
         let driver = self.snapshot()?;
         let tmp = atomic::temp_dir_for(dir, &format!(".{}", std::process::id()))?;
-        checkpoint::write_checkpoint(&tmp, self.driver.learner(), driver, &NoPayload {}, &[])?;
+        let history = self.history.clone().unwrap_or_default();
+        checkpoint::write_checkpoint_with_history(
+            &tmp,
+            self.driver.learner(),
+            driver,
+            &NoPayload {},
+            &[],
+            &history,
+        )?;
         atomic::rename_dir_into_place(&tmp, dir)
     }
 
@@ -336,9 +382,17 @@ impl<B: PopulationBackend, L: CheckpointLearner<B>> Trainer<B, L> {
     ) -> Result<PathBuf, CheckpointError> {
         let driver = self.snapshot()?;
         let episodes = checkpoint::checkpoint_episodes(&driver.progress);
+        let history = self.history.clone().unwrap_or_default();
         let learner = self.driver.learner();
         store.save_with(episodes, |tmp| {
-            checkpoint::write_checkpoint(tmp, learner, driver, payload, extra_files)
+            checkpoint::write_checkpoint_with_history(
+                tmp,
+                learner,
+                driver,
+                payload,
+                extra_files,
+                &history,
+            )
         })
     }
 
@@ -356,8 +410,8 @@ impl<B: PopulationBackend, L: CheckpointLearner<B>> Trainer<B, L> {
     /// state; one of another kind or other constants is refused). A learner whose settings
     /// differ from the checkpoint's (β, a rate, γ, the variant, a seed, the architecture) is
     /// refused with [`CheckpointError::Settings`], naming the fields; see
-    /// [`Self::resume_changing`]. Episode budgets are those saved; stopping rules are set
-    /// again with [`Self::with_stop_rules`], as on a fresh trainer.
+    /// [`Self::resume_changing`]. Episode budgets are those saved; the stopping rules are
+    /// those the learner's settings ask for, as on a fresh trainer ([`Self::new`]).
     pub fn resume(
         dir: &Path,
         learner: L,
@@ -378,6 +432,7 @@ impl<B: PopulationBackend, L: CheckpointLearner<B>> Trainer<B, L> {
         device: &B::Device,
         allowed: &[&str],
     ) -> Result<Self, CheckpointError> {
+        let dir = &checkpoint::find_checkpoint(dir)?;
         let file: CheckpointFile = checkpoint::read_state_file(dir)?;
         if let Some(saved) = &file.settings {
             let fields: Vec<String> = saved
@@ -406,26 +461,45 @@ impl<B: PopulationBackend, L: CheckpointLearner<B>> Trainer<B, L> {
         device: &B::Device,
     ) -> Result<Self, CheckpointError> {
         let learner = checkpoint::read_learner(dir, format, &state, learner, device)?;
+        let refuse = |reason: String| CheckpointError::Invalid {
+            path: dir.join(checkpoint::STATE_FILE),
+            reason,
+        };
+        // the saved environments first: one of another kind is named as such
         checkpoint::restore_envs(dir, &state.driver, &mut envs)?;
-        Ok(Self::from_driver(PopulationDriver::from_state(
-            learner,
-            state.driver,
-            envs,
-        )))
+        crate::runner::driver::check_spaces(&learner, &envs).map_err(|e| refuse(e.to_string()))?;
+        let kind = envs.first().and_then(|e| e.kind());
+        let rules = learner.stop_rules(kind).map_err(refuse)?;
+        let history = state.history;
+        let mut driver = PopulationDriver::from_state(learner, state.driver, envs);
+        // the stopping rules the learner's settings ask for, as on a fresh trainer
+        if rules.iter().any(Option::is_some) {
+            driver.set_stop_rules(rules);
+        }
+        let mut trainer = Self::from_driver(driver);
+        if !history.is_empty() {
+            trainer.history = Some(history);
+        }
+        Ok(trainer)
     }
 }
 
 impl<B: PopulationBackend> Trainer<B, AnyLearner<B>> {
-    /// Continue a run from its checkpoint `dir` alone: the learner is rebuilt from the
-    /// settings saved in it ([`crate::checkpoint::LearnerSettings::init`]), then given the saved parameters and
-    /// optimizer state; `envs` are fresh environments of the run's (as for
-    /// [`Self::resume`]). Checkpoints of formats 1 and 2 do not record their settings
-    /// ([`CheckpointError::NoSettings`]): resume those with a learner.
+    /// Continue a run from its checkpoint `dir` alone (a checkpoint directory, a store or its
+    /// `latest`, or an `rs-train` run directory: [`checkpoint::find_checkpoint`]): the learner
+    /// is rebuilt from the settings saved in it ([`crate::checkpoint::LearnerSettings::init`]),
+    /// stopping rules included, then given the saved parameters and optimizer state; `envs`
+    /// are fresh environments of the run's (as for [`Self::resume`]). A checkpoint loads on any
+    /// backend `B`: on another than it was trained on, the run continues, but not bit for bit
+    /// with the run left on its own (the backends' kernels round differently). Checkpoints of
+    /// formats 1 and 2 do not record their settings ([`CheckpointError::NoSettings`]): resume
+    /// those with a learner.
     pub fn load(
         dir: &Path,
         envs: Vec<Box<dyn Env + Send>>,
         device: &B::Device,
     ) -> Result<Self, CheckpointError> {
+        let dir = &checkpoint::find_checkpoint(dir)?;
         let file: CheckpointFile = checkpoint::read_state_file(dir)?;
         let settings = file.settings.ok_or(CheckpointError::NoSettings {
             path: dir.join(checkpoint::STATE_FILE),

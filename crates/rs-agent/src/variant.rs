@@ -3,7 +3,61 @@
 //! stops. The
 //! equations each selects are in [`crate::td`]; [`crate::td::authors`] explains them.
 
+use rs_envs::EnvKind;
 use serde::{Deserialize, Serialize};
+
+/// The published stopping rules' parameters ([`StopRule::Authors`]; the rules themselves are
+/// in [`crate::runner::stopping`]): rule 1 stops an agent once the last 20 ten-episode means
+/// span less than `sensitivity`; rule 2, where a `goal` is given, once the last ten are all at
+/// least `goal`. The built-in environments' are those of their published run scripts
+/// ([`Self::for_env`]); another environment's are given as a learner setting
+/// (`ActorCriticConfig::stopping`), e.g. [`Self::for_returns`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct AuthorsStopping {
+    /// Rule 1's threshold on the span of the last 20 loop means, in return units: int(2% of
+    /// the return range); 4 for the built-in environments' range of 200.
+    pub sensitivity: f64,
+    /// Rule 2's goal: a loop mean at least this is at the goal (Acrobot: −100); `None`: rule 1
+    /// alone (Cart-Pole).
+    pub goal: Option<f64>,
+}
+
+impl AuthorsStopping {
+    /// Rule 1 alone, at the built-in sensitivity 4 (Cart-Pole's run script, `cut_lr = 0`).
+    pub const fn flat() -> Self {
+        AuthorsStopping {
+            sensitivity: 4.0,
+            goal: None,
+        }
+    }
+
+    /// Rules 1 and 2 with `goal`, at the built-in sensitivity 4 (Acrobot's run script,
+    /// `cut_lr = 1`, goal −100).
+    pub const fn flat_or_goal(goal: f64) -> Self {
+        AuthorsStopping {
+            sensitivity: 4.0,
+            goal: Some(goal),
+        }
+    }
+
+    /// The rules the published run script of `env` applies.
+    pub fn for_env(env: EnvKind) -> Self {
+        match env {
+            EnvKind::Cartpole => Self::flat(),
+            EnvKind::Acrobot => Self::flat_or_goal(-100.0),
+        }
+    }
+
+    /// The rules as the published code derives them for an environment whose episode returns
+    /// span `range` (its largest return less its smallest): sensitivity int(2% of `range`),
+    /// rule 2 with `goal` where one is given. `for_returns(200.0, None)` is [`Self::flat`].
+    pub fn for_returns(range: f64, goal: Option<f64>) -> Self {
+        AuthorsStopping {
+            sensitivity: (0.02 * range.abs()).trunc(),
+            goal,
+        }
+    }
+}
 
 /// The value of a terminal state for the exponential critic.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -111,6 +165,15 @@ impl Variant {
             discount_weighting: true,
             critic_space: CriticSpace::Linear,
             stop_rule: StopRule::Authors,
+        }
+    }
+
+    /// The critic in linear space, V̄ itself, and nothing else of the published code (the
+    /// `linear` learner of the experiments).
+    pub fn linear() -> Self {
+        Variant {
+            critic_space: CriticSpace::Linear,
+            ..Variant::default()
         }
     }
 

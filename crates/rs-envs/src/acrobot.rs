@@ -441,6 +441,10 @@ impl Env for Acrobot {
         true
     }
 
+    fn kind(&self) -> Option<crate::EnvKind> {
+        Some(crate::EnvKind::Acrobot)
+    }
+
     fn num_actions(&self) -> usize {
         3
     }

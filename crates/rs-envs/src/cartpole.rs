@@ -321,6 +321,10 @@ impl Env for CartPole {
         self.config.sutton_barto_reward
     }
 
+    fn kind(&self) -> Option<crate::EnvKind> {
+        Some(crate::EnvKind::Cartpole)
+    }
+
     fn num_actions(&self) -> usize {
         2
     }

@@ -31,6 +31,7 @@ pub const COUNTER_LIMIT: u64 = 1 << 62;
 
 pub mod acrobot;
 pub mod cartpole;
+pub mod check;
 pub mod f32trig;
 pub mod onehot;
 pub mod rng;
@@ -39,6 +40,7 @@ pub mod tabular;
 
 pub use acrobot::{Acrobot, AcrobotConfig, AcrobotDynamics};
 pub use cartpole::{CartPole, CartPoleConfig, Integrator};
+pub use check::{EnvCheckError, EnvReport, check_env};
 pub use rng::NumpyRng;
 pub use spec::{EnvKind, EnvSpec};
 
@@ -186,6 +188,14 @@ pub enum EnvError {
         /// Why it is refused.
         reason: &'static str,
     },
+    /// What an environment gave cannot be used: an observation of another length than the
+    /// policy's, a NaN or infinite observation or reward (said in full, with the agent).
+    #[error("{0}")]
+    BadOutput(String),
+    /// A request that cannot be served as asked (no agents to test, no episodes), said in
+    /// full.
+    #[error("{0}")]
+    Invalid(String),
 }
 
 /// A number for a message: as Rust prints it where that is short (0 and magnitudes from 1e-4 to
@@ -209,6 +219,12 @@ pub trait Env {
     fn observation_size(&self) -> usize;
     /// Number of discrete actions (`Discrete(n)`).
     fn num_actions(&self) -> usize;
+    /// Which built-in environment this is, `None` for any other (what settings made for the
+    /// built-in environments, such as the published code's stopping rules, are chosen by).
+    /// Default `None`.
+    fn kind(&self) -> Option<EnvKind> {
+        None
+    }
     /// Start a new episode and return its first observation.
     ///
     /// `Some(seed)` re-seeds the environment's generator exactly as `env.reset(seed=seed)` does

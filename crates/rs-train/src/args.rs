@@ -331,6 +331,10 @@ pub struct ResumeArgs {
     /// Also keep every checkpoint whose episode count is a multiple of K [default: the run's].
     #[arg(long, value_name = "K")]
     pub keep_every: Option<u64>,
+    /// Continue on this backend [default: the run's]. Another backend than the checkpoint's
+    /// continues the run, but not bit for bit with the run left on its own (a warning says so).
+    #[arg(long)]
+    pub backend: Option<BackendKind>,
     /// Train again from the start when every checkpoint of the run is damaged (incomplete),
     /// instead of refusing.
     #[arg(long)]

@@ -829,6 +829,7 @@ mod tests {
                 learner_state: None,
                 shapes: Default::default(),
                 digests: Default::default(),
+                history: Vec::new(),
             },
             payload: RunPayload {
                 config,

@@ -440,7 +440,7 @@ pub fn train<B: PopulationBackend>(
             let learner: AnyLearner<B> = config.learner(&device);
             let envs = config.agents.iter().map(|_| config.env.make()).collect();
             let log = MetricsLog::create(metrics_path)?;
-            (Trainer::new(learner, envs, config.episodes), log)
+            (Trainer::new(learner, envs, config.episodes)?, log)
         }
         Some(ckpt) => {
             checkpoint::mark_latest(run_dir, ckpt)?;

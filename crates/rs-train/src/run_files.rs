@@ -281,7 +281,11 @@ impl TruthCell {
             }
             for (f, p) in [("p_risky", a.p_risky), ("p_optimal", a.p_optimal)] {
                 if !(0.0..=1.0).contains(&p) {
-                    return Err(format!("{} is {p}, not a probability", at(f)));
+                    return Err(format!(
+                        "{} is {}, not a probability",
+                        at(f),
+                        rs_envs::short_number(p)
+                    ));
                 }
             }
             if a.optimal != (a.p_optimal >= found) {

@@ -100,6 +100,10 @@ pub struct LearnerState {
     /// read: the network files belong to this `state.json` and no other.
     #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
     pub digests: std::collections::BTreeMap<String, String>,
+    /// Every episode finished so far, in the order they finished, where the trainer kept them
+    /// ([`crate::Trainer::with_history`]): a loaded run has its whole learning curve.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub history: Vec<crate::spec::EpisodeRecord>,
 }
 
 impl LearnerState {
@@ -389,6 +393,7 @@ pub fn write_learner<B: PopulationBackend, L: CheckpointLearner<B>>(
         learner_state: learner.save_state(),
         shapes: (shapes(&actor.net), shapes(&critic.net)),
         digests,
+        history: Vec::new(),
     })
 }
 
@@ -402,7 +407,24 @@ pub fn write_checkpoint<B: PopulationBackend, L: CheckpointLearner<B>, P: Serial
     payload: &P,
     extra_files: &[(&str, Vec<u8>)],
 ) -> Result<(), CheckpointError> {
-    let state = write_learner(dir, learner, driver)?;
+    write_checkpoint_with_history(dir, learner, driver, payload, extra_files, &[])
+}
+
+/// [`write_checkpoint`] with the episodes finished so far in `state.json` ([`LearnerState::history`]).
+pub fn write_checkpoint_with_history<
+    B: PopulationBackend,
+    L: CheckpointLearner<B>,
+    P: Serialize,
+>(
+    dir: &Path,
+    learner: &L,
+    driver: DriverState,
+    payload: &P,
+    extra_files: &[(&str, Vec<u8>)],
+    history: &[crate::spec::EpisodeRecord],
+) -> Result<(), CheckpointError> {
+    let mut state = write_learner(dir, learner, driver)?;
+    state.history = history.to_vec();
     let file = CheckpointFile {
         format: FORMAT_VERSION,
         settings: Some(learner.settings()),
@@ -620,6 +642,42 @@ pub fn restore_envs(
             })?;
     }
     Ok(())
+}
+
+/// The checkpoint `path` names, by any of the paths a user would give: a checkpoint directory
+/// (it holds `state.json`), a [`CheckpointStore`]'s directory or its `latest` file (the store's
+/// newest complete checkpoint), or a run directory of `rs-train` (its `checkpoints/` store).
+/// `Err` says what the path holds instead.
+pub fn find_checkpoint(path: &Path) -> Result<PathBuf, CheckpointError> {
+    if path.join(STATE_FILE).exists() {
+        return Ok(path.to_path_buf());
+    }
+    let store_of = |root: &Path| {
+        let store = CheckpointStore::new(root);
+        store.latest()
+    };
+    let found = if path.file_name().is_some_and(|n| n == "latest") && path.is_file() {
+        path.parent().and_then(store_of)
+    } else if path.join("checkpoints").is_dir() {
+        store_of(&path.join("checkpoints"))
+    } else if path.is_dir() {
+        store_of(path)
+    } else {
+        None
+    };
+    found.ok_or_else(|| {
+        invalid(
+            path,
+            if path.exists() {
+                format!(
+                    "holds no checkpoint: give a checkpoint directory (with {STATE_FILE}), a \
+                     checkpoint store (with `latest`), or a run directory (with checkpoints/)"
+                )
+            } else {
+                "does not exist".to_string()
+            },
+        )
+    })
 }
 
 /// Read and parse `dir/state.json` as `T` (a [`CheckpointFile`] of the caller's payload).

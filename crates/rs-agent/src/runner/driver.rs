@@ -118,6 +118,38 @@ struct Split<B: PopulationBackend, L> {
     players: Option<(Actor<B::InnerBackend>, Vec<usize>)>,
 }
 
+/// The learner's observation size and action count, once `envs` are known to fit it: at least
+/// one agent, one environment per agent, each with the learner's spaces.
+pub fn check_spaces<B: PopulationBackend, L: PopulationLearner<B>>(
+    learner: &L,
+    envs: &[Box<dyn Env + Send>],
+) -> Result<(usize, usize), AgentError> {
+    let p = learner.agents().len();
+    if p == 0 {
+        return Err(AgentError::Mismatch(
+            "the learner has no agents: a population needs at least one".into(),
+        ));
+    }
+    if envs.len() != p {
+        return Err(AgentError::Mismatch(format!(
+            "{} environments for {p} agents: one environment per agent",
+            envs.len()
+        )));
+    }
+    let (d, n) = learner.actor().spaces();
+    for (k, e) in envs.iter().enumerate() {
+        if (e.observation_size(), e.num_actions()) != (d, n) {
+            return Err(AgentError::Mismatch(format!(
+                "agent {k}'s environment has observations of {} values and {} actions, the \
+                 learner {d} and {n}: build the learner for this environment (init_for)",
+                e.observation_size(),
+                e.num_actions()
+            )));
+        }
+    }
+    Ok((d, n))
+}
+
 /// P environments and a population learner, stepped together.
 pub struct PopulationDriver<B: PopulationBackend, L: PopulationLearner<B>> {
     learner: L,
@@ -257,6 +289,15 @@ impl Agents<'_> {
             let prog = &mut self.progress[k];
             let a = sample_categorical(&probs[i * n_act..(i + 1) * n_act], &mut prog.action_rng);
             let step = self.envs[k].step(a)?;
+            if let Some(why) = super::step_fault(&step, d) {
+                return Err(AgentError::BadEnvironment {
+                    agent: k,
+                    what: format!(
+                        "returned {why} at step {} of episode {}",
+                        prog.step_in_episode, prog.episodes_done
+                    ),
+                });
+            }
             self.actions[k] = Some(a);
             played.actions[i] = a;
             played.rewards[i] = step.reward;
@@ -330,7 +371,8 @@ impl Agents<'_> {
                 &played.next_obs[i * d..(i + 1) * d],
                 played.done[i],
                 &mut self.obs[k * d..(k + 1) * d],
-            );
+            )
+            .map_err(|what| AgentError::BadEnvironment { agent: k, what })?;
         }
         Ok(())
     }
@@ -338,15 +380,27 @@ impl Agents<'_> {
 
 impl<B: PopulationBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
     /// A driver for `learner`'s agents, each with its own environment from `envs` and
-    /// `episodes` training episodes. Resets every environment with its agent's seed.
-    pub fn new(learner: L, mut envs: Vec<Box<dyn Env + Send>>, episodes: u64) -> Self {
+    /// `episodes` training episodes. Resets every environment with its agent's seed. Refused
+    /// ([`AgentError::Mismatch`], [`AgentError::BadEnvironment`]): no agent, not one
+    /// environment per agent, an environment whose spaces are not the learner's, a first
+    /// observation of another length or not finite.
+    pub fn new(
+        learner: L,
+        mut envs: Vec<Box<dyn Env + Send>>,
+        episodes: u64,
+    ) -> Result<Self, AgentError> {
         let agents = learner.agents().to_vec();
-        assert_eq!(envs.len(), agents.len(), "one environment per agent");
-        let obs_size = envs[0].observation_size();
-        let num_actions = envs[0].num_actions();
+        let (obs_size, num_actions) = check_spaces(&learner, &envs)?;
         let mut obs = Vec::with_capacity(agents.len() * obs_size);
-        for (env, a) in envs.iter_mut().zip(&agents) {
-            obs.extend_from_slice(&env.reset(Some(a.seed)));
+        for (k, (env, a)) in envs.iter_mut().zip(&agents).enumerate() {
+            let first = env.reset(Some(a.seed));
+            if let Some(why) = super::observation_fault(&first, obs_size) {
+                return Err(AgentError::BadEnvironment {
+                    agent: k,
+                    what: format!("returned {why} from reset(seed = {})", a.seed),
+                });
+            }
+            obs.extend_from_slice(&first);
         }
         let progress = agents
             .iter()
@@ -362,7 +416,7 @@ impl<B: PopulationBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
                 stop: StopState::default(),
             })
             .collect();
-        PopulationDriver {
+        Ok(PopulationDriver {
             stop_rules: vec![None; agents.len()],
             learner,
             split: None,
@@ -372,7 +426,7 @@ impl<B: PopulationBackend, L: PopulationLearner<B>> PopulationDriver<B, L> {
             progress,
             obs_size,
             num_actions,
-        }
+        })
     }
 
     /// The driver's state, or `None` if an environment cannot be saved.

@@ -13,12 +13,13 @@
 //! let agents: Vec<AgentSpec> = (0..2).map(|s| AgentSpec::new(s, -0.01, 7e-4)).collect();
 //! let learner = ActorCriticConfig::new()
 //!     .init_for::<Autodiff<DefaultBackend>>(&agents, &*env.make(), &Default::default());
-//! let trainer = Trainer::new(learner, agents.iter().map(|_| env.make()).collect(), 1);
+//! let trainer = Trainer::new(learner, agents.iter().map(|_| env.make()).collect(), 1)?;
 //! let policy = trainer.policy(); // the actors without autodiff
 //! let envs = agents.iter().map(|_| env.make()).collect();
 //! let eval = evaluate_policy(&policy, envs, &[0, 1], 5, 123).unwrap();
 //! assert_eq!(eval.returns[1].len(), 5);
 //! assert!(eval.per_agent[0].mean >= 1.0 && eval.pooled.n == 10);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
 use crate::backends::PopulationOps;
@@ -112,16 +113,35 @@ pub struct Evaluation {
 }
 
 impl Evaluation {
-    /// The statistics of `returns` (per agent; at least one agent with at least one return).
-    pub fn of(returns: Vec<Vec<f64>>) -> Self {
+    /// The statistics of `returns` (per agent); refused ([`EnvError::Invalid`]) without an
+    /// agent, or with an agent without a return: there is nothing to summarise.
+    pub fn of(returns: Vec<Vec<f64>>) -> Result<Self, EnvError> {
+        if returns.is_empty() {
+            return Err(EnvError::Invalid(
+                "an evaluation of no agents: give at least one".into(),
+            ));
+        }
+        if let Some(k) = returns.iter().position(Vec::is_empty) {
+            return Err(EnvError::Invalid(format!(
+                "agent {k} has no test returns: an evaluation needs at least one episode"
+            )));
+        }
         let per_agent = returns.iter().map(|r| summarize(r)).collect();
         let all: Vec<f64> = returns.iter().flatten().copied().collect();
-        Evaluation {
+        Ok(Evaluation {
             pooled: summarize(&all),
             per_agent,
             returns,
-        }
+        })
     }
+}
+
+/// The error of agent `k`'s environment giving what cannot be used.
+fn bad_output(k: usize, why: String) -> EnvError {
+    EnvError::BadOutput(format!(
+        "agent {k}'s environment {why}: an environment must give observations of the \
+         policy's length with finite values, and finite rewards"
+    ))
 }
 
 /// [`evaluate_envs`] and the statistics the command line reports: per agent and pooled, the
@@ -133,20 +153,63 @@ pub fn evaluate_policy<B: PopulationOps>(
     episodes: usize,
     seed: u64,
 ) -> Result<Evaluation, EnvError> {
-    if episodes == 0 || agent_seeds.is_empty() {
-        return Err(EnvError::InvalidParameter {
-            name: "episodes".into(),
-            value: episodes as f64,
-            reason: "an evaluation needs at least one agent and one episode",
-        });
+    check_request(agent_seeds, episodes)?;
+    Evaluation::of(evaluate_envs(actor, envs, agent_seeds, episodes, seed)?)
+}
+
+/// An evaluation needs an agent and an episode.
+fn check_request(agent_seeds: &[u64], episodes: usize) -> Result<(), EnvError> {
+    if agent_seeds.is_empty() {
+        return Err(EnvError::Invalid(
+            "an evaluation of no agents: give one seed (and one environment) per agent".into(),
+        ));
     }
-    Ok(Evaluation::of(evaluate_envs(
-        actor,
-        envs,
-        agent_seeds,
-        episodes,
-        seed,
-    )?))
+    if episodes == 0 {
+        return Err(EnvError::Invalid(
+            "an evaluation of 0 episodes: give at least one".into(),
+        ));
+    }
+    Ok(())
+}
+
+/// How [`EvalConfig::evaluate`] tests a population's policies.
+#[derive(burn::config::Config, Debug, PartialEq)]
+pub struct EvalConfig {
+    /// Test episodes per agent. Default 1,000 (`rs-train eval`'s).
+    #[config(default = 1000)]
+    pub episodes: usize,
+    /// Seed of the test episodes' resets and action streams. Default 12345 (`rs-train
+    /// eval`'s).
+    #[config(default = 12345)]
+    pub seed: u64,
+    /// Play each state's most probable action instead of sampling from the policy. Default
+    /// false: the paper tests the stochastic policies.
+    #[config(default = false)]
+    pub deterministic: bool,
+}
+
+impl EvalConfig {
+    /// Test `actor`'s agents (agent k with seed `agent_seeds[k]` in `envs[k]`) and summarise
+    /// their returns as [`evaluate_policy`] does. The environments are borrowed: their own
+    /// counters are still there to read afterwards.
+    pub fn evaluate<B: PopulationOps>(
+        &self,
+        actor: &Actor<B>,
+        envs: &mut [Box<dyn Env + Send>],
+        agent_seeds: &[u64],
+    ) -> Result<Evaluation, EnvError> {
+        check_request(agent_seeds, self.episodes)?;
+        let returns = play_tests(
+            actor,
+            envs,
+            agent_seeds,
+            self.episodes,
+            self.seed,
+            self.deterministic,
+            &|| false,
+        )?;
+        Evaluation::of(returns.unwrap_or_default())
+    }
 }
 
 /// [`evaluate_envs`], stopped early when `stop()` turns true (see [`evaluate_until`]).
@@ -156,6 +219,32 @@ pub fn evaluate_envs_until<B: PopulationOps>(
     agent_seeds: &[u64],
     episodes: usize,
     seed: u64,
+    stop: &dyn Fn() -> bool,
+) -> Result<Option<Vec<Vec<f64>>>, EnvError> {
+    play_tests(actor, &mut envs, agent_seeds, episodes, seed, false, stop)
+}
+
+/// The index of the largest probability (the first of equal ones).
+fn most_probable(probs: &[f32]) -> usize {
+    let mut best = 0;
+    for (i, &p) in probs.iter().enumerate() {
+        if p > probs[best] {
+            best = i;
+        }
+    }
+    best
+}
+
+/// The test rollouts of [`evaluate_envs_until`] on borrowed environments; `greedy` plays the
+/// most probable action (the action streams are drawn from all the same, so a greedy and a
+/// sampled test reset the same episodes).
+fn play_tests<B: PopulationOps>(
+    actor: &Actor<B>,
+    envs: &mut [Box<dyn Env + Send>],
+    agent_seeds: &[u64],
+    episodes: usize,
+    seed: u64,
+    greedy: bool,
     stop: &dyn Fn() -> bool,
 ) -> Result<Option<Vec<Vec<f64>>>, EnvError> {
     let p = agent_seeds.len();
@@ -186,8 +275,15 @@ pub fn evaluate_envs_until<B: PopulationOps>(
         .map(|&s| stream(s ^ seed.rotate_left(32), Stream::Evaluation))
         .collect();
     let mut obs = Vec::with_capacity(p * d);
-    for e in envs.iter_mut() {
-        obs.extend_from_slice(&e.reset(Some(seed)));
+    for (k, e) in envs.iter_mut().enumerate() {
+        let first = e.reset(Some(seed));
+        if let Some(why) = super::observation_fault(&first, d) {
+            return Err(bad_output(
+                k,
+                format!("returned {why} from reset(seed = {seed})"),
+            ));
+        }
+        obs.extend_from_slice(&first);
     }
     let mut returns = vec![Vec::with_capacity(episodes); p];
     let mut current = vec![0.0f64; p];
@@ -225,8 +321,13 @@ pub fn evaluate_envs_until<B: PopulationOps>(
             if returns[k].len() >= episodes {
                 continue;
             }
-            let a = sample_categorical(&probs[i * n_act..(i + 1) * n_act], &mut rngs[k]);
+            let row = &probs[i * n_act..(i + 1) * n_act];
+            let sampled = sample_categorical(row, &mut rngs[k]);
+            let a = if greedy { most_probable(row) } else { sampled };
             let step = envs[k].step(a)?;
+            if let Some(why) = super::step_fault(&step, d) {
+                return Err(bad_output(k, format!("returned {why}")));
+            }
             current[k] += step.reward;
             let done = step.terminated || step.truncated;
             if done {
@@ -238,7 +339,8 @@ pub fn evaluate_envs_until<B: PopulationOps>(
                 &step.observation,
                 done,
                 &mut obs[k * d..(k + 1) * d],
-            );
+            )
+            .map_err(|why| bad_output(k, why))?;
         }
     }
     Ok(Some(returns))

@@ -20,38 +20,17 @@
 //! its episodes without updates. Earlier readings of the code (commit 69629ca) differ: there
 //! rule 1 was Cart-Pole's alone and rule 2 cut the rate instead of stopping.
 
-use rs_envs::EnvKind;
 use serde::{Deserialize, Serialize};
 
 /// Episodes per loop (`nepochs`).
 pub const LOOP_EPISODES: u32 = 10;
 /// L = max(int(0.1 · 200 loops), 20).
 pub const WINDOW: usize = 20;
-/// int(0.02 · |goal_max − goal_min|) for a 200-step episode cap.
+/// int(0.02 · |goal_max − goal_min|) for a 200-step episode cap (the built-in environments';
+/// another environment's is [`AuthorsStopping::sensitivity`]).
 pub const SENSITIVITY: f64 = 4.0;
 
-/// Which of the published rules an environment's run script applies.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub enum AuthorsStopping {
-    /// Rule 1 alone: stop once the loop means are flat (Cart-Pole, `cut_lr = 0`).
-    Flat,
-    /// Rule 1, and rule 2: stop once the last L/2 loop means are all at least `goal`
-    /// (Acrobot, `cut_lr = 1`, goal −100).
-    FlatOrGoal {
-        /// The goal.
-        goal: f64,
-    },
-}
-
-impl AuthorsStopping {
-    /// The rules the published run script of `env` applies.
-    pub fn for_env(env: EnvKind) -> Self {
-        match env {
-            EnvKind::Cartpole => AuthorsStopping::Flat,
-            EnvKind::Acrobot => AuthorsStopping::FlatOrGoal { goal: -100.0 },
-        }
-    }
-}
+pub use crate::variant::AuthorsStopping;
 
 /// What a finished episode did to the agent's learning.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -123,13 +102,13 @@ impl StopState {
             let last = &self.loop_means[n - WINDOW..];
             let max = last.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             let min = last.iter().copied().fold(f64::INFINITY, f64::min);
-            if (max - min).abs() < SENSITIVITY {
+            if (max - min).abs() < rule.sensitivity {
                 self.stopped = true;
                 return Some(StopEvent::Flat);
             }
         }
         // rule 2: len(training_avg) > L and all of the last L/2 at the goal
-        if let AuthorsStopping::FlatOrGoal { goal } = rule
+        if let Some(goal) = rule.goal
             && n > WINDOW
             && self.loop_means[n - WINDOW / 2..].iter().all(|&m| m >= goal)
         {
@@ -159,7 +138,7 @@ mod tests {
         (s, events)
     }
 
-    const ACROBOT: AuthorsStopping = AuthorsStopping::FlatOrGoal { goal: -100.0 };
+    const ACROBOT: AuthorsStopping = AuthorsStopping::flat_or_goal(-100.0);
 
     #[test]
     fn flat_rule_fires_after_more_than_sixty_loops_of_flat_means() {
@@ -168,7 +147,7 @@ mod tests {
         // (episode 610, 0-based 609).
         let mut loops: Vec<f64> = (0..41).map(|l| 10.0 * l as f64).collect();
         loops.extend((0..30).map(|l| 500.0 + if l % 2 == 0 { 0.0 } else { 3.9 }));
-        let (s, events) = run(AuthorsStopping::Flat, &loops);
+        let (s, events) = run(AuthorsStopping::flat(), &loops);
         assert_eq!(events, vec![(609, StopEvent::Flat)]);
         assert!(s.stopped);
     }
@@ -177,10 +156,10 @@ mod tests {
     fn flat_rule_needs_a_spread_below_four() {
         // Alternating 500 and 504: spread exactly 4 is not < 4.
         let loops: Vec<f64> = (0..100).map(|l| 500.0 + 4.0 * (l % 2) as f64).collect();
-        let (s, events) = run(AuthorsStopping::Flat, &loops);
+        let (s, events) = run(AuthorsStopping::flat(), &loops);
         assert!(events.is_empty() && !s.stopped);
         // Constant from the start: fires at the end of loop 61 (the 61st loop, >60 loops done).
-        let (_, events) = run(AuthorsStopping::Flat, &[200.0; 100]);
+        let (_, events) = run(AuthorsStopping::flat(), &[200.0; 100]);
         assert_eq!(events, vec![(609, StopEvent::Flat)]);
     }
 
@@ -189,7 +168,7 @@ mod tests {
         let mut s = StopState::default();
         let returns = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0];
         for r in returns {
-            s.after_episode(AuthorsStopping::Flat, r);
+            s.after_episode(AuthorsStopping::flat(), r);
         }
         assert_eq!(s.loop_means, vec![5.5]);
         assert_eq!(s.loop_episodes, 0);
@@ -242,16 +221,16 @@ mod tests {
             "it keeps playing and counting its loops"
         );
         // Cart-Pole has no rule 2: the same means never stop it before rule 1.
-        let (_, events) = run(AuthorsStopping::Flat, &loops);
+        let (_, events) = run(AuthorsStopping::flat(), &loops);
         assert_eq!(events, vec![(609, StopEvent::Flat)]);
     }
 
     #[test]
     fn each_environment_gets_its_scripts_rules() {
         assert_eq!(
-            AuthorsStopping::for_env(EnvKind::Cartpole),
-            AuthorsStopping::Flat
+            AuthorsStopping::for_env(rs_envs::EnvKind::Cartpole),
+            AuthorsStopping::flat()
         );
-        assert_eq!(AuthorsStopping::for_env(EnvKind::Acrobot), ACROBOT);
+        assert_eq!(AuthorsStopping::for_env(rs_envs::EnvKind::Acrobot), ACROBOT);
     }
 }

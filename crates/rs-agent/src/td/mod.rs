@@ -69,6 +69,11 @@ pub struct ActorCriticConfig {
     /// Adam's hyper-parameters. Default PyTorch's.
     #[config(default = "PopulationAdamConfig::new()")]
     pub adam: PopulationAdamConfig,
+    /// The published stopping rules' parameters for the agents whose variant stops by them
+    /// ([`crate::variant::StopRule::Authors`]). Default `None`: those of the environment's
+    /// published run script, for Cart-Pole and Acrobot; another environment needs them given
+    /// (e.g. [`crate::variant::AuthorsStopping::for_returns`]).
+    pub stopping: Option<crate::variant::AuthorsStopping>,
 }
 
 impl ActorCriticConfig {
@@ -646,6 +651,34 @@ impl<B: PopulationBackend> PopulationLearner<B> for ActorCritic<B> {
             device: self.device.clone(),
             loss_path: self.loss_path,
         })
+    }
+
+    fn stop_rules(
+        &self,
+        env: Option<rs_envs::EnvKind>,
+    ) -> Result<Vec<Option<crate::variant::AuthorsStopping>>, String> {
+        use crate::variant::{AuthorsStopping, StopRule};
+        self.agents
+            .iter()
+            .enumerate()
+            .map(|(k, a)| {
+                if a.variant.unwrap_or(self.config.variant).stop_rule != StopRule::Authors {
+                    return Ok(None);
+                }
+                self.config
+                    .stopping
+                    .or_else(|| env.map(AuthorsStopping::for_env))
+                    .map(Some)
+                    .ok_or_else(|| {
+                        format!(
+                            "agent {k}'s variant stops by the published rules, whose thresholds \
+                             come from the environment's returns: give them with \
+                             ActorCriticConfig::with_stopping(Some(AuthorsStopping::for_returns(\
+                             range, goal))) for an environment that is not Cart-Pole or Acrobot"
+                        )
+                    })
+            })
+            .collect()
     }
 
     fn absorb(&mut self, part: Self, keep: &[usize]) {

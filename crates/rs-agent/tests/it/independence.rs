@@ -26,7 +26,7 @@ fn train(
     let env = EnvSpec::paper_cartpole();
     let learner = config.init::<B>(agents, 4, 2, false, &Default::default());
     let envs = agents.iter().map(|_| env.make()).collect();
-    let mut driver = PopulationDriver::new(learner, envs, 0);
+    let mut driver = PopulationDriver::new(learner, envs, 0).unwrap();
     // Per-agent budgets: an agent freezes once it has completed its own episodes.
     driver.set_episode_budgets(budgets);
     let mut actions = vec![Vec::new(); agents.len()];
@@ -169,7 +169,7 @@ fn evaluation_of_selected_agents_under_their_own_physics() {
         .iter()
         .map(|_| EnvSpec::paper_cartpole().make())
         .collect();
-    let mut driver = PopulationDriver::new(learner, envs, 0);
+    let mut driver = PopulationDriver::new(learner, envs, 0).unwrap();
     driver.set_episode_budgets(&[5, 5, 5]);
     for _ in 0..400 {
         driver.step().unwrap();

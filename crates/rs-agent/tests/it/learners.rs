@@ -26,7 +26,7 @@ fn train_on_bandit<L: PopulationLearner<B>>(learner: L, shift: f64, episodes: u6
     let envs = (0..p)
         .map(|_| Box::new(Bandit::new(shift)) as Box<dyn Env + Send>)
         .collect();
-    let mut driver = PopulationDriver::new(learner, envs, episodes);
+    let mut driver = PopulationDriver::new(learner, envs, episodes).unwrap();
     driver.run(|_| {}).unwrap();
     let device = Default::default();
     let x = Tensor::<B, 3>::ones([p, 1, 1], float_options::<B>(&device));
@@ -148,7 +148,7 @@ fn chain_values(betas: &[f64], gamma: f64) -> (Vec<AgentSpec>, Vec<f64>) {
         .iter()
         .map(|_| Box::new(Chain::new(3, false, false)) as Box<dyn Env + Send>)
         .collect();
-    let mut driver = PopulationDriver::new(learner, envs, u64::MAX);
+    let mut driver = PopulationDriver::new(learner, envs, u64::MAX).unwrap();
     let eye: Vec<f32> = (0..agents.len() * 9)
         .map(|i| f32::from(i % 9 % 4 == 0))
         .collect();
@@ -245,7 +245,7 @@ fn truncation_is_bootstrapped_not_terminal() {
         .iter()
         .map(|_| Box::new(Chain::new(1, true, true)) as Box<dyn Env + Send>)
         .collect();
-    let mut driver = PopulationDriver::new(learner, envs, 4000);
+    let mut driver = PopulationDriver::new(learner, envs, 4000).unwrap();
     driver.run(|_| {}).unwrap();
     let v: Vec<f64> = driver
         .learner()
@@ -271,7 +271,7 @@ fn acrobot_run(agents: &[AgentSpec], form: CriticLoss, steps: usize) {
         .with_critic_loss(form)
         .init::<B>(agents, 6, 3, true, &device);
     let envs = agents.iter().map(|_| env.make()).collect();
-    let mut driver = PopulationDriver::new(learner, envs, u64::MAX);
+    let mut driver = PopulationDriver::new(learner, envs, u64::MAX).unwrap();
     for _ in 0..steps {
         driver.step().unwrap_or_else(|e| panic!("{form:?}: {e}"));
     }
@@ -313,7 +313,7 @@ fn non_finite_loss_is_an_error_with_its_place() {
         .with_reward_scale(1e5)
         .init::<B>(&agents, 4, 2, false, &device);
     let envs = agents.iter().map(|_| env.make()).collect();
-    let mut driver = PopulationDriver::new(learner, envs, 10);
+    let mut driver = PopulationDriver::new(learner, envs, 10).unwrap();
     let err = driver.step().unwrap_err();
     assert!(
         matches!(

@@ -3,6 +3,7 @@
 //! `NdArray<f32>` and `NdArray<f64>`, so one process cannot hold both.
 
 mod adam_matches_burn;
+mod boundary;
 mod common;
 mod fused;
 mod independence;

@@ -86,8 +86,8 @@ fn flat_rule_stops_learning_after_episode_610_and_the_agent_keeps_playing() {
             }) as Box<dyn Env + Send>
         })
         .collect();
-    let mut driver = PopulationDriver::new(learner(&agents), envs, 700);
-    driver.set_stop_rules(vec![Some(AuthorsStopping::Flat), None]);
+    let mut driver = PopulationDriver::new(learner(&agents), envs, 700).unwrap();
+    driver.set_stop_rules(vec![Some(AuthorsStopping::flat()), None]);
     let mut snapshots = Vec::new();
     for step in 0..700 {
         let (finished, actions) = driver.step().unwrap();
@@ -122,7 +122,7 @@ fn flat_rule_stops_learning_after_episode_610_and_the_agent_keeps_playing() {
 #[test]
 fn goal_rule_stops_learning_once_ten_loops_past_the_twentieth_are_at_the_goal() {
     let agents = vec![AgentSpec::new(0, 0.0, 1e-3), AgentSpec::new(1, 0.0, 5e-4)];
-    let goal = AuthorsStopping::FlatOrGoal { goal: -100.0 };
+    let goal = AuthorsStopping::flat_or_goal(-100.0);
     let envs: Vec<Box<dyn Env + Send>> = (0..2)
         .map(|_| {
             Box::new(OneStep {
@@ -131,7 +131,7 @@ fn goal_rule_stops_learning_once_ten_loops_past_the_twentieth_are_at_the_goal() 
             }) as Box<dyn Env + Send>
         })
         .collect();
-    let mut driver = PopulationDriver::new(learner(&agents), envs, 300);
+    let mut driver = PopulationDriver::new(learner(&agents), envs, 300).unwrap();
     driver.set_stop_rules(vec![Some(goal), None]);
     let mut snapshots = Vec::new();
     for step in 0..300 {
@@ -163,7 +163,7 @@ fn goal_rule_stops_learning_once_ten_loops_past_the_twentieth_are_at_the_goal() 
     // A checkpoint of the earlier reading of rule 2 (a rate cut) resumes with its cut rates.
     let env = EnvSpec::paper_cartpole();
     let envs = agents.iter().map(|_| env.make()).collect();
-    let mut cp = PopulationDriver::new(learner(&agents), envs, 5);
+    let mut cp = PopulationDriver::new(learner(&agents), envs, 5).unwrap();
     let mut state = cp.snapshot().unwrap();
     state.progress[0].stop.rate_factor = 0.01;
     let mut restored: Vec<_> = agents.iter().map(|_| env.make()).collect();
@@ -183,7 +183,7 @@ fn without_rules_nothing_changes() {
     let env = EnvSpec::paper_cartpole();
     let run = |rules: Option<Vec<Option<AuthorsStopping>>>| {
         let envs = agents.iter().map(|_| env.make()).collect();
-        let mut d = PopulationDriver::new(learner(&agents), envs, 3);
+        let mut d = PopulationDriver::new(learner(&agents), envs, 3).unwrap();
         if let Some(r) = rules {
             d.set_stop_rules(r);
         }
@@ -218,7 +218,7 @@ fn stopped_agents_act_apart<AB: PopulationBackend>() {
     // into a learning part and a part that only acts, and splits again once agent 6 is done.
     // Each agent's actions, episodes and parameters must be those it has when trained alone
     // (a driver of one agent never splits).
-    let goal = AuthorsStopping::FlatOrGoal { goal: -100.0 };
+    let goal = AuthorsStopping::flat_or_goal(-100.0);
     let n = 10;
     let agents: Vec<AgentSpec> = (0..n)
         .map(|k| AgentSpec::new(40 + k as u64, [0.0, 0.01, -0.01][k % 3], 1e-3))
@@ -234,7 +234,7 @@ fn stopped_agents_act_apart<AB: PopulationBackend>() {
             })
             .collect();
         let own: Vec<AgentSpec> = ks.iter().map(|&k| agents[k]).collect();
-        let mut driver = PopulationDriver::new(learner_on::<AB>(&own), envs, 0);
+        let mut driver = PopulationDriver::new(learner_on::<AB>(&own), envs, 0).unwrap();
         let budgets: Vec<u64> = ks.iter().map(|&k| if k == 6 { 250 } else { 400 }).collect();
         driver.set_episode_budgets(&budgets);
         driver.set_stop_rules(ks.iter().map(|&k| (k % 2 == 0).then_some(goal)).collect());

@@ -52,6 +52,7 @@ fn trainer(reinforce: bool) -> Trainer<B> {
     TrainerConfig::new()
         .with_episodes(EPISODES)
         .init(learner(8, reinforce), envs)
+        .unwrap()
 }
 
 /// Records as bits (REINFORCE's certainty equivalents are NaN, which `==` never matches).
@@ -379,7 +380,7 @@ fn a_user_environment_trains_but_cannot_be_saved() {
         .init_for::<B>(&agents, &env, &Default::default())
         .into();
     let envs: Vec<Box<dyn Env + Send>> = vec![Box::new(crate::common::Bandit::new(0.0))];
-    let mut t = Trainer::new(learner, envs, 5);
+    let mut t = Trainer::new(learner, envs, 5).unwrap();
     let mut n = 0;
     assert_eq!(t.run_episodes(|_| n += 1).unwrap(), Outcome::Finished);
     assert_eq!(n, 5);
@@ -495,6 +496,7 @@ fn a_user_environment_saves_itself_and_is_evaluated() {
             rs_envs::boxed_envs((0..4).map(|_| Hazard::new())),
             30,
         )
+        .unwrap()
     };
     let mut straight_run = make();
     let mut want = Vec::new();

@@ -46,6 +46,17 @@ pub fn run(args: &ResumeArgs) -> anyhow::Result<()> {
         }
     };
     let changed = apply_flags(args, &mut config, state.as_ref().map(|(_, s)| s))?;
+    if let Some((ckpt, s)) = &state
+        && s.payload.config.backend != config.backend
+    {
+        let name = |b: rs_agent::BackendKind| format!("{b:?}").to_lowercase();
+        let (was, now) = (name(s.payload.config.backend), name(config.backend));
+        crate::errln!(
+            "warning: {} was trained on {was}; continuing on {now} continues the run, but not \
+             bit for bit with the run left on {was} (the backends' kernels round differently)",
+            ckpt.display()
+        );
+    }
     if changed {
         crate::files::write_atomic(
             &run_dir.join("config.json"),
@@ -114,6 +125,10 @@ fn apply_flags(
     if let Some(k) = args.keep_checkpoints {
         changed |= config.keep_checkpoints != k;
         config.keep_checkpoints = k;
+    }
+    if let Some(b) = args.backend {
+        changed |= config.backend != b;
+        config.backend = b;
     }
     if let Some(k) = args.keep_every {
         if k == 0 {

@@ -172,7 +172,7 @@ pub fn train<B: rs_agent::PopulationBackend>(
     let envs = (0..p)
         .map(|_| Box::new(OneHot::new(mdp.clone())) as Box<dyn Env + Send>)
         .collect();
-    let mut driver = PopulationDriver::new(learner, envs, episodes);
+    let mut driver = PopulationDriver::new(learner, envs, episodes)?;
     // every agent sees every state once: the identity, [P, n, n]
     let eye: Vec<f32> = (0..p)
         .flat_map(|_| (0..n * n).map(|i| f32::from(u8::from(i / n == i % n))))

@@ -828,7 +828,7 @@ fn the_command_line_and_the_library_read_each_others_checkpoints() {
         .with_actor(MlpConfig::new().with_hidden(vec![8]))
         .with_critic(MlpConfig::new().with_hidden(vec![8]))
         .init_for::<B>(&agents, &*env.make(), &Default::default());
-    let mut t = Trainer::new(learner, boxed_envs((0..2).map(|_| env.make())), 2);
+    let mut t = Trainer::new(learner, boxed_envs((0..2).map(|_| env.make())), 2).unwrap();
     t.run(|_, _| {}).unwrap();
     let ckpt = tmp.path().join("lib-ckpt");
     t.save(&ckpt).unwrap();
