@@ -101,6 +101,25 @@ pub struct EpisodeRecord {
     pub truncated: bool,
 }
 
+impl EpisodeRecord {
+    /// The record as bits, NaN included (REINFORCE's certainty equivalent is NaN, which `==`
+    /// never matches): what two runs' records are compared by when they should agree bit for
+    /// bit.
+    pub fn bits(&self) -> [u64; 9] {
+        [
+            self.agent as u64,
+            self.episode,
+            self.episode_return.to_bits(),
+            self.length,
+            self.mean_certainty_equivalent.to_bits(),
+            self.mean_critic_loss.to_bits(),
+            self.mean_actor_loss.to_bits(),
+            u64::from(self.terminated),
+            u64::from(self.truncated),
+        ]
+    }
+}
+
 /// Errors of the learners.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum AgentError {

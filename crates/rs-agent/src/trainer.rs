@@ -396,6 +396,21 @@ impl<B: PopulationBackend, L: CheckpointLearner<B>> Trainer<B, L> {
         })
     }
 
+    /// Every parameter of the actors and then the critics, as bits, agent after agent within
+    /// each layer: what two runs are compared by when they should agree bit for bit (a
+    /// straight run and one cancelled, saved and loaded).
+    pub fn parameter_bits(&mut self) -> Vec<u32> {
+        let (actor, critic, _, _) = self.driver.learner().networks();
+        actor
+            .net
+            .params()
+            .into_iter()
+            .chain(critic.net.params())
+            .flat_map(|p| p.val().into_data().iter::<f32>().collect::<Vec<f32>>())
+            .map(f32::to_bits)
+            .collect()
+    }
+
     /// The driver's state (environments, streams, counters), or why it cannot be saved.
     pub fn snapshot(&self) -> Result<DriverState, CheckpointError> {
         self.driver.snapshot().ok_or_else(|| {
@@ -484,7 +499,7 @@ impl<B: PopulationBackend, L: CheckpointLearner<B>> Trainer<B, L> {
     }
 }
 
-impl<B: PopulationBackend> Trainer<B, AnyLearner<B>> {
+impl<B: PopulationBackend, L: checkpoint::FromSettings<B>> Trainer<B, L> {
     /// Continue a run from its checkpoint `dir` alone (a checkpoint directory, a store or its
     /// `latest`, or an `rs-train` run directory: [`checkpoint::find_checkpoint`]): the learner
     /// is rebuilt from the settings saved in it ([`crate::checkpoint::LearnerSettings::init`]),
@@ -493,7 +508,9 @@ impl<B: PopulationBackend> Trainer<B, AnyLearner<B>> {
     /// backend `B`: on another than it was trained on, the run continues, but not bit for bit
     /// with the run left on its own (the backends' kernels round differently). Checkpoints of
     /// formats 1 and 2 do not record their settings ([`CheckpointError::NoSettings`]): resume
-    /// those with a learner.
+    /// those with a learner. The learner is the type asked for: `Trainer::<B>::load` (and
+    /// [`crate::DefaultTrainer::load`]) give [`AnyLearner`], `Trainer::<B, ActorCritic<B>>::load`
+    /// the type [`Self::new`] gave the run ([`checkpoint::FromSettings`]).
     pub fn load(
         dir: &Path,
         envs: Vec<Box<dyn Env + Send>>,
@@ -505,7 +522,11 @@ impl<B: PopulationBackend> Trainer<B, AnyLearner<B>> {
             path: dir.join(checkpoint::STATE_FILE),
             format: file.format,
         })?;
-        let learner = settings.init::<B>(device);
+        let learner =
+            L::from_settings(&settings, device).map_err(|reason| CheckpointError::Invalid {
+                path: dir.join(checkpoint::STATE_FILE),
+                reason,
+            })?;
         Self::resume_from(dir, file.format, file.learner, learner, envs, device)
     }
 }

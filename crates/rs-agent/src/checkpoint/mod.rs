@@ -32,7 +32,7 @@ pub mod settings;
 pub mod store;
 
 pub use atomic::{parent_and_name, sync_dir, sync_file, write_atomic};
-pub use settings::{LearnerConfig, LearnerSettings};
+pub use settings::{FromSettings, LearnerConfig, LearnerSettings};
 pub use store::{CheckpointStore, Retention, checkpoint_order};
 
 use crate::backends::PopulationBackend;

@@ -36,6 +36,47 @@ pub struct LearnerSettings {
     pub negative_rewards: bool,
 }
 
+/// A learner [`crate::Trainer::load`] can rebuild from a checkpoint's settings: [`AnyLearner`]
+/// (either algorithm; what `Trainer::<B>::load` gives), or [`crate::ActorCritic`] or
+/// [`crate::Reinforce`] alone (the type `Trainer::new` gave the run), refusing a checkpoint of
+/// the other algorithm.
+pub trait FromSettings<B: PopulationBackend>: super::CheckpointLearner<B> {
+    /// A fresh learner of `settings`, or why these settings are not this learner's.
+    fn from_settings(settings: &LearnerSettings, device: &B::Device) -> Result<Self, String>;
+}
+
+impl<B: PopulationBackend> FromSettings<B> for AnyLearner<B> {
+    fn from_settings(settings: &LearnerSettings, device: &B::Device) -> Result<Self, String> {
+        Ok(settings.init(device))
+    }
+}
+
+impl<B: PopulationBackend> FromSettings<B> for crate::ActorCritic<B> {
+    fn from_settings(settings: &LearnerSettings, device: &B::Device) -> Result<Self, String> {
+        match settings.init(device) {
+            AnyLearner::Ac(l) => Ok(l),
+            AnyLearner::Reinforce(_) => Err(
+                "the checkpoint is of REINFORCE, not the TD actor-critic: load it as \
+                 Trainer<B, Reinforce<B>> or Trainer<B> (AnyLearner)"
+                    .into(),
+            ),
+        }
+    }
+}
+
+impl<B: PopulationBackend> FromSettings<B> for crate::Reinforce<B> {
+    fn from_settings(settings: &LearnerSettings, device: &B::Device) -> Result<Self, String> {
+        match settings.init(device) {
+            AnyLearner::Reinforce(l) => Ok(l),
+            AnyLearner::Ac(_) => Err(
+                "the checkpoint is of the TD actor-critic, not REINFORCE: load it as \
+                 Trainer<B, ActorCritic<B>> or Trainer<B> (AnyLearner)"
+                    .into(),
+            ),
+        }
+    }
+}
+
 impl LearnerSettings {
     /// A fresh learner of these settings (the initial weights of every agent's seed).
     pub fn init<B: PopulationBackend>(&self, device: &B::Device) -> AnyLearner<B> {

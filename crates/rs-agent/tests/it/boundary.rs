@@ -367,6 +367,27 @@ fn the_history_travels_with_the_checkpoint_and_loads_by_the_obvious_paths() {
         // the whole learning curve, bit for bit the straight run's
         assert_eq!(loaded.history(), straight.history(), "{}", path.display());
     }
+    // loaded as the type Trainer::new gave the run, and compared bit for bit
+    let envs = boxed_envs((0..2).map(|_| Faulty::new(Fault::None, 0)));
+    let mut same: Trainer<B, ActorCritic<B>> =
+        Trainer::load(&saved, envs, &Default::default()).unwrap();
+    same.run(|_, _| {}).unwrap();
+    assert_eq!(same.parameter_bits(), straight.parameter_bits());
+    let bits = |h: Option<&[EpisodeRecord]>| {
+        h.unwrap()
+            .iter()
+            .map(EpisodeRecord::bits)
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(bits(same.history()), bits(straight.history()));
+    let err = Trainer::<B, rs_agent::Reinforce<B>>::load(
+        &saved,
+        boxed_envs((0..2).map(|_| Faulty::new(Fault::None, 0))),
+        &Default::default(),
+    )
+    .err()
+    .unwrap();
+    assert!(err.to_string().contains("not REINFORCE"), "{err}");
     let err = DefaultTrainer::load(
         dir.path(),
         boxed_envs((0..2).map(|_| Faulty::new(Fault::None, 0))),

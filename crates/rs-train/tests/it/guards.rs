@@ -810,3 +810,34 @@ fn fuzzed_experiment_files_give_exit_0_or_2() {
     eprintln!("fuzzed experiment files: {probes} probes, {refused_n} refused with exit 2");
     assert!(probes > 40 && refused_n > 0);
 }
+
+/// A run continued on another backend than its checkpoint's goes on, and says that it is not
+/// bit for bit the run left on its own.
+#[test]
+fn resume_on_another_backend_warns_that_bits_differ() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    tiny_run(&run, &["--env", "cartpole", "--backend", "ndarray"]);
+    let out = rs_train()
+        .args([
+            "resume",
+            run.to_str().unwrap(),
+            "--episodes",
+            "4",
+            "--backend",
+            "flex",
+        ])
+        .args(["--quiet"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    assert!(
+        stderr.contains(
+            "was trained on ndarray; continuing on flex continues the run, but not bit for bit"
+        ),
+        "{stderr}"
+    );
+    let config = std::fs::read_to_string(run.join("config.json")).unwrap();
+    assert!(config.contains("\"backend\": \"flex\""), "{config}");
+}
