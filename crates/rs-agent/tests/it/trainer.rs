@@ -56,21 +56,8 @@ fn trainer(reinforce: bool) -> Trainer<B> {
 }
 
 /// Records as bits (REINFORCE's certainty equivalents are NaN, which `==` never matches).
-fn bits(records: &[EpisodeRecord]) -> Vec<[u64; 7]> {
-    records
-        .iter()
-        .map(|e| {
-            [
-                e.agent as u64,
-                e.episode,
-                e.episode_return.to_bits(),
-                e.length,
-                e.mean_certainty_equivalent.to_bits(),
-                e.mean_critic_loss.to_bits(),
-                e.mean_actor_loss.to_bits(),
-            ]
-        })
-        .collect()
+fn bits(records: &[EpisodeRecord]) -> Vec<[u64; 9]> {
+    records.iter().map(EpisodeRecord::bits).collect()
 }
 
 /// Every parameter of the actors and critics, as bits.

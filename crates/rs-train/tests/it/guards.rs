@@ -56,6 +56,20 @@ fn bounded(args: &[&OsStr], env: &[(&str, &str)]) -> (i32, String) {
 fn experiment() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
+        // (a static is never dropped: this test binary's earlier runs left theirs, removed
+        // here once their process is gone)
+        for e in std::fs::read_dir(std::env::temp_dir())
+            .into_iter()
+            .flatten()
+            .flatten()
+        {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if let Some(pid) = name.strip_prefix("exptd-guards-")
+                && !Path::new("/proc").join(pid).exists()
+            {
+                let _ = std::fs::remove_dir_all(e.path());
+            }
+        }
         let dir = std::env::temp_dir().join(format!("exptd-guards-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         rs_train()
