@@ -8,10 +8,13 @@
 # game:beta:lr:seed; without any, the 60 runs of the comparison in results/published-code/:
 # Cart-Pole beta in {0, 0.001, -0.001} and Acrobot beta in {0, -0.01, 0.1}, lr 7e-4, seeds 0-9.
 # Runs already in OUT.jsonl are skipped, so an interrupted sweep continues where it stopped.
-# The venv (torch CPU, gym 0.26.2, numpy<2, matplotlib) is made once under
-# ${EXPTD_PUBLISHED_VENV:-$HOME/.cache/exptd-published/venv}.
+# The venv (every version pinned: torch 2.15.0, gym 0.26.2, numpy 1.26.4, matplotlib 3.9.4; a
+# run reproduces only with the same torch build on the same kind of CPU) is made once under
+# ${EXPTD_PUBLISHED_VENV:-$HOME/.cache/exptd-published/venv}, and made again where its
+# versions are not these. Each JSON line records the versions, the CPU model, torch's CPU
+# capability (the kernels it dispatches to) and its thread count.
 set -euo pipefail
-usage() { sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
+usage() { sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 [ $# -ge 2 ] || usage
 code=$1 out=$2
 shift 2
@@ -36,9 +39,18 @@ fi
 
 here=$(cd "$(dirname "$0")" && pwd)
 venv=${EXPTD_PUBLISHED_VENV:-$HOME/.cache/exptd-published/venv}
-if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c 'import torch, gym, numpy, matplotlib' 2>/dev/null; then
+pins=(torch==2.15.0 gym==0.26.2 numpy==1.26.4 matplotlib==3.9.4)
+pinned() {
+    "$venv/bin/python" - "${pins[@]}" <<'PY' 2>/dev/null
+import sys
+from importlib.metadata import version
+sys.exit(0 if all(version(p.split("==")[0]) == p.split("==")[1] for p in sys.argv[1:]) else 1)
+PY
+}
+if [ ! -x "$venv/bin/python" ] || ! pinned; then
+    rm -rf "$venv"
     python3 -m venv "$venv"
-    "$venv/bin/pip" install -q 'torch' 'gym==0.26.2' 'numpy<2' 'matplotlib'
+    "$venv/bin/pip" install -q "${pins[@]}"
 fi
 mkdir -p "$(dirname "$out")"
 touch "$out"

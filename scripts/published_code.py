@@ -16,6 +16,7 @@ the same comparisons), and checked against the number of updates.
 """
 
 import argparse
+import importlib.metadata
 import json
 import os
 import platform
@@ -81,6 +82,18 @@ def cvar(x, p):
     return total / pn
 
 
+def cpu_model():
+    """The CPU's model name as Linux reports it ("unknown" elsewhere)."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--code", required=True, help="directory holding rsrl.py")
@@ -144,6 +157,12 @@ def main():
             "torch": torch.__version__,
             "gym": gym.__version__,
             "numpy": np.__version__,
+            "matplotlib": importlib.metadata.version("matplotlib"),
+        },
+        "machine": {
+            "cpu": cpu_model(),
+            "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+            "threads": torch.get_num_threads(),
         },
     }
     print(json.dumps(out))
