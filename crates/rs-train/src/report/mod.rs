@@ -1,6 +1,7 @@
-//! `rs-train report DIR…`: merge an experiment's shards, choose each configuration's learning
-//! rate, test the chosen agents under perturbed physics, and write `report.md`,
-//! `report.json` and the plots.
+//! `rs-train report DIR…`: merge an experiment's shards, check each configuration's learning
+//! rate against its tuning stage, read the chosen agents' tests under perturbed physics (the
+//! evaluation stage's `perturb.json`), and write `report.md`, `report.json` and the plots. It
+//! reads files only: nothing is trained or tested here.
 //!
 //! Merging refuses directories made with different plans, a job given twice, missing jobs
 //! and unfinished populations, each with a message that says what to run. Everything the
