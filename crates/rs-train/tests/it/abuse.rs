@@ -5,25 +5,11 @@
 
 use crate::common::{
     actor_weights, latest, os, refused, rs_train, short_run, signal, sorted_metrics, spawn,
-    tiny_run, wait_for_rows, write_with_digest,
+    tiny_run, train_refused, wait_for_rows, write_with_digest,
 };
 use predicates::prelude::*;
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
-
-/// `train ARGS --quiet --out TMP/run`, expected refused with `message`.
-fn train_refused(args: &[&str], message: &str) {
-    let tmp = tempfile::tempdir().unwrap();
-    let out = tmp.path().join("run");
-    let mut all = os(args);
-    all.extend(os(&["--quiet", "--out"]));
-    all.push(out.as_os_str());
-    refused(&all, message);
-    assert!(
-        !out.join("config.json").exists(),
-        "nothing written for {args:?}"
-    );
-}
 
 /// The first population directory of an experiment, once it exists.
 fn first_population(exp: &Path) -> PathBuf {

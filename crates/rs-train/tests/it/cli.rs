@@ -167,24 +167,9 @@ fn a_checkpoint_evaluates_the_same_on_either_backend() {
 }
 
 fn usage_error(args: &[&str], message: &str) {
-    let tmp = tempfile::tempdir().unwrap();
-    let out = tmp.path().join("run");
-    let assert = rs_train()
-        .args(args)
-        .args([
-            "--episodes",
-            "2",
-            "--eval-episodes",
-            "2",
-            "--quiet",
-            "--out",
-        ])
-        .arg(&out)
-        .assert()
-        .code(2)
-        .stderr(predicate::str::contains(message));
-    let stderr = String::from_utf8(assert.get_output().stderr.clone()).unwrap();
-    assert!(!stderr.contains("panicked"), "{stderr}");
+    let mut all = args.to_vec();
+    all.extend(["--episodes", "2", "--eval-episodes", "2"]);
+    crate::common::train_refused(&all, message);
 }
 
 #[test]

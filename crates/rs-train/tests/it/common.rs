@@ -111,6 +111,20 @@ pub fn os<'a>(args: &'a [&'a str]) -> Vec<&'a OsStr> {
     args.iter().map(OsStr::new).collect()
 }
 
+/// `train ARGS --quiet --out TMP/run`, expected refused with `message`.
+pub fn train_refused(args: &[&str], message: &str) {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    let mut all = os(args);
+    all.extend(os(&["--quiet", "--out"]));
+    all.push(out.as_os_str());
+    refused(&all, message);
+    assert!(
+        !out.join("config.json").exists(),
+        "nothing written for {args:?}"
+    );
+}
+
 /// Two agents, 3 episodes, one checkpoint at the end; `extra` flags replace these defaults.
 pub fn tiny_run(dir: &Path, extra: &[&str]) {
     let defaults = [

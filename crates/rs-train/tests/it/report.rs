@@ -4,15 +4,9 @@
 //! per configuration, `report.md` lists every configuration and every claim's verdicts, and
 //! broken inputs are refused with exit code 2.
 
-use assert_cmd::Command;
+use crate::common::rs_train;
 use predicates::prelude::*;
 use std::path::Path;
-
-fn rs_train() -> Command {
-    let mut c = Command::cargo_bin("rs-train").unwrap();
-    c.env("NO_COLOR", "1");
-    c
-}
 
 fn experiment_with(out: &Path, seeds: &str, extra: &[&str]) {
     let mut c = rs_train();
