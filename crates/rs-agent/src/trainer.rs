@@ -145,9 +145,7 @@ impl<B: PopulationBackend, L: PopulationLearner<B>> Trainer<B, L> {
             .learner()
             .stop_rules(kind)
             .map_err(AgentError::Mismatch)?;
-        if rules.iter().any(Option::is_some) {
-            driver.set_stop_rules(rules);
-        }
+        driver.set_stop_rules(rules);
         Ok(Self::from_driver(driver))
     }
 
@@ -352,14 +350,13 @@ impl<B: PopulationBackend, L: CheckpointLearner<B>> Trainer<B, L> {
         }
         let driver = self.snapshot()?;
         let tmp = atomic::temp_dir_for(dir, &format!(".{}", std::process::id()))?;
-        let history = self.history.clone().unwrap_or_default();
         checkpoint::write_checkpoint_with_history(
             &tmp,
             self.driver.learner(),
             driver,
             &NoPayload {},
             &[],
-            &history,
+            self.history.as_deref().unwrap_or_default(),
         )?;
         atomic::rename_dir_into_place(&tmp, dir)
     }
@@ -382,7 +379,7 @@ impl<B: PopulationBackend, L: CheckpointLearner<B>> Trainer<B, L> {
     ) -> Result<PathBuf, CheckpointError> {
         let driver = self.snapshot()?;
         let episodes = checkpoint::checkpoint_episodes(&driver.progress);
-        let history = self.history.clone().unwrap_or_default();
+        let history = self.history.as_deref().unwrap_or_default();
         let learner = self.driver.learner();
         store.save_with(episodes, |tmp| {
             checkpoint::write_checkpoint_with_history(
@@ -391,7 +388,7 @@ impl<B: PopulationBackend, L: CheckpointLearner<B>> Trainer<B, L> {
                 driver,
                 payload,
                 extra_files,
-                &history,
+                history,
             )
         })
     }
@@ -487,10 +484,9 @@ impl<B: PopulationBackend, L: CheckpointLearner<B>> Trainer<B, L> {
         let rules = learner.stop_rules(kind).map_err(refuse)?;
         let history = state.history;
         let mut driver = PopulationDriver::from_state(learner, state.driver, envs);
-        // the stopping rules the learner's settings ask for, as on a fresh trainer
-        if rules.iter().any(Option::is_some) {
-            driver.set_stop_rules(rules);
-        }
+        // the stopping rules the learner's settings ask for, as on a fresh trainer (and the
+        // rate factors saved under an earlier reading of them)
+        driver.set_stop_rules(rules);
         let mut trainer = Self::from_driver(driver);
         if !history.is_empty() {
             trainer.history = Some(history);

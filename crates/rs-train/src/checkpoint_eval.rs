@@ -197,6 +197,12 @@ pub struct EvalOptions<'a> {
     pub backend: crate::config::BackendKind,
 }
 
+/// A backend's name as `--backend` and `config.json` spell it (`ndarray`, `flex`).
+pub fn backend_name(backend: crate::config::BackendKind) -> String {
+    clap::ValueEnum::to_possible_value(&backend)
+        .map_or_else(|| "backend".to_string(), |v| v.get_name().to_string())
+}
+
 /// The stem of an evaluation's output files, named by everything that determines its
 /// numbers, so that evaluations with other settings never overwrite each other:
 /// `eval-ep-000030-n1000-s12345-ndarray[-length=0.8…][-perturb-length=0.2:0.8:0.1]`.
@@ -204,8 +210,7 @@ pub fn output_stem(ckpt: &Path, opts: &EvalOptions<'_>, seed: u64) -> String {
     let ckpt_name = ckpt
         .file_name()
         .map_or_else(|| "checkpoint".into(), |n| n.to_string_lossy().into_owned());
-    let backend = clap::ValueEnum::to_possible_value(&opts.backend)
-        .map_or_else(|| "backend".to_string(), |v| v.get_name().to_string());
+    let backend = backend_name(opts.backend);
     let mut stem = format!("eval-{ckpt_name}-n{}-s{seed}-{backend}", opts.episodes);
     for (name, value) in opts.sets {
         stem.push_str(&format!("-{name}={value}"));

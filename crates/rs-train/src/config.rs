@@ -4,8 +4,6 @@
 use crate::error::CliError;
 use crate::limits;
 use rs_agent::PopulationBackend;
-use rs_agent::runner::stopping::AuthorsStopping;
-use rs_agent::variant::StopRule;
 use rs_agent::{
     ActorCriticConfig, AgentSpec, AnyLearner, CriticLoss, EnvKind, EnvSpec, MlpConfig,
     PopulationAdamConfig, ReinforceConfig, Variant,
@@ -207,17 +205,6 @@ impl RunConfig {
             terminal_value: 0.0,
             final_test: true,
         }
-    }
-
-    /// Per agent, the published stopping rule it follows (its variant's
-    /// [`rs_agent::variant::StopRule`]; the TD learner only, as in the published code).
-    pub fn stop_rules(&self) -> Vec<Option<AuthorsStopping>> {
-        (0..self.agents.len())
-            .map(|k| {
-                (self.algo == Algo::Ac && self.variant_of(k).stop_rule == StopRule::Authors)
-                    .then(|| AuthorsStopping::for_env(self.env.kind()))
-            })
-            .collect()
     }
 
     /// A fresh learner for this run.

@@ -41,20 +41,20 @@ pub fn prepare_out_dir(dir: &Path, flag: &str) -> Result<(), CliError> {
 }
 
 /// What a file read by a command is, and so the most bytes it may hold: every reader of the
-/// command line goes through [`read_input`] with one of these, so the caps live here and
-/// nowhere else. Each is far above what rs-train writes for the largest run its limits allow.
+/// command line goes through [`read_input`] or [`read_user_file`] with one of these, so the
+/// caps live here (a checkpoint's `state.json` and network files are read by rs-agent, under
+/// its `checkpoint::STATE_LIMIT` and `NETWORK_LIMIT`). Each is far above what rs-train writes
+/// for the largest run its limits allow.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Input {
     /// A run's or a checkpoint's `config.json`, or `--config FILE`.
     Config,
-    /// A checkpoint's `state.json` (every environment and stream of up to 100,000 agents).
-    State,
     /// A run's or a population's `metrics.csv`.
     Metrics,
     /// A run's or population's JSON summaries: `summary.json`, `eval.json`, `diverged.json`,
     /// `perturb.json`.
     Summary,
-    /// An experiment's manifests (`jobs.json`, `jobs-eval.json`, `experiment.json`).
+    /// An experiment's manifests (`jobs.json`, `jobs-eval.json`).
     Manifest,
     /// `truth.json` and the files of `truth-tasks/`.
     Truth,
@@ -62,8 +62,6 @@ pub enum Input {
     Report,
     /// `report --published FILE`: the published code's runs, JSON lines.
     Published,
-    /// A network or optimizer record (`.mpk`).
-    Network,
 }
 
 impl Input {
@@ -71,14 +69,12 @@ impl Input {
     pub const fn limit(self) -> u64 {
         match self {
             Input::Config => 64 << 20,
-            Input::State => 1 << 30,
             Input::Metrics => 4 << 30,
             Input::Summary => 256 << 20,
             Input::Manifest => 256 << 20,
             Input::Truth => 64 << 20,
             Input::Report => 256 << 20,
             Input::Published => 64 << 20,
-            Input::Network => 1 << 30,
         }
     }
 }
@@ -88,7 +84,6 @@ impl Input {
 /// or a directory, so nothing blocks or reads without end), at most `kind`'s limit; the error
 /// is a usage error naming `flag` and the file (exit 2).
 pub fn read_user_file(path: &Path, kind: Input, flag: &str) -> Result<Vec<u8>, CliError> {
-    use std::io::Read;
     let usage = |why: String| CliError::usage(format!("{flag} {}: {why}", path.display()));
     let mut options = std::fs::OpenOptions::new();
     options.read(true);
@@ -104,14 +99,18 @@ pub fn read_user_file(path: &Path, kind: Input, flag: &str) -> Result<Vec<u8>, C
     let meta = file.metadata().map_err(|e| usage(e.to_string()))?;
     check_regular(&meta).map_err(|w| usage(w.replace("run files", "inputs")))?;
     let limit = kind.limit();
+    read_capped(file, limit)
+        .map_err(|e| usage(e.to_string()))?
+        .ok_or_else(|| usage(format!("is larger than {limit} bytes")))
+}
+
+/// All of `file`, or `None` when it holds more than `limit` bytes (no more than one byte past
+/// the limit is read).
+fn read_capped(file: std::fs::File, limit: u64) -> std::io::Result<Option<Vec<u8>>> {
+    use std::io::Read;
     let mut bytes = Vec::new();
-    file.take(limit.saturating_add(1))
-        .read_to_end(&mut bytes)
-        .map_err(|e| usage(e.to_string()))?;
-    if bytes.len() as u64 > limit {
-        return Err(usage(format!("is larger than {limit} bytes")));
-    }
-    Ok(bytes)
+    file.take(limit.saturating_add(1)).read_to_end(&mut bytes)?;
+    Ok((bytes.len() as u64 <= limit).then_some(bytes))
 }
 
 /// Read a file of a run or an experiment directory (see [`open_regular`]: never through a
@@ -226,19 +225,15 @@ pub fn check_regular(meta: &std::fs::Metadata) -> Result<(), String> {
 
 /// Read a run file (see [`open_regular`]) of at most `limit` bytes.
 fn read_regular(path: &Path, limit: u64) -> Result<Vec<u8>, CliError> {
-    use std::io::Read;
     let file = open_regular(path, std::fs::OpenOptions::new().read(true))?;
-    let mut bytes = Vec::new();
-    file.take(limit.saturating_add(1))
-        .read_to_end(&mut bytes)
-        .map_err(|e| CliError::bad_run(path, e.to_string()))?;
-    if bytes.len() as u64 > limit {
-        return Err(CliError::bad_run(
-            path,
-            format!("is larger than {limit} bytes; not a file this program wrote"),
-        ));
-    }
-    Ok(bytes)
+    read_capped(file, limit)
+        .map_err(|e| CliError::bad_run(path, e.to_string()))?
+        .ok_or_else(|| {
+            CliError::bad_run(
+                path,
+                format!("is larger than {limit} bytes; not a file this program wrote"),
+            )
+        })
 }
 
 /// Read a run file as UTF-8 text (see [`read_regular`]).

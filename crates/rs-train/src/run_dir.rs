@@ -462,7 +462,6 @@ pub fn train<B: PopulationBackend>(
     // Ctrl-C, SIGTERM and SIGHUP cancel the run (see `signals`).
     let mut trainer = trainer
         .with_episode_budgets(&budgets)
-        .with_stop_rules(config.stop_rules())
         .with_cancel_token(crate::signals::token());
     let was_done = resume_from.is_some() && trainer.is_done();
     let mut view = ProgressView::new(&trainer, &budgets, &out);

@@ -266,7 +266,7 @@ impl TruthCell {
     /// training diverged, which it then says), probabilities in [0, 1], `optimal` as
     /// `p_optimal` ≥ `found` says, finite gaps. `Err` names the field.
     pub fn check(&self, seeds: &[u64], found: f64) -> Result<(), String> {
-        let learner = format!("{:?}", self.learner).to_lowercase();
+        let learner = self.learner.name();
         if self.diverged.is_none() && self.agents.len() != seeds.len() {
             return Err(format!(
                 "{learner}: {} agents for {} seeds (and no divergence recorded)",

@@ -49,7 +49,7 @@ pub fn run(args: &ResumeArgs) -> anyhow::Result<()> {
     if let Some((ckpt, s)) = &state
         && s.payload.config.backend != config.backend
     {
-        let name = |b: rs_agent::BackendKind| format!("{b:?}").to_lowercase();
+        let name = crate::checkpoint_eval::backend_name;
         let (was, now) = (name(s.payload.config.backend), name(config.backend));
         crate::errln!(
             "warning: {} was trained on {was}; continuing on {now} continues the run, but not \

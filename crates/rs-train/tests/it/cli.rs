@@ -774,8 +774,7 @@ fn the_library_resumes_a_command_line_checkpoint() {
     );
     let mut trainer = rs_agent::Trainer::resume(&ckpt, learner, envs, &device)
         .unwrap()
-        .with_episode_budgets(&state.payload.config.budgets())
-        .with_stop_rules(state.payload.config.stop_rules());
+        .with_episode_budgets(&state.payload.config.budgets());
     let mut got = Vec::new();
     trainer.run_episodes(|e| got.push(*e)).unwrap();
     let bytes = std::fs::read(run.join("metrics.csv")).unwrap();
