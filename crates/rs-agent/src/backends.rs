@@ -1,6 +1,6 @@
 //! The backends, in one place: which are compiled in (the Cargo features `ndarray`, `flex`,
 //! `wgpu`), their names ([`BackendKind`], as `config.json` and `--backend` spell them), the
-//! dispatch from a name to a type ([`BackendKind::run`]), and [`PopulationOps`], the
+//! dispatch from a name to a type ([`RunOn::run`]), and [`PopulationOps`], the
 //! operations a population's networks and losses need from a backend.
 //!
 //! [`PopulationOps`] follows Burn's backend-extension pattern: a trait over [`Backend`] whose
@@ -13,7 +13,7 @@
 //!
 //! Adding a kernel: a method on [`PopulationOps`] whose default is Burn's operations, its
 //! host and autodiff versions in `fused/`, and one line in each impl below. Adding a backend:
-//! a feature, a [`BackendKind`] variant, an arm of [`BackendKind::run`] and an impl of
+//! a feature (here and in rs-settings), a [`BackendKind`] variant (rs-settings), an arm of [`RunOn::run`] and an impl of
 //! [`PopulationOps`] (empty, for Burn's operations everywhere).
 //!
 //! ```text
@@ -32,7 +32,6 @@ use burn::tensor::Tensor;
 use burn::tensor::activation::{log_softmax as burn_log_softmax, relu as burn_relu};
 use burn::tensor::backend::{AutodiffBackend, Backend};
 use burn::tensor::ops::FloatTensor;
-use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
 /// The arguments of the population layer, handed back where it is not fused.
@@ -261,23 +260,9 @@ impl<B: PopulationOps, C: CheckpointStrategy> PopulationOps for Autodiff<B, C> {
     }
 }
 
-/// Which Burn backend, by name (`config.json`, `--backend`): those the features compile in.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
-#[serde(rename_all = "kebab-case")]
-pub enum BackendKind {
-    /// burn-ndarray (CPU).
-    #[cfg(feature = "ndarray")]
-    Ndarray,
-    /// burn-flex (CPU).
-    #[cfg(feature = "flex")]
-    Flex,
-    /// burn-wgpu (GPU; build with `--features wgpu`).
-    #[cfg(feature = "wgpu")]
-    Wgpu,
-}
+pub use rs_settings::BackendKind;
 
-/// Code generic over the backend, run by [`BackendKind::run`] on the one a name picks.
+/// Code generic over the backend, run by [`RunOn::run`] on the one a name picks.
 pub trait WithBackend {
     /// What the code returns.
     type Output;
@@ -286,9 +271,15 @@ pub trait WithBackend {
     fn run<B: PopulationOps>(self) -> Self::Output;
 }
 
-impl BackendKind {
+/// `backend.run(code)`: code on the backend a name picks (`BackendKind` is plain data, in
+/// rs-settings; this is where a name meets its type).
+pub trait RunOn {
     /// `code` on the backend this names.
-    pub fn run<W: WithBackend>(self, code: W) -> W::Output {
+    fn run<W: WithBackend>(self, code: W) -> W::Output;
+}
+
+impl RunOn for BackendKind {
+    fn run<W: WithBackend>(self, code: W) -> W::Output {
         match self {
             #[cfg(feature = "ndarray")]
             BackendKind::Ndarray => code.run::<burn::backend::NdArray<f32>>(),
@@ -297,26 +288,6 @@ impl BackendKind {
             #[cfg(feature = "wgpu")]
             BackendKind::Wgpu => code.run::<burn::backend::Wgpu>(),
         }
-    }
-
-    /// The design's CPU backend: ndarray where it is compiled in (then flex, then wgpu).
-    #[cfg(any(feature = "ndarray", feature = "flex", feature = "wgpu"))]
-    pub const fn cpu_default() -> Self {
-        #[cfg(feature = "ndarray")]
-        return BackendKind::Ndarray;
-        #[cfg(all(not(feature = "ndarray"), feature = "flex"))]
-        return BackendKind::Flex;
-        #[cfg(all(not(feature = "ndarray"), not(feature = "flex")))]
-        return BackendKind::Wgpu;
-    }
-
-    /// The faster CPU backend for these small networks: flex where it is compiled in.
-    #[cfg(any(feature = "ndarray", feature = "flex", feature = "wgpu"))]
-    pub const fn fastest_cpu() -> Self {
-        #[cfg(feature = "flex")]
-        return BackendKind::Flex;
-        #[cfg(not(feature = "flex"))]
-        return BackendKind::cpu_default();
     }
 }
 

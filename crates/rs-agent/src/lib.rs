@@ -7,11 +7,14 @@
 //! Agent k's trajectory is the one it would have alone with its own seed; one agent is a
 //! population of one.
 //!
+//! The plain settings come from rs-settings (no Burn), re-exported here at their old paths:
+//! [`variant`] (the published code's departures), [`AgentSpec`], [`CriticLoss`],
+//! [`BackendKind`], [`seeding`] (every agent's independent random streams), [`stats`] (the
+//! statistics of test returns: mean, 90% interval, CVaR, VaR), [`CancelToken`].
+//!
 //! The modules, each importing only from those listed before it:
 //!
-//! - [`variant`]: the published code's departures, as settings;
-//! - [`spec`]: an agent's settings, episode records, errors, float-tensor helpers;
-//! - [`seeding`]: every agent's independent random streams;
+//! - [`spec`]: episode records, errors, float-tensor helpers;
 //! - [`fused`]: the networks' hot operations (the population layer, the log-softmax) as fused
 //!   host kernels on the CPU backends, each one autodiff node with the bits of Burn's own;
 //! - [`nn`]: population networks — the actor π_θ and the critic;
@@ -27,7 +30,6 @@
 //!   second implementation for the tests);
 //! - [`runner`]: P environments stepped with a learner ([`runner::driver`]) and test rollouts
 //!   ([`runner::evaluation`]), sharing the vectorised stepping and the shrink-to-active rule;
-//! - [`stats`]: the statistics of test returns (mean, 90% interval, CVaR, VaR);
 //! - [`checkpoint`]: Burn-native checkpoints (networks and Adam's moments as records,
 //!   metadata, the learner's settings and the caller's payload in `state.json`) and a
 //!   [`checkpoint::CheckpointStore`] of them (`ep-NNNNNN`, `latest`, retention);
@@ -85,16 +87,17 @@ pub mod optim;
 pub mod reference;
 pub mod reinforce;
 pub mod runner;
-pub mod seeding;
 pub mod spec;
-pub mod stats;
 pub mod td;
 pub mod trainer;
-pub mod variant;
 
 /// The Burn this crate is built on (0.21), with the backends its features enable: depend on
 /// `rs_agent::burn` rather than a second copy of `burn`.
 pub use burn;
+
+/// The plain settings (agents, variants, critic loss, backend names, seeds, statistics), in
+/// rs-settings so that files naming them are read without Burn; here at their old paths.
+pub use rs_settings::{seeding, stats, variant};
 
 pub use any_learner::{AnyLearner, Pending};
 pub use checkpoint::{
@@ -113,13 +116,13 @@ pub use trainer::{CancelToken, Outcome, StepControl, Trainer, TrainerConfig};
 
 #[cfg(any(feature = "ndarray", feature = "flex", feature = "wgpu"))]
 pub use backends::DefaultBackend;
-pub use backends::{BackendKind, PopulationBackend, PopulationOps, WithBackend};
+pub use backends::{BackendKind, PopulationBackend, PopulationOps, RunOn, WithBackend};
 
 /// What a program that trains, saves, loads and evaluates populations needs, in one `use`:
 /// the environment trait and its types (no second dependency on `rs-envs`), the learners'
 /// configs, the trainer, checkpoints, evaluation, and the backends the features enable.
 pub mod prelude {
-    pub use crate::backends::{BackendKind, PopulationBackend, PopulationOps};
+    pub use crate::backends::{BackendKind, PopulationBackend, PopulationOps, RunOn};
     pub use crate::burn::backend::Autodiff;
     #[cfg(feature = "flex")]
     pub use crate::burn::backend::Flex;

@@ -41,6 +41,11 @@ use rs_envs::{Env, EnvError};
 use std::collections::VecDeque;
 use std::time::Instant;
 
+/// The mean of a window, `None` when it is empty.
+fn mean(window: &VecDeque<f64>) -> Option<f64> {
+    (!window.is_empty()).then(|| window.iter().sum::<f64>() / window.len() as f64)
+}
+
 /// The agents of one β, and the returns of their latest episodes.
 #[derive(Debug, Clone)]
 pub struct MonitorGroup {
@@ -57,8 +62,7 @@ impl MonitorGroup {
     /// The mean return of the group's last `window` episodes (over its agents), `None` before
     /// the first.
     pub fn rolling_mean(&self) -> Option<f64> {
-        (!self.recent.is_empty())
-            .then(|| self.recent.iter().sum::<f64>() / self.recent.len() as f64)
+        mean(&self.recent)
     }
 }
 
@@ -68,6 +72,7 @@ pub struct Monitor {
     window: usize,
     groups: Vec<MonitorGroup>,
     group_of: Vec<usize>,
+    recent: VecDeque<f64>,
     episodes: u64,
     total: u64,
     start: Instant,
@@ -105,6 +110,7 @@ impl Monitor {
             window: window.max(1),
             groups,
             group_of,
+            recent: VecDeque::new(),
             episodes: 0,
             total: episodes.saturating_mul(agents.len() as u64),
             start: Instant::now(),
@@ -123,6 +129,10 @@ impl Monitor {
             if group.recent.len() > self.window {
                 group.recent.pop_front();
             }
+            self.recent.push_back(e.episode_return);
+            if self.recent.len() > self.window {
+                self.recent.pop_front();
+            }
             self.episodes += 1;
         }
     }
@@ -130,6 +140,12 @@ impl Monitor {
     /// Episodes finished, all agents together.
     pub fn episodes(&self) -> u64 {
         self.episodes
+    }
+
+    /// The mean return of the last `window` episodes of all agents together, `None` before
+    /// the first (the progress bar's `avg100` in `rs-train`).
+    pub fn rolling_mean(&self) -> Option<f64> {
+        mean(&self.recent)
     }
 
     /// The β groups, in the order their first agent comes.
@@ -196,7 +212,12 @@ impl<F: FnMut() -> Vec<Box<dyn Env + Send>>> EvalCallback<F> {
             return Ok(None);
         }
         self.next = (done / self.every + 1).saturating_mul(self.every);
-        let seeds: Vec<u64> = trainer.learner().agents().iter().map(|a| a.seed).collect();
+        let seeds: Vec<u64> = trainer
+            .learner_view()
+            .agents()
+            .iter()
+            .map(|a| a.seed)
+            .collect();
         let eval = evaluate_policy(
             &trainer.policy(),
             (self.make_envs)(),
@@ -285,6 +306,8 @@ mod tests {
         assert_eq!(m.groups()[0].rolling_mean(), Some(4.0));
         assert_eq!(m.groups()[1].rolling_mean(), Some(10.0));
         assert_eq!(m.episodes(), 4);
+        // all agents together, the last two: 10 and 5
+        assert_eq!(m.rolling_mean(), Some(7.5));
         assert!(
             m.line()
                 .starts_with("episodes 4/30 (13%) · β -0.5: 4.0 · β 0: 10.0"),

@@ -37,35 +37,8 @@ use rs_envs::Env;
 use std::borrow::Cow;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 
-/// Asks a run to stop at its next step; cloned to wherever the request comes from (another
-/// thread, a signal handler through [`CancelToken::flag`], the run's own callback).
-#[derive(Debug, Clone, Default)]
-pub struct CancelToken(Arc<AtomicBool>);
-
-impl CancelToken {
-    /// A token not cancelled yet.
-    pub fn new() -> Self {
-        Self::default()
-    }
-
-    /// Ask the runs holding this token to stop.
-    pub fn cancel(&self) {
-        self.0.store(true, Ordering::SeqCst);
-    }
-
-    /// True once [`Self::cancel`] was called (or the flag set).
-    pub fn is_cancelled(&self) -> bool {
-        self.0.load(Ordering::SeqCst)
-    }
-
-    /// The flag itself, for APIs that set an `Arc<AtomicBool>` (`signal_hook::flag::register`).
-    pub fn flag(&self) -> &Arc<AtomicBool> {
-        &self.0
-    }
-}
+pub use rs_settings::CancelToken;
 
 /// What a [`Trainer::run`] callback returns: `()` (it cannot fail; the run's errors are
 /// [`AgentError`]s), or `Result<(), E>` for any `E: From<AgentError>`.
@@ -223,9 +196,15 @@ impl<B: PopulationBackend, L: PopulationLearner<B>> Trainer<B, L> {
         self.progress().iter().map(|q| q.total_steps).sum()
     }
 
-    /// The learner, up to date: borrowed, or (while part of the population trains alone, late
-    /// in a run) a copy with that part written in.
-    pub fn learner(&self) -> Cow<'_, L>
+    /// The learner, up to date (a part of the population training alone, late in a run, is
+    /// written back first; the next step splits it off again, bit for bit the same).
+    pub fn learner(&mut self) -> &L {
+        self.driver.learner()
+    }
+
+    /// The learner without `&mut self`: borrowed, or (while part of the population trains
+    /// alone) a copy with that part written in.
+    pub fn learner_view(&self) -> Cow<'_, L>
     where
         L: Clone,
     {
@@ -244,7 +223,7 @@ impl<B: PopulationBackend, L: PopulationLearner<B>> Trainer<B, L> {
         L: Clone,
     {
         use burn::module::AutodiffModule;
-        self.learner().actor().valid()
+        self.learner_view().actor().valid()
     }
 
     /// The learner, by value.

@@ -10,7 +10,7 @@
 //! the library's (a checkpoint directory saved by `Trainer::save`, of a built-in
 //! environment: [`library_config`]).
 
-use crate::config::{Algo, RunConfig};
+use crate::config::{Algo, RunConfig, RunLearners};
 use crate::error::CliError;
 use burn::tensor::backend::Backend;
 use rs_agent::PopulationBackend;

@@ -4,7 +4,7 @@
 
 use crate::checkpoint;
 use crate::checkpoint_eval;
-use crate::config::RunConfig;
+use crate::config::{RunConfig, RunLearners};
 use crate::error::CliError;
 use crate::run_files::{EvalReport, MetricsRow, TrainSummary};
 use anyhow::Context;
@@ -12,7 +12,7 @@ use burn::backend::Autodiff;
 use burn::module::AutodiffModule;
 use indicatif::{ProgressBar, ProgressStyle};
 use rs_agent::{AnyLearner, EpisodeRecord, Outcome, PopulationLearner, Trainer};
-use rs_agent::{PopulationBackend, PopulationOps, WithBackend};
+use rs_agent::{PopulationBackend, PopulationOps, RunOn, WithBackend};
 use std::collections::VecDeque;
 use std::io::{IsTerminal, Write};
 use std::path::Path;
@@ -99,22 +99,21 @@ pub fn format_duration(d: Duration) -> String {
     }
 }
 
-impl MetricsRow {
-    fn of(config: &RunConfig, e: &EpisodeRecord) -> Self {
-        let a = &config.agents[e.agent];
-        MetricsRow {
-            agent: e.agent,
-            seed: a.seed,
-            beta: a.beta,
-            lr_actor: a.lr_actor,
-            lr_critic: a.lr_critic,
-            episode: e.episode,
-            episode_return: e.episode_return,
-            length: e.length,
-            mean_certainty_equivalent: e.mean_certainty_equivalent,
-            critic_loss: e.mean_critic_loss,
-            actor_loss: e.mean_actor_loss,
-        }
+/// A `metrics.csv` row of agent `e.agent`'s finished episode.
+fn metrics_row(config: &RunConfig, e: &EpisodeRecord) -> MetricsRow {
+    let a = &config.agents[e.agent];
+    MetricsRow {
+        agent: e.agent,
+        seed: a.seed,
+        beta: a.beta,
+        lr_actor: a.lr_actor,
+        lr_critic: a.lr_critic,
+        episode: e.episode,
+        episode_return: e.episode_return,
+        length: e.length,
+        mean_certainty_equivalent: e.mean_certainty_equivalent,
+        critic_loss: e.mean_critic_loss,
+        actor_loss: e.mean_actor_loss,
     }
 }
 
@@ -263,7 +262,7 @@ impl MetricsLog {
 
     /// Append the rows of `finished` episodes.
     fn record(&mut self, config: &RunConfig, finished: &[EpisodeRecord]) -> anyhow::Result<()> {
-        let rows: Vec<MetricsRow> = finished.iter().map(|e| MetricsRow::of(config, e)).collect();
+        let rows: Vec<MetricsRow> = finished.iter().map(|e| metrics_row(config, e)).collect();
         if !rows.is_empty() {
             let bytes = csv_bytes(&rows, false)?;
             self.file
@@ -296,6 +295,19 @@ impl MetricsLog {
     }
 }
 
+/// The bar of a run's and an experiment's progress display (hidden unless `shown`).
+pub fn progress_bar(total: u64, shown: bool) -> ProgressBar {
+    if !shown {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:30} {pos}/{len} episodes  {msg}  [{elapsed_precise}]")
+            .expect("valid template"),
+    );
+    bar
+}
+
 /// The progress display (a bar on a terminal, a line every 10 s otherwise, and the shared
 /// counters of an experiment's workers): an observer of the trainer's records.
 struct ProgressView {
@@ -307,7 +319,7 @@ struct ProgressView {
     shared: Option<Arc<SharedProgress>>,
     start: Instant,
     steps_at_start: u64,
-    recent: VecDeque<f64>,
+    monitor: rs_agent::monitor::Monitor,
     eta: Eta,
     last_line: Instant,
     shared_episodes: u64,
@@ -318,18 +330,7 @@ impl ProgressView {
     fn new<B: PopulationBackend>(trainer: &Trainer<B>, budgets: &[u64], out: &Output) -> Self {
         let total: u64 = budgets.iter().sum();
         let tty = std::io::stderr().is_terminal();
-        let bar = if out.quiet || !tty {
-            ProgressBar::hidden()
-        } else {
-            let b = ProgressBar::new(total);
-            b.set_style(
-                ProgressStyle::with_template(
-                    "{bar:30} {pos}/{len} episodes  {msg}  [{elapsed_precise}]",
-                )
-                .expect("valid template"),
-            );
-            b
-        };
+        let bar = progress_bar(total, !out.quiet && tty);
         let done = Self::done_of(trainer, budgets);
         bar.set_position(done);
         let steps = trainer.total_steps();
@@ -342,7 +343,7 @@ impl ProgressView {
             shared: out.shared.clone(),
             start: Instant::now(),
             steps_at_start: steps,
-            recent: VecDeque::with_capacity(100),
+            monitor: rs_agent::monitor::Monitor::new(trainer.learner_view().agents(), 100, 0),
             eta: Eta::default(),
             last_line: Instant::now(),
             shared_episodes: done,
@@ -361,12 +362,7 @@ impl ProgressView {
     }
 
     fn record<B: PopulationBackend>(&mut self, trainer: &Trainer<B>, finished: &[EpisodeRecord]) {
-        for e in finished {
-            if self.recent.len() == 100 {
-                self.recent.pop_front();
-            }
-            self.recent.push_back(e.episode_return);
-        }
+        self.monitor.record(finished);
         if finished.is_empty() {
             return;
         }
@@ -382,7 +378,7 @@ impl ProgressView {
         }
         let rate =
             (steps - self.steps_at_start) as f64 / self.start.elapsed().as_secs_f64().max(1e-9);
-        let avg = self.recent.iter().sum::<f64>() / self.recent.len().max(1) as f64;
+        let avg = self.monitor.rolling_mean().unwrap_or(0.0);
         let left = self
             .eta
             .update(done, self.total)

@@ -12,18 +12,7 @@ pub(crate) fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CheckpointError 
     }
 }
 
-/// The directory `path` is in (`.` for a bare name) and its file name (`fallback` if it has
-/// none): where a temporary sibling of `path` goes, and what it is called after.
-pub fn parent_and_name<'a>(path: &'a Path, fallback: &str) -> (&'a Path, String) {
-    let parent = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    let name = path
-        .file_name()
-        .map_or_else(|| fallback.into(), |n| n.to_string_lossy().into_owned());
-    (parent, name)
-}
+pub use rs_settings::atomic::parent_and_name;
 
 /// Read a checkpoint's file: only a regular file (never through a symbolic link, never a FIFO
 /// or a device, which could block or read without end) of at most `limit` bytes.
@@ -74,9 +63,7 @@ pub fn digest(bytes: &[u8]) -> String {
 
 /// Flush a file's data to the disk.
 pub fn sync_file(path: &Path) -> Result<(), CheckpointError> {
-    std::fs::File::open(path)
-        .and_then(|f| f.sync_all())
-        .map_err(io(path))
+    rs_settings::atomic::sync_file(path).map_err(io(path))
 }
 
 /// Flush a directory's entries (a rename inside it) to the disk.
@@ -84,28 +71,9 @@ pub fn sync_dir(dir: &Path) -> Result<(), CheckpointError> {
     sync_file(dir)
 }
 
-/// Write `bytes` to `path` atomically and durably: a temporary file beside it (created anew,
-/// never through whatever a stale temporary name points at), synced, renamed over `path`, and
-/// the directory synced.
+/// Write `bytes` to `path` atomically and durably ([`rs_settings::atomic::write_atomic`]).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError> {
-    let (dir, name) = parent_and_name(path, "file");
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
-    let write = || -> std::io::Result<()> {
-        use std::io::Write;
-        let _ = std::fs::remove_file(&tmp);
-        let mut f = std::fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()
-    };
-    if let Err(e) = write() {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(io(path)(e));
-    }
-    std::fs::rename(&tmp, path).map_err(io(path))?;
-    sync_dir(dir)
+    rs_settings::atomic::write_atomic(path, bytes).map_err(io(path))
 }
 
 /// Write `bytes` as the new file `path` (in a directory not yet in place) and sync it.

@@ -32,20 +32,8 @@
 use crate::td::terms::{PerAgent, TdTerms};
 use burn::tensor::backend::Backend;
 use burn::tensor::{Bool, Tensor};
-use serde::{Deserialize, Serialize};
 
-/// Which form of the exponential critic's loss to differentiate.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
-#[serde(rename_all = "kebab-case")]
-pub enum CriticLoss {
-    /// The paper's J_r = (e^τ − e^u)², with the difference formed in log space. Default.
-    #[default]
-    Paper,
-    /// J_r divided by the detached scale e^{2u}: the same fixed point, every exponent O(δ);
-    /// for large |β|·|R|.
-    Relative,
-}
+pub use rs_settings::CriticLoss;
 
 /// e^τ − e^u, formed as e^u · (e^{τ−u} − 1) so that it stays finite wherever its value does
 /// (the exponential critic's J_r is its square; REINFORCE's baseline loss uses it too).

@@ -128,7 +128,7 @@ fn run_error(mut trainer: Trainer<B, ActorCritic<B>>) -> (AgentError, Trainer<B,
 
 #[test]
 fn a_nan_observation_stops_the_run_before_it_reaches_a_weight() {
-    let (err, trainer) = run_error(faulty_trainer(Fault::Observation(f32::NAN), 3, 0.0));
+    let (err, mut trainer) = run_error(faulty_trainer(Fault::Observation(f32::NAN), 3, 0.0));
     let text = err.to_string();
     assert!(
         matches!(err, AgentError::BadEnvironment { agent: 1, .. }),
@@ -317,10 +317,9 @@ fn the_published_stopping_rules_are_settings_applied_and_restored() {
             .map(f32::to_bits)
             .collect()
     };
-    assert_eq!(
-        bits(loaded.learner().actor()),
-        bits(&straight.learner().actor)
-    );
+    // a plain reference: the parts outlive the statement (with a `Cow` this was E0716)
+    let (loaded_actor, _) = loaded.learner().parts();
+    assert_eq!(bits(loaded_actor), bits(&straight.learner().actor));
 }
 
 #[test]

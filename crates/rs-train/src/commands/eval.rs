@@ -5,7 +5,7 @@ use crate::args::EvalArgs;
 use crate::checkpoint::Checked;
 use crate::checkpoint_eval;
 use crate::error::CliError;
-use rs_agent::{PopulationOps, WithBackend};
+use rs_agent::{PopulationOps, RunOn, WithBackend};
 use std::path::Path;
 
 /// Run `eval`.

@@ -15,7 +15,7 @@ use crate::run_dir::{self, Output};
 use crate::run_files::{PerturbFile, PerturbTest};
 use crate::shell::command_line;
 use anyhow::Context;
-use rs_agent::{AgentSpec, PopulationOps, WithBackend};
+use rs_agent::{AgentSpec, PopulationOps, RunOn, WithBackend};
 use std::path::Path;
 
 /// The run configuration of one population of experiment jobs. Both stages test their agents
@@ -720,18 +720,7 @@ fn experiment_progress(
     use std::io::IsTerminal;
     use std::sync::atomic::Ordering::Relaxed;
     let tty = std::io::stderr().is_terminal();
-    let bar = if tty {
-        let b = indicatif::ProgressBar::new(total_episodes);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{bar:30} {pos}/{len} episodes  {msg}  [{elapsed_precise}]",
-            )
-            .expect("valid template"),
-        );
-        b
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
+    let bar = run_dir::progress_bar(total_episodes, tty);
     let mut eta = run_dir::Eta::default();
     let started = std::time::Instant::now();
     let mut last_line = std::time::Instant::now();

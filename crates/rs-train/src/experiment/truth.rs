@@ -24,7 +24,7 @@
 pub use crate::run_files::{TruthAgent, TruthCase, TruthCell, TruthFile, TruthLearner, TruthPoint};
 use anyhow::Context;
 use rs_agent::{
-    ActorCriticConfig, AgentError, AgentSpec, AnyLearner, CriticSpace, MlpConfig, PopulationDriver,
+    ActorCriticConfig, AgentError, AgentSpec, AnyLearner, MlpConfig, PopulationDriver,
     PopulationLearner, ReinforceConfig, Variant, float_tensor,
 };
 use rs_envs::Env;
@@ -104,21 +104,6 @@ pub fn mdps() -> Vec<TruthMdp> {
             (-2.0, 0.0),
         ),
     ]
-}
-
-impl TruthLearner {
-    /// The TD learner's variant (`None` for REINFORCE).
-    pub fn variant(self) -> Option<Variant> {
-        match self {
-            TruthLearner::Default => Some(Variant::default()),
-            TruthLearner::Linear => Some(Variant {
-                critic_space: CriticSpace::Linear,
-                ..Variant::default()
-            }),
-            TruthLearner::Authors => Some(Variant::authors()),
-            TruthLearner::Reinforce => None,
-        }
-    }
 }
 
 /// A trained population on a tabular MDP.

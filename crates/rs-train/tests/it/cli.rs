@@ -684,7 +684,7 @@ fn checkpoints_of_both_formats_resume_alike() {
         state.learner.actor_adam.m.is_empty(),
         "format 2 keeps no moments in JSON"
     );
-    let trainer = rs_train::checkpoint::load_trainer::<Autodiff<NdArray<f32>>>(
+    let mut trainer = rs_train::checkpoint::load_trainer::<Autodiff<NdArray<f32>>>(
         &ckpt,
         state,
         &Default::default(),
@@ -760,6 +760,7 @@ fn the_library_resumes_a_command_line_checkpoint() {
     let ckpt = run.join("checkpoints").join("ep-000006");
     let state = rs_train::checkpoint::read_state(&ckpt).unwrap();
     let device = Default::default();
+    use rs_train::config::RunLearners;
     let learner = state
         .payload
         .config
@@ -861,7 +862,7 @@ fn the_command_line_and_the_library_read_each_others_checkpoints() {
     let ckpt = run.join("checkpoints/ep-000020");
     let state = rs_train::checkpoint::read_state(&ckpt).unwrap();
     let c = &state.payload.config;
-    let loaded = Trainer::<B>::load(
+    let mut loaded = Trainer::<B>::load(
         &ckpt,
         boxed_envs(c.agents.iter().map(|_| c.env.make())),
         &Default::default(),

@@ -1,6 +1,7 @@
-//! rs-train's three parts and the one way their imports run (docs/architecture.md): the
-//! report reads files only, the experiment never calls into the report, and neither knows the
-//! command line's dispatch.
+//! The one way imports run (docs/architecture.md). Between crates Cargo enforces it; the
+//! manifests are checked here to keep saying it (the report, in rs-report, builds without
+//! Burn). Inside rs-train, which Cargo cannot see: the experiment engine never calls into the
+//! report or the commands, and the training layer knows no part above it.
 
 use std::path::{Path, PathBuf};
 
@@ -46,38 +47,93 @@ fn named(dir: &str, forbidden: &[&str]) -> Vec<String> {
     found
 }
 
-#[test]
-fn the_report_reads_files_and_trains_tests_and_loads_nothing() {
-    let found = named(
-        "report",
-        &[
-            "crate::run_dir",
-            "crate::checkpoint",
-            "crate::checkpoint_eval",
-            "crate::experiment::stages",
-            "crate::experiment::truth",
-            "crate::commands",
-            "PopulationOps",
-            "PopulationBackend",
-            "WithBackend",
-            "Autodiff",
-            "evaluate_",
-            "load_actor",
-            "burn::",
-        ],
+/// The `[dependencies]` of a workspace crate's manifest, by name.
+fn dependencies(krate: &str) -> Vec<String> {
+    let manifest = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join(krate)
+        .join("Cargo.toml");
+    let text = std::fs::read_to_string(&manifest).unwrap();
+    let mut in_deps = false;
+    let mut names = Vec::new();
+    for line in text.lines() {
+        let line = line.trim();
+        if line.starts_with('[') {
+            in_deps = line == "[dependencies]";
+        } else if in_deps && !line.is_empty() && !line.starts_with('#') {
+            let name = line.split(['=', '.', ' ']).next().unwrap_or("");
+            names.push(name.to_string());
+        }
+    }
+    assert!(
+        !names.is_empty(),
+        "{}: no [dependencies]",
+        manifest.display()
     );
+    names
+}
+
+/// Cargo enforces the direction between crates once the manifests say it; this keeps the
+/// manifests saying it: rs-envs, rs-settings and rs-report (the report: statistics, claims,
+/// plots, run files) never depend on Burn, rs-agent or rs-train, and rs-agent never on
+/// rs-report or rs-train.
+#[test]
+fn the_report_and_the_settings_build_without_burn() {
+    let mut found = Vec::new();
+    for (krate, forbidden) in [
+        (
+            "rs-envs",
+            &[
+                "burn",
+                "burn-rl",
+                "rs-settings",
+                "rs-agent",
+                "rs-report",
+                "rs-train",
+            ][..],
+        ),
+        (
+            "rs-settings",
+            &["burn", "burn-rl", "rs-agent", "rs-report", "rs-train"][..],
+        ),
+        (
+            "rs-report",
+            &["burn", "burn-rl", "rs-agent", "rs-train"][..],
+        ),
+        ("rs-agent", &["rs-report", "rs-train"][..]),
+    ] {
+        let deps = dependencies(krate);
+        for f in forbidden {
+            if deps.iter().any(|d| d == f) {
+                found.push(format!("{krate} depends on {f}"));
+            }
+        }
+    }
     assert!(
         found.is_empty(),
-        "the report names training code: {found:#?}"
+        "a dependency against the direction: {found:#?}"
     );
+    assert!(dependencies("rs-report").iter().any(|d| d == "rs-settings"));
+}
+
+/// Whether the code of `file` names `report::` other than as the crate `rs_report::`.
+fn names_the_report(file: &str) -> bool {
+    let text = code(&std::fs::read_to_string(file).unwrap());
+    text.match_indices("report::")
+        .any(|(i, _)| !text[..i].ends_with("rs_"))
 }
 
 #[test]
 fn the_experiment_never_calls_into_the_report_or_the_commands() {
-    let found = named(
+    // `rs_report::experiment` is the plan, below the report; `report::` anywhere else (a
+    // grouped `use crate::{report::…}`) is the report
+    let found: Vec<String> = named(
         "experiment",
         &["crate::report", "report::", "crate::commands"],
-    );
+    )
+    .into_iter()
+    .filter(|f| !f.ends_with(": report::") || names_the_report(f.split(": ").next().unwrap()))
+    .collect();
     assert!(
         found.is_empty(),
         "the experiment names a part above it: {found:#?}"
@@ -93,8 +149,6 @@ fn the_training_layer_knows_no_part_above_it() {
         "checkpoint.rs",
         "checkpoint_eval.rs",
         "config.rs",
-        "run_files.rs",
-        "files.rs",
         "shell.rs",
     ] {
         let text = std::fs::read_to_string(root.join(file)).unwrap();
@@ -126,8 +180,11 @@ fn every_file_is_read_through_the_guarded_readers() {
     let mut found = Vec::new();
     let crates = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     for (krate, allowed) in [
-        ("rs-train", &["src/files.rs"][..]),
+        ("rs-train", &[][..]),
+        ("rs-report", &["src/files.rs"][..]),
         ("rs-agent", &["src/checkpoint/atomic.rs"][..]),
+        // a sync opens the file it flushes
+        ("rs-settings", &["src/atomic.rs"][..]),
     ] {
         let root = crates.join(krate);
         let mut stack = vec![root.join("src")];

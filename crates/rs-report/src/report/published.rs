@@ -13,7 +13,7 @@
 use crate::error::CliError;
 use crate::experiment::merge::{Agent, Merged};
 use crate::stats::{cvar, mean, permutation_p, t_interval90};
-use rs_agent::Variant;
+use rs_settings::Variant;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 

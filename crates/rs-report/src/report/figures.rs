@@ -6,7 +6,7 @@ use super::claims::{Claim, MARGIN_FRACTION};
 use super::perturb::*;
 use super::plots::{self, Bar, CategoryChart, CategorySeries, ForestRow, LineChart, Series};
 use crate::experiment::Preset;
-use rs_agent::EnvKind;
+use rs_envs::EnvKind;
 use std::path::Path;
 
 /// Draw every plot; returns (file stem, caption) of each.

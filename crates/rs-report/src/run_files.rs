@@ -11,7 +11,7 @@
 
 use crate::error::CliError;
 use crate::stats::Summary;
-use rs_agent::EnvSpec;
+use rs_envs::EnvSpec;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -201,6 +201,18 @@ pub enum TruthLearner {
 }
 
 impl TruthLearner {
+    /// The TD learner's variant (`None` for REINFORCE).
+    pub fn variant(self) -> Option<rs_settings::Variant> {
+        match self {
+            TruthLearner::Default => Some(rs_settings::Variant::default()),
+            TruthLearner::Linear => Some(rs_settings::Variant::linear()),
+            TruthLearner::Authors => Some(rs_settings::Variant::authors()),
+            TruthLearner::Reinforce => None,
+        }
+    }
+}
+
+impl TruthLearner {
     /// Every learner, in the report's order.
     pub const ALL: [TruthLearner; 4] = [
         TruthLearner::Default,
@@ -230,7 +242,7 @@ pub struct TruthAgent {
     /// The least probability it puts on the optimal actions over the states the optimal
     /// policy reaches.
     pub p_optimal: f64,
-    /// Whether it found the β-optimal policy (`p_optimal` ≥ [`FOUND`](crate::experiment::truth::FOUND)).
+    /// Whether it found the β-optimal policy (`p_optimal` ≥ `FOUND` of rs-train's `experiment::truth`).
     pub optimal: bool,
     /// CE*(start) − CE^π(start), reward units.
     pub value_gap: f64,
@@ -334,7 +346,7 @@ pub struct TruthCase {
     pub lr: f64,
     /// The switching point β*.
     pub beta_star: f64,
-    /// The grid, in the order of [`MULTIPLES`](crate::experiment::truth::MULTIPLES).
+    /// The grid, in the order of `MULTIPLES` of rs-train's `experiment::truth`.
     pub points: Vec<TruthPoint>,
 }
 

@@ -4,7 +4,7 @@ use crate::experiment::merge::*;
 use crate::experiment::rates::{agents_of, choose_rate, plan_setups};
 use crate::experiment::{Preset, Setup};
 use crate::stats::{self};
-use rs_agent::EnvKind;
+use rs_envs::EnvKind;
 use serde::{Deserialize, Serialize};
 
 /// A statistic across seeds.

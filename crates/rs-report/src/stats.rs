@@ -14,7 +14,7 @@
 //!   [`iqm`] the interquartile mean (the mean of the middle 50%, fractional weights at the
 //!   cuts).
 
-pub use rs_agent::stats::{Summary, Z90, cvar, sorted, summarize, var};
+pub use rs_settings::stats::{Summary, Z90, cvar, sorted, summarize, var};
 
 /// The published code's pooled CVaR_p: the mean of every value at or below the p-quantile of
 /// `x` (numpy's default, linear interpolation between order statistics at (n−1)·p), ties
@@ -55,7 +55,7 @@ pub const BOOTSTRAP_RESAMPLES: usize = 10_000;
 pub fn bootstrap_stats(x: &[f64], stat: impl Fn(&[f64]) -> f64, seed: u64) -> Vec<f64> {
     assert!(!x.is_empty(), "statistics of an empty sample");
     let n = x.len();
-    let mut rng = rs_agent::seeding::SplitMix64::new(seed);
+    let mut rng = rs_settings::seeding::SplitMix64::new(seed);
     let mut resample = vec![0.0; n];
     let mut stats: Vec<f64> = (0..BOOTSTRAP_RESAMPLES)
         .map(|_| {
@@ -117,7 +117,7 @@ pub fn sign_flip_p(d: &[f64], shift: f64, seed: u64) -> (f64, f64) {
     let t: f64 = x.iter().sum();
     // a tolerance for ties reached through another order of additions
     let eps = 1e-9 * x.iter().map(|v| v.abs()).sum::<f64>().max(1e-300);
-    let mut rng = rs_agent::seeding::SplitMix64::new(seed);
+    let mut rng = rs_settings::seeding::SplitMix64::new(seed);
     let (mut above, mut below) = (0usize, 0usize);
     for _ in 0..SIGN_FLIPS {
         let mut sum = 0.0;
@@ -283,7 +283,7 @@ pub fn permutation_p(a: &[f64], b: &[f64], seed: u64) -> f64 {
     let observed = (mean(a) - mean(b)).abs();
     let mut pooled: Vec<f64> = a.iter().chain(b).copied().collect();
     let n = a.len();
-    let mut rng = rs_agent::seeding::SplitMix64::new(seed);
+    let mut rng = rs_settings::seeding::SplitMix64::new(seed);
     let mut hits = 0usize;
     for _ in 0..RELABELLINGS {
         for i in (1..pooled.len()).rev() {

@@ -6,7 +6,7 @@
 //! the way to stop at once. The final test, `eval` and the experiment's test stages see the
 //! same request between steps and stop promptly too.
 
-use rs_agent::CancelToken;
+use rs_settings::CancelToken;
 use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
 use std::sync::OnceLock;
 use std::sync::atomic::{AtomicUsize, Ordering};

@@ -1,13 +1,13 @@
 //! The published code's departures from the mathematics as settings: which terminal value,
 //! which actor sign rule, whether losses are weighted by γ^t, which critic space, when learning
 //! stops. The
-//! equations each selects are in [`crate::td`]; [`crate::td::authors`] explains them.
+//! equations each selects are in rs-agent's `td` module; `td::authors` explains them.
 
 use rs_envs::EnvKind;
 use serde::{Deserialize, Serialize};
 
 /// The published stopping rules' parameters ([`StopRule::Authors`]; the rules themselves are
-/// in [`crate::runner::stopping`]): rule 1 stops an agent once the last 20 ten-episode means
+/// in rs-agent's `runner::stopping`): rule 1 stops an agent once the last 20 ten-episode means
 /// span less than `sensitivity`; rule 2, where a `goal` is given, once the last ten are all at
 /// least `goal`. The built-in environments' are those of their published run scripts
 /// ([`Self::for_env`]); another environment's are given as a learner setting
@@ -133,7 +133,7 @@ pub enum StopRule {
     /// Learn for the whole budget (the mathematics). Default.
     #[default]
     None,
-    /// The published code's rules for the environment ([`crate::runner::stopping`]): both
+    /// The published code's rules for the environment (rs-agent's `runner::stopping`): both
     /// stop learning once their ten-episode means go flat, and Acrobot also once ten
     /// consecutive ten-episode means past the twentieth reach the goal.
     Authors,

@@ -1,10 +1,10 @@
 //! The perturbation grid: which agents the evaluation stage tests under perturbed physics
 //! (those of Figs 1 and 4), and which physical constants at which values. The tests themselves
-//! run in [`crate::experiment::stages`] and land in each population's `perturb.json`
+//! run in rs-train's `experiment::stages` and land in each population's `perturb.json`
 //! ([`crate::run_files::PerturbFile`]).
 
 use crate::experiment::Preset;
-use rs_agent::{EnvKind, EnvSpec};
+use rs_envs::{EnvKind, EnvSpec};
 
 /// The perturbations of an environment: (kind, values). Cart-Pole: the pole's `length`
 /// (consistent: `polemass_length` follows) and `length-only` (the authors' way:

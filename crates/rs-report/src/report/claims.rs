@@ -17,7 +17,7 @@
 use super::analysis::*;
 use crate::experiment::{ACROBOT_BETAS, CARTPOLE_BETAS, PENALTIES, Preset};
 use crate::stats;
-use rs_agent::EnvKind;
+use rs_envs::EnvKind;
 use serde::{Deserialize, Serialize};
 
 /// The one-sided level of every test (the 90% intervals' 5% tails).
@@ -592,7 +592,7 @@ pub(crate) fn pooled_claims(
         };
         let every: Vec<usize> = (0..n).collect();
         let observed = pooled(&ra, &every) - pooled(&rb, &every);
-        let mut rng = rs_agent::seeding::SplitMix64::new(comparison_seed(&spec) ^ 0x9001);
+        let mut rng = rs_settings::seeding::SplitMix64::new(comparison_seed(&spec) ^ 0x9001);
         let mut idx = vec![0usize; n];
         let mut dist: Vec<f64> = (0..POOLED_RESAMPLES)
             .map(|_| {
@@ -758,7 +758,7 @@ mod tests {
     /// normal approximation Φ(0.5·√30 − 1.645) gives 0.863).
     #[test]
     fn the_level_holds_and_the_power_is_the_tests() {
-        let mut rng = rs_agent::seeding::SplitMix64::new(2024);
+        let mut rng = rs_settings::seeding::SplitMix64::new(2024);
         let mut uniform = move || (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
         let normal = |u: &mut dyn FnMut() -> f64| {
             // Box–Muller

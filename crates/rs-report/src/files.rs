@@ -7,24 +7,21 @@ use std::path::Path;
 
 /// Flush a file's data to the disk.
 pub fn sync_file(path: &Path) -> anyhow::Result<()> {
-    rs_agent::checkpoint::sync_file(path).context("syncing")
+    rs_settings::atomic::sync_file(path).with_context(|| format!("syncing {}", path.display()))
 }
 
 /// Flush a directory's entries (a rename inside it) to the disk.
 pub fn sync_dir(dir: &Path) -> anyhow::Result<()> {
-    rs_agent::checkpoint::sync_dir(dir).context("syncing a directory")
+    rs_settings::atomic::sync_dir(dir)
+        .with_context(|| format!("syncing the directory {}", dir.display()))
 }
 
-/// Write `bytes` to `path` atomically and durably (`rs_agent::checkpoint::write_atomic`: a
+/// Write `bytes` to `path` atomically and durably (`rs_settings::atomic::write_atomic`: a
 /// temporary file beside it, synced, renamed over `path`, the directory synced). A crash at any
 /// moment leaves either the old file or the new one, never a part; every error names the file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    rs_agent::checkpoint::write_atomic(path, bytes).map_err(|e| match e {
-        rs_agent::checkpoint::CheckpointError::Io { path, source } => {
-            anyhow::Error::new(source).context(format!("writing {}", path.display()))
-        }
-        other => anyhow::Error::new(other),
-    })
+    rs_settings::atomic::write_atomic(path, bytes)
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 /// Make an output directory (`experiment --out`, `report --out`), as a usage error when it
