@@ -1,9 +1,9 @@
 //! Either learner behind one type, [`AnyLearner`], so that one training loop, one checkpoint
 //! format and one command line serve the TD actor-critic and REINFORCE alike.
 
-use crate::backends::PopulationBackend;
 use crate::learner::{PopulationLearner, Transitions, UpdateStats};
 use crate::nn::{Actor, Critic};
+use crate::ops::PopulationBackend;
 use crate::optim::PopulationAdam;
 use crate::reinforce::Reinforce;
 use crate::spec::{AgentError, AgentSpec};

@@ -3,7 +3,7 @@
 //! dispatch from a name to a type ([`RunOn::run`]), and [`PopulationOps`], the
 //! operations a population's networks and losses need from a backend.
 //!
-//! [`PopulationOps`] follows Burn's backend-extension pattern: a trait over [`Backend`] whose
+//! [`PopulationOps`] ([`crate::ops`]) follows Burn's backend-extension pattern: a trait over `Backend` whose
 //! default methods are Burn's own operations, implemented here for every backend the crate
 //! builds. The host backends (flex, ndarray) override them with the fused kernels of
 //! [`crate::fused`]; `Autodiff<B, C>`, for any inner `B` and any checkpoint strategy `C`, puts
@@ -24,141 +24,17 @@
 //! one-hidden-layer network  [P, 1, in] → [P, 1, out]                     population_mlp
 //! ```
 
-use crate::fused::td_loss::{AgentTerms, TdLossPlan, TdLossStep};
-use crate::fused::{Arithmetic, linear, log_softmax, mlp, relu, td_loss};
+use crate::fused::{linear, log_softmax, mlp, relu, td_loss};
+use crate::ops::{Arithmetic, TdLossPlan, TdLossStep};
+pub use crate::ops::{
+    FusedLinear, FusedLogSoftmax, FusedMlp, FusedTdLoss, LinearArgs, MlpArgs, PopulationBackend,
+    PopulationOps, TdLossArgs, TdLossOutput,
+};
 use burn::backend::Autodiff;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
 use burn::tensor::Tensor;
-use burn::tensor::activation::{log_softmax as burn_log_softmax, relu as burn_relu};
-use burn::tensor::backend::{AutodiffBackend, Backend};
 use burn::tensor::ops::FloatTensor;
 use std::sync::Arc;
-
-/// The arguments of the population layer, handed back where it is not fused.
-pub type LinearArgs<B> = (Tensor<B, 3>, Tensor<B, 3>, Tensor<B, 3>);
-
-/// The arguments of a network of one hidden layer: the input and `[W₁, b₁, W₂, b₂]`, handed
-/// back where it is not fused.
-pub type MlpArgs<B> = (Tensor<B, 3>, [Tensor<B, 3>; 4]);
-
-/// The arguments of the summed TD loss (V(s), log π), handed back where it is not fused.
-pub type TdLossArgs<B> = (Tensor<B, 3>, Tensor<B, 3>);
-
-/// The summed TD loss as one node and each agent's numbers.
-pub type TdLossOutput<B> = (Tensor<B, 1>, Vec<AgentTerms>);
-
-/// What the networks and the TD loss need from a backend: Burn's operations by default, the
-/// fused kernels where a backend overrides them (see the [module documentation](self)).
-pub trait PopulationOps: Backend {
-    /// Whose arithmetic the host kernels reproduce on this backend's own tensors (`None`, the
-    /// default: the backend runs no host kernels).
-    const HOST: Option<Arithmetic> = None;
-
-    /// Whether [`PopulationOps::fused_td_loss`] can answer (for one transition per agent).
-    const FUSES_TD_LOSS: bool = false;
-
-    /// `f` of a tensor's values where they are contiguous row-major f32 in host memory (the
-    /// default: never).
-    fn host_values<R>(_t: &FloatTensor<Self>, _f: impl FnOnce(&[f32]) -> R) -> Option<R> {
-        None
-    }
-
-    /// `y = x·W + b` as one fused operation, or the arguments back where it does not apply
-    /// (the default: never fused).
-    fn fused_linear(
-        x: Tensor<Self, 3>,
-        w: Tensor<Self, 3>,
-        b: Tensor<Self, 3>,
-    ) -> FusedLinear<Self> {
-        Err((x, w, b))
-    }
-
-    /// A network of one hidden layer, `relu(x·W₁ + b₁)·W₂ + b₂`, as one fused operation, or
-    /// the arguments back (the default: never fused).
-    fn fused_mlp(x: Tensor<Self, 3>, params: [Tensor<Self, 3>; 4]) -> FusedMlp<Self> {
-        Err((x, params))
-    }
-
-    /// log-softmax over the last dimension as one fused operation, or the argument back (the
-    /// default: never fused).
-    fn fused_log_softmax(x: Tensor<Self, 3>) -> FusedLogSoftmax<Self> {
-        Err(x)
-    }
-
-    /// The TD actor-critic's summed loss as one node, or the arguments back, for the learner
-    /// to compose from Burn's operations (the default: never fused).
-    fn fused_td_loss(
-        value: Tensor<Self, 3>,
-        log_probs: Tensor<Self, 3>,
-        _plan: &Arc<TdLossPlan>,
-        _step: &TdLossStep,
-    ) -> FusedTdLoss<Self> {
-        Err((value, log_probs))
-    }
-
-    /// The population layer `x·W + b`: fused where this backend fuses it, Burn's
-    /// `x.matmul(w) + b` otherwise (the same bits either way).
-    fn population_linear(
-        x: Tensor<Self, 3>,
-        w: Tensor<Self, 3>,
-        b: Tensor<Self, 3>,
-    ) -> Tensor<Self, 3> {
-        Self::fused_linear(x, w, b).unwrap_or_else(|(x, w, b)| x.matmul(w) + b)
-    }
-
-    /// A network of one hidden layer, `relu(x·W₁ + b₁)·W₂ + b₂` with `params` = `[W₁, b₁, W₂,
-    /// b₂]`: one fused operation where this backend fuses it, else its two layers and the
-    /// ReLU (the same bits either way).
-    fn population_mlp(x: Tensor<Self, 3>, params: [Tensor<Self, 3>; 4]) -> Tensor<Self, 3> {
-        Self::fused_mlp(x, params).unwrap_or_else(|(x, [w1, b1, w2, b2])| {
-            let z = Self::population_relu(Self::population_linear(x, w1, b1));
-            Self::population_linear(z, w2, b2)
-        })
-    }
-
-    /// log π(·|s): fused where this backend fuses it, Burn's `log_softmax(x, 2)` otherwise.
-    fn population_log_softmax(x: Tensor<Self, 3>) -> Tensor<Self, 3> {
-        Self::fused_log_softmax(x).unwrap_or_else(|x| burn_log_softmax(x, 2))
-    }
-
-    /// A hidden layer's ReLU: Burn's `relu` (on autodiff, one node whose backward step is
-    /// [`PopulationOps::population_relu_backward`]).
-    fn population_relu(x: Tensor<Self, 3>) -> Tensor<Self, 3> {
-        burn_relu(x)
-    }
-
-    /// ReLU's backward step from its input x, ∂x = ∂y where x > 0: Burn's `relu_backward`
-    /// (the default), or a kernel with its bits.
-    fn population_relu_backward(
-        x: FloatTensor<Self>,
-        grad: FloatTensor<Self>,
-    ) -> FloatTensor<Self> {
-        Self::relu_backward(x, grad)
-    }
-}
-
-/// The fused layer's result: the output, or the arguments back.
-pub type FusedLinear<B> = Result<Tensor<B, 3>, LinearArgs<B>>;
-
-/// The fused network's result: the output, or the arguments back.
-pub type FusedMlp<B> = Result<Tensor<B, 3>, MlpArgs<B>>;
-
-/// The fused log-softmax's result: the output, or the argument back.
-pub type FusedLogSoftmax<B> = Result<Tensor<B, 3>, Tensor<B, 3>>;
-
-/// The fused TD loss's result: the loss and each agent's numbers, or the arguments back.
-pub type FusedTdLoss<B> = Result<TdLossOutput<B>, TdLossArgs<B>>;
-
-/// An autodiff backend the learners train on: [`PopulationOps`] on it and on its inner
-/// backend (where the targets and test rollouts run, without a graph).
-pub trait PopulationBackend: AutodiffBackend<InnerBackend: PopulationOps> + PopulationOps {}
-
-impl<B> PopulationBackend for B
-where
-    B: AutodiffBackend + PopulationOps,
-    B::InnerBackend: PopulationOps,
-{
-}
 
 /// The host kernels on a host backend's own tensors.
 macro_rules! host_population_ops {

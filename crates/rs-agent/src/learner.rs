@@ -2,8 +2,8 @@
 //! from the step's [`Transitions`], report [`UpdateStats`]), implemented by
 //! [`crate::td::ActorCritic`] and [`crate::reinforce::Reinforce`].
 
-use crate::backends::PopulationBackend;
 use crate::nn::Actor;
+use crate::ops::PopulationBackend;
 use crate::spec::{AgentError, AgentSpec};
 use burn::tensor::Tensor;
 

@@ -15,6 +15,8 @@
 //! The modules, each importing only from those listed before it:
 //!
 //! - [`spec`]: episode records, errors, float-tensor helpers;
+//! - [`ops`]: what the networks and the TD loss ask of a backend ([`PopulationOps`], Burn's
+//!   defaults) and what a kernel is handed;
 //! - [`fused`]: the networks' hot operations (the population layer, the log-softmax) as fused
 //!   host kernels on the CPU backends, each one autodiff node with the bits of Burn's own;
 //! - [`nn`]: population networks — the actor π_θ and the critic;
@@ -28,6 +30,8 @@
 //! - [`any_learner`]: either learner behind one type, for programs that choose at run time;
 //! - [`mod@reference`]: the same update written by hand without Burn (the speed limit, and a
 //!   second implementation for the tests);
+//! - [`backends`]: the backends compiled in, [`PopulationOps`] on each (the fused kernels on
+//!   the CPU backends), the dispatch from a name to a type;
 //! - [`runner`]: P environments stepped with a learner ([`runner::driver`]) and test rollouts
 //!   ([`runner::evaluation`]), sharing the vectorised stepping and the shrink-to-active rule;
 //! - [`checkpoint`]: Burn-native checkpoints (networks and Adam's moments as records,
@@ -83,6 +87,7 @@ pub mod fused;
 pub mod learner;
 pub mod monitor;
 pub mod nn;
+pub mod ops;
 pub mod optim;
 pub mod reference;
 pub mod reinforce;

@@ -32,8 +32,8 @@
 //!
 //! [`Trainer::run`]: crate::Trainer::run
 
-use crate::backends::PopulationBackend;
 use crate::learner::PopulationLearner;
+use crate::ops::PopulationBackend;
 use crate::runner::evaluation::{Evaluation, evaluate_policy};
 use crate::spec::{AgentSpec, EpisodeRecord};
 use crate::trainer::Trainer;

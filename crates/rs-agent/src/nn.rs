@@ -6,8 +6,8 @@
 //! agents are independent: the gradient of a loss summed over agents, restricted to slice k, is
 //! the gradient of agent k's own loss.
 
-use crate::backends::PopulationOps;
 use crate::fused::{population_linear, population_log_softmax};
+use crate::ops::PopulationOps;
 use crate::seeding::{Stream, stream};
 use crate::spec::float_tensor;
 use burn::config::Config;

@@ -37,8 +37,8 @@
 //! step (without a copy on flex, whose tensors are plain host buffers). Frozen agents are
 //! skipped.
 
-use crate::backends::PopulationBackend;
 use crate::nn::{PopulationLinear, PopulationMlp};
+use crate::ops::PopulationBackend;
 use crate::spec::float_options;
 use burn::config::Config;
 use burn::module::Param;

@@ -19,9 +19,9 @@
 //! the agents that finished, as one padded batch `[K, T_max, ·]` over their slices of the
 //! population's parameters.
 
-use crate::backends::PopulationBackend;
 use crate::learner::{PopulationLearner, Transitions, UpdateStats};
 use crate::nn::{Actor, Critic, MlpConfig, init_actor_critic};
+use crate::ops::PopulationBackend;
 use crate::optim::{self, PopulationAdam, PopulationAdamConfig};
 use crate::spec::{AgentError, AgentSpec, float_tensor};
 use crate::td::exponential::exponential_difference;

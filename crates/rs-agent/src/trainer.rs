@@ -24,12 +24,12 @@
 //! alone, and so are its final parameters.
 
 use crate::any_learner::AnyLearner;
-use crate::backends::PopulationBackend;
 use crate::checkpoint::{
     self, CheckpointError, CheckpointFile, CheckpointLearner, CheckpointStore, LearnerState,
     NoPayload, atomic, settings,
 };
 use crate::learner::PopulationLearner;
+use crate::ops::PopulationBackend;
 use crate::runner::driver::{AgentProgress, DriverState, PopulationDriver};
 use crate::runner::stopping::AuthorsStopping;
 use crate::spec::{AgentError, EpisodeRecord};

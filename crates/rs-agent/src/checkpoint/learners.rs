@@ -3,8 +3,8 @@
 
 use super::{CheckpointLearner, LearnerConfig, LearnerSettings, Networks, NetworksMut};
 use crate::any_learner::AnyLearner;
-use crate::backends::PopulationBackend;
 use crate::learner::PopulationLearner;
+use crate::ops::PopulationBackend;
 use crate::reinforce::Reinforce;
 use crate::td::ActorCritic;
 

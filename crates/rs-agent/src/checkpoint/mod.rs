@@ -35,9 +35,9 @@ pub use atomic::{parent_and_name, sync_dir, sync_file, write_atomic};
 pub use settings::{FromSettings, LearnerConfig, LearnerSettings};
 pub use store::{CheckpointStore, Retention, checkpoint_order};
 
-use crate::backends::PopulationBackend;
 use crate::learner::PopulationLearner;
 use crate::nn::{Actor, Critic, PopulationMlp};
+use crate::ops::PopulationBackend;
 use crate::optim::{AdamSnapshot, PopulationAdam};
 use crate::runner::driver::DriverState;
 use burn::module::Module;

@@ -4,7 +4,7 @@
 //! settings differ, naming the field.
 
 use crate::any_learner::AnyLearner;
-use crate::backends::PopulationBackend;
+use crate::ops::PopulationBackend;
 use crate::reinforce::ReinforceConfig;
 use crate::spec::AgentSpec;
 use crate::td::ActorCriticConfig;

@@ -36,7 +36,7 @@
 //! `matmul` and `add`, so the result is Burn's in every case.
 
 use super::{Arithmetic, fused_kernels_available, primitive};
-use crate::backends::{FusedLinear, PopulationOps};
+use crate::ops::{FusedLinear, PopulationOps};
 use burn::backend::Autodiff;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;

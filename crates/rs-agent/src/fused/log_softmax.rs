@@ -17,7 +17,7 @@
 
 use super::linear::float;
 use super::{fused_kernels_available, primitive};
-use crate::backends::{FusedLogSoftmax, PopulationOps};
+use crate::ops::{FusedLogSoftmax, PopulationOps};
 use burn::backend::Autodiff;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;

@@ -22,7 +22,7 @@
 //! costs. Where a layer is not fused (see [`super::linear`]), the network is its three nodes.
 
 use super::linear::{Dims, backward_host, float, forward_host};
-use crate::backends::{FusedMlp, PopulationOps};
+use crate::ops::{FusedMlp, PopulationOps};
 use burn::backend::Autodiff;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;

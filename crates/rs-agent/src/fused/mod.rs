@@ -36,14 +36,7 @@ use burn::tensor::backend::Backend;
 use burn::tensor::ops::FloatTensor;
 use std::sync::OnceLock;
 
-/// Whose arithmetic a kernel reproduces.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Arithmetic {
-    /// burn-flex: `gemm` 0.19 for matmuls, its own reductions.
-    Flex,
-    /// burn-ndarray: `matrixmultiply` for matmuls, `ndarray`'s reductions.
-    NdArray,
-}
+pub use crate::ops::Arithmetic;
 
 /// Whether this CPU runs the fused kernels: AVX2 and FMA, where gemm and matrixmultiply both
 /// choose the FMA kernels reproduced here.

@@ -13,7 +13,7 @@
 //! `relu_backward` (flex's is already one pass).
 
 use super::linear::float;
-use crate::backends::PopulationOps;
+use crate::ops::PopulationOps;
 use burn::backend::Autodiff;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;

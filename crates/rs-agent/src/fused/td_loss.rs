@@ -42,8 +42,7 @@
 
 use super::linear::float;
 use super::primitive;
-use crate::backends::{FusedTdLoss, PopulationOps};
-use crate::td::CriticLoss;
+use crate::ops::{FusedTdLoss, PopulationOps};
 use burn::backend::Autodiff;
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
 use burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy;
@@ -51,79 +50,10 @@ use burn::backend::autodiff::grads::Gradients;
 use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::tensor::ops::FloatTensor;
 use burn::tensor::{Tensor, TensorPrimitive};
+use rs_settings::CriticLoss;
 use std::sync::Arc;
 
-/// Which critic branch computes an agent's terms.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Branch {
-    /// β = 0: the neutral TD critic.
-    Neutral,
-    /// β ≠ 0, critic in log space (the mathematics).
-    Log,
-    /// β ≠ 0, critic in linear space (the `authors` critic).
-    Linear,
-}
-
-/// A population's fixed description: each agent's branch and constants.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TdLossPlan {
-    branch: Vec<Branch>,
-    beta: Vec<f32>,
-    actor_scale: Vec<f32>,
-    form: CriticLoss,
-    /// Whether any agent is in each branch (neutral, log, linear).
-    has: [bool; 3],
-}
-
-impl TdLossPlan {
-    /// Agent k's branch, its β as the update uses it (1 for neutral agents when other branches
-    /// are present) and the factor of its advantage; the log-space critic's loss form.
-    pub fn new(
-        branch: Vec<Branch>,
-        beta: Vec<f32>,
-        actor_scale: Vec<f32>,
-        form: CriticLoss,
-    ) -> Self {
-        let has = [Branch::Neutral, Branch::Log, Branch::Linear].map(|b| branch.contains(&b));
-        TdLossPlan {
-            branch,
-            beta,
-            actor_scale,
-            form,
-            has,
-        }
-    }
-
-    fn has(&self, branch: Branch) -> bool {
-        self.has[branch as usize]
-    }
-
-    /// More than one branch: each branch's inputs are masked and its results merged.
-    fn mixed(&self) -> bool {
-        self.has.iter().filter(|&&b| b).count() > 1
-    }
-}
-
-/// One step's data, one entry per agent (`P` values; `log_probs` and the actions index rows of
-/// `A` values).
-#[derive(Debug, Clone, Default)]
-pub struct TdLossStep {
-    /// The neutral branch's target r + γV' (when the plan has neutral agents).
-    pub neutral_target: Option<Vec<f32>>,
-    /// The log-space branch's target τ (when the plan has log-space agents).
-    pub log_target: Option<Vec<f32>>,
-    /// The linear-space branch's target (when the plan has linear-space agents).
-    pub linear_target: Option<Vec<f32>>,
-    /// The actions taken.
-    pub actions: Vec<usize>,
-    /// The loss weights w_k; `None` when every one is 1.
-    pub weight: Option<Vec<f32>>,
-    /// The frozen agents (spent budgets), which contribute nothing; `None` when none is.
-    pub frozen: Option<Vec<bool>>,
-}
-
-/// One agent's forward numbers: critic loss, actor loss, certainty equivalent.
-pub type AgentTerms = [f32; 3];
+pub use crate::ops::{AgentTerms, Branch, TdLossPlan, TdLossStep};
 
 /// Agent k's critic loss, advantage and certainty equivalent, the way Burn's composed
 /// operations compute the owner branch's (the merges select the owner's; the other branches'

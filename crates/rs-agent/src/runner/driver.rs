@@ -9,9 +9,9 @@
 //! steps and its parameters, optimizer moments and step count stay as they were.
 
 use super::stopping::{AuthorsStopping, StopEvent, StopState};
-use crate::backends::{PopulationBackend, PopulationOps};
 use crate::learner::{PopulationLearner, Transitions, UpdateStats};
 use crate::nn::Actor;
+use crate::ops::{PopulationBackend, PopulationOps};
 use crate::seeding::{Stream, sample_categorical, stream};
 use crate::spec::{AgentError, EpisodeRecord, float_tensor};
 use burn::module::AutodiffModule;

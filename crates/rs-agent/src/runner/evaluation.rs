@@ -22,8 +22,8 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use crate::backends::PopulationOps;
 use crate::nn::Actor;
+use crate::ops::PopulationOps;
 use crate::seeding::{Stream, sample_categorical, stream};
 use crate::spec::float_tensor;
 use crate::stats::{Summary, summarize};

@@ -25,10 +25,10 @@ pub mod terms;
 
 pub use exponential::CriticLoss;
 
-use crate::backends::PopulationBackend;
 use crate::fused::td_loss::{Branch, TdLossPlan, TdLossStep, try_fused_td_loss};
 use crate::learner::{PopulationLearner, Transitions, UpdateStats};
 use crate::nn::{Actor, Critic, MlpConfig, init_actor_critic};
+use crate::ops::PopulationBackend;
 use crate::optim::{self, PopulationAdam, PopulationAdamConfig};
 use crate::spec::{AgentError, AgentSpec, float_tensor};
 use crate::variant::{CriticSpace, Variant};

@@ -7,6 +7,7 @@ mod boundary;
 mod common;
 mod fused;
 mod independence;
+mod layers;
 mod learners;
 mod learning;
 mod reference;
