@@ -2,11 +2,11 @@
 //! [`RunConfig`].
 
 use crate::checkpoint_eval::{self, Sweep};
-use crate::config::{Algo, BackendKind, RunConfig, paper};
+use crate::config::{Algo, BackendKind, paper};
 use crate::error::CliError;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use rs_agent::variant::StopRule;
-use rs_agent::{AgentSpec, CriticLoss, CriticSpace, EnvKind, SignRule, TerminalValue, Variant};
+use rs_agent::{CriticLoss, CriticSpace, EnvKind, SignRule, TerminalValue};
 use std::path::PathBuf;
 
 /// Risk-sensitive RL with the exponential criterion: reproduce "Exponential TD Learning"
@@ -433,144 +433,5 @@ impl Cli {
             _ => {}
         }
         cli
-    }
-}
-
-impl TrainArgs {
-    /// The resolved run configuration: the paper's ([`RunConfig::paper`]) with these flags,
-    /// or, with `--config`, that file's with the flags given on the command line.
-    pub fn config(&self) -> Result<RunConfig, CliError> {
-        let flags = self.config_from_flags()?;
-        let Some(path) = &self.config else {
-            return Ok(flags);
-        };
-        let bytes = crate::files::read_user_file(path, crate::files::Input::Config, "--config")?;
-        let text = String::from_utf8(bytes).map_err(|_| {
-            CliError::usage(format!("--config {}: is not UTF-8 text", path.display()))
-        })?;
-        let mut base: RunConfig = serde_json::from_str(&text).map_err(|e| {
-            CliError::usage(format!(
-                "--config {}: not a run's config.json ({e})",
-                path.display()
-            ))
-        })?;
-        crate::config::check_version(&base.exptd_version)
-            .map_err(|e| CliError::usage(format!("--config {}: {e}", path.display())))?;
-        let given = |id: &str| self.explicit.iter().any(|e| e == id);
-        base.exptd_version = flags.exptd_version.clone();
-        if ["seeds", "beta", "lr", "lr_actor", "lr_critic"]
-            .iter()
-            .any(|id| given(id))
-        {
-            base.agents = flags.agents.clone();
-        }
-        if given("env") {
-            base.env = flags.env.clone();
-        } else {
-            if given("max_steps") {
-                base.env
-                    .set_param("max_episode_steps", f64::from(self.max_steps))
-                    .map_err(|e| CliError::Usage(e.to_string()))?;
-            }
-            checkpoint_eval::apply_sets(&mut base.env, &self.sets)?;
-        }
-        if given("variant") {
-            base.variant = flags.variant;
-        } else {
-            let v = &mut base.variant;
-            v.terminal = self.terminal.unwrap_or(v.terminal);
-            v.sign = self.sign.unwrap_or(v.sign);
-            v.discount_weighting = self.discount_weighting.unwrap_or(v.discount_weighting);
-            v.critic_space = self.critic_space.unwrap_or(v.critic_space);
-            v.stop_rule = self.stop_rule.unwrap_or(v.stop_rule);
-        }
-        macro_rules! take {
-            ($($field:ident),*) => {
-                $(if given(stringify!($field)) {
-                    base.$field = flags.$field.clone();
-                })*
-            };
-        }
-        take!(
-            algo,
-            hidden,
-            gamma,
-            episodes,
-            reward_scale,
-            terminal_value,
-            critic_loss,
-            baseline,
-            backend,
-            checkpoint_every,
-            eval_episodes,
-            eval_seed,
-            keep_checkpoints,
-            keep_every
-        );
-        base.validate()?;
-        Ok(base)
-    }
-
-    /// The configuration these flags give on their own.
-    fn config_from_flags(&self) -> Result<RunConfig, CliError> {
-        if self.max_steps == 0 {
-            return Err(CliError::Usage("--max-steps must be at least 1".into()));
-        }
-        let seeds = parse_seeds(&self.seeds)?;
-        let count = (seeds.len() as u128) * (self.beta.len() as u128) * (self.lr.len() as u128);
-        if count > crate::limits::MAX_AGENTS as u128 {
-            return Err(CliError::usage(format!(
-                "--seeds × --beta × --lr gives {count} agents; at most {} in one run",
-                crate::limits::MAX_AGENTS
-            )));
-        }
-        let mut agents = Vec::new();
-        for &seed in &seeds {
-            for &beta in &self.beta {
-                for &lr in &self.lr {
-                    agents.push(AgentSpec {
-                        lr_actor: self.lr_actor.unwrap_or(lr),
-                        lr_critic: self.lr_critic.unwrap_or(lr),
-                        ..AgentSpec::new(seed, beta, lr)
-                    });
-                }
-            }
-        }
-        let mut config = RunConfig::paper(self.env, agents);
-        config
-            .env
-            .set_param("max_episode_steps", f64::from(self.max_steps))
-            .map_err(|e| CliError::Usage(e.to_string()))?;
-        checkpoint_eval::apply_sets(&mut config.env, &self.sets)?;
-        let mut variant = match self.variant {
-            VariantName::Default => Variant::default(),
-            VariantName::Authors => Variant::authors(),
-        };
-        variant.terminal = self.terminal.unwrap_or(variant.terminal);
-        variant.sign = self.sign.unwrap_or(variant.sign);
-        variant.discount_weighting = self
-            .discount_weighting
-            .unwrap_or(variant.discount_weighting);
-        variant.critic_space = self.critic_space.unwrap_or(variant.critic_space);
-        variant.stop_rule = self.stop_rule.unwrap_or(variant.stop_rule);
-        config.algo = self.algo;
-        if let Some(h) = &self.hidden {
-            config.hidden.clone_from(h);
-        }
-        config.gamma = self.gamma;
-        config.episodes = self.episodes;
-        config.reward_scale = self.reward_scale;
-        config.critic_loss = self.critic_loss;
-        config.variant = variant;
-        config.terminal_value = self.terminal_value;
-        config.baseline = self.baseline;
-        config.backend = self.backend;
-        config.checkpoint_every = self.checkpoint_every;
-        config.eval_episodes = self.eval_episodes;
-        config.eval_seed = self.eval_seed;
-        config.keep_checkpoints = self.keep_checkpoints;
-        config.keep_every = self.keep_every;
-        config.validate()?;
-        Ok(config)
     }
 }

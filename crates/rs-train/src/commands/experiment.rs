@@ -3,8 +3,23 @@
 
 use crate::args::ExperimentArgs;
 use crate::error::CliError;
+use crate::experiment::ExperimentOptions;
 use crate::experiment::stages::{run_stage, run_truth, truth_tasks};
 use clap::ValueEnum;
+
+/// The engine's options, from the flags: the one place they are read for it.
+fn options(args: &ExperimentArgs) -> ExperimentOptions {
+    ExperimentOptions {
+        out: args.out.clone(),
+        shard: args.shard,
+        backend: args.backend,
+        episodes: args.episodes,
+        eval_episodes: args.eval_episodes,
+        perturb_episodes: args.perturb_episodes,
+        workers: args.workers,
+        quiet: args.quiet,
+    }
+}
 
 /// Run `experiment`.
 pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
@@ -21,11 +36,12 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
     };
     check_args(args, &presets)?;
     let plan = plan_of(args, presets);
+    let opts = options(args);
     if let Some(spec) = &args.worker_population {
-        return run_worker(args, spec);
+        return run_worker(&opts, spec);
     }
     if let Some(t) = args.worker_truth {
-        return crate::experiment::stages::run_truth_worker(args, &plan, t);
+        return crate::experiment::stages::run_truth_worker(&opts, &plan, t);
     }
     // The preset's kept tasks: a real directory inside the experiment, or none.
     crate::files::check_run_subdir(&args.out.join(crate::experiment::stages::TRUTH_TASKS_DIR))?;
@@ -45,9 +61,9 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
     if stage != Some(Stage::Eval) {
         // The truth preset trains with the tuning stage (it needs no tuned rate), on the
         // threads the tuning populations leave idle: unsharded, or with the first shard.
-        let truth = truth_tasks(args, &plan);
+        let truth = truth_tasks(&opts, &plan);
         agents += run_stage(
-            args,
+            &opts,
             &plan,
             Stage::Tune,
             plan.training_jobs(),
@@ -63,9 +79,9 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
         };
         let chosen = crate::experiment::rates::choose_rates(&tuned, &plan)?;
         let jobs = plan.eval_jobs(&chosen).map_err(CliError::Usage)?;
-        agents += run_stage(args, &plan, Stage::Eval, jobs, chosen, None)?;
+        agents += run_stage(&opts, &plan, Stage::Eval, jobs, chosen, None)?;
         // A directory whose tuning stage ran without the truth preset gets it now.
-        agents += run_truth(args, &plan)?;
+        agents += run_truth(&opts, &plan)?;
     }
     if !args.quiet {
         crate::outln!(
@@ -78,14 +94,14 @@ pub fn run(args: &ExperimentArgs) -> anyhow::Result<()> {
 }
 
 /// `--worker-population STAGE:DIR`: that one population of the stage, in this process.
-fn run_worker(args: &ExperimentArgs, spec: &str) -> anyhow::Result<()> {
+fn run_worker(opts: &ExperimentOptions, spec: &str) -> anyhow::Result<()> {
     use crate::experiment::Stage;
     let stage = spec
         .split_once(':')
         .and_then(|(stage, dir)| Some((Stage::from_str(stage, false).ok()?, dir)));
     let (stage, dir) = stage
         .ok_or_else(|| CliError::usage(format!("--worker-population {spec}: not STAGE:DIR")))?;
-    crate::experiment::stages::run_population_worker(args, stage, dir)
+    crate::experiment::stages::run_population_worker(opts, stage, dir)
 }
 
 /// Refuse flags that make no experiment, or one too large, before anything is built.

@@ -3,10 +3,10 @@
 //! diverging tuning agent dropped, the evaluation stage's perturbation tests, and the truth
 //! preset; resumable and shardable.
 
-use crate::args::ExperimentArgs;
 use crate::checkpoint;
 use crate::config::RunConfig;
 use crate::error::CliError;
+use crate::experiment::ExperimentOptions;
 use crate::experiment::Job;
 use crate::experiment::perturb::{is_tested, perturbations, perturbed};
 use crate::files::prepare_out_dir;
@@ -23,7 +23,7 @@ use std::path::Path;
 /// with the published code's runs).
 pub(crate) fn population_config(
     jobs: &[crate::experiment::Job],
-    args: &ExperimentArgs,
+    opts: &ExperimentOptions,
 ) -> Result<RunConfig, CliError> {
     let s = &jobs[0].setup;
     // The first job's settings are the run's; an agent whose job differs carries its own.
@@ -35,7 +35,7 @@ pub(crate) fn population_config(
                 variant: (t.variant != s.variant).then_some(t.variant),
                 reward_scale: (t.reward_scale != s.reward_scale).then_some(t.reward_scale),
                 terminal_value: (t.terminal_value != s.terminal_value).then_some(t.terminal_value),
-                episodes: (args.episodes.is_none() && t.episodes != s.episodes)
+                episodes: (opts.episodes.is_none() && t.episodes != s.episodes)
                     .then_some(t.episodes),
                 ..AgentSpec::new(j.seed, t.beta, j.lr)
             }
@@ -43,11 +43,11 @@ pub(crate) fn population_config(
         .collect();
     let config = RunConfig {
         algo: s.algo,
-        episodes: args.episodes.unwrap_or(s.episodes),
+        episodes: opts.episodes.unwrap_or(s.episodes),
         reward_scale: s.reward_scale,
         variant: s.variant,
-        backend: args.backend,
-        eval_episodes: args.eval_episodes,
+        backend: opts.backend,
+        eval_episodes: opts.eval_episodes,
         terminal_value: s.terminal_value,
         ..RunConfig::paper(s.env, agents)
     };
@@ -59,14 +59,14 @@ pub(crate) fn population_config(
 /// `truth.json`: the plan has the preset, this is the unsharded run or the first shard, and no
 /// earlier run wrote the file.
 pub(crate) fn truth_tasks(
-    args: &ExperimentArgs,
+    opts: &ExperimentOptions,
     plan: &crate::experiment::Plan,
 ) -> Option<crate::experiment::truth::TruthTasks> {
     use crate::experiment::truth::TruthFile;
     let owed = plan.presets.contains(&crate::experiment::Preset::Truth)
-        && args.shard.is_none_or(|s| s.index == 1)
-        && !args.out.join(TruthFile::NAME).exists();
-    owed.then(|| all_truth_tasks(args, plan))
+        && opts.shard.is_none_or(|s| s.index == 1)
+        && !opts.out.join(TruthFile::NAME).exists();
+    owed.then(|| all_truth_tasks(opts, plan))
 }
 
 /// The directory of an experiment where the truth preset's finished tasks are kept until
@@ -76,41 +76,45 @@ pub(crate) const TRUTH_TASKS_DIR: &str = "truth-tasks";
 /// Every task of the truth preset, those finished earlier (in [`TRUTH_TASKS_DIR`]) taken as
 /// done.
 fn all_truth_tasks(
-    args: &ExperimentArgs,
+    opts: &ExperimentOptions,
     plan: &crate::experiment::Plan,
 ) -> crate::experiment::truth::TruthTasks {
     use crate::experiment::truth::{self, TruthTasks};
     let seeds: Vec<u64> = truth::SEEDS.collect();
-    TruthTasks::new(truth::mdps(), &seeds, plan.episodes).keep_in(args.out.join(TRUTH_TASKS_DIR))
+    TruthTasks::new(truth::mdps(), &seeds, plan.episodes).keep_in(opts.out.join(TRUTH_TASKS_DIR))
 }
 
 /// The truth preset on its own, into `truth.json`, where the tuning stage did not write it (a
 /// directory whose tuning ran without the preset's tasks); returns the number of agents.
 pub(crate) fn run_truth(
-    args: &ExperimentArgs,
+    opts: &ExperimentOptions,
     plan: &crate::experiment::Plan,
 ) -> anyhow::Result<usize> {
-    let Some(tasks) = truth_tasks(args, plan) else {
+    let Some(tasks) = truth_tasks(opts, plan) else {
         return Ok(0);
     };
-    let _lock = crate::lock::DirLock::acquire(&args.out)?;
+    let _lock = crate::lock::DirLock::acquire(&opts.out)?;
     crate::signals::install();
-    announce_truth(args, &tasks, "");
+    announce_truth(opts, &tasks, "");
     let failed = std::sync::atomic::AtomicBool::new(false);
-    let workers = worker_count(args, tasks.pending());
+    let workers = worker_count(opts, tasks.pending());
     let shared = run_dir::SharedProgress::default();
     std::thread::scope(|scope| {
         for _ in 0..workers {
-            scope.spawn(|| truth_worker(args, &tasks, &failed, workers > 1, &shared));
+            scope.spawn(|| truth_worker(opts, &tasks, &failed, workers > 1, &shared));
         }
     });
     let agents = tasks.agents();
-    write_truth(args, tasks)?;
+    write_truth(opts, tasks)?;
     Ok(agents)
 }
 
-fn announce_truth(args: &ExperimentArgs, tasks: &crate::experiment::truth::TruthTasks, how: &str) {
-    if !args.quiet {
+fn announce_truth(
+    opts: &ExperimentOptions,
+    tasks: &crate::experiment::truth::TruthTasks,
+    how: &str,
+) {
+    if !opts.quiet {
         let earlier = match tasks.len() - tasks.pending() {
             0 => String::new(),
             done => format!(" ({done} of its {} tasks finished earlier)", tasks.len()),
@@ -127,7 +131,7 @@ fn announce_truth(args: &ExperimentArgs, tasks: &crate::experiment::truth::Truth
 /// `failed` then tells the other workers): each in a child process of its own where
 /// `processes` (see [`spawn_worker`]; `shared` takes its progress), else in this thread.
 fn truth_worker(
-    args: &ExperimentArgs,
+    opts: &ExperimentOptions,
     tasks: &crate::experiment::truth::TruthTasks,
     failed: &std::sync::atomic::AtomicBool,
     processes: bool,
@@ -148,7 +152,7 @@ fn truth_worker(
                 Err(e) => tasks.record(t, Err(e)),
             }
         } else {
-            let result = args.backend.run(TruthTask {
+            let result = opts.backend.run(TruthTask {
                 tasks,
                 task: t,
                 stop: &stop,
@@ -165,11 +169,11 @@ fn truth_worker(
 /// its file in [`TRUTH_TASKS_DIR`] (unless an earlier run left it there), stopping when the
 /// parent asks on standard input (or closes it).
 pub(crate) fn run_truth_worker(
-    args: &ExperimentArgs,
+    opts: &ExperimentOptions,
     plan: &crate::experiment::Plan,
     t: usize,
 ) -> anyhow::Result<()> {
-    let tasks = all_truth_tasks(args, plan);
+    let tasks = all_truth_tasks(opts, plan);
     if t >= tasks.len() {
         return Err(CliError::usage(format!(
             "--worker-truth {t}: the truth preset has {} tasks",
@@ -187,7 +191,7 @@ pub(crate) fn run_truth_worker(
             task: t,
             stop: &stop,
         };
-        match args.backend.run(run)? {
+        match opts.backend.run(run)? {
             Some(cells) => tasks.keep(t, &cells),
             None => Err(CliError::Stopped {
                 signal: crate::signals::received().unwrap_or(crate::signals::StopSignal::Terminate),
@@ -202,7 +206,7 @@ pub(crate) fn run_truth_worker(
 /// `truth.json` from the finished tasks (atomically), or the experiment's "interrupted" error
 /// (its finished tasks kept in [`TRUTH_TASKS_DIR`]).
 fn write_truth(
-    args: &ExperimentArgs,
+    opts: &ExperimentOptions,
     tasks: crate::experiment::truth::TruthTasks,
 ) -> anyhow::Result<()> {
     use crate::experiment::truth::TruthFile;
@@ -211,11 +215,11 @@ fn write_truth(
         resume: command_line(),
     })?;
     crate::files::write_atomic(
-        &args.out.join(TruthFile::NAME),
+        &opts.out.join(TruthFile::NAME),
         &serde_json::to_vec_pretty(&file)?,
     )?;
     // The tasks' files are in `truth.json` now.
-    let dir = args.out.join(TRUTH_TASKS_DIR);
+    let dir = opts.out.join(TRUTH_TASKS_DIR);
     crate::files::check_run_subdir(&dir)?;
     if dir.exists() {
         std::fs::remove_dir_all(&dir).with_context(|| format!("removing {}", dir.display()))?;
@@ -242,7 +246,7 @@ impl rs_agent::WithBackend for TruthTask<'_> {
 /// Train one stage's jobs of this shard (skipping populations finished earlier); returns the
 /// number of agents.
 pub(crate) fn run_stage(
-    args: &ExperimentArgs,
+    opts: &ExperimentOptions,
     plan: &crate::experiment::Plan,
     stage: crate::experiment::Stage,
     all: Vec<crate::experiment::Job>,
@@ -250,7 +254,7 @@ pub(crate) fn run_stage(
     truth: Option<crate::experiment::truth::TruthTasks>,
 ) -> anyhow::Result<usize> {
     use crate::experiment::{self, Manifest, PopulationEntry, Stage};
-    let jobs = match args.shard {
+    let jobs = match opts.shard {
         Some(sh) => sh.select(&all),
         None => all.clone(),
     };
@@ -263,7 +267,7 @@ pub(crate) fn run_stage(
         plan: plan.clone(),
         stage,
         chosen,
-        shard: args.shard,
+        shard: opts.shard,
         total_jobs: all.len(),
         populations: groups
             .iter()
@@ -277,18 +281,18 @@ pub(crate) fn run_stage(
     // Every population's config is checked before anything is written.
     let configs: Vec<RunConfig> = groups
         .iter()
-        .map(|g| population_config(g, args))
+        .map(|g| population_config(g, opts))
         .collect::<Result<_, _>>()?;
-    let _lock = open_stage(args, stage, &manifest)?;
+    let _lock = open_stage(opts, stage, &manifest)?;
     crate::signals::install();
     if let Some(tasks) = &truth {
-        announce_truth(args, tasks, ", beside the stage's populations");
+        announce_truth(opts, tasks, ", beside the stage's populations");
     }
-    train_populations(args, stage, &manifest, &groups, &configs, truth.as_ref())?;
+    train_populations(opts, stage, &manifest, &groups, &configs, truth.as_ref())?;
     let mut agents = manifest.jobs.len();
     if let Some(tasks) = truth {
         agents += tasks.agents();
-        write_truth(args, tasks)?;
+        write_truth(opts, tasks)?;
     }
     Ok(agents)
 }
@@ -315,35 +319,35 @@ fn read_manifest(
 /// and a directory that is not an experiment's is refused. Writes the manifest and returns the
 /// directory's lock, held while the stage trains.
 fn open_stage(
-    args: &ExperimentArgs,
+    opts: &ExperimentOptions,
     stage: crate::experiment::Stage,
     manifest: &crate::experiment::Manifest,
 ) -> anyhow::Result<crate::lock::DirLock> {
     use crate::experiment::Stage;
-    let manifest_path = args.out.join(stage.manifest());
+    let manifest_path = opts.out.join(stage.manifest());
     if manifest_path.exists() {
         // A re-run (a killed shard resuming) must be the same experiment.
         if read_manifest(&manifest_path, stage)? != *manifest {
             return Err(CliError::Usage(format!(
                 "{} holds a different experiment (other preset, seeds, rates, shard or \
                  version); use another --out",
-                args.out.display()
+                opts.out.display()
             ))
             .into());
         }
-    } else if args.out.is_dir()
-        && !args.out.join(Stage::Tune.manifest()).exists()
-        && !crate::lock::holds_only_lock(&args.out)
+    } else if opts.out.is_dir()
+        && !opts.out.join(Stage::Tune.manifest()).exists()
+        && !crate::lock::holds_only_lock(&opts.out)
     {
         return Err(CliError::usage(format!(
             "--out {} exists and is not an experiment directory (no jobs.json); refusing to \
              write into it",
-            args.out.display()
+            opts.out.display()
         ))
         .into());
     }
-    prepare_out_dir(&args.out, "--out")?;
-    let lock = crate::lock::DirLock::acquire(&args.out)?;
+    prepare_out_dir(&opts.out, "--out")?;
+    let lock = crate::lock::DirLock::acquire(&opts.out)?;
     crate::files::write_atomic(&manifest_path, &serde_json::to_vec_pretty(manifest)?)?;
     Ok(lock)
 }
@@ -352,7 +356,7 @@ fn open_stage(
 /// first, then `truth`'s tasks on the threads the populations leave idle; a signal stops them
 /// all (each population leaving a checkpoint).
 fn train_populations(
-    args: &ExperimentArgs,
+    opts: &ExperimentOptions,
     stage: crate::experiment::Stage,
     manifest: &crate::experiment::Manifest,
     groups: &[Vec<crate::experiment::Job>],
@@ -360,10 +364,10 @@ fn train_populations(
     truth: Option<&crate::experiment::truth::TruthTasks>,
 ) -> anyhow::Result<()> {
     let n = groups.len();
-    let dir = |i: usize| args.out.join(&manifest.populations[i].dir);
+    let dir = |i: usize| opts.out.join(&manifest.populations[i].dir);
     // what each still needs (a re-run of a killed shard skips what is done)
     let tasks: Vec<PopulationTask> = (0..n)
-        .map(|i| PopulationTask::of(args, stage, &dir(i), &groups[i]))
+        .map(|i| PopulationTask::of(opts, stage, &dir(i), &groups[i]))
         .collect();
     let mut todo: Vec<usize> = (0..n)
         .filter(|&i| !tasks[i].trained || !tasks[i].tested)
@@ -371,7 +375,7 @@ fn train_populations(
     // The largest populations first (episodes × parameters an agent, a proxy for their
     // time), so that the workers finish together; the order changes no result.
     todo.sort_by_key(|&i| std::cmp::Reverse(population_work(&configs[i])));
-    let workers = worker_count(args, todo.len() + truth.map_or(0, |t| t.len()));
+    let workers = worker_count(opts, todo.len() + truth.map_or(0, |t| t.len()));
     let shared = std::sync::Arc::new(run_dir::SharedProgress::default());
     let untrained = || todo.iter().filter(|&&i| !tasks[i].trained);
     let total_episodes: u64 = untrained()
@@ -393,8 +397,8 @@ fn train_populations(
                             let Some(&i) = todo.get(next.fetch_add(1, SeqCst)) else {
                                 break;
                             };
-                            let run_dir = args.out.join(&manifest.populations[i].dir);
-                            if !args.quiet {
+                            let run_dir = opts.out.join(&manifest.populations[i].dir);
+                            if !opts.quiet {
                                 crate::errln!(
                                     "[{stage:?} {}/{n}] {} ({} agents)",
                                     i + 1,
@@ -407,15 +411,15 @@ fn train_populations(
                             let done = if workers > 1 {
                                 let dir = &manifest.populations[i].dir;
                                 let spec = format!("{}:{dir}", stage_name(stage));
-                                let what = args.out.join(dir).display().to_string();
+                                let what = opts.out.join(dir).display().to_string();
                                 spawn_worker("--worker-population", &spec, &what, &shared)
                             } else {
                                 let out = Output {
-                                    quiet: args.quiet,
+                                    quiet: opts.quiet,
                                     json: false,
                                     shared: Some(shared.clone()),
                                 };
-                                tasks[i].run(args, stage, &run_dir, &groups[i], &configs[i], out)
+                                tasks[i].run(opts, stage, &run_dir, &groups[i], &configs[i], out)
                             };
                             if let Err(e) = done {
                                 failed.store(true, SeqCst);
@@ -425,7 +429,7 @@ fn train_populations(
                         // The truth preset's tasks fill the threads the populations leave idle
                         // (its errors are `write_truth`'s).
                         if let Some(tasks) = truth {
-                            truth_worker(args, tasks, &failed, workers > 1, &shared);
+                            truth_worker(opts, tasks, &failed, workers > 1, &shared);
                         }
                         Ok(())
                     })();
@@ -434,7 +438,7 @@ fn train_populations(
                 })
             })
             .collect();
-        if !args.quiet {
+        if !opts.quiet {
             experiment_progress(&shared, &running, total_episodes, total_agents, truth);
         }
         handles
@@ -460,7 +464,7 @@ struct PopulationTask {
 impl PopulationTask {
     /// Of the population of `group` (`config`) in `run_dir`, in `stage`.
     fn of(
-        args: &ExperimentArgs,
+        opts: &ExperimentOptions,
         stage: crate::experiment::Stage,
         run_dir: &Path,
         group: &[Job],
@@ -468,14 +472,14 @@ impl PopulationTask {
         use crate::experiment::Stage;
         Self {
             trained: run_dir.join("summary.json").exists(),
-            tested: stage == Stage::Tune || !needs_tests(run_dir, group, args.perturb_episodes),
+            tested: stage == Stage::Tune || !needs_tests(run_dir, group, opts.perturb_episodes),
         }
     }
 
     /// Train and test it in this thread.
     fn run(
         &self,
-        args: &ExperimentArgs,
+        opts: &ExperimentOptions,
         stage: crate::experiment::Stage,
         run_dir: &Path,
         group: &[Job],
@@ -485,16 +489,16 @@ impl PopulationTask {
         use crate::experiment::Stage;
         match stage {
             _ if self.trained => Ok(()),
-            Stage::Tune => train_tuning_population(run_dir, group, args, out),
+            Stage::Tune => train_tuning_population(run_dir, group, opts, out),
             Stage::Eval => train_population(run_dir, config, out),
         }?;
         if self.tested {
             return Ok(());
         }
-        args.backend.run(TestPopulation {
+        opts.backend.run(TestPopulation {
             dir: run_dir,
             jobs: group,
-            episodes: args.perturb_episodes,
+            episodes: opts.perturb_episodes,
         })
     }
 }
@@ -595,11 +599,11 @@ fn spawn_worker(
 /// progress to standard output every quarter second and stopping when the parent asks on
 /// standard input (or closes it).
 pub(crate) fn run_population_worker(
-    args: &ExperimentArgs,
+    opts: &ExperimentOptions,
     stage: crate::experiment::Stage,
     dir: &str,
 ) -> anyhow::Result<()> {
-    let manifest = read_manifest(&args.out.join(stage.manifest()), stage)?;
+    let manifest = read_manifest(&opts.out.join(stage.manifest()), stage)?;
     let missing = || CliError::usage(format!("no population {dir} in this stage"));
     let entry = manifest
         .populations
@@ -615,10 +619,10 @@ pub(crate) fn run_population_worker(
         .collect::<Option<_>>()
         .ok_or_else(missing)?;
     let group = &group[..];
-    let config = population_config(group, args)?;
-    let run_dir = args.out.join(dir);
-    let task = PopulationTask::of(args, stage, &run_dir, group);
-    worker_process(|out| task.run(args, stage, &run_dir, group, &config, out))
+    let config = population_config(group, opts)?;
+    let run_dir = opts.out.join(dir);
+    let task = PopulationTask::of(opts, stage, &run_dir, group);
+    worker_process(|out| task.run(opts, stage, &run_dir, group, &config, out))
 }
 
 /// The body of a worker process ([`spawn_worker`]'s child): `work`, given the output that
@@ -680,8 +684,8 @@ fn worker_process(work: impl FnOnce(Output) -> anyhow::Result<()>) -> anyhow::Re
 
 /// Threads for `tasks` independent tasks: `--workers` (default: the machine's CPUs), at most
 /// one a task.
-fn worker_count(args: &ExperimentArgs, tasks: usize) -> usize {
-    args.workers
+fn worker_count(opts: &ExperimentOptions, tasks: usize) -> usize {
+    opts.workers
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |c| c.get()))
         .clamp(1, tasks.max(1))
 }
@@ -779,7 +783,7 @@ fn train_population(run_dir: &Path, config: &RunConfig, out: Output) -> anyhow::
 fn train_tuning_population(
     run_dir: &Path,
     jobs: &[crate::experiment::Job],
-    args: &ExperimentArgs,
+    opts: &ExperimentOptions,
     out: Output,
 ) -> anyhow::Result<()> {
     use crate::run_files::{DivergedAgent, DivergedFile};
@@ -794,7 +798,7 @@ fn train_tuning_population(
         if live.is_empty() {
             return Ok(());
         }
-        let config = population_config(&live, args)?;
+        let config = population_config(&live, opts)?;
         let err = match train_population(run_dir, &config, out.clone()) {
             Ok(()) => return Ok(()),
             Err(e) => e,
@@ -803,7 +807,7 @@ fn train_tuning_population(
             return Err(err);
         };
         let job = &live[*agent];
-        if !args.quiet {
+        if !opts.quiet {
             crate::errln!(
                 "[Tune] {}: {} diverged ({message}); training the other {} agents again",
                 run_dir.display(),

@@ -124,12 +124,17 @@ fn names_the_report(file: &str) -> bool {
 }
 
 #[test]
-fn the_experiment_never_calls_into_the_report_or_the_commands() {
+fn the_experiment_never_calls_into_the_report_the_commands_or_the_flags() {
     // `rs_report::experiment` is the plan, below the report; `report::` anywhere else (a
     // grouped `use crate::{report::…}`) is the report
     let found: Vec<String> = named(
         "experiment",
-        &["crate::report", "report::", "crate::commands"],
+        &[
+            "crate::report",
+            "report::",
+            "crate::commands",
+            "crate::args",
+        ],
     )
     .into_iter()
     .filter(|f| !f.ends_with(": report::") || names_the_report(f.split(": ").next().unwrap()))
@@ -152,7 +157,12 @@ fn the_training_layer_knows_no_part_above_it() {
         "shell.rs",
     ] {
         let text = std::fs::read_to_string(root.join(file)).unwrap();
-        for f in ["crate::commands", "crate::experiment", "crate::report"] {
+        for f in [
+            "crate::commands",
+            "crate::experiment",
+            "crate::report",
+            "crate::args",
+        ] {
             if code(&text).contains(f) {
                 found.push(format!("{file}: {f}"));
             }
