@@ -5,6 +5,7 @@ mod abuse;
 mod agents;
 mod cli;
 mod common;
+mod golden_runs;
 mod guards;
 mod layers;
 mod report;
