@@ -162,3 +162,141 @@ pub fn write_with_digest(ckpt: &Path, file: &str, bytes: &[u8]) {
     s["digests"][file] = rs_agent::checkpoint::atomic::digest(bytes).into();
     std::fs::write(&path, serde_json::to_vec(&s).unwrap()).unwrap();
 }
+
+/// The first population directory of an experiment, once it exists.
+pub fn first_population(exp: &Path) -> PathBuf {
+    let t0 = std::time::Instant::now();
+    loop {
+        if let Some(p) = std::fs::read_dir(exp)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .find(|e| e.file_name().to_string_lossy().starts_with("pop-00000"))
+        {
+            return p.path();
+        }
+        assert!(
+            t0.elapsed().as_secs() < 60,
+            "no population in {}",
+            exp.display()
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
+/// `eval` and `resume` (`info` reads no network file).
+pub fn all_commands_but_info(run: &Path, message: &str) {
+    for cmd in ["eval", "resume"] {
+        refused(&[OsStr::new(cmd), run.as_os_str()], message);
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Every file rs-train reads is untrusted: no panic, no write outside the run, no silent damage.
+// `R` is the probes' run: 2 agents, 6 episodes, checkpoints at 2 and 4 (the one at 6 removed,
+// `latest` back at 4), so `resume` has two episodes left to train.
+
+/// Make `R` in `dir`.
+pub fn make_r(dir: &Path) {
+    rs_train()
+        .args(["--seeds", "0..2", "--episodes", "6", "--eval-episodes", "3"])
+        .args([
+            "--checkpoint-every",
+            "2",
+            "--keep-checkpoints",
+            "0",
+            "--quiet",
+            "--out",
+        ])
+        .arg(dir)
+        .assert()
+        .success();
+    std::fs::remove_dir_all(dir.join("checkpoints/ep-000006")).unwrap();
+    std::fs::write(dir.join("checkpoints/latest"), "ep-000004").unwrap();
+}
+
+/// A copy of the directory tree `from` at `to` (regular files and directories).
+pub fn copy_tree(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap().flatten() {
+        let (src, dst) = (e.path(), to.join(e.file_name()));
+        if e.file_type().unwrap().is_dir() {
+            copy_tree(&src, &dst);
+        } else {
+            std::fs::copy(&src, &dst).unwrap();
+        }
+    }
+}
+
+/// Every file under `dir` with its bytes, sorted by path (what "nothing touched" compares).
+pub fn tree_bytes(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+            let p = e.path();
+            let t = std::fs::symlink_metadata(&p).unwrap().file_type();
+            if t.is_dir() {
+                stack.push(p);
+            } else if t.is_file() {
+                out.push((p.clone(), std::fs::read(&p).unwrap()));
+            } else {
+                out.push((p, Vec::new()));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+/// Run `rs-train ARGS` with a time limit; (exit code, stderr). A panic fails the test.
+pub fn probe(args: &[&OsStr]) -> (Option<i32>, String) {
+    let a = rs_train()
+        .args(args)
+        .timeout(std::time::Duration::from_secs(60))
+        .assert();
+    let out = a.get_output();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    (out.status.code(), stderr)
+}
+
+/// [`tree_bytes`] without the lock file (which every writer takes, and writes its pid into).
+pub fn run_files(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut files = tree_bytes(dir);
+    files.retain(|(p, _)| !p.ends_with(".rs-train.lock"));
+    files
+}
+
+pub fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
+}
+
+pub fn write_json(path: &Path, v: &serde_json::Value) {
+    std::fs::write(path, serde_json::to_vec_pretty(v).unwrap()).unwrap();
+}
+
+/// Start `rs-train ARGS`, wait `after` for it to get under way, send `signals` 200 ms apart,
+/// and return (exit code, stderr), failing if it is still running 20 s after the first.
+pub fn stopped_by(args: &[&OsStr], after: std::time::Duration, signals: &[&str]) -> (i32, String) {
+    let mut child = spawn(args);
+    std::thread::sleep(after);
+    assert!(child.try_wait().unwrap().is_none(), "{args:?} ended early");
+    for s in signals {
+        signal(&child, s);
+        std::thread::sleep(std::time::Duration::from_millis(200));
+    }
+    let t0 = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if t0.elapsed().as_secs() > 20 {
+            let _ = child.kill();
+            panic!("{args:?} did not stop within 20 s of {signals:?}");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let out = child.wait_with_output().unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
