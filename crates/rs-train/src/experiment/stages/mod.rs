@@ -21,8 +21,8 @@ use crate::error::CliError;
 use crate::experiment::ExperimentOptions;
 use crate::experiment::Job;
 use crate::files::prepare_out_dir;
+use crate::run_dir::Output;
 use crate::run_dir::train_on;
-use crate::run_dir::{self, Output};
 use anyhow::Context;
 use rs_agent::{AgentSpec, RunOn};
 use std::path::Path;
@@ -197,7 +197,7 @@ pub(super) fn train_populations(
     // time), so that the workers finish together; the order changes no result.
     todo.sort_by_key(|&i| std::cmp::Reverse(population_work(&configs[i])));
     let workers = worker_count(opts, todo.len() + truth.map_or(0, |t| t.len()));
-    let shared = std::sync::Arc::new(run_dir::SharedProgress::default());
+    let shared = std::sync::Arc::new(crate::progress::SharedProgress::default());
     let untrained = || todo.iter().filter(|&&i| !tasks[i].trained);
     let total_episodes: u64 = untrained()
         .map(|&i| configs[i].budgets().iter().sum::<u64>())
@@ -260,7 +260,13 @@ pub(super) fn train_populations(
             })
             .collect();
         if !opts.quiet {
-            experiment_progress(&shared, &running, total_episodes, total_agents, truth);
+            crate::progress::experiment_progress(
+                &shared,
+                &running,
+                total_episodes,
+                total_agents,
+                truth,
+            );
         }
         handles
             .into_iter()

@@ -5,7 +5,6 @@
 use super::*;
 use crate::error::CliError;
 use crate::experiment::ExperimentOptions;
-use crate::run_dir::{self};
 use crate::shell::command_line;
 use anyhow::Context;
 use rs_agent::RunOn;
@@ -53,7 +52,7 @@ pub(crate) fn run_truth(
     announce_truth(opts, &tasks, "");
     let failed = std::sync::atomic::AtomicBool::new(false);
     let workers = worker_count(opts, tasks.pending());
-    let shared = run_dir::SharedProgress::default();
+    let shared = crate::progress::SharedProgress::default();
     std::thread::scope(|scope| {
         for _ in 0..workers {
             scope.spawn(|| truth_worker(opts, &tasks, &failed, workers > 1, &shared));
@@ -90,7 +89,7 @@ pub(super) fn truth_worker(
     tasks: &crate::experiment::truth::TruthTasks,
     failed: &std::sync::atomic::AtomicBool,
     processes: bool,
-    shared: &run_dir::SharedProgress,
+    shared: &crate::progress::SharedProgress,
 ) {
     use std::sync::atomic::Ordering::SeqCst;
     let stop = || crate::signals::received().is_some() || failed.load(SeqCst);

@@ -6,7 +6,7 @@ use super::*;
 use crate::error::CliError;
 use crate::experiment::ExperimentOptions;
 use crate::experiment::Job;
-use crate::run_dir::{self, Output};
+use crate::run_dir::Output;
 use crate::shell::command_line;
 use anyhow::Context;
 
@@ -32,7 +32,7 @@ pub(super) fn spawn_worker(
     flag: &str,
     value: &str,
     what: &str,
-    shared: &run_dir::SharedProgress,
+    shared: &crate::progress::SharedProgress,
 ) -> anyhow::Result<()> {
     use std::io::{BufRead, Write};
     use std::sync::atomic::Ordering::Relaxed;
@@ -153,7 +153,7 @@ pub(super) fn worker_process(
             .unwrap_or(crate::signals::StopSignal::Terminate);
         crate::signals::request(signal);
     });
-    let shared = std::sync::Arc::new(run_dir::SharedProgress::default());
+    let shared = std::sync::Arc::new(crate::progress::SharedProgress::default());
     let report = || {
         let mut out = std::io::stdout().lock();
         let _ = writeln!(
@@ -219,46 +219,4 @@ pub(super) fn first_error(errors: Vec<anyhow::Error>) -> anyhow::Result<()> {
         return Err(e);
     }
     Ok(())
-}
-
-/// One progress display for the whole experiment (every population's episodes, the agents,
-/// the populations in their final test, an ETA from the recent rate), until the workers end.
-pub(super) fn experiment_progress(
-    shared: &run_dir::SharedProgress,
-    running: &std::sync::atomic::AtomicUsize,
-    total_episodes: u64,
-    total_agents: usize,
-    truth: Option<&crate::experiment::truth::TruthTasks>,
-) {
-    use std::io::IsTerminal;
-    use std::sync::atomic::Ordering::Relaxed;
-    let tty = std::io::stderr().is_terminal();
-    let bar = run_dir::progress_bar(total_episodes, tty);
-    let mut eta = run_dir::Eta::default();
-    let started = std::time::Instant::now();
-    let mut last_line = std::time::Instant::now();
-    while running.load(Relaxed) > 0 {
-        std::thread::sleep(std::time::Duration::from_millis(250));
-        let done = shared.episodes.load(Relaxed);
-        let left = eta
-            .update(done, total_episodes)
-            .map_or_else(|| "?".into(), run_dir::format_duration);
-        let testing = shared.testing.load(Relaxed);
-        let steps = shared.steps.load(Relaxed);
-        let rate = steps as f64 / started.elapsed().as_secs_f64().max(1e-9);
-        let mut msg = format!("{total_agents} agents  {rate:9.0} steps/s  ETA {left}");
-        if testing > 0 {
-            msg += &format!("  ({testing} populations testing)");
-        }
-        if let Some(tasks) = truth {
-            msg += &format!("  truth preset {}/{} tasks", tasks.finished(), tasks.len());
-        }
-        bar.set_position(done);
-        bar.set_message(msg.clone());
-        if !tty && last_line.elapsed().as_secs() >= 30 {
-            crate::errln!("episodes {done}/{total_episodes}  {msg}");
-            last_line = std::time::Instant::now();
-        }
-    }
-    bar.finish_and_clear();
 }
