@@ -632,8 +632,9 @@ fn plots(s: &mut String, figures: &[(String, String)]) {
     }
 }
 
-/// The machine, in words: CPU model, cores, memory (Linux), OS and architecture.
-pub(crate) fn machine() -> String {
+/// The machine, in words: CPU model, cores, memory (Linux), OS and architecture (the report's
+/// "Time and machine" section, and the golden runs' failure message).
+pub fn machine() -> String {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|c| {

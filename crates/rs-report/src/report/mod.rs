@@ -26,6 +26,7 @@ mod claims;
 mod figures;
 mod findings;
 mod markdown;
+pub use markdown::machine;
 mod options;
 mod perturb;
 pub mod plots;

@@ -41,19 +41,11 @@ const GOLDEN: [(&str, &str, &str); 6] = [
     ),
 ];
 
-/// This machine's CPU, as the failure message names it.
+/// This machine, as the failure message names it: the report's description and whether the
+/// fused kernels ran.
 fn cpu() -> String {
-    let model = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|t| {
-            t.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|m| m.trim().to_string())
-        })
-        .unwrap_or_else(|| std::env::consts::ARCH.to_string());
     let fused = rs_agent::fused::fused_kernels_available();
-    format!("{model} (fused kernels: {fused})")
+    format!("{} (fused kernels: {fused})", rs_train::report::machine())
 }
 
 #[test]

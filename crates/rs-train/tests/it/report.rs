@@ -1,12 +1,13 @@
 //! The experiment → report pipeline on a tiny plan (every preset, 2 tuning seeds × 2 rates,
-//! 2 evaluation seeds, 20 episodes): shards (each stage trained by two workers) merge to the
-//! unsharded (one worker) run's report, the plots are real PNG and SVG files with one series
+//! 2 evaluation seeds, 20 episodes), trained once for the tests that read it ([`fixture`]):
+//! shards (each stage trained by two workers) merge to the unsharded (one worker) run's report, the plots are real PNG and SVG files with one series
 //! per configuration, `report.md` lists every configuration and every claim's verdicts, and
 //! broken inputs are refused with exit code 2.
 
-use crate::common::rs_train;
+use crate::common::{copy_tree, rs_train};
 use predicates::prelude::*;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
 
 fn experiment_with(out: &Path, seeds: &str, extra: &[&str]) {
     let mut c = rs_train();
@@ -79,18 +80,63 @@ fn read(p: &Path) -> String {
     std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
+/// The experiment every test below reads: the plan trained whole (one worker) and as two
+/// shards (two workers), and the report of each. Trained once for all of them; a test that
+/// changes a directory works on its own copy ([`copy_of`]).
+struct Fixture {
+    whole: PathBuf,
+    s1: PathBuf,
+    s2: PathBuf,
+    /// The unsharded run's report.
+    a: PathBuf,
+    /// The shards' report.
+    b: PathBuf,
+}
+
+fn fixture() -> &'static Fixture {
+    static FIXTURE: OnceLock<Fixture> = OnceLock::new();
+    FIXTURE.get_or_init(|| {
+        // under the target directory's scratch space, replaced by each run of the tests
+        let root = Path::new(env!("CARGO_TARGET_TMPDIR")).join("report-fixture");
+        let _ = std::fs::remove_dir_all(&root);
+        std::fs::create_dir_all(&root).unwrap();
+        let (whole, s1, s2) = (root.join("whole"), root.join("s1"), root.join("s2"));
+        experiment(&whole, "2");
+        experiment_sharded(&s1, &s2, "2");
+        let (a, b) = (root.join("r-whole"), root.join("r-shards"));
+        report(&[&whole], &a).success();
+        report(&[&s1, &s2], &b).success();
+        Fixture {
+            whole,
+            s1,
+            s2,
+            a,
+            b,
+        }
+    })
+}
+
+/// A fresh copy of the fixture's experiment directories for a test that changes them.
+fn copy_of(name: &str) -> (tempfile::TempDir, PathBuf, PathBuf, PathBuf) {
+    let f = fixture();
+    let tmp = tempfile::tempdir().unwrap();
+    let t = tmp.path().join(name);
+    let (whole, s1, s2) = (t.join("whole"), t.join("s1"), t.join("s2"));
+    copy_tree(&f.whole, &whole);
+    copy_tree(&f.s1, &s1);
+    copy_tree(&f.s2, &s2);
+    (tmp, whole, s1, s2)
+}
+
+fn the_report(f: &Fixture) -> rs_train::report::ReportFile {
+    rs_train::report::ReportFile::read(&f.a.join("report.json")).unwrap()
+}
+
 #[test]
 fn shards_merge_into_the_unsharded_report() {
-    let tmp = tempfile::tempdir().unwrap();
-    let t = tmp.path();
-    let (whole, s1, s2) = (t.join("whole"), t.join("s1"), t.join("s2"));
-    experiment(&whole, "2");
-    experiment_sharded(&s1, &s2, "2");
-    report(&[&whole], &t.join("r-whole")).success();
-    report(&[&s1, &s2], &t.join("r-shards")).success();
-
+    let f = fixture();
+    let (a, b) = (&f.a, &f.b);
     // The same numbers, tables and plots (report.md differs only in its timing line).
-    let (a, b) = (t.join("r-whole"), t.join("r-shards"));
     assert_eq!(read(&a.join("report.json")), read(&b.join("report.json")));
     // (the time section and the list of shards differ)
     let strip = |s: String| -> String {
@@ -110,7 +156,7 @@ fn shards_merge_into_the_unsharded_report() {
         strip(read(&b.join("report.md")))
     );
     let mut svgs = 0;
-    for entry in std::fs::read_dir(&a).unwrap() {
+    for entry in std::fs::read_dir(a).unwrap() {
         let path = entry.unwrap().path();
         let name = path.file_name().unwrap().to_owned();
         match path.extension().and_then(|e| e.to_str()) {
@@ -137,9 +183,11 @@ fn shards_merge_into_the_unsharded_report() {
         }
     }
     assert!(svgs >= 15, "{svgs} SVG plots");
+}
 
-    // One series (a 2-px line and its band) per configuration.
-    let md = read(&a.join("report.md"));
+#[test]
+fn the_plots_draw_one_series_per_configuration() {
+    let a = &fixture().a;
     for (stem, configs) in [
         ("fig1-learning", 3),
         ("fig3-learning", 7),
@@ -153,9 +201,14 @@ fn shards_merge_into_the_unsharded_report() {
         assert_eq!(lines, configs, "{stem}");
         assert_eq!(svg.matches("<polygon").count(), configs, "{stem}");
     }
-    // report.json reads back as the typed `ReportFile`, which writes the same bytes.
-    let text = read(&a.join("report.json"));
-    let file = rs_train::report::ReportFile::read(&a.join("report.json")).unwrap();
+}
+
+#[test]
+fn report_json_reads_back_typed_and_report_md_lists_every_configuration() {
+    let f = fixture();
+    let md = read(&f.a.join("report.md"));
+    let text = read(&f.a.join("report.json"));
+    let file = rs_train::report::ReportFile::read(&f.a.join("report.json")).unwrap();
     assert_eq!(serde_json::to_string_pretty(&file).unwrap(), text);
     // report.md lists every configuration of every preset and a verdict per claim.
     assert_eq!(file.configurations.len(), 3 + 2 + 7 + 7 + 64);
@@ -176,6 +229,13 @@ fn shards_merge_into_the_unsharded_report() {
     assert!(md.contains(&format!(
         "{tuned} of {tuned} tuned configurations chose a rate at an edge of the grid"
     )));
+}
+
+#[test]
+fn every_claim_is_counted_and_judged() {
+    let f = fixture();
+    let file = the_report(f);
+    let md = read(&f.a.join("report.md"));
     // 22 headline claims, 216 at every β, 8 controls, 16 against the exact optimum (4 MDPs ×
     // 4 learners): every one judged (nothing "not run")
     // and each of the paper's CVaR claims again on the pooled CVaR10 (the paper's estimand)
@@ -202,46 +262,6 @@ fn shards_merge_into_the_unsharded_report() {
         .count();
     assert_eq!(equivalences, 6);
     assert_eq!(file.claims.len(), 22 + 216 + 8 + 16 + 6 + pooled);
-    // The truth preset ran once, with the unsharded run and with shard 1 (not shard 2), and
-    // its section and plots are in the report.
-    assert!(whole.join("truth.json").is_file() && s1.join("truth.json").is_file());
-    assert!(!s2.join("truth.json").exists());
-    // One worker (whole) and two (shard 1) train its 16 populations to the same bytes.
-    assert_eq!(
-        read(&whole.join("truth.json")),
-        read(&s1.join("truth.json"))
-    );
-    // Where the tuning stage left no truth.json (an earlier rs-train's), the evaluation stage
-    // trains the preset on its own: the same bytes.
-    std::fs::rename(s1.join("truth.json"), t.join("truth-s1.json")).unwrap();
-    let tuned = [s1.to_str().unwrap(), s2.to_str().unwrap()];
-    experiment_with(
-        &s1,
-        "2",
-        &[
-            "--shard",
-            "1/2",
-            "--workers",
-            "2",
-            "--stage",
-            "eval",
-            "--tuned",
-            tuned[0],
-            tuned[1],
-        ],
-    );
-    assert_eq!(read(&s1.join("truth.json")), read(&t.join("truth-s1.json")));
-    assert!(!s1.join("truth-tasks").exists() && !whole.join("truth-tasks").exists());
-    let truth = file.truth.as_ref().expect("the truth preset's results");
-    assert_eq!(truth.cases.len(), 4);
-    for case in &truth.cases {
-        assert_eq!(case.points.len(), 11, "{}", case.mdp);
-        for p in &case.points {
-            assert_eq!(p.cells.len(), 4, "{} {}", case.mdp, p.beta);
-        }
-        assert!(a.join(format!("truth-{}.svg", case.mdp)).is_file());
-    }
-    assert!(md.contains("## The learners against the exact optimum"));
     for c in &file.claims {
         for v in [&c.verdict, &c.holm_verdict] {
             assert!(
@@ -281,7 +301,13 @@ fn shards_merge_into_the_unsharded_report() {
         assert_eq!(row.rate_dependent, verdicts.len() > 1, "{}", row.claim);
     }
     assert!(md.contains("## The paper's claims at every rate of the grid"));
-    // The summary of findings is written from the paper family's verdicts, one sentence each.
+}
+
+#[test]
+fn the_summary_of_findings_has_a_sentence_per_verdict() {
+    let f = fixture();
+    let file = the_report(f);
+    let md = read(&f.a.join("report.md"));
     let summary = md
         .split("## Summary of findings")
         .nth(1)
@@ -307,9 +333,67 @@ fn shards_merge_into_the_unsharded_report() {
             .all(|l| !l.contains("no effect")),
         "{summary}"
     );
+}
 
+#[test]
+fn the_truth_preset_trains_once_to_the_same_bytes_and_is_reported() {
+    let f = fixture();
+    let file = the_report(f);
+    let md = read(&f.a.join("report.md"));
+    // The truth preset ran once, with the unsharded run and with shard 1 (not shard 2), and
+    // its section and plots are in the report.
+    assert!(f.whole.join("truth.json").is_file() && f.s1.join("truth.json").is_file());
+    assert!(!f.s2.join("truth.json").exists());
+    // One worker (whole) and two (shard 1) train its 16 populations to the same bytes.
+    assert_eq!(
+        read(&f.whole.join("truth.json")),
+        read(&f.s1.join("truth.json"))
+    );
+    let truth = file.truth.as_ref().expect("the truth preset's results");
+    assert_eq!(truth.cases.len(), 4);
+    for case in &truth.cases {
+        assert_eq!(case.points.len(), 11, "{}", case.mdp);
+        for p in &case.points {
+            assert_eq!(p.cells.len(), 4, "{} {}", case.mdp, p.beta);
+        }
+        assert!(f.a.join(format!("truth-{}.svg", case.mdp)).is_file());
+    }
+    assert!(md.contains("## The learners against the exact optimum"));
+}
+
+#[test]
+fn the_evaluation_stage_trains_a_missing_truth_preset_to_the_same_bytes() {
+    let f = fixture();
+    let (_tmp, whole, s1, s2) = copy_of("truth");
+    // Where the tuning stage left no truth.json (an earlier rs-train's), the evaluation stage
+    // trains the preset on its own: the same bytes.
+    std::fs::remove_file(s1.join("truth.json")).unwrap();
+    let tuned = [s1.to_str().unwrap(), s2.to_str().unwrap()];
+    experiment_with(
+        &s1,
+        "2",
+        &[
+            "--shard",
+            "1/2",
+            "--workers",
+            "2",
+            "--stage",
+            "eval",
+            "--tuned",
+            tuned[0],
+            tuned[1],
+        ],
+    );
+    assert_eq!(read(&s1.join("truth.json")), read(&f.s1.join("truth.json")));
+    assert!(!s1.join("truth-tasks").exists() && !whole.join("truth-tasks").exists());
+}
+
+#[test]
+fn the_published_runs_are_set_beside_the_authors_variant() {
     // The published code's runs beside the `authors` variant's tuning agents (which are
     // tested too): two configurations of this plan, one that is not in it.
+    let tmp = tempfile::tempdir().unwrap();
+    let t = tmp.path();
     let runs = t.join("runs.jsonl");
     let line = |game: &str, beta: f64, lr: f64, seed: u64, v: f64| {
         format!(
@@ -328,7 +412,7 @@ fn shards_merge_into_the_unsharded_report() {
     std::fs::write(&runs, text).unwrap();
     rs_train()
         .arg("report")
-        .arg(&whole)
+        .arg(&fixture().whole)
         .args(["--quiet", "--published"])
         .arg(&runs)
         .arg("--out")
@@ -358,7 +442,13 @@ fn shards_merge_into_the_unsharded_report() {
         md.contains("| cartpole β=0.001 lr=0.001 | published | 2 |"),
         "{md}"
     );
+}
 
+#[test]
+fn broken_inputs_are_refused_and_rerunning_the_shards_completes_them() {
+    let f = fixture();
+    let (tmp, whole, s1, s2) = copy_of("broken");
+    let t = tmp.path();
     // A shard alone is incomplete.
     report(&[&s1], &t.join("r-bad"))
         .code(2)
@@ -392,7 +482,7 @@ fn shards_merge_into_the_unsharded_report() {
     experiment_sharded(&s1, &s2, "2");
     report(&[&s1, &s2], &t.join("r-again")).success();
     assert_eq!(
-        read(&a.join("report.json")),
+        read(&f.a.join("report.json")),
         read(&t.join("r-again").join("report.json"))
     );
     // Without the truth preset's file the report says which stage writes it.
