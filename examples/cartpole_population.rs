@@ -17,7 +17,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let learner = ActorCriticConfig::new()
         .with_actor(MlpConfig::new().with_hidden(vec![16]))
         .with_critic(MlpConfig::new().with_hidden(vec![16]))
-        .init::<Autodiff<NdArray>>(&agents, 4, 2, env.negative_rewards(), &device);
+        .init_for::<Autodiff<NdArray>>(&agents, &*env.make(), &device);
     let envs = agents.iter().map(|_| env.make()).collect();
     let mut trainer = Trainer::new(learner, envs, 500)?;
     let mut sums = vec![0.0; agents.len()];

@@ -13,13 +13,7 @@ fn run(agents: &[AgentSpec]) -> Vec<u64> {
     let learner = ActorCriticConfig::new()
         .with_actor(MlpConfig::new().with_hidden(vec![8]))
         .with_critic(MlpConfig::new().with_hidden(vec![8]))
-        .init::<Autodiff<NdArray>>(
-            agents,
-            env.observation_size(),
-            env.num_actions(),
-            env.negative_rewards(),
-            &Default::default(),
-        );
+        .init_for::<Autodiff<NdArray>>(agents, &*env.make(), &Default::default());
     let envs = agents.iter().map(|_| env.make()).collect();
     let mut driver = PopulationDriver::new(learner, envs, 20).unwrap();
     let mut bits = Vec::new();

@@ -437,8 +437,8 @@ impl Env for Acrobot {
         6
     }
 
-    fn negative_rewards(&self) -> bool {
-        true
+    fn reward_bounds(&self) -> Option<(f64, f64)> {
+        Some((-1.0, 0.0))
     }
 
     fn kind(&self) -> Option<crate::EnvKind> {

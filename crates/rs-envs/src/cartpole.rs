@@ -317,8 +317,12 @@ impl Env for CartPole {
         4
     }
 
-    fn negative_rewards(&self) -> bool {
-        self.config.sutton_barto_reward
+    fn reward_bounds(&self) -> Option<(f64, f64)> {
+        Some(if self.config.sutton_barto_reward {
+            (-1.0, 0.0)
+        } else {
+            (0.0, 1.0)
+        })
     }
 
     fn kind(&self) -> Option<crate::EnvKind> {

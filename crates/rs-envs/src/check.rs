@@ -123,6 +123,14 @@ fn play(env: &mut dyn Env, seed: u64, n: usize) -> Result<(Vec<Vec<u64>>, usize)
                 step.reward
             )));
         }
+        if let Some((lo, hi)) = env.reward_bounds()
+            && !(lo..=hi).contains(&step.reward)
+        {
+            return Err(EnvCheckError(format!(
+                "step {k}: the reward {} is outside the environment's reward_bounds [{lo}, {hi}]",
+                step.reward
+            )));
+        }
         let mut row: Vec<u64> = step
             .observation
             .iter()
@@ -208,6 +216,8 @@ mod tests {
         len: usize,
         ends: bool,
         t: usize,
+        /// What it declares as its reward bounds (its rewards are 1).
+        bounds: Option<(f64, f64)>,
     }
 
     impl Env for Broken {
@@ -250,6 +260,9 @@ mod tests {
         fn observation(&self) -> Observation {
             Observation::from_slice(&[0.0, 0.0])
         }
+        fn reward_bounds(&self) -> Option<(f64, f64)> {
+            self.bounds
+        }
     }
 
     #[test]
@@ -260,6 +273,7 @@ mod tests {
                 len,
                 ends,
                 t: 0,
+                bounds: Some((0.0, 1.0)),
             })
         };
         let r = check(None, 2, true).unwrap();
@@ -270,5 +284,42 @@ mod tests {
         assert!(err.contains("an observation of 3 values"), "{err}");
         let err = check(None, 2, false).unwrap_err().to_string();
         assert!(err.contains("no episode end"), "{err}");
+        // a reward of 1 from an environment that says its rewards are at most 0
+        let err = check_env(&mut Broken {
+            nan_at: None,
+            len: 2,
+            ends: true,
+            t: 0,
+            bounds: Some((-1.0, 0.0)),
+        })
+        .unwrap_err()
+        .to_string();
+        assert!(
+            err.contains("step 0: the reward 1 is outside the environment's reward_bounds [-1, 0]"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn the_built_in_reward_bounds_hold_what_the_environments_pay() {
+        let sutton = CartPoleConfig {
+            sutton_barto_reward: true,
+            ..CartPoleConfig::default()
+        };
+        for (env, bounds) in [
+            (
+                Box::new(CartPole::new(CartPoleConfig::default())) as Box<dyn Env>,
+                (0.0, 1.0),
+            ),
+            (Box::new(CartPole::new(sutton)), (-1.0, 0.0)),
+            (
+                Box::new(Acrobot::new(AcrobotConfig::default())),
+                (-1.0, 0.0),
+            ),
+        ] {
+            let mut env = env;
+            assert_eq!(env.reward_bounds(), Some(bounds));
+            check_env(&mut *env).unwrap();
+        }
     }
 }

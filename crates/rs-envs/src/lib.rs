@@ -241,10 +241,11 @@ pub trait Env {
     fn set_state(&mut self, state: &[f64]) -> Result<(), EnvError>;
     /// The observation of the current state.
     fn observation(&self) -> Observation;
-    /// True when no reward is positive (Acrobot's −1 per step): the published code's sign
-    /// rule (`rs_agent::variant::SignRule::AbsBeta`) depends on it. Default false.
-    fn negative_rewards(&self) -> bool {
-        false
+    /// The smallest and the largest reward a step can give, where they are known (Cart-Pole:
+    /// 0 and 1, or −1 and 0 with the Sutton–Barto reward; Acrobot: −1 and 0). Default `None`:
+    /// unknown. [`check_env`] holds an environment's rewards to its bounds.
+    fn reward_bounds(&self) -> Option<(f64, f64)> {
+        None
     }
     /// A serialisable copy of the whole environment (constants, state, generator, counters),
     /// from which [`Env::restore`] continues bit for bit; `None` for environments that cannot

@@ -102,12 +102,9 @@ impl EnvSpec {
         }
     }
 
-    /// True when every reward is ≤ 0 (Acrobot's -1 per step); the `authors` sign rule uses it.
-    pub fn negative_rewards(&self) -> bool {
-        match self {
-            EnvSpec::Cartpole(c) => c.sutton_barto_reward,
-            EnvSpec::Acrobot(_) => true,
-        }
+    /// The smallest and the largest reward a step can give ([`crate::Env::reward_bounds`]).
+    pub fn reward_bounds(&self) -> Option<(f64, f64)> {
+        self.make().reward_bounds()
     }
 
     /// Set a constant by name.

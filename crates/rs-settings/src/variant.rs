@@ -102,6 +102,13 @@ pub enum SignRule {
     AbsBeta,
 }
 
+/// Whether an environment's rewards are never positive (its `reward_bounds` end at or below 0,
+/// as Acrobot's do): the published code's sign rule ([`SignRule::AbsBeta`]) negates |β| for
+/// β < 0 there. Unknown bounds count as not negative.
+pub fn rewards_are_negative(reward_bounds: Option<(f64, f64)>) -> bool {
+    reward_bounds.is_some_and(|(_, highest)| highest <= 0.0)
+}
+
 impl SignRule {
     /// The factor multiplying (e^τ − V̄) in the advantage.
     pub fn actor_scale(self, beta: f64, negative_rewards: bool) -> f64 {
@@ -180,5 +187,22 @@ impl Variant {
     /// True for the mathematics (no departure).
     pub fn is_default(&self) -> bool {
         *self == Variant::default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_published_sign_rule_reads_the_reward_bounds() {
+        assert!(rewards_are_negative(Some((-1.0, 0.0))));
+        assert!(!rewards_are_negative(Some((0.0, 1.0))));
+        assert!(!rewards_are_negative(Some((-1.0, 0.5))));
+        assert!(!rewards_are_negative(None));
+        // |β| negated for β < 0 where the rewards are negative, |β| otherwise
+        assert_eq!(SignRule::AbsBeta.actor_scale(-0.1, true), -0.1);
+        assert_eq!(SignRule::AbsBeta.actor_scale(-0.1, false), 0.1);
+        assert_eq!(SignRule::Beta.actor_scale(-0.1, true), -0.1);
     }
 }

@@ -627,7 +627,7 @@ fn run_settings(c: &RunConfig) -> LearnerSettings {
     let (config, negative_rewards) = match c.algo {
         Algo::Ac => (
             LearnerConfig::ActorCritic(c.actor_critic()),
-            c.env.negative_rewards(),
+            rs_agent::variant::rewards_are_negative(c.env.reward_bounds()),
         ),
         Algo::Reinforce => (LearnerConfig::Reinforce(c.reinforce()), false),
     };

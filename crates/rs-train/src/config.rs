@@ -33,7 +33,7 @@ impl RunLearners for RunConfig {
                 &self.agents,
                 d,
                 a,
-                env.negative_rewards(),
+                rs_agent::variant::rewards_are_negative(env.reward_bounds()),
                 device,
             )),
             Algo::Reinforce => {

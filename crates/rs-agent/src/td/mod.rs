@@ -77,7 +77,8 @@ pub struct ActorCriticConfig {
 }
 
 impl ActorCriticConfig {
-    /// A learner for `agents` on `env`'s observation size, action count and reward sign.
+    /// A learner for `agents` on `env`'s observation size, action count and reward sign (its
+    /// `reward_bounds`, for the published sign rule: [`crate::variant::rewards_are_negative`]).
     ///
     /// ```
     /// use rs_agent::prelude::*;
@@ -99,7 +100,7 @@ impl ActorCriticConfig {
             agents,
             env.observation_size(),
             env.num_actions(),
-            env.negative_rewards(),
+            crate::variant::rewards_are_negative(env.reward_bounds()),
             device,
         )
     }

@@ -16,7 +16,7 @@ fn exponential_learner_learns_cartpole() {
     let config = ActorCriticConfig::new()
         .with_actor(MlpConfig::new().with_hidden(vec![16]))
         .with_critic(MlpConfig::new().with_hidden(vec![16]));
-    let learner = config.init::<B>(&agents, 4, 2, env.negative_rewards(), &device);
+    let learner = config.init_for::<B>(&agents, &*env.make(), &device);
     let envs = agents.iter().map(|_| env.make()).collect();
     let mut driver = PopulationDriver::new(learner, envs, 1000).unwrap();
     let mut returns = vec![Vec::new(); 4];
