@@ -196,13 +196,15 @@ impl ProgressView {
 }
 
 /// One progress display for the whole experiment (every population's episodes, the agents,
-/// the populations in their final test, an ETA from the recent rate), until the workers end.
+/// the populations in their final test, an ETA from the recent rate), until the workers end;
+/// `truth` says how many of the truth preset's tasks are finished, of how many (the module
+/// knows no experiment types: the training layer uses it too).
 pub fn experiment_progress(
     shared: &SharedProgress,
     running: &std::sync::atomic::AtomicUsize,
     total_episodes: u64,
     total_agents: usize,
-    truth: Option<&crate::experiment::truth::TruthTasks>,
+    truth: Option<&dyn Fn() -> (usize, usize)>,
 ) {
     use std::io::IsTerminal;
     use std::sync::atomic::Ordering::Relaxed;
@@ -225,7 +227,8 @@ pub fn experiment_progress(
             msg += &format!("  ({testing} populations testing)");
         }
         if let Some(tasks) = truth {
-            msg += &format!("  truth preset {}/{} tasks", tasks.finished(), tasks.len());
+            let (finished, all) = tasks();
+            msg += &format!("  truth preset {finished}/{all} tasks");
         }
         bar.set_position(done);
         bar.set_message(msg.clone());

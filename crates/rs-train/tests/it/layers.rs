@@ -155,6 +155,7 @@ fn the_training_layer_knows_no_part_above_it() {
         "checkpoint_eval.rs",
         "config.rs",
         "shell.rs",
+        "progress.rs",
     ] {
         let text = std::fs::read_to_string(root.join(file)).unwrap();
         for f in [

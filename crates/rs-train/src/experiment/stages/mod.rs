@@ -9,11 +9,12 @@ mod perturb_stage;
 mod truth_stage;
 mod workers;
 
-use perturb_stage::*;
-use truth_stage::*;
 pub(crate) use truth_stage::{TRUTH_TASKS_DIR, run_truth, run_truth_worker, truth_tasks};
 pub(crate) use workers::run_population_worker;
-use workers::*;
+
+use perturb_stage::{TestPopulation, needs_tests};
+use truth_stage::{announce_truth, truth_worker, write_truth};
+use workers::{first_error, spawn_worker, stage_name, worker_count};
 
 use crate::checkpoint;
 use crate::config::RunConfig;
@@ -260,12 +261,13 @@ pub(super) fn train_populations(
             })
             .collect();
         if !opts.quiet {
+            let tasks = truth.map(|t| move || (t.finished(), t.len()));
             crate::progress::experiment_progress(
                 &shared,
                 &running,
                 total_episodes,
                 total_agents,
-                truth,
+                tasks.as_ref().map(|f| f as &dyn Fn() -> (usize, usize)),
             );
         }
         handles

@@ -2,7 +2,7 @@
 //! workers (threads, or child processes with several workers) beside the tuning stage or
 //! after the evaluation stage, and `truth.json` written once all are done.
 
-use super::*;
+use super::workers::{spawn_worker, worker_count, worker_process};
 use crate::error::CliError;
 use crate::experiment::ExperimentOptions;
 use crate::shell::command_line;

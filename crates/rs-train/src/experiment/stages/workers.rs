@@ -2,7 +2,7 @@
 //! their own, their progress passed back through a file, one progress display for the whole
 //! experiment, and the first error kept.
 
-use super::*;
+use super::{PopulationTask, population_config, read_manifest};
 use crate::error::CliError;
 use crate::experiment::ExperimentOptions;
 use crate::experiment::Job;
