@@ -59,6 +59,8 @@ pub enum Input {
     Report,
     /// `report --published FILE`: the published code's runs, JSON lines.
     Published,
+    /// `report --blocks FILE`: a text file whose generated blocks the report rewrites.
+    Blocks,
 }
 
 impl Input {
@@ -72,6 +74,7 @@ impl Input {
             Input::Truth => 64 << 20,
             Input::Report => 256 << 20,
             Input::Published => 64 << 20,
+            Input::Blocks => 16 << 20,
         }
     }
 }

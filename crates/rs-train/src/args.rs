@@ -63,13 +63,24 @@ pub struct ReportArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// The published code's runs (JSON lines of `scripts/published-code.sh`, e.g.
-    /// `results/published-code/runs.jsonl`), compared with the `authors` variant's tuning
-    /// agents in the section "The `authors` variant beside the published code".
+    /// `results/published-code/runs.jsonl`; repeat the flag for the runs of other machines):
+    /// their distribution beside the `authors` variant's tuning agents, and the paper's claims
+    /// judged on them, in the section "The published code, as a distribution".
     #[arg(long, value_name = "FILE")]
-    pub published: Option<PathBuf>,
+    pub published: Vec<PathBuf>,
     /// No progress output.
     #[arg(long)]
     pub quiet: bool,
+    /// Mixed into every claim's resampling seed (0, the default: the report's own). Another
+    /// value draws other sign vectors and bootstrap resamples; the verdicts must not change
+    /// (a check of their Monte Carlo resolution).
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    pub resampler_seed: u64,
+    /// Rewrite the generated blocks of FILE (e.g. results/README.md, README.md: the text
+    /// between `<!-- BEGIN GENERATED summary … -->` or `glance`, and its END marker) from this
+    /// report, once it is written. Repeatable.
+    #[arg(long, value_name = "FILE")]
+    pub blocks: Vec<PathBuf>,
 }
 
 /// Flags of `experiment`.

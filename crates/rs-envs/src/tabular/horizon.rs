@@ -473,7 +473,11 @@ mod tests {
             let reach = reach_probability(&mdp, Policy::ByStep(&sol.policy));
             // the top row (states 0..5) is never stepped into by the optimum's own moves from
             // the row below it ("up" is never optimal there), only reached by slips
-            assert!((5..10).all(|s| sol.policy[0][s] != 0), "β {beta}: {:?}", sol.policy[0]);
+            assert!(
+                (5..10).all(|s| sol.policy[0][s] != 0),
+                "β {beta}: {:?}",
+                sol.policy[0]
+            );
             let top: f64 = reach[..5].iter().copied().fold(0.0, f64::max);
             assert!(top < 0.2, "β {beta}: {reach:?}");
         }

@@ -34,13 +34,18 @@ pub const RETURN_RANGE: f64 = 200.0;
 pub const MARGIN: f64 = MARGIN_FRACTION * RETURN_RANGE;
 
 /// A claim and what this run says about it.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct Claim {
+    /// A stable id: its family, its two sides, its metric and its form (what a sentence about
+    /// it cites).
+    #[serde(default)]
+    pub id: String,
     /// The family its Holm adjustment runs over.
     pub family: String,
     /// The claim.
     pub claim: String,
-    /// The learner it is judged under: `default`, `linear`, `authors` or `neutral`.
+    /// The learner it is judged under: `default`, `linear`, `authors`, `neutral` or
+    /// `published` (the published code's own runs).
     pub learner: String,
     /// β of the risk-sensitive side (0 for the neutral claims).
     pub beta: f64,
@@ -53,26 +58,89 @@ pub struct Claim {
     pub comparison: String,
     /// Mean paired difference (same evaluation seed) and its 90% Student-t interval.
     pub difference: Option<AcrossSeeds>,
+    /// The 90% interval of the difference from the claim's own test (the sign-flip test
+    /// inverted; the bootstrap's percentile interval for the pooled claims): the interval the
+    /// tables print beside the verdict.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub interval: Option<(f64, f64)>,
+    /// Set where the verdict and [`Claim::interval`] still disagree (a tie at the threshold).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub interval_disagrees: bool,
     /// The equivalence margin, for claims of no difference.
     pub margin: Option<f64>,
-    /// One-sided bootstrap p-value of the claim.
+    /// One-sided p-value of the claim.
     pub p: Option<f64>,
+    /// One-sided p-value of its contrary (the opposite direction; for a claim of no
+    /// difference, that it lies beyond the margin).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub p_contrary: Option<f64>,
+    /// The Monte Carlo standard error of `p` (0 where exact).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mc_se: Option<f64>,
+    /// The resamples behind `p` (sign vectors, bootstrap resamples; 2ⁿ where enumerated).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub resamples: Option<u64>,
+    /// Whether every sign vector was enumerated (no Monte Carlo error).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub exact: bool,
     /// Holm-adjusted p-value within the family.
     pub p_holm: Option<f64>,
-    /// `supported`, `not shown`, `contradicted` or `not run`.
+    /// `supported`, `not shown`, `contradicted`, `not run` or
+    /// [`super::judge::UNDECIDED`].
     pub verdict: String,
-    /// The minimum detectable effect: the true mean difference the one-sided test at level
-    /// [`ALPHA`] detects with 80% power, (t(0.95, n−1) + t(0.80, n−1))·s/√n from the paired
-    /// standard deviation s ([`mde`]). A "not shown" below it is no evidence of no effect.
+    /// The minimum detectable effect of a claim of a difference: the true mean difference the
+    /// one-sided test at level [`ALPHA`] detects with 80% power, (t(0.95, n−1) + t(0.80,
+    /// n−1))·s/√n from the paired standard deviation s. A "not shown" below it is no evidence
+    /// of no effect.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mde: Option<f64>,
+    /// For a claim of no difference: the power of its test at a true difference of 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub power: Option<f64>,
+    /// For a claim of no difference: the seeds that 80% power at a true difference of 0 needs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seeds_for_power: Option<u64>,
+    /// The declared smallest effect of interest of the metric ([`sesoi`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sesoi: Option<f64>,
+    /// Whether the interval rules out an effect of that size in the claim's direction.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sesoi_ruled_out: Option<bool>,
+    /// The verdict without the one and the two seeds of largest |difference| (which a
+    /// collapse drives), unadjusted.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub without_extremes: Vec<String>,
+    /// The id of the earlier claim of its family on the same data (same sides, seeds, metric
+    /// and form): this one takes its numbers and its family counts it once.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duplicate_of: Option<String>,
     /// The verdict with the Holm-adjusted p-values.
     pub holm_verdict: String,
 }
 
+impl Claim {
+    /// Whether the family's adjustment counts it (it is not another claim's duplicate).
+    pub fn counted(&self) -> bool {
+        self.duplicate_of.is_none()
+    }
+}
+
+/// The declared smallest effect of interest of a metric, in return units: the paper's effect
+/// sizes as the published code shows them (its runs on two machines, pooled, rounded down):
+/// Cart-Pole 50 on every metric (β = ±0.001 against neutral: +78 training, +57 CVaR10);
+/// Acrobot 5 on the training mean and 10 on the test metrics (β = −0.01: +5.4 training, +13.2
+/// CVaR10).
+pub fn sesoi(env: EnvKind, metric: Metric) -> Option<f64> {
+    Some(match (env, metric) {
+        (EnvKind::Cartpole, _) => 50.0,
+        (EnvKind::Acrobot, Metric::Train) => 5.0,
+        (EnvKind::Acrobot, _) => 10.0,
+    })
+}
+
 /// What a claim compares, per seed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Metric {
+pub enum Metric {
     /// Mean training return over all episodes.
     Train,
     /// Test mean.
@@ -82,7 +150,7 @@ pub(crate) enum Metric {
 }
 
 impl Metric {
-    fn of(self, seed: &(u64, f64, f64, f64)) -> f64 {
+    pub(crate) fn of(self, seed: &(u64, f64, f64, f64)) -> f64 {
         match self {
             Metric::Train => seed.1,
             Metric::Test => seed.2,
@@ -108,7 +176,7 @@ impl Metric {
         }
     }
 
-    fn short(self) -> &'static str {
+    pub(crate) fn short(self) -> &'static str {
         match self {
             Metric::Train => "learns faster",
             Metric::Test => "higher test mean",
@@ -155,8 +223,12 @@ fn kind_p_values(kind: Kind, tails: impl Fn(f64) -> (f64, f64)) -> (f64, f64) {
         Kind::Better => tails(0.0),
         Kind::Equivalent(m) => {
             let ((above_lo, below_lo), (above_hi, below_hi)) = (tails(-m), tails(m));
-            // inside: above −M and below +M, both shown; beyond: above +M or below −M
-            (above_lo.max(below_hi), above_hi.min(below_lo))
+            // inside: above −M and below +M, both shown; beyond: above +M or below −M, either
+            // of two (Bonferroni)
+            (
+                above_lo.max(below_hi),
+                (2.0 * above_hi.min(below_lo)).min(1.0),
+            )
         }
         Kind::NotAbove(m) => {
             let (above, below) = tails(m);
@@ -194,17 +266,29 @@ impl ClaimSpec {
     pub(crate) fn kind(&self) -> Kind {
         self.kind
     }
-}
 
-/// "preset label − preset label", the comparison a claim makes.
-fn compared(a: &ConfigResult, b: &ConfigResult) -> String {
-    format!(
-        "{} {} − {} {}",
-        a.preset.name(),
-        a.label,
-        b.preset.name(),
-        b.label
-    )
+    pub(crate) fn beta(&self) -> f64 {
+        self.beta
+    }
+
+    pub(crate) fn baseline(&self) -> &str {
+        &self.baseline
+    }
+
+    /// The sign-flip seed of a comparison: FNV-1a of its two configurations and its metric.
+    pub(crate) fn comparison_seed(&self) -> u64 {
+        let key = format!(
+            "{}|{}|{}|{}|{:?}",
+            self.a.0.name(),
+            self.a.1,
+            self.b.0.name(),
+            self.b.1,
+            self.metric
+        );
+        key.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+            (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+        })
+    }
 }
 
 /// The verdict of a claim from its p-value and its contrary's.
@@ -218,7 +302,7 @@ pub(crate) fn verdict(p_claim: f64, p_contrary: f64) -> &'static str {
     }
 }
 
-fn env_name(env: EnvKind) -> &'static str {
+pub(crate) fn env_name(env: EnvKind) -> &'static str {
     match env {
         EnvKind::Cartpole => "Cart-Pole",
         EnvKind::Acrobot => "Acrobot",
@@ -234,7 +318,7 @@ fn env_id(env: EnvKind) -> &'static str {
 
 /// The configuration of `learner` at `beta` on `env` (Figs 3 and 4 for the mathematics,
 /// the ablation's rows for the others; β = 0 of `linear` is the neutral learner).
-fn config_of(env: EnvKind, learner: &str, beta: f64) -> (Preset, String) {
+pub(crate) fn config_of(env: EnvKind, learner: &str, beta: f64) -> (Preset, String) {
     let fig = match env {
         EnvKind::Cartpole => Preset::Fig3,
         EnvKind::Acrobot => Preset::Fig4,
@@ -256,6 +340,17 @@ fn scale_of(env: EnvKind, beta: f64) -> (Preset, String) {
     )
 }
 
+/// The paper's headline claims: (environment, β, metric, figure), each "β is better than
+/// neutral".
+pub(crate) const PAPER_ROWS: [(EnvKind, f64, Metric, &str); 6] = [
+    (EnvKind::Cartpole, 0.001, Metric::Train, "Fig. 1"),
+    (EnvKind::Cartpole, -0.001, Metric::Train, "Fig. 1"),
+    (EnvKind::Cartpole, -0.001, Metric::Cvar, "Fig. 1"),
+    (EnvKind::Acrobot, -0.01, Metric::Cvar, "Fig. 4"),
+    (EnvKind::Acrobot, -0.01, Metric::Train, "Fig. 4"),
+    (EnvKind::Acrobot, 0.1, Metric::Train, "Fig. 4"),
+];
+
 /// The claims the report judges, family by family.
 pub(crate) fn claim_table() -> Vec<ClaimSpec> {
     use Metric::{Cvar, Test, Train};
@@ -264,14 +359,7 @@ pub(crate) fn claim_table() -> Vec<ClaimSpec> {
     // neutral learner.
     let paper = "paper (Figs 1, 2, 4)".to_string();
     for learner in ["default", "linear", "authors"] {
-        for (env, beta, metric, fig) in [
-            (EnvKind::Cartpole, 0.001, Train, "Fig. 1"),
-            (EnvKind::Cartpole, -0.001, Train, "Fig. 1"),
-            (EnvKind::Cartpole, -0.001, Cvar, "Fig. 1"),
-            (EnvKind::Acrobot, -0.01, Cvar, "Fig. 4"),
-            (EnvKind::Acrobot, -0.01, Train, "Fig. 4"),
-            (EnvKind::Acrobot, 0.1, Train, "Fig. 4"),
-        ] {
+        for (env, beta, metric, fig) in PAPER_ROWS {
             t.push(ClaimSpec {
                 family: paper.clone(),
                 claim: format!(
@@ -457,188 +545,6 @@ pub(crate) fn claim_table() -> Vec<ClaimSpec> {
     t
 }
 
-/// Judge every row of [`claim_table`] on `configs`: the paired (same evaluation seed)
-/// difference, its p-values and verdicts, Holm within each family; "not run" when a
-/// configuration is missing.
-pub(crate) fn claims(configs: &[ConfigResult]) -> Vec<Claim> {
-    let find = |(preset, label): &(Preset, String)| {
-        configs
-            .iter()
-            .find(|c| c.preset == *preset && c.label == *label)
-    };
-    let mut out: Vec<(Claim, Option<(f64, f64)>)> = claim_table()
-        .into_iter()
-        .map(|spec| {
-            let what = spec.metric.what();
-            let margin = match spec.kind {
-                Kind::Equivalent(m) | Kind::NotAbove(m) => Some(m),
-                Kind::Better => None,
-            };
-            let mut claim = Claim {
-                family: spec.family.clone(),
-                claim: spec.claim.clone(),
-                learner: spec.learner.to_string(),
-                beta: spec.beta,
-                metric: what.to_string(),
-                baseline: spec.baseline.clone(),
-                comparison: what.to_string(),
-                difference: None,
-                margin,
-                p: None,
-                p_holm: None,
-                verdict: "not run".into(),
-                mde: None,
-                holm_verdict: "not run".into(),
-            };
-            let (Some(a), Some(b)) = (find(&spec.a), find(&spec.b)) else {
-                return (claim, None);
-            };
-            let d = paired(a, b, spec.metric);
-            // Seeded by what is compared, so one comparison in two tables has one p-value.
-            let seed = comparison_seed(&spec);
-            let (p, p_contrary) = p_values(&d, spec.kind, seed);
-            let (mean, lo, hi) = stats::t_interval90(&d);
-            claim.comparison = format!("{what}: {}", compared(a, b));
-            claim.difference = Some(AcrossSeeds {
-                mean,
-                iqm: stats::iqm(&d),
-                ci90: (lo, hi),
-            });
-            claim.p = Some(p);
-            claim.mde = mde(&d);
-            claim.verdict = verdict(p, p_contrary).to_string();
-            (claim, Some((p, p_contrary)))
-        })
-        .collect();
-    // Holm within each family, over the claims and their contraries together.
-    let mut families: Vec<String> = out.iter().map(|(c, _)| c.family.clone()).collect();
-    families.dedup();
-    for family in families {
-        let members: Vec<usize> = (0..out.len())
-            .filter(|&i| out[i].0.family == family && out[i].1.is_some())
-            .collect();
-        let pairs: Vec<(f64, f64)> = members.iter().map(|&i| out[i].1.unwrap()).collect();
-        for (j, (p_holm, holm_verdict)) in holm_both_ways(&pairs).into_iter().enumerate() {
-            out[members[j]].0.p_holm = Some(p_holm);
-            out[members[j]].0.holm_verdict = holm_verdict;
-        }
-    }
-    out.into_iter().map(|(c, _)| c).collect()
-}
-
-/// The family of the paper's CVaR claims judged on its own estimand, the pooled CVaR10.
-pub(crate) const POOLED_FAMILY: &str = "paper, pooled CVaR10 (the paper's estimand)";
-
-/// Bootstrap resamples (of evaluation seeds) behind each pooled-CVaR10 verdict.
-pub const POOLED_RESAMPLES: usize = 1_000;
-
-/// The paper's CVaR claims on the published code's estimand, the pooled CVaR10 (every seed's
-/// test returns together, [`stats::pooled_cvar`]): the difference of the two sides' pooled
-/// CVaR10, its 90% percentile interval and one-sided p-values from a paired bootstrap over
-/// evaluation seeds that recomputes both pooled CVaRs on each resample
-/// ([`POOLED_RESAMPLES`]), Holm over the family's claims and contraries together.
-pub(crate) fn pooled_claims(
-    configs: &[ConfigResult],
-    returns: &dyn Fn(usize) -> Vec<f64>,
-) -> Vec<Claim> {
-    let find = |(preset, label): &(Preset, String)| {
-        configs
-            .iter()
-            .find(|c| c.preset == *preset && c.label == *label)
-    };
-    let paper = claim_table()
-        .first()
-        .map(|c| c.family.clone())
-        .unwrap_or_default();
-    let mut out: Vec<(Claim, Option<(f64, f64)>)> = Vec::new();
-    for spec in claim_table()
-        .into_iter()
-        .filter(|c| c.family == paper && c.metric == Metric::Cvar)
-    {
-        let mut claim = Claim {
-            family: POOLED_FAMILY.into(),
-            claim: format!("{} (pooled CVaR10)", spec.claim),
-            learner: spec.learner.to_string(),
-            beta: spec.beta,
-            metric: "pooled test CVaR10".into(),
-            baseline: spec.baseline.clone(),
-            comparison: "pooled test CVaR10".into(),
-            difference: None,
-            margin: match spec.kind {
-                Kind::Equivalent(m) | Kind::NotAbove(m) => Some(m),
-                Kind::Better => None,
-            },
-            p: None,
-            p_holm: None,
-            verdict: "not run".into(),
-            mde: None,
-            holm_verdict: "not run".into(),
-        };
-        let (Some(a), Some(b)) = (find(&spec.a), find(&spec.b)) else {
-            out.push((claim, None));
-            continue;
-        };
-        let side =
-            |c: &ConfigResult| -> Vec<Vec<f64>> { c.agents.iter().map(|&i| returns(i)).collect() };
-        let (ra, rb) = (side(a), side(b));
-        let n = ra.len().min(rb.len());
-        if n == 0 || ra.iter().chain(&rb).any(|r| r.is_empty()) {
-            out.push((claim, None));
-            continue;
-        }
-        let pooled = |r: &[Vec<f64>], idx: &[usize]| -> f64 {
-            let all: Vec<f64> = idx.iter().flat_map(|&i| r[i].iter().copied()).collect();
-            stats::pooled_cvar(&all, 0.1)
-        };
-        let every: Vec<usize> = (0..n).collect();
-        let observed = pooled(&ra, &every) - pooled(&rb, &every);
-        let mut rng = rs_settings::seeding::SplitMix64::new(comparison_seed(&spec) ^ 0x9001);
-        let mut idx = vec![0usize; n];
-        let mut dist: Vec<f64> = (0..POOLED_RESAMPLES)
-            .map(|_| {
-                for i in idx.iter_mut() {
-                    *i = (rng.next_u64() % n as u64) as usize;
-                }
-                pooled(&ra, &idx) - pooled(&rb, &idx)
-            })
-            .collect();
-        dist.sort_by(f64::total_cmp);
-        let (p, p_contrary) = kind_p_values(spec.kind, |shift| {
-            (stats::p_above(&dist, shift), stats::p_below(&dist, shift))
-        });
-        claim.comparison = format!("pooled test CVaR10: {}", compared(a, b));
-        claim.difference = Some(AcrossSeeds {
-            mean: observed,
-            iqm: observed,
-            ci90: stats::interval90(&dist),
-        });
-        claim.p = Some(p);
-        claim.verdict = verdict(p, p_contrary).to_string();
-        out.push((claim, Some((p, p_contrary))));
-    }
-    let members: Vec<usize> = (0..out.len()).filter(|&i| out[i].1.is_some()).collect();
-    let pairs: Vec<(f64, f64)> = members.iter().map(|&i| out[i].1.unwrap()).collect();
-    for (j, (p_holm, holm_verdict)) in holm_both_ways(&pairs).into_iter().enumerate() {
-        out[members[j]].0.p_holm = Some(p_holm);
-        out[members[j]].0.holm_verdict = holm_verdict;
-    }
-    out.into_iter().map(|(c, _)| c).collect()
-}
-
-/// The minimum detectable effect of a paired sample `d` (80% power, one-sided level
-/// [`ALPHA`]): (t(1 − α, n − 1) + t(0.80, n − 1))·s/√n; `None` below two seeds.
-pub(crate) fn mde(d: &[f64]) -> Option<f64> {
-    let s = stats::summarize(d);
-    if s.n < 2 {
-        return None;
-    }
-    let df = (s.n - 1) as f64;
-    Some(
-        (stats::t_quantile(1.0 - ALPHA, df) + stats::t_quantile(0.80, df)) * s.std
-            / (s.n as f64).sqrt(),
-    )
-}
-
 /// Holm over a family's claims and their contraries as one family of 2m hypotheses: per
 /// claim, its adjusted p and its verdict from the adjusted pair.
 pub(crate) fn holm_both_ways(pairs: &[(f64, f64)]) -> Vec<(f64, String)> {
@@ -654,35 +560,9 @@ pub(crate) fn holm_both_ways(pairs: &[(f64, f64)]) -> Vec<(f64, String)> {
         .collect()
 }
 
-/// The sign-flip seed of a comparison: FNV-1a of its two configurations and its metric.
-fn comparison_seed(spec: &ClaimSpec) -> u64 {
-    let key = format!(
-        "{}|{}|{}|{}|{:?}",
-        spec.a.0.name(),
-        spec.a.1,
-        spec.b.0.name(),
-        spec.b.1,
-        spec.metric
-    );
-    key.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
-    })
-}
-
-/// The paired differences a − b on `metric`, seed by seed (both on the evaluation seeds).
-fn paired(a: &ConfigResult, b: &ConfigResult, metric: Metric) -> Vec<f64> {
-    a.per_seed
-        .iter()
-        .zip(&b.per_seed)
-        .map(|(x, y)| {
-            assert_eq!(x.0, y.0, "paired by seed");
-            metric.of(x) - metric.of(y)
-        })
-        .collect()
-}
-
 #[cfg(test)]
 mod tests {
+    use super::super::judge::mde;
     use super::*;
 
     #[test]

@@ -2,7 +2,10 @@
 
 use super::analysis::*;
 use super::claims::*;
+use super::judge::{POOLED_LEVELS, UNDECIDED};
 use super::perturb::*;
+use super::pooled::POOLED_FAMILY;
+use super::resampling::LEVELS;
 use crate::experiment::Preset;
 use crate::experiment::merge::*;
 use crate::experiment::rates::LR_RULE;
@@ -33,8 +36,8 @@ pub(crate) const AUTHORS_SCOPE: &str = "\
   on tuning seeds only); their test seeding (one `env.reset(seed=rs)` then unseeded resets per agent; here \
   every agent tests on the same test seed's episodes); PyTorch's initialisation and float \
   arithmetic (Burn's, bit for bit reproducible here). The published code itself, run \
-  unmodified, is compared with the variant in the section \"The `authors` variant beside the \
-  published code\".";
+  unmodified, is compared with the variant in the section \"The published code, as a \
+  distribution\".";
 
 fn pct(x: f64) -> String {
     if x < 1e-3 {
@@ -44,21 +47,68 @@ fn pct(x: f64) -> String {
     }
 }
 
+/// A claim's cells: difference [its test's 90% interval] | p | verdict with what weighs it |
+/// Holm verdict.
 fn claim_cells(c: &Claim) -> String {
-    match (&c.difference, c.p) {
-        (Some(d), Some(p)) => format!(
-            "{} | {} | **{}**{} | {}",
-            stat(d),
-            pct(p),
-            c.verdict,
-            // an underpowered "not shown" is not evidence of no effect
-            match c.mde {
-                Some(m) if c.verdict == "not shown" => format!(" (MDE {m:.1})"),
-                _ => String::new(),
-            },
-            c.holm_verdict
-        ),
-        _ => "- | - | not run | not run".into(),
+    let (Some(d), Some(p)) = (&c.difference, c.p) else {
+        return "- | - | not run | not run".into();
+    };
+    let (lo, hi) = c.interval.unwrap_or(d.ci90);
+    format!(
+        "{:.2} [{lo:.2}, {hi:.2}] | {} | **{}**{} | {}",
+        d.mean,
+        pct(p),
+        c.verdict,
+        weights(c),
+        c.holm_verdict
+    )
+}
+
+/// What weighs a verdict, after it in the table: the same data as another claim; a "not shown"
+/// difference's MDE and whether an effect of the declared size is ruled out; an equivalence
+/// test's power; a verdict that goes without the most extreme seeds; an interval that
+/// disagrees.
+pub(crate) fn weights(c: &Claim) -> String {
+    let mut w = Vec::new();
+    if let Some(first) = &c.duplicate_of {
+        w.push(format!("the same data as `{first}`, counted once"));
+    }
+    if c.verdict == "not shown" {
+        if let Some(m) = c.mde {
+            w.push(format!("MDE {m:.1}"));
+        }
+        if let (Some(s), Some(out)) = (c.sesoi, c.sesoi_ruled_out) {
+            w.push(if out {
+                format!("+{s:.0} ruled out")
+            } else {
+                format!("+{s:.0} not ruled out")
+            });
+        }
+        if let (Some(p), Some(n)) = (c.power, c.seeds_for_power) {
+            w.push(format!("power {p:.2}; 80% needs {n} seeds"));
+        }
+    }
+    let changed: Vec<&str> = c
+        .without_extremes
+        .iter()
+        .map(String::as_str)
+        .filter(|v| *v != c.verdict)
+        .collect();
+    if let Some(first) = c.without_extremes.first()
+        && !changed.is_empty()
+    {
+        w.push(format!(
+            "⚠ without the most extreme seed: {first}; without two: {}",
+            c.without_extremes.get(1).map_or("-", String::as_str)
+        ));
+    }
+    if c.interval_disagrees {
+        w.push("⚠ interval and verdict disagree".into());
+    }
+    if w.is_empty() {
+        String::new()
+    } else {
+        format!(" ({})", w.join("; "))
     }
 }
 
@@ -66,7 +116,7 @@ fn claim_cells(c: &Claim) -> String {
 fn claims_table<'a>(s: &mut String, claims: impl Iterator<Item = &'a Claim>) {
     let _ = writeln!(
         s,
-        "| claim | learner | comparison | difference [90% CI] | p | verdict | Holm |"
+        "| claim | learner | comparison | difference [90% interval] | p | verdict | Holm |"
     );
     let _ = writeln!(s, "|---|---|---|---|---|---|---|");
     for c in claims {
@@ -162,30 +212,44 @@ fn header(s: &mut String, p: &crate::experiment::Plan, m: &Merged) {
     }
 }
 
-/// Verdict counts per family.
+/// Verdict counts per family (each distinct comparison once).
 fn verdict_counts(s: &mut String, claims: &[Claim]) {
     let _ = writeln!(s, "## Verdicts at a glance\n");
     let _ = writeln!(
         s,
         "Claims per family: supported / not shown / contradicted, each without and with \
-         Holm's adjustment over the family.\n"
+         Holm's adjustment over the family; a claim on the same data as another of its family \
+         is counted once; *undecided*: within Monte Carlo error of the level after the most \
+         resamples.\n"
     );
-    let _ = writeln!(
-        s,
-        "| family | claims | supported | not shown | contradicted | Holm: supported | not shown | contradicted |\n|---|---|---|---|---|---|---|---|"
+    s.push_str(&counts_table(claims));
+    let _ = writeln!(s);
+}
+
+/// The verdict counts as a markdown table.
+pub(crate) fn counts_table(claims: &[Claim]) -> String {
+    let mut s = String::from(
+        "| family | claims | supported | not shown | contradicted | Holm: supported | not shown | contradicted | undecided |\n|---|---|---|---|---|---|---|---|---|\n",
     );
     let mut families: Vec<&str> = claims.iter().map(|c| c.family.as_str()).collect();
     families.dedup();
     for f in &families {
-        let of: Vec<&Claim> = claims.iter().filter(|c| c.family == *f).collect();
+        let of: Vec<&Claim> = claims
+            .iter()
+            .filter(|c| c.family == *f && c.counted())
+            .collect();
         let count = |v: &str, holm: bool| {
             of.iter()
                 .filter(|c| (if holm { &c.holm_verdict } else { &c.verdict }) == v)
                 .count()
         };
+        let undecided = of
+            .iter()
+            .filter(|c| c.verdict == UNDECIDED || c.holm_verdict == UNDECIDED)
+            .count();
         let _ = writeln!(
             s,
-            "| {f} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {f} | {} | {} | {} | {} | {} | {} | {} | {undecided} |",
             of.len(),
             count("supported", false),
             count("not shown", false),
@@ -195,7 +259,7 @@ fn verdict_counts(s: &mut String, claims: &[Claim]) {
             count("contradicted", true)
         );
     }
-    let _ = writeln!(s);
+    s
 }
 
 /// Where the time went, and on what machine.
@@ -271,29 +335,61 @@ fn rules(s: &mut String, p: &crate::experiment::Plan) {
     );
     let _ = writeln!(
         s,
-        "- Claims: the paired (same evaluation seed, same test episodes) difference a − b with \
-         its 90% Student-t interval and a one-sided sign-flip permutation p-value, (1 + #sign \
-         vectors whose flipped sum is at least as far on the claim's side) / (B + 1), B = {} \
-         (a level that holds at n = 30 where the percentile bootstrap's does not). \"a is \
-         better than b\" is *supported* when p < {ALPHA}, *contradicted* when the opposite \
-         one-sided p < {ALPHA}, else *not shown*. A claim of no difference (\"learns like\") \
-         uses the equivalence margin M = {:.0}% of the return range = {:.0} return units: \
-         *supported* only when both one-sided tests put the difference inside (−M, M), \
-         *contradicted* when it is shown beyond the margin, else *not shown*. \"Does not \
+        "- Claims: the paired (same evaluation seed, same test episodes) difference a − b and a \
+         one-sided sign-flip permutation p-value, (1 + #sign vectors whose flipped sum is at \
+         least as far on the claim's side) / (B + 1) (a level that holds at n = 30 where the \
+         percentile bootstrap's does not; every sign vector enumerated, p = #/2ⁿ, where \
+         2ⁿ ≤ {}). B = {} first; a p-value within three Monte Carlo standard errors \
+         √(p(1 − p)/B) of {ALPHA}, raw or as its Holm multiple, is resampled further (the same \
+         stream continued) to B = {} and {}; a verdict still that close is *{UNDECIDED}*. Each \
+         claim records B and the standard error (`resamples`, `mc_se` in report.json). The \
+         interval printed is the test's own: the shifts δ that neither one-sided sign-flip \
+         test of the differences minus δ rejects at {ALPHA} (an order statistic of the flipped \
+         sets' means), so an interval and its verdict agree; one that does not (a tie at the \
+         threshold) is flagged. report.json also gives the 90% Student-t interval \
+         (`difference.ci90`). \"a is better than b\" is *supported* when p < {ALPHA}, \
+         *contradicted* when the opposite one-sided p < {ALPHA}, else *not shown*.",
+        super::resampling::EXACT_MAX,
+        LEVELS[0],
+        LEVELS[1],
+        LEVELS[2]
+    );
+    let _ = writeln!(
+        s,
+        "- A claim of no difference (\"learns like\") uses the equivalence margin M = {:.0}% of \
+         the return range = {:.0} return units: *supported* only when both one-sided tests put \
+         the difference inside (−M, M), *contradicted* when it is shown beyond the margin (the \
+         smaller of the two one-sided p-values, doubled), else *not shown*. \"Does not \
          improve\" is one-sided: supported when the difference is shown below +M (a large \
-         decrease included), contradicted when shown above it. Beside a *not shown*, the \
-         minimum detectable effect (MDE): the difference the test detects with 80% power, \
-         (t(0.95, n−1) + t(0.80, n−1))·s/√n from the paired standard deviation s.",
-        stats::SIGN_FLIPS,
+         decrease included), contradicted when shown above it. Beside a *not shown* claim of no \
+         difference: its test's power at a true difference of 0 and the seeds 80% power would \
+         need.",
         MARGIN_FRACTION * 100.0,
         MARGIN
     );
     let _ = writeln!(
         s,
+        "- Beside a *not shown* claim of a difference: the minimum detectable effect (MDE), \
+         the difference the test detects with 80% power, (t(0.95, n−1) + t(0.80, n−1))·s/√n \
+         from the paired standard deviation s; and whether the interval rules out the declared \
+         smallest effect of interest (Cart-Pole 50 on every metric; Acrobot 5 on the training \
+         mean, 10 on the test metrics: the paper's effects as the published code shows them, \
+         rounded down). ⚠ marks a verdict that changes without the seed, or the two seeds, of \
+         largest |difference| (a collapse)."
+    );
+    let _ = writeln!(
+        s,
+        "- Each comparison once: a claim on the same data as an earlier claim of its family \
+         (same two sides, same seeds, same metric, same form) takes that claim's numbers and is \
+         counted once by its family."
+    );
+    let _ = writeln!(
+        s,
         "- Multiplicity: beside each verdict, the verdict with Holm-adjusted p-values over the \
          claim's family (the paper's headline claims; each environment × learner's claims at \
-         every β; the controls), its claims and their contraries adjusted together, so that a \
-         directional verdict either way holds the family-wise error rate at {ALPHA}.\n"
+         every β; the controls; the collapses; the published code's own claims; the learners \
+         against the exact optimum), its claims and their contraries adjusted together, so \
+         that a directional verdict either way holds the family-wise error rate at {ALPHA}.\n"
     );
     let _ = writeln!(
         s,
@@ -327,8 +423,10 @@ fn claim_sections(s: &mut String, claims: &[Claim]) {
             "The same CVaR claims on the paper's own estimand, the pooled CVaR10 (every seed's \
              test returns together): the difference of the two sides' pooled CVaR10 with a 90% \
              percentile interval and one-sided p-values from a paired bootstrap over evaluation \
-             seeds ({POOLED_RESAMPLES} resamples, both pooled CVaRs recomputed on each), Holm \
-             over these claims and their contraries.\n"
+             seeds ({} resamples first, up to {} where a p-value is near the level; both \
+             pooled CVaRs recomputed on each), Holm over these claims and their contraries.\n",
+            POOLED_LEVELS[0],
+            POOLED_LEVELS[POOLED_LEVELS.len() - 1]
         );
         claims_table(s, pooled.into_iter());
     }
@@ -386,7 +484,7 @@ fn claim_sections(s: &mut String, claims: &[Claim]) {
         );
         let _ = writeln!(
             s,
-            "| claim | comparison | difference [90% CI] | p | verdict | Holm |\n|---|---|---|---|---|---|"
+            "| claim | comparison | difference [90% interval] | p | verdict | Holm |\n|---|---|---|---|---|---|"
         );
         for c in claims.iter().filter(|c| c.family == *f) {
             let _ = writeln!(s, "| {} | {} | {} |", c.claim, c.comparison, claim_cells(c));

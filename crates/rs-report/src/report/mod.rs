@@ -23,9 +23,13 @@
 
 mod analysis;
 mod claims;
+mod collapse;
 mod figures;
 mod findings;
+mod judge;
 mod markdown;
+mod pooled;
+mod resampling;
 pub use markdown::machine;
 mod options;
 mod perturb;
@@ -37,6 +41,8 @@ mod truth;
 pub use crate::experiment::rates::LR_RULE;
 pub use analysis::{AcrossSeeds, ConfigResult};
 pub use claims::Claim;
+pub use findings::{block_in, glance_block, markers, rewrite_blocks, summary, summary_block};
+pub use judge::UNDECIDED;
 pub use options::ReportOptions;
 pub use perturb::{PerturbPoint, PerturbResult};
 pub use robustness::{AtRate, RateRobustness};
@@ -49,8 +55,8 @@ use crate::experiment::rates::chosen_rates;
 use crate::files::prepare_out_dir;
 use analysis::analyse;
 use anyhow::Context;
-use claims::claims;
 use figures::draw;
+use judge::claims;
 use markdown::markdown;
 use serde::{Deserialize, Serialize};
 
@@ -75,7 +81,7 @@ pub struct ReportFile {
     /// The learners against the exact optimum (the `truth` preset), where it ran.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub truth: Option<crate::run_files::TruthFile>,
-    /// The `authors` variant beside the published code, where its runs were given.
+    /// The published code's runs beside the `authors` variant, where its runs were given.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub published: Option<Vec<published::PublishedRow>>,
     /// The paper's headline claims at every rate of the grid, from the tuning seeds.
@@ -109,6 +115,18 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
             .into());
         }
     }
+    // Every file of --blocks readable and holding a generated block, before anything is read.
+    for f in &opts.blocks {
+        let text = read_blocks_file(f)?;
+        if !text.contains("<!-- BEGIN GENERATED ") {
+            return Err(CliError::usage(format!(
+                "--blocks {}: holds no generated block (a line `{}`)",
+                f.display(),
+                markers("summary").0
+            ))
+            .into());
+        }
+    }
     if opts.out.exists() && !opts.out.is_dir() {
         return Err(CliError::usage(format!(
             "--out {} is a file, not a directory",
@@ -130,15 +148,24 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
     let configs = analyse(&tuned, &merged);
     let perturbs = perturb::perturb_results(&merged, &configs)?;
     let truth = read_truth(&opts.dirs, &merged.plan)?;
-    let compared = opts
-        .published
-        .as_deref()
-        .map(|p| published::compare(p, &tuned))
-        .transpose()?;
-    let mut claims = claims(&configs);
-    claims.extend(claims::pooled_claims(&configs, &|i| {
-        merged.agents[i].test_returns.clone()
-    }));
+    let compared = if opts.published.is_empty() {
+        None
+    } else {
+        Some(published::compare(&opts.published, &tuned)?)
+    };
+    let mut claims = claims(&configs, opts.resampler_seed);
+    claims.extend(pooled::pooled_claims(
+        &configs,
+        &|i| merged.agents[i].test_returns.clone(),
+        opts.resampler_seed,
+    ));
+    claims.extend(collapse::collapse_claims(&configs));
+    if !opts.published.is_empty() {
+        claims.extend(published::published_claims(
+            &opts.published,
+            opts.resampler_seed,
+        )?);
+    }
     if let Some(t) = &truth {
         claims.extend(truth::truth_claims(t));
     }
@@ -174,21 +201,34 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
         &file.perturbations,
         &file.claims,
         &figures,
-        &(file
-            .truth
-            .as_ref()
-            .map(|t| truth::truth_section(t, &file.claims))
-            .unwrap_or_default()
+        &(collapse::section(&file.configurations, &file.claims)
+            + &file
+                .truth
+                .as_ref()
+                .map(|t| truth::truth_section(t, &file.claims))
+                .unwrap_or_default()
             + &robustness::section(&file.robustness, tuned.plan.seeds.len())
             + &published::section(
                 file.published.as_deref().unwrap_or_default(),
-                opts.published.as_deref(),
+                &opts.published,
+                &file.claims,
             )),
         start.elapsed().as_secs_f64(),
     );
     crate::files::write_atomic(&dir.join("report.md"), md.as_bytes())?;
+    crate::files::write_atomic(&dir.join("summary.md"), summary(&file).as_bytes())?;
     stop_point()?;
     staging.commit()?;
+    for f in &opts.blocks {
+        let text = read_blocks_file(f)?;
+        match rewrite_blocks(&text, &file) {
+            Ok(Some(new)) => crate::files::write_atomic(f, new.as_bytes())?,
+            Ok(None) => {}
+            Err(why) => {
+                return Err(CliError::usage(format!("--blocks {}: {why}", f.display())).into());
+            }
+        }
+    }
     if !opts.quiet {
         crate::outln!(
             "report of {} agents ({} configurations) in {}",
@@ -198,6 +238,13 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// A `--blocks` file's text, through the guarded reader (a regular file, size-capped, UTF-8).
+fn read_blocks_file(f: &std::path::Path) -> Result<String, CliError> {
+    let bytes = crate::files::read_user_file(f, crate::files::Input::Blocks, "--blocks")?;
+    String::from_utf8(bytes)
+        .map_err(|_| CliError::usage(format!("--blocks {}: is not UTF-8 text", f.display())))
 }
 
 /// A stop signal received: the report ends there (exit 128 + n), its staging removed.

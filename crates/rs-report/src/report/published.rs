@@ -1,21 +1,39 @@
-//! The `authors` variant beside the published code: the published `train()` run unmodified
-//! (`scripts/published-code.sh`, one JSON line per run) against the variant's agents of the
-//! tuning stage at the same β, rate and seeds, trained and tested by this project.
+//! The published code as the distribution it is: its `train()` run unmodified
+//! (`scripts/published-code.sh`, one JSON line per run) on one or more machines, set beside the
+//! `authors` variant's agents of the tuning stage at the same β and rate, and judged on the
+//! paper's claims by its own runs.
+//!
+//! The published code does not reproduce per seed across machines (PyTorch's kernels differ by
+//! CPU and by build: the same (configuration, seed) gives another run), so nothing here pairs
+//! runs by seed. Every run of a configuration, from every machine, is one independent sample of
+//! its distribution (the machines pooled, as the samples they are), and the variant's side is
+//! every tuning seed of that configuration.
 //!
 //! Per configuration (environment, β, rate) and side: the runs, the mean and a 90% Student-t
 //! interval over runs of each statistic (mean training return over all episodes and over the
-//! last 10%, test mean and per-run CVaR10 of the test returns), the fraction of collapsed runs
-//! (Cart-Pole: last-10% training return below 20; Acrobot: no ten-episode loop mean ever at
-//! −100 or above), and a two-sided permutation test of each difference in means
-//! ([`crate::stats::permutation_p`]). PyTorch's initialisation and floats are not Burn's, so
-//! equal bits are not expected: equal behaviour is what is tested.
+//! last 10%, test mean and per-run CVaR10 of the test returns; a run that did not record one
+//! is left out of it), the collapsed runs (the report's declared rule: test mean below 20 on
+//! Cart-Pole, at most −195 on Acrobot), a two-sided permutation test of each difference in means
+//! ([`crate::stats::permutation_p`]) and the difference it detects with 80% power at its n. Per
+//! machine: the same statistics, and how many (configuration, seed) pairs that two machines both
+//! ran have the same training returns. The published code's own claims (each β against its own
+//! neutral learner, as the paper reads them) are registered claims of the learner `published`:
+//! one-sided permutation tests of the difference in means, resampled until decided.
 
+use super::analysis::AcrossSeeds;
+use super::claims::{ALPHA, Claim, Metric, env_name, sesoi};
+use super::collapse::collapsed;
+use super::judge::{Decision, Resampled, decide, slug};
+use super::resampling::Pse;
 use crate::error::CliError;
 use crate::experiment::merge::{Agent, Merged};
-use crate::stats::{cvar, mean, permutation_p, t_interval90};
+use crate::stats::{self, cvar, mean, permutation_p, t_interval90};
+use rs_envs::EnvKind;
 use rs_settings::Variant;
+use rs_settings::seeding::SplitMix64;
 use serde::{Deserialize, Serialize};
-use std::path::Path;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
 
 /// The statistics compared, in table order.
 pub const STATS: [&str; 4] = [
@@ -25,15 +43,21 @@ pub const STATS: [&str; 4] = [
     "test_cvar10",
 ];
 
+/// The machine of a run whose line does not say.
+pub const UNRECORDED: &str = "not recorded";
+
 /// One run's statistics (a published run, or one of the variant's agents).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunStats {
     /// Its seed.
     pub seed: u64,
-    /// [`STATS`], in order.
-    pub values: [f64; 4],
-    /// Whether it collapsed.
+    /// [`STATS`], in order (`None`: not recorded by the run).
+    pub values: [Option<f64>; 4],
+    /// Whether it collapsed (its test mean below the environment's threshold).
     pub collapsed: bool,
+    /// The CPU it ran on (the published runs; `this project` for the variant).
+    #[serde(default)]
+    pub machine: String,
 }
 
 /// One side of a configuration.
@@ -41,10 +65,20 @@ pub struct RunStats {
 pub struct Side {
     /// Its runs.
     pub runs: Vec<RunStats>,
-    /// Per statistic: (mean, low, high) of the 90% Student-t interval over runs.
-    pub intervals: Vec<(f64, f64, f64)>,
+    /// Per statistic: (mean, low, high) of the 90% Student-t interval over the runs that
+    /// recorded it (`None`: none did).
+    pub intervals: Vec<Option<(f64, f64, f64)>>,
     /// Collapsed runs.
     pub collapsed: usize,
+}
+
+/// The published runs of one configuration on one machine.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MachineSide {
+    /// The CPU.
+    pub machine: String,
+    /// Its runs' statistics.
+    pub side: Side,
 }
 
 /// One configuration, both sides.
@@ -56,38 +90,40 @@ pub struct PublishedRow {
     pub beta: f64,
     /// Learning rate.
     pub lr: f64,
-    /// The published code's runs.
+    /// The published code's runs, every machine's.
     pub published: Side,
-    /// The `authors` variant's agents (tuning stage, same seeds).
+    /// The `authors` variant's agents (every tuning seed at this β and rate).
     pub variant: Side,
     /// Per statistic, the two-sided permutation p-value of the difference in means.
-    pub p_values: Vec<f64>,
-}
-
-/// The collapse rule, from the last-10% training return and the ten-episode loop means.
-fn collapsed(env: &str, last10: f64, mut loop_means: impl Iterator<Item = f64>) -> bool {
-    if env == "cartpole" {
-        return last10 < 20.0;
-    }
-    !loop_means.any(|m| m >= -100.0)
-}
-
-fn side(runs: Vec<RunStats>) -> Side {
-    let intervals = (0..STATS.len())
-        .map(|i| t_interval90(&runs.iter().map(|r| r.values[i]).collect::<Vec<_>>()))
-        .collect();
-    Side {
-        collapsed: runs.iter().filter(|r| r.collapsed).count(),
-        intervals,
-        runs,
-    }
+    pub p_values: Vec<Option<f64>>,
+    /// Per statistic, the difference in means the two-sided test at 0.05 detects with 80%
+    /// power at these n: (t(0.975) + t(0.80))·√(s₁²/n₁ + s₂²/n₂), Welch's degrees of freedom.
+    #[serde(default)]
+    pub mde: Vec<Option<f64>>,
+    /// The published runs per machine.
+    #[serde(default)]
+    pub machines: Vec<MachineSide>,
+    /// (configuration, seed) pairs run on two machines: (pairs, pairs with the same mean
+    /// training return to 1e-9).
+    #[serde(default)]
+    pub same_seed_pairs: (usize, usize),
 }
 
 /// A configuration: (environment, β, learning rate).
 type Key = (String, f64, f64);
 
-/// The published runs of `path` (JSON lines), keyed by configuration in file order.
-fn read_runs(path: &Path) -> Result<Vec<(Key, RunStats)>, CliError> {
+/// The published runs of every file, keyed by configuration in file order. A line needs
+/// `game`, `beta`, `lr`, `seed` and `test_mean`; the other statistics are read where present
+/// (early runs of another machine recorded the test mean alone).
+pub(crate) fn read_runs(paths: &[PathBuf]) -> Result<Vec<(Key, RunStats)>, CliError> {
+    let mut out = Vec::new();
+    for path in paths {
+        out.extend(read_file(path)?);
+    }
+    Ok(out)
+}
+
+fn read_file(path: &Path) -> Result<Vec<(Key, RunStats)>, CliError> {
     let bad = |line: usize, r: String| CliError::bad_run(path, format!("line {line}: {r}"));
     let bytes = crate::files::read_user_file(path, crate::files::Input::Published, "--published")?;
     let text =
@@ -102,59 +138,118 @@ fn read_runs(path: &Path) -> Result<Vec<(Key, RunStats)>, CliError> {
             serde_json::from_str(line).map_err(|e| bad(i + 1, e.to_string()))?;
         let num = |k: &str| {
             v[k].as_f64()
+                .filter(|x| x.is_finite())
                 .ok_or_else(|| bad(i + 1, format!("no number `{k}`")))
+        };
+        let optional = |k: &str| -> Result<Option<f64>, CliError> {
+            match &v[k] {
+                serde_json::Value::Null => Ok(None),
+                x => x
+                    .as_f64()
+                    .filter(|x| x.is_finite())
+                    .map(Some)
+                    .ok_or_else(|| bad(i + 1, format!("`{k}` is not a number"))),
+            }
         };
         let env = v["game"]
             .as_str()
             .ok_or_else(|| bad(i + 1, "no `game`".into()))?
             .to_string();
-        let loops: Vec<f64> = v["loop_means"]
-            .as_array()
-            .map(|a| a.iter().filter_map(serde_json::Value::as_f64).collect())
-            .unwrap_or_default();
-        let last10 = num("train_last10_mean")?;
-        let collapsed = collapsed(&env, last10, loops.iter().copied());
+        let kind = env_kind(&env).ok_or_else(|| bad(i + 1, format!("unknown game `{env}`")))?;
+        let test_mean = num("test_mean")?;
+        let machine = v["machine"]["cpu"]
+            .as_str()
+            .unwrap_or(UNRECORDED)
+            .to_string();
         out.push((
             (env, num("beta")?, num("lr")?),
             RunStats {
                 seed: num("seed")? as u64,
                 values: [
-                    num("train_mean")?,
-                    last10,
-                    num("test_mean")?,
-                    num("test_cvar10")?,
+                    optional("train_mean")?,
+                    optional("train_last10_mean")?,
+                    Some(test_mean),
+                    optional("test_cvar10")?,
                 ],
-                collapsed,
+                collapsed: collapsed(kind, test_mean),
+                machine,
             },
         ));
     }
     Ok(out)
 }
 
+fn env_kind(game: &str) -> Option<EnvKind> {
+    match game {
+        "cartpole" => Some(EnvKind::Cartpole),
+        "acrobot" => Some(EnvKind::Acrobot),
+        _ => None,
+    }
+}
+
+/// The values of statistic `i` that the runs recorded.
+fn column(runs: &[RunStats], i: usize) -> Vec<f64> {
+    runs.iter().filter_map(|r| r.values[i]).collect()
+}
+
+fn side(runs: Vec<RunStats>) -> Side {
+    let intervals = (0..STATS.len())
+        .map(|i| {
+            let x = column(&runs, i);
+            (!x.is_empty()).then(|| t_interval90(&x))
+        })
+        .collect();
+    Side {
+        collapsed: runs.iter().filter(|r| r.collapsed).count(),
+        intervals,
+        runs,
+    }
+}
+
 /// The variant's statistics of one tuning agent (tested), or `None` without a test.
-fn agent_stats(env: &str, a: &Agent) -> Option<RunStats> {
+fn agent_stats(env: EnvKind, a: &Agent) -> Option<RunStats> {
     let n = a.train.len();
     if n < 10 || a.test_returns.is_empty() {
         return None;
     }
-    let last10 = mean(&a.train[n - n / 10..]);
+    let test_mean = mean(&a.test_returns);
     Some(RunStats {
         seed: a.job.seed,
         values: [
-            mean(&a.train),
-            last10,
-            mean(&a.test_returns),
-            cvar(&a.test_returns, 0.1),
+            Some(mean(&a.train)),
+            Some(mean(&a.train[n - n / 10..])),
+            Some(test_mean),
+            Some(cvar(&a.test_returns, 0.1)),
         ],
-        collapsed: collapsed(env, last10, a.train.chunks_exact(10).map(mean)),
+        collapsed: collapsed(env, test_mean),
+        machine: "this project".into(),
     })
 }
 
-/// Every configuration of the published runs in `path` beside the tuning stage's `authors`
-/// agents of the same environment, β, rate and seeds (configurations without such agents, or
-/// without a test, are left out).
-pub(crate) fn compare(path: &Path, tuned: &Merged) -> Result<Vec<PublishedRow>, CliError> {
-    let runs = read_runs(path)?;
+/// (mean(a) − mean(b), its standard error, Welch's degrees of freedom); `None` below two
+/// values a side.
+fn welch(a: &[f64], b: &[f64]) -> Option<(f64, f64, f64)> {
+    if a.len() < 2 || b.len() < 2 {
+        return None;
+    }
+    let (sa, sb) = (stats::summarize(a), stats::summarize(b));
+    let (va, vb) = (
+        sa.std.powi(2) / a.len() as f64,
+        sb.std.powi(2) / b.len() as f64,
+    );
+    let se = (va + vb).sqrt();
+    let df = if se > 0.0 {
+        (va + vb).powi(2) / (va.powi(2) / (a.len() - 1) as f64 + vb.powi(2) / (b.len() - 1) as f64)
+    } else {
+        (a.len() + b.len() - 2) as f64
+    };
+    Some((sa.mean - sb.mean, se, df))
+}
+
+/// Every configuration of the published runs beside the tuning stage's `authors` agents of the
+/// same environment, β and rate (configurations without such agents are left out).
+pub(crate) fn compare(paths: &[PathBuf], tuned: &Merged) -> Result<Vec<PublishedRow>, CliError> {
+    let runs = read_runs(paths)?;
     let mut keys: Vec<Key> = Vec::new();
     for (k, _) in &runs {
         if !keys.contains(k) {
@@ -165,12 +260,12 @@ pub(crate) fn compare(path: &Path, tuned: &Merged) -> Result<Vec<PublishedRow>, 
     let mut rows = Vec::new();
     for key in keys {
         let (env, beta, lr) = &key;
+        let kind = env_kind(env).expect("read_runs checked the game");
         let published: Vec<RunStats> = runs
             .iter()
             .filter(|(k, _)| k == &key)
             .map(|(_, r)| r.clone())
             .collect();
-        let seeds: Vec<u64> = published.iter().map(|r| r.seed).collect();
         // The first setup (in job order) of the plain `authors` learner at this point.
         let matching = |a: &&Agent| {
             let s = &a.job.setup;
@@ -196,26 +291,53 @@ pub(crate) fn compare(path: &Path, tuned: &Merged) -> Result<Vec<PublishedRow>, 
             .iter()
             .filter(matching)
             .filter(|a| (a.job.setup.preset, a.job.setup.label.clone()) == label)
-            .filter(|a| seeds.contains(&a.job.seed))
-            .filter_map(|a| agent_stats(env, a))
+            .filter_map(|a| agent_stats(kind, a))
             .collect();
         if variant.is_empty() {
             continue;
         }
-        let p_values = (0..STATS.len())
+        let (p_values, mde) = (0..STATS.len())
             .map(|i| {
-                let a: Vec<f64> = published.iter().map(|r| r.values[i]).collect();
-                let b: Vec<f64> = variant.iter().map(|r| r.values[i]).collect();
-                permutation_p(&a, &b, 0)
+                let (a, b) = (column(&published, i), column(&variant, i));
+                if a.is_empty() {
+                    return (None, None);
+                }
+                let p = permutation_p(&a, &b, 0);
+                let mde = welch(&a, &b).map(|(_, se, df)| {
+                    (stats::t_quantile(0.975, df) + stats::t_quantile(0.80, df)) * se
+                });
+                (Some(p), mde)
             })
-            .collect();
+            .unzip();
+        let mut machines: Vec<String> = Vec::new();
+        for r in &published {
+            if !machines.contains(&r.machine) {
+                machines.push(r.machine.clone());
+            }
+        }
+        let same_seed_pairs = same_seed_pairs(&published);
         rows.push(PublishedRow {
             env: env.clone(),
             beta: *beta,
             lr: *lr,
+            machines: machines
+                .into_iter()
+                .map(|m| MachineSide {
+                    side: side(
+                        published
+                            .iter()
+                            .filter(|r| r.machine == m)
+                            .cloned()
+                            .collect(),
+                    ),
+                    machine: m,
+                })
+                .collect(),
             published: side(published),
             variant: side(variant),
             p_values,
+            mde,
+            same_seed_pairs,
         });
     }
     rows.sort_by(|a, b| {
@@ -224,57 +346,435 @@ pub(crate) fn compare(path: &Path, tuned: &Merged) -> Result<Vec<PublishedRow>, 
     Ok(rows)
 }
 
-/// The report's section (empty without published runs).
-pub fn section(rows: &[PublishedRow], source: Option<&Path>) -> String {
-    let mut md = String::from("## The `authors` variant beside the published code\n\n");
-    let Some(source) = source else {
+/// Of the seeds run on two different machines: how many pairs, and how many with the same mean
+/// training return (to 1e-9; runs without one are left out).
+fn same_seed_pairs(runs: &[RunStats]) -> (usize, usize) {
+    let (mut pairs, mut same) = (0, 0);
+    for (i, a) in runs.iter().enumerate() {
+        for b in &runs[i + 1..] {
+            if a.seed != b.seed || a.machine == b.machine {
+                continue;
+            }
+            if let (Some(x), Some(y)) = (a.values[0], b.values[0]) {
+                pairs += 1;
+                same += usize::from((x - y).abs() <= 1e-9);
+            }
+        }
+    }
+    (pairs, same)
+}
+
+/// The family of the published code's own claims.
+pub(crate) const FAMILY: &str =
+    "the published code's own claims (its runs, every machine, unpaired)";
+
+/// The published code's rate in its run scripts' sweep of this comparison.
+const PUBLISHED_LR: f64 = 7e-4;
+
+/// Relabelling counts of the published claims' permutation tests, stepped through while a
+/// p-value is within Monte Carlo error of the level.
+pub const PERMUTATION_LEVELS: [usize; 3] = [19_999, 199_999, 999_999];
+
+/// The one-sided permutation test of mean(a) − mean(b) > 0 (two independent samples):
+/// p_above = (1 + #{relabelled difference ≥ observed}) / (B + 1), p_below likewise.
+struct PermutationTest {
+    pooled: Vec<f64>,
+    n_a: usize,
+    observed: f64,
+    rng: SplitMix64,
+    above: usize,
+    below: usize,
+    drawn: usize,
+}
+
+impl PermutationTest {
+    fn new(a: &[f64], b: &[f64], seed: u64) -> Self {
+        let mut t = PermutationTest {
+            pooled: a.iter().chain(b).copied().collect(),
+            n_a: a.len(),
+            observed: mean(a) - mean(b),
+            rng: SplitMix64::new(seed),
+            above: 0,
+            below: 0,
+            drawn: 0,
+        };
+        t.extend_to(PERMUTATION_LEVELS[0]);
+        t
+    }
+
+    fn p(&self, hits: usize) -> Pse {
+        let b = self.drawn as f64;
+        let p = (1 + hits) as f64 / (b + 1.0);
+        Pse {
+            p,
+            se: (p * (1.0 - p) / b).sqrt(),
+        }
+    }
+}
+
+impl Resampled for PermutationTest {
+    fn pair(&self) -> (Pse, Pse) {
+        (self.p(self.above), self.p(self.below))
+    }
+
+    fn next_level(&self) -> Option<usize> {
+        PERMUTATION_LEVELS.iter().copied().find(|&b| b > self.drawn)
+    }
+
+    fn extend_to(&mut self, b: usize) {
+        let tol = 1e-12 * self.observed.abs().max(1.0);
+        while self.drawn < b {
+            for i in (1..self.pooled.len()).rev() {
+                let j = (self.rng.next_u64() % (i as u64 + 1)) as usize;
+                self.pooled.swap(i, j);
+            }
+            let d = mean(&self.pooled[..self.n_a]) - mean(&self.pooled[self.n_a..]);
+            self.above += usize::from(d >= self.observed - tol);
+            self.below += usize::from(d <= self.observed + tol);
+            self.drawn += 1;
+        }
+    }
+
+    fn resamples(&self) -> usize {
+        self.drawn
+    }
+}
+
+/// The paper's six headline claims, judged on the published code's own runs (every machine's,
+/// at its rate 7e-4): each β against the published code's neutral learner, unpaired, Holm over
+/// the family's claims and contraries together.
+pub(crate) fn published_claims(
+    paths: &[PathBuf],
+    resampler_seed: u64,
+) -> Result<Vec<Claim>, CliError> {
+    let runs = read_runs(paths)?;
+    let of = |env: &str, beta: f64, i: usize| -> Vec<f64> {
+        runs.iter()
+            .filter(|(k, _)| k.0 == env && k.1 == beta && k.2 == PUBLISHED_LR)
+            .filter_map(|(_, r)| r.values[i])
+            .collect()
+    };
+    let mut out: Vec<Claim> = Vec::new();
+    let mut tests: Vec<(usize, PermutationTest, Vec<f64>, Vec<f64>)> = Vec::new();
+    for (env, beta, metric, fig) in super::claims::PAPER_ROWS {
+        let game = if env == EnvKind::Cartpole {
+            "cartpole"
+        } else {
+            "acrobot"
+        };
+        let i = match metric {
+            Metric::Train => 0,
+            Metric::Test => 2,
+            Metric::Cvar => 3,
+        };
+        let mut claim = Claim {
+            id: format!(
+                "{}/published.{game}-b{beta}-vs-published.{game}-b0/{}/better",
+                slug(FAMILY),
+                slug(&format!("{metric:?}"))
+            ),
+            family: FAMILY.into(),
+            claim: format!(
+                "{}: β = {beta:+} {} than neutral ({fig}), the published code's own runs",
+                env_name(env),
+                metric.short()
+            ),
+            learner: "published".into(),
+            beta,
+            metric: metric.what().into(),
+            baseline: "neutral".into(),
+            comparison: format!(
+                "{}: published {game} β={beta} − published {game} β=0 (unpaired)",
+                metric.what()
+            ),
+            verdict: "not run".into(),
+            holm_verdict: "not run".into(),
+            ..Claim::default()
+        };
+        let (a, b) = (of(game, beta, i), of(game, 0.0, i));
+        if a.len() < 2 || b.len() < 2 {
+            out.push(claim);
+            continue;
+        }
+        let (d, se, df) = welch(&a, &b).expect("two values a side");
+        let half = stats::t_quantile(1.0 - ALPHA, df) * se;
+        claim.difference = Some(AcrossSeeds {
+            mean: d,
+            iqm: d,
+            ci90: (d - half, d + half),
+        });
+        claim.mde = Some((stats::t_quantile(1.0 - ALPHA, df) + stats::t_quantile(0.80, df)) * se);
+        claim.sesoi = sesoi(env, metric);
+        claim.sesoi_ruled_out = claim.sesoi.map(|s| d + half < s);
+        claim.comparison = format!(
+            "{} ({} runs against {})",
+            claim.comparison,
+            a.len(),
+            b.len()
+        );
+        let seed = slug(&claim.id)
+            .bytes()
+            .fold(0xcbf2_9ce4_8422_2325u64, |h, x| {
+                (h ^ u64::from(x)).wrapping_mul(0x0100_0000_01b3)
+            });
+        let seed = seed ^ super::judge::resampler_mix(resampler_seed);
+        tests.push((out.len(), PermutationTest::new(&a, &b, seed), a, b));
+        out.push(claim);
+    }
+    let mut refs: Vec<&mut dyn Resampled> = tests
+        .iter_mut()
+        .map(|(_, t, _, _)| t as &mut dyn Resampled)
+        .collect();
+    let decisions: Vec<Decision> = decide(&mut refs);
+    for ((i, _, _, _), decision) in tests.iter().zip(decisions) {
+        let c = &mut out[*i];
+        c.p = Some(decision.claim.p.min(1.0));
+        c.p_contrary = Some(decision.contrary.p.min(1.0));
+        c.mc_se = Some(decision.claim.se);
+        c.resamples = Some(decision.resamples as u64);
+        c.p_holm = Some(decision.holm.p.min(1.0));
+        c.verdict = decision.verdict().to_string();
+        c.holm_verdict = decision.holm_verdict().to_string();
+        c.interval_disagrees = c.difference.as_ref().is_some_and(|d| {
+            super::judge::disagrees(&c.verdict, super::claims::Kind::Better, d.ci90)
+        });
+    }
+    Ok(out)
+}
+
+/// "m [lo, hi]" of an interval, "-" without one.
+fn cell(iv: Option<(f64, f64, f64)>) -> String {
+    iv.map_or("-".into(), |(m, lo, hi)| {
+        format!("{m:.1} [{lo:.1}, {hi:.1}]")
+    })
+}
+
+/// The report's section (a line saying so without published runs).
+pub fn section(rows: &[PublishedRow], sources: &[PathBuf], claims: &[Claim]) -> String {
+    let mut md = String::from("## The published code, as a distribution\n\n");
+    if sources.is_empty() {
         md.push_str(
             "No published runs given (`rs-train report … --published \
              results/published-code/runs.jsonl`, made by `scripts/published-code.sh`).\n\n",
         );
         return md;
-    };
-    md.push_str(&format!(
-        "The published `train()` run unmodified with its run scripts' arguments \
-         (`{}`, by `scripts/published-code.sh`) beside the `authors` variant's agents of the \
-         tuning stage at the same β, rate and seeds, trained and tested by this project. Per \
-         side: runs, the mean and 90% Student-t interval over runs of each statistic, and the \
-         runs that collapsed (Cart-Pole: last-10% training return below 20; Acrobot: no \
-         ten-episode loop mean ever at −100 or above); `p`: a two-sided permutation test of \
-         the difference in means ({} relabellings). PyTorch's initialisation and floats are \
-         not Burn's, so the two are compared as behaviour, not bits; a row with p < 0.05 is a \
-         difference to explain (`results/README.md`).\n\n",
-        source.display(),
-        crate::stats::RELABELLINGS
-    ));
+    }
+    let _ = writeln!(
+        md,
+        "The published `train()` run unmodified with its run scripts' arguments (`{}`, by \
+         `scripts/published-code.sh`). It does not reproduce per seed across machines \
+         (PyTorch's kernels differ by CPU and build), so nothing is paired by seed: every run \
+         of a configuration, from every machine, is one independent sample of its \
+         distribution, and the `authors` variant's side is every tuning seed of the same β and \
+         rate, trained and tested by this project. Per side: runs, the mean and 90% Student-t \
+         interval over runs of each statistic (a run that did not record a statistic is left \
+         out of it), the collapsed runs (test mean < 20 on Cart-Pole, ≤ −195 on Acrobot); `p`: \
+         a two-sided permutation test of the difference in means ({} relabellings); `MDE`: \
+         the difference that test detects with 80% power at these n. PyTorch's \
+         initialisation and floats are not Burn's, so the two are compared as behaviour, not \
+         bits.\n",
+        sources
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join("`, `"),
+        stats::RELABELLINGS
+    );
     if rows.is_empty() {
         md.push_str(
             "No configuration of the published runs is in this experiment's tuning stage.\n\n",
         );
-        return md;
+    } else {
+        md.push_str("| configuration | side | runs |");
+        for s in STATS {
+            md.push_str(&format!(" {s} |"));
+        }
+        md.push_str(" collapsed |\n|---|---|---|---|---|---|---|---|\n");
+        for r in rows {
+            let name = format!("{} β={} lr={}", r.env, r.beta, r.lr);
+            for (label, s) in [("published", &r.published), ("`authors`", &r.variant)] {
+                md.push_str(&format!("| {name} | {label} | {} |", s.runs.len()));
+                for iv in &s.intervals {
+                    md.push_str(&format!(" {} |", cell(*iv)));
+                }
+                md.push_str(&format!(" {}/{} |\n", s.collapsed, s.runs.len()));
+            }
+            md.push_str(&format!("| {name} | p (two-sided) · MDE | |"));
+            for (p, m) in r.p_values.iter().zip(&r.mde) {
+                match p {
+                    Some(p) => {
+                        let mark = if *p < 0.05 { "**" } else { "" };
+                        md.push_str(&format!(" {mark}{p:.3}{mark}"));
+                    }
+                    None => md.push_str(" -"),
+                }
+                md.push_str(&m.map_or(" |".into(), |m| format!(" · {m:.1} |")));
+            }
+            md.push_str(" |\n");
+        }
+        md.push('\n');
+        machines_table(&mut md, rows);
     }
-    md.push_str("| configuration | side | runs |");
-    for s in STATS {
-        md.push_str(&format!(" {s} |"));
+    own_claims_table(&mut md, claims);
+    md
+}
+
+/// "Same code, two machines": each configuration's published runs per machine.
+fn machines_table(md: &mut String, rows: &[PublishedRow]) {
+    if !rows.iter().any(|r| r.machines.len() > 1) {
+        return;
     }
-    md.push_str(" collapsed |\n|---|---|---|---|---|---|---|---|\n");
-    let fmt = |(m, lo, hi): (f64, f64, f64)| format!("{m:.1} [{lo:.1}, {hi:.1}]");
+    let _ = writeln!(
+        md,
+        "### Same code, two machines\n\nThe published runs of each configuration per machine \
+         (CPU as the run recorded it). *Same seed*: of the (configuration, seed) pairs run on \
+         two machines, how many gave the same mean training return.\n\n| configuration | \
+         machine | runs | train_mean | test_mean | collapsed | same seed |\n|---|---|---|---|---|---|---|"
+    );
     for r in rows {
         let name = format!("{} β={} lr={}", r.env, r.beta, r.lr);
-        for (label, s) in [("published", &r.published), ("`authors`", &r.variant)] {
-            md.push_str(&format!("| {name} | {label} | {} |", s.runs.len()));
-            for iv in &s.intervals {
-                md.push_str(&format!(" {} |", fmt(*iv)));
-            }
-            md.push_str(&format!(" {}/{} |\n", s.collapsed, s.runs.len()));
+        for (k, m) in r.machines.iter().enumerate() {
+            let same = if k == 0 {
+                format!("{} of {}", r.same_seed_pairs.1, r.same_seed_pairs.0)
+            } else {
+                String::new()
+            };
+            let _ = writeln!(
+                md,
+                "| {name} | {} | {} | {} | {} | {}/{} | {same} |",
+                m.machine,
+                m.side.runs.len(),
+                cell(m.side.intervals[0]),
+                cell(m.side.intervals[2]),
+                m.side.collapsed,
+                m.side.runs.len()
+            );
         }
-        md.push_str(&format!("| {name} | p (two-sided) | |"));
-        for p in &r.p_values {
-            let mark = if *p < 0.05 { "**" } else { "" };
-            md.push_str(&format!(" {mark}{p:.3}{mark} |"));
-        }
-        md.push_str(" |\n");
     }
     md.push('\n');
-    md
+}
+
+/// The paper's claims in one table: the published code's own verdicts beside the variant's
+/// and the mathematics' (Holm verdicts of their families).
+fn own_claims_table(md: &mut String, claims: &[Claim]) {
+    let own: Vec<&Claim> = claims.iter().filter(|c| c.family == FAMILY).collect();
+    if own.is_empty() {
+        return;
+    }
+    let paper = |learner: &str, c: &Claim| -> String {
+        claims
+            .iter()
+            .find(|p| {
+                p.learner == learner
+                    && p.beta == c.beta
+                    && p.metric == c.metric
+                    && p.baseline == "neutral"
+                    && p.family.starts_with("paper (")
+                    && p.claim
+                        .starts_with(c.claim.split(':').next().unwrap_or_default())
+            })
+            .map_or("-".into(), |p| {
+                p.difference.as_ref().map_or(p.holm_verdict.clone(), |d| {
+                    format!("{:+.1}: {}", d.mean, p.holm_verdict)
+                })
+            })
+    };
+    let _ = writeln!(
+        md,
+        "### The paper's claims by the published code's own runs\n\nFamily \"{FAMILY}\": each \
+         β against the published code's neutral learner at its rate 7e-4, every machine's runs \
+         pooled, unpaired (one-sided permutation test of the difference in means, resampled \
+         until decided; 90% Welch interval), Holm over the family's claims and contraries. \
+         Beside it, the same claim under the `authors` variant and under the mathematics \
+         (`default`), each against its own neutral learner on the evaluation seeds (Holm \
+         verdicts of the paper family).\n\n| claim | published: difference [90% CI] | p | \
+         verdict | Holm | `authors` | `default` |\n|---|---|---|---|---|---|---|"
+    );
+    for c in own {
+        let cells = match (&c.difference, c.p) {
+            (Some(d), Some(p)) => format!(
+                "{:+.1} [{:+.1}, {:+.1}] | {p:.4} | {}{} | {}",
+                d.mean,
+                d.ci90.0,
+                d.ci90.1,
+                c.verdict,
+                super::markdown::weights(c),
+                c.holm_verdict
+            ),
+            _ => "- | - | not run | not run".into(),
+        };
+        let _ = writeln!(
+            md,
+            "| {} | {cells} | {} | {} |",
+            c.claim,
+            paper("authors", c),
+            paper("default", c)
+        );
+    }
+    md.push('\n');
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Lines of two machines' formats: this project's (every statistic, no machine recorded)
+    /// and another machine's with only some statistics (no training mean, or the test mean
+    /// alone); a line without a test mean is refused with its number.
+    #[test]
+    fn runs_with_missing_statistics_are_read_and_pooled() {
+        let dir = tempfile::tempdir().unwrap();
+        let (a, b) = (dir.path().join("a.jsonl"), dir.path().join("b.jsonl"));
+        std::fs::write(
+            &a,
+            "{\"game\": \"cartpole\", \"beta\": 0.0, \"lr\": 0.0007, \"seed\": 2, \
+             \"train_mean\": 55.4, \"train_last10_mean\": 60.0, \"test_mean\": 46.8, \
+             \"test_cvar10\": 20.0}\n",
+        )
+        .unwrap();
+        std::fs::write(
+            &b,
+            "{\"game\": \"cartpole\", \"beta\": 0.0, \"lr\": 0.0007, \"seed\": 2, \
+             \"train_last100\": 200.0, \"train_mean\": 82.1, \"test_mean\": 200.0, \
+             \"test_cvar10\": 200.0, \"machine\": {\"cpu\": \"Intel Xeon\"}}\n\
+             {\"game\": \"cartpole\", \"beta\": 0.0, \"lr\": 0.0007, \"seed\": 0, \
+             \"test_mean\": 41.6}\n",
+        )
+        .unwrap();
+        let runs = read_runs(&[a.clone(), b.clone()]).unwrap();
+        assert_eq!(runs.len(), 3);
+        assert_eq!(runs[0].1.machine, UNRECORDED);
+        assert_eq!(runs[1].1.machine, "Intel Xeon");
+        assert_eq!(runs[2].1.values, [None, None, Some(41.6), None]);
+        assert!(!runs[2].1.collapsed && runs[0].1.values[1] == Some(60.0));
+        // seed 2 on two machines, different training means
+        let stats: Vec<RunStats> = runs.into_iter().map(|(_, r)| r).collect();
+        assert_eq!(same_seed_pairs(&stats), (1, 0));
+        std::fs::write(
+            &a,
+            "{\"game\": \"cartpole\", \"beta\": 0.0, \"lr\": 0.0007, \"seed\": 1}\n",
+        )
+        .unwrap();
+        let err = read_runs(&[a]).unwrap_err().to_string();
+        assert!(err.contains("line 1") && err.contains("test_mean"), "{err}");
+    }
+
+    #[test]
+    fn the_permutation_test_by_hand() {
+        // 5 + 5 fully separated values: of C(10, 5) = 252 labellings one is as extreme on the
+        // claim's side (the observed one), so p ≈ 1/252.
+        let t = PermutationTest::new(
+            &[10.0, 11.0, 12.0, 13.0, 14.0],
+            &[0.0, 1.0, 2.0, 3.0, 4.0],
+            3,
+        );
+        let (p, c) = t.pair();
+        assert!((p.p - 1.0 / 252.0).abs() < 0.002, "{p:?}");
+        assert!(c.p > 0.99, "{c:?}");
+        // Welch by hand: means 12 and 2, variances 2.5 each: se = √(0.5 + 0.5) = 1, df = 8
+        let (d, se, df) =
+            welch(&[10.0, 11.0, 12.0, 13.0, 14.0], &[0.0, 1.0, 2.0, 3.0, 4.0]).unwrap();
+        assert_eq!((d, se), (10.0, 1.0));
+        assert!((df - 8.0).abs() < 1e-12);
+    }
 }

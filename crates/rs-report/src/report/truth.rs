@@ -9,7 +9,7 @@
 //! p of P(X ≤ k | n, ½), Bonferroni-corrected over the clear points. Verdicts as every
 //! claim's ([`super::claims::verdict`]), Holm over the family.
 
-use super::claims::{ALPHA, Claim, verdict};
+use super::claims::{ALPHA, Claim, holm_both_ways, verdict};
 use super::plots::{self, CategoryChart, CategorySeries};
 use crate::run_files::{TruthCase, TruthFile, TruthLearner};
 use crate::stats;
@@ -51,6 +51,12 @@ pub(crate) fn truth_claims(file: &TruthFile) -> Vec<Claim> {
                 .min_by(|a, b| (a.1 * b.2).cmp(&(b.1 * a.2)))
                 .expect("non-empty");
             let claim = Claim {
+                id: format!(
+                    "{}/{}/{}/found",
+                    super::judge::slug(FAMILY),
+                    learner.name(),
+                    case.mdp
+                ),
                 family: FAMILY.into(),
                 claim: format!(
                     "`{}` finds the β-optimal policy of {} at every clear β of the grid",
@@ -68,32 +74,30 @@ pub(crate) fn truth_claims(file: &TruthFile) -> Vec<Claim> {
                     worst.0,
                     clear.len()
                 ),
-                difference: None,
-                margin: None,
                 p: Some(p),
-                p_holm: None,
+                p_contrary: Some(p_contrary),
+                mc_se: Some(0.0),
+                exact: true,
                 verdict: verdict(p, p_contrary).into(),
-                mde: None,
-                holm_verdict: String::new(),
+                ..Claim::default()
             };
             out.push((claim, p, p_contrary));
         }
     }
-    let ps: Vec<f64> = out.iter().map(|c| c.1).collect();
-    let contraries: Vec<f64> = out.iter().map(|c| c.2).collect();
-    let (adj, adj_contrary) = (stats::holm(&ps), stats::holm(&contraries));
+    // Holm over the family's claims and contraries together, as every family
+    let pairs: Vec<(f64, f64)> = out.iter().map(|c| (c.1, c.2)).collect();
     out.into_iter()
-        .enumerate()
-        .map(|(i, (mut c, _, _))| {
-            c.p_holm = Some(adj[i]);
-            c.holm_verdict = verdict(adj[i], adj_contrary[i]).into();
+        .zip(holm_both_ways(&pairs))
+        .map(|((mut c, _, _), (p_holm, holm_verdict))| {
+            c.p_holm = Some(p_holm);
+            c.holm_verdict = holm_verdict;
             c
         })
         .collect()
 }
 
 /// The 90% Wilson interval of a proportion k/n.
-fn wilson90(k: usize, n: usize) -> (f64, f64) {
+pub(crate) fn wilson90(k: usize, n: usize) -> (f64, f64) {
     if n == 0 {
         return (0.0, 1.0);
     }

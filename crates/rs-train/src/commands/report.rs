@@ -13,5 +13,7 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
         dirs: args.dirs,
         published: args.published,
         quiet: args.quiet,
+        resampler_seed: args.resampler_seed,
+        blocks: args.blocks,
     })
 }

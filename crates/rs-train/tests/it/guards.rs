@@ -196,9 +196,34 @@ fn fifos_and_endless_files_are_refused_never_read() {
     let (code, stderr) = bounded(&args, &[]);
     assert_eq!(code, 2, "{stderr}");
     assert!(stderr.contains("is not a regular file"), "{stderr}");
-    // and the experiment, whole again, reports
-    let (code, stderr) = bounded(&report_args(&exp, &out), &[]);
+    // --blocks FIFO, and a --blocks file without a generated block: refused before the report
+    let mut args = report_args(&exp, &out);
+    args.extend([OsStr::new("--blocks"), fifo.as_os_str()]);
+    let (code, stderr) = bounded(&args, &[]);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(
+        stderr.contains("--blocks") && stderr.contains("is not a regular file"),
+        "{stderr}"
+    );
+    let plain = t.join("plain.md");
+    std::fs::write(&plain, "no block here\n").unwrap();
+    let mut args = report_args(&exp, &out);
+    args.extend([OsStr::new("--blocks"), plain.as_os_str()]);
+    let (code, stderr) = bounded(&args, &[]);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stderr.contains("holds no generated block"), "{stderr}");
+    assert!(!out.join("report.json").exists());
+    // and the experiment, whole again, reports, rewriting a block it is given
+    let (begin, end) = rs_train::report::markers("summary");
+    let with_block = t.join("with-block.md");
+    std::fs::write(&with_block, format!("head\n{begin}\nstale\n{end}\ntail\n")).unwrap();
+    let mut args = report_args(&exp, &out);
+    args.extend([OsStr::new("--blocks"), with_block.as_os_str()]);
+    let (code, stderr) = bounded(&args, &[]);
     assert_eq!(code, 0, "{stderr}");
+    let text = std::fs::read_to_string(&with_block).unwrap();
+    assert!(text.starts_with("head\n") && text.ends_with("tail\n") && !text.contains("stale"));
+    assert!(text.contains("| family | claims |"), "{text}");
 }
 
 #[test]

@@ -261,7 +261,39 @@ fn every_claim_is_counted_and_judged() {
         .filter(|c| c.family.starts_with("equivalence:"))
         .count();
     assert_eq!(equivalences, 6);
-    assert_eq!(file.claims.len(), 22 + 216 + 8 + 16 + 6 + pooled);
+    // and a collapse claim per environment × learner × β of Figs 3 and 4 (2 × 3 × 6)
+    let collapses = file
+        .claims
+        .iter()
+        .filter(|c| c.family.starts_with("collapse"))
+        .count();
+    assert_eq!(collapses, 36);
+    assert_eq!(
+        file.claims.len(),
+        22 + 216 + 8 + 16 + 6 + pooled + collapses
+    );
+    // every claim has an id, and ids are unique
+    let ids: std::collections::HashSet<&str> = file.claims.iter().map(|c| c.id.as_str()).collect();
+    assert_eq!(ids.len(), file.claims.len());
+    // Fig. 2's two pairs of claims compare the same data (its 2,000-episode agents are the
+    // tuned learner's, at the same rate): one of each pair is the other's duplicate
+    let duplicates: Vec<&rs_train::report::Claim> = file
+        .claims
+        .iter()
+        .filter(|c| c.duplicate_of.is_some())
+        .collect();
+    for d in &duplicates {
+        let first = file
+            .claims
+            .iter()
+            .find(|c| Some(&c.id) == d.duplicate_of.as_ref())
+            .unwrap();
+        assert_eq!(
+            (first.p, first.holm_verdict.as_str()),
+            (d.p, d.holm_verdict.as_str())
+        );
+        assert_eq!(first.family, d.family);
+    }
     for c in &file.claims {
         for v in [&c.verdict, &c.holm_verdict] {
             assert!(
@@ -425,19 +457,32 @@ fn the_published_runs_are_set_beside_the_authors_variant() {
     let (acrobot, cartpole) = (&rows[0], &rows[1]);
     assert_eq!((acrobot.env.as_str(), acrobot.beta), ("acrobot", -0.01));
     assert_eq!(acrobot.published.runs.len(), 1);
-    assert_eq!(acrobot.variant.runs.len(), 1, "seed 0 only");
-    assert_eq!(cartpole.published.intervals[0].0, 20.0);
-    assert_eq!(cartpole.published.collapsed, 1, "last 10% below 20");
+    // distributional: every tuning seed of the configuration, not only the published seeds
+    assert_eq!(acrobot.variant.runs.len(), 2, "both tuning seeds");
+    assert_eq!(cartpole.published.intervals[0].unwrap().0, 20.0);
+    assert_eq!(cartpole.published.collapsed, 1, "test mean below 20");
     assert_eq!(cartpole.variant.runs.len(), 2);
     for r in &rows {
-        assert!(r.p_values.iter().all(|&p| 0.0 < p && p <= 1.0), "{r:?}");
+        assert!(
+            r.p_values.iter().flatten().all(|&p| 0.0 < p && p <= 1.0),
+            "{r:?}"
+        );
         for run in &r.variant.runs {
             // every tested agent's CVaR10 is at most its test mean
             assert!(run.values[3] <= run.values[2], "{run:?}");
         }
     }
+    // the published code's own claims: registered, learner `published`; "not run" where its
+    // runs at the published rate do not give two a side
+    let own: Vec<&rs_train::report::Claim> = with
+        .claims
+        .iter()
+        .filter(|c| c.learner == "published")
+        .collect();
+    assert_eq!(own.len(), 6);
+    assert!(own.iter().all(|c| c.verdict == "not run"), "{own:?}");
     let md = read(&t.join("r-published/report.md"));
-    assert!(md.contains("## The `authors` variant beside the published code"));
+    assert!(md.contains("## The published code, as a distribution"));
     assert!(
         md.contains("| cartpole β=0.001 lr=0.001 | published | 2 |"),
         "{md}"
