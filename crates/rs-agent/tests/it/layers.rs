@@ -41,7 +41,10 @@ fn files_of(src: &Path, m: &str) -> Vec<PathBuf> {
             let p = e.unwrap().path();
             if p.is_dir() {
                 stack.push(p);
-            } else if p.extension().is_some_and(|x| x == "rs") {
+            } else if p.extension().is_some_and(|x| x == "rs")
+                && p.file_name().is_some_and(|n| n != "tests.rs")
+            {
+                // a module's unit tests in a file of their own are tests, as `#[cfg(test)]` is
                 out.push(p);
             }
         }

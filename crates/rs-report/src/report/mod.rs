@@ -100,40 +100,7 @@ impl ReportFile {
 
 /// The `report` command.
 pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
-    if opts.dirs.is_empty() {
-        return Err(
-            CliError::Usage("report: give at least one experiment directory".into()).into(),
-        );
-    }
-    // Every input directory, and --out, checked before anything is read or made.
-    for d in &opts.dirs {
-        if !d.is_dir() {
-            return Err(CliError::usage(format!(
-                "report {}: not a directory (give rs-train experiment's --out)",
-                d.display()
-            ))
-            .into());
-        }
-    }
-    // Every file of --blocks readable and holding a generated block, before anything is read.
-    for f in &opts.blocks {
-        let text = read_blocks_file(f)?;
-        if !text.contains("<!-- BEGIN GENERATED ") {
-            return Err(CliError::usage(format!(
-                "--blocks {}: holds no generated block (a line `{}`)",
-                f.display(),
-                markers("summary").0
-            ))
-            .into());
-        }
-    }
-    if opts.out.exists() && !opts.out.is_dir() {
-        return Err(CliError::usage(format!(
-            "--out {} is a file, not a directory",
-            opts.out.display()
-        ))
-        .into());
-    }
+    check_inputs(opts)?;
     // Ctrl-C, SIGTERM and SIGHUP stop the report between steps, leaving nothing of it.
     crate::signals::install();
     let start = std::time::Instant::now();
@@ -153,22 +120,7 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
     } else {
         Some(published::compare(&opts.published, &tuned)?)
     };
-    let mut claims = claims(&configs, opts.resampler_seed);
-    claims.extend(pooled::pooled_claims(
-        &configs,
-        &|i| merged.agents[i].test_returns.clone(),
-        opts.resampler_seed,
-    ));
-    claims.extend(collapse::collapse_claims(&configs));
-    if !opts.published.is_empty() {
-        claims.extend(published::published_claims(
-            &opts.published,
-            opts.resampler_seed,
-        )?);
-    }
-    if let Some(t) = &truth {
-        claims.extend(truth::truth_claims(t));
-    }
+    let claims = every_claim(opts, &configs, &merged, truth.as_ref())?;
     stop_point()?;
     // Everything is written into a staging directory inside --out, then moved into place.
     prepare_out_dir(&opts.out, "--out")?;
@@ -220,14 +172,7 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
     stop_point()?;
     staging.commit()?;
     for f in &opts.blocks {
-        let text = read_blocks_file(f)?;
-        match rewrite_blocks(&text, &file) {
-            Ok(Some(new)) => crate::files::write_atomic(f, new.as_bytes())?,
-            Ok(None) => {}
-            Err(why) => {
-                return Err(CliError::usage(format!("--blocks {}: {why}", f.display())).into());
-            }
-        }
+        rewrite_blocks_of(f, &file)?;
     }
     if !opts.quiet {
         crate::outln!(
@@ -236,6 +181,85 @@ pub fn run(opts: &ReportOptions) -> anyhow::Result<()> {
             file.configurations.len(),
             opts.out.display()
         );
+    }
+    Ok(())
+}
+
+/// Every input directory, every `--blocks` file and `--out`, checked before anything is read
+/// or made.
+fn check_inputs(opts: &ReportOptions) -> anyhow::Result<()> {
+    if opts.dirs.is_empty() {
+        return Err(
+            CliError::Usage("report: give at least one experiment directory".into()).into(),
+        );
+    }
+    for d in &opts.dirs {
+        if !d.is_dir() {
+            return Err(CliError::usage(format!(
+                "report {}: not a directory (give rs-train experiment's --out)",
+                d.display()
+            ))
+            .into());
+        }
+    }
+    for f in &opts.blocks {
+        let text = read_blocks_file(f)?;
+        if !text.contains("<!-- BEGIN GENERATED ") {
+            return Err(CliError::usage(format!(
+                "--blocks {}: holds no generated block (a line `{}`)",
+                f.display(),
+                markers("summary").0
+            ))
+            .into());
+        }
+    }
+    if opts.out.exists() && !opts.out.is_dir() {
+        return Err(CliError::usage(format!(
+            "--out {} is a file, not a directory",
+            opts.out.display()
+        ))
+        .into());
+    }
+    Ok(())
+}
+
+/// Every family's claims, judged: the paired ones, their pooled-CVaR twins, the collapses, the
+/// published code's own (with `--published`) and the truth preset's (where it ran).
+fn every_claim(
+    opts: &ReportOptions,
+    configs: &[ConfigResult],
+    merged: &crate::experiment::merge::Merged,
+    truth: Option<&crate::run_files::TruthFile>,
+) -> anyhow::Result<Vec<Claim>> {
+    let mut claims = claims(configs, opts.resampler_seed);
+    claims.extend(pooled::pooled_claims(
+        configs,
+        &|i| merged.agents[i].test_returns.clone(),
+        opts.resampler_seed,
+    ));
+    claims.extend(collapse::collapse_claims(configs));
+    if !opts.published.is_empty() {
+        claims.extend(published::published_claims(
+            &opts.published,
+            opts.resampler_seed,
+        )?);
+    }
+    if let Some(t) = truth {
+        claims.extend(truth::truth_claims(t));
+    }
+    Ok(claims)
+}
+
+/// The generated blocks of `f` rewritten from `file` (atomically; a file without blocks is left
+/// alone).
+fn rewrite_blocks_of(f: &std::path::Path, file: &ReportFile) -> anyhow::Result<()> {
+    let text = read_blocks_file(f)?;
+    match rewrite_blocks(&text, file) {
+        Ok(Some(new)) => crate::files::write_atomic(f, new.as_bytes())?,
+        Ok(None) => {}
+        Err(why) => {
+            return Err(CliError::usage(format!("--blocks {}: {why}", f.display())).into());
+        }
     }
     Ok(())
 }

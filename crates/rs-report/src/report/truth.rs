@@ -324,4 +324,68 @@ mod tests {
         let (lo, hi) = wilson90(10, 10);
         assert!(hi == 1.0 && (lo - 0.7870).abs() < 1e-3, "{lo}");
     }
+
+    /// One MDP, one clear point, 10 seeds: `default` finds it on 9 (p = P(X ≥ 9 | 10, ½) =
+    /// 11/1024), `linear` on 8 (56/1024), `authors` on 1 and `reinforce` on 0 (contraries
+    /// 11/1024 and 1/1024). Holm over the 8 hypotheses together: the sorted p 1/1024, 11/1024,
+    /// 11/1024, 56/1024, … give 8/1024 = 0.0078 (reinforce contradicted), max(7·11, 8)/1024 =
+    /// 0.0752 for `default` and `authors`: not shown. Split into two families of 4 (claims,
+    /// contraries), `default` would be 4·11/1024 = 0.043: supported — the split this test
+    /// forbids.
+    #[test]
+    fn the_truth_family_adjusts_claims_and_contraries_together() {
+        use crate::run_files::{TruthAgent, TruthCase, TruthCell, TruthLearner, TruthPoint};
+        let cell = |learner, k: usize| TruthCell {
+            learner,
+            agents: (0..10)
+                .map(|i| TruthAgent {
+                    seed: i,
+                    p_risky: 0.0,
+                    p_optimal: if (i as usize) < k { 1.0 } else { 0.0 },
+                    optimal: (i as usize) < k,
+                    value_gap: 0.0,
+                    critic_gap: None,
+                })
+                .collect(),
+            diverged: None,
+        };
+        let file = TruthFile {
+            found: 0.9,
+            seeds: (0..10).collect(),
+            cases: vec![TruthCase {
+                mdp: "gamble".into(),
+                actions: ("sure".into(), "lottery".into()),
+                gamma: 0.99,
+                episodes: 10,
+                lr: 1e-2,
+                beta_star: -0.405,
+                points: vec![TruthPoint {
+                    beta: -1.0,
+                    multiple: 2.47,
+                    clear: true,
+                    optimal_risky: false,
+                    optimal_value: 1.0,
+                    cells: vec![
+                        cell(TruthLearner::Default, 9),
+                        cell(TruthLearner::Linear, 8),
+                        cell(TruthLearner::Authors, 1),
+                        cell(TruthLearner::Reinforce, 0),
+                    ],
+                }],
+            }],
+        };
+        let claims = truth_claims(&file);
+        let by = |l: &str| claims.iter().find(|c| c.learner == l).unwrap();
+        let d = by("default");
+        assert!((d.p.unwrap() - 11.0 / 1024.0).abs() < 1e-12);
+        assert_eq!(d.verdict, "supported");
+        assert!(
+            (d.p_holm.unwrap() - 7.0 * 11.0 / 1024.0).abs() < 1e-12,
+            "{d:?}"
+        );
+        assert_eq!(d.holm_verdict, "not shown");
+        assert_eq!(by("reinforce").holm_verdict, "contradicted");
+        assert_eq!(by("authors").holm_verdict, "not shown");
+        assert_eq!(by("linear").holm_verdict, "not shown");
+    }
 }

@@ -15,7 +15,7 @@ fn sources(dir: &str) -> Vec<(PathBuf, String)> {
             let p = e.unwrap().path();
             if p.is_dir() {
                 stack.push(p);
-            } else if p.extension().is_some_and(|x| x == "rs") {
+            } else if p.extension().is_some_and(|x| x == "rs") && !is_unit_tests(&p) {
                 let text = std::fs::read_to_string(&p).unwrap();
                 out.push((p, text));
             }
@@ -23,6 +23,11 @@ fn sources(dir: &str) -> Vec<(PathBuf, String)> {
     }
     assert!(!out.is_empty(), "no sources under src/{dir}");
     out
+}
+
+/// A module's unit tests, kept in a file of their own (`foo/tests.rs` beside `foo.rs`).
+fn is_unit_tests(p: &Path) -> bool {
+    p.file_name().is_some_and(|n| n == "tests.rs")
 }
 
 /// The code of a file, without its comments (doc links may name any module).
@@ -211,11 +216,14 @@ fn every_file_is_read_through_the_guarded_readers() {
                     .unwrap()
                     .to_string_lossy()
                     .into_owned();
-                if p.extension().is_none_or(|x| x != "rs") || allowed.contains(&rel.as_str()) {
+                if p.extension().is_none_or(|x| x != "rs")
+                    || allowed.contains(&rel.as_str())
+                    || is_unit_tests(&p)
+                {
                     continue;
                 }
                 let text = std::fs::read_to_string(&p).unwrap();
-                // unit tests read what they wrote
+                // unit tests (here, or in a tests.rs of their own) read what they wrote
                 let text = text.split("#[cfg(test)]").next().unwrap_or("");
                 for (i, line) in code(text).lines().enumerate() {
                     // the machine's description reads /proc, which is no input of a command
