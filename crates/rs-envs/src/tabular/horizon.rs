@@ -238,23 +238,7 @@ pub fn switching_points_horizon(
     tol: f64,
 ) -> Vec<f64> {
     let action = |beta: f64| solve_horizon(mdp, beta, gamma, objective).policy[t][state];
-    let grid: Vec<f64> = (0..=steps)
-        .map(|i| lo + (hi - lo) * i as f64 / steps as f64)
-        .collect();
-    let mut out = Vec::new();
-    for w in grid.windows(2) {
-        let (mut a, mut b) = (w[0], w[1]);
-        let left = action(a);
-        if action(b) == left {
-            continue;
-        }
-        while b - a > tol {
-            let m = 0.5 * (a + b);
-            if action(m) == left { a = m } else { b = m }
-        }
-        out.push(0.5 * (a + b));
-    }
-    out
+    super::solve::switches(action, lo, hi, steps, tol)
 }
 
 #[cfg(test)]

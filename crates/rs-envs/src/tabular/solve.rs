@@ -153,6 +153,18 @@ pub fn switching_points(
     tol: f64,
 ) -> Vec<f64> {
     let action = |beta: f64| solve(mdp, beta, gamma, 1e-13).policy[state];
+    switches(action, lo, hi, steps, tol)
+}
+
+/// The β in `[lo, hi]` at which `action(β)` changes, each to within `tol`: the grid of `steps`
+/// points is scanned for changes and each change bisected.
+pub(crate) fn switches(
+    action: impl Fn(f64) -> usize,
+    lo: f64,
+    hi: f64,
+    steps: usize,
+    tol: f64,
+) -> Vec<f64> {
     let grid: Vec<f64> = (0..=steps)
         .map(|i| lo + (hi - lo) * i as f64 / steps as f64)
         .collect();

@@ -136,6 +136,18 @@ impl Decision {
     pub(crate) fn holm_verdict(&self) -> &'static str {
         decided_verdict(self.holm, self.holm_contrary)
     }
+
+    /// Its p-values (capped at 1), Monte Carlo error, resamples and both verdicts, into
+    /// `claim`.
+    pub(crate) fn record(&self, claim: &mut Claim) {
+        claim.p = Some(self.claim.p.min(1.0));
+        claim.p_contrary = Some(self.contrary.p.min(1.0));
+        claim.mc_se = Some(self.claim.se);
+        claim.resamples = Some(self.resamples as u64);
+        claim.p_holm = Some(self.holm.p.min(1.0));
+        claim.verdict = self.verdict().to_string();
+        claim.holm_verdict = self.holm_verdict().to_string();
+    }
 }
 
 /// Holm over a family's claims and contraries together, drawing more resamples for every test
@@ -312,7 +324,7 @@ pub(crate) fn claim_id(spec: &ClaimSpec) -> String {
 }
 
 /// A claim as registered, before its data are read.
-fn registered(spec: &ClaimSpec) -> Claim {
+pub(crate) fn registered(spec: &ClaimSpec) -> Claim {
     let what = spec.metric().what();
     Claim {
         id: claim_id(spec),
@@ -442,14 +454,8 @@ fn fill(
         ci90: (lo, hi),
     });
     let interval = test.flips.interval(ALPHA);
-    claim.p = Some(decision.claim.p.min(1.0));
-    claim.p_contrary = Some(decision.contrary.p.min(1.0));
-    claim.mc_se = Some(decision.claim.se);
-    claim.resamples = Some(decision.resamples as u64);
+    decision.record(claim);
     claim.exact = test.flips.exact();
-    claim.p_holm = Some(decision.holm.p.min(1.0));
-    claim.verdict = decision.verdict().to_string();
-    claim.holm_verdict = decision.holm_verdict().to_string();
     claim.interval = interval;
     claim.interval_disagrees =
         interval.is_some_and(|iv| disagrees(&claim.verdict, spec.kind(), iv));

@@ -12,7 +12,7 @@
 use super::analysis::{AcrossSeeds, ConfigResult};
 use super::claims::{Claim, ClaimSpec, Kind, Metric, claim_table};
 use super::judge::{
-    Decision, POOLED_LEVELS, Resampled, claim_id, compared, decide, kind_tails, resampler_mix,
+    Decision, POOLED_LEVELS, Resampled, compared, decide, kind_tails, registered, resampler_mix,
 };
 use super::resampling::Pse;
 use crate::experiment::Preset;
@@ -174,26 +174,18 @@ pub(crate) fn pooled_claims(
     let mut out: Vec<Claim> = Vec::new();
     let mut tests: Vec<(usize, PooledBootstrap, f64)> = Vec::new();
     for spec in specs {
+        let registered = registered(spec);
         let mut claim = Claim {
-            id: claim_id(spec).replacen(
+            id: registered.id.replacen(
                 &super::judge::slug(&paper),
                 &super::judge::slug(POOLED_FAMILY),
                 1,
             ),
             family: POOLED_FAMILY.into(),
             claim: format!("{} (pooled CVaR10)", spec.claim()),
-            learner: spec.learner().to_string(),
-            beta: spec.beta(),
             metric: "pooled test CVaR10".into(),
-            baseline: spec.baseline().to_string(),
             comparison: "pooled test CVaR10".into(),
-            margin: match spec.kind() {
-                Kind::Equivalent(m) | Kind::NotAbove(m) => Some(m),
-                Kind::Better => None,
-            },
-            verdict: "not run".into(),
-            holm_verdict: "not run".into(),
-            ..Claim::default()
+            ..registered
         };
         let sides = find(spec.a()).zip(find(spec.b()));
         let side =
@@ -238,13 +230,7 @@ pub(crate) fn pooled_claims(
             ci90: interval,
         });
         c.interval = Some(interval);
-        c.p = Some(decision.claim.p.min(1.0));
-        c.p_contrary = Some(decision.contrary.p.min(1.0));
-        c.mc_se = Some(decision.claim.se);
-        c.resamples = Some(decision.resamples as u64);
-        c.p_holm = Some(decision.holm.p.min(1.0));
-        c.verdict = decision.verdict().to_string();
-        c.holm_verdict = decision.holm_verdict().to_string();
+        decision.record(c);
     }
     out
 }

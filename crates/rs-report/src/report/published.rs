@@ -527,13 +527,7 @@ pub(crate) fn published_claims(
     let decisions: Vec<Decision> = decide(&mut refs);
     for ((i, _, _, _), decision) in tests.iter().zip(decisions) {
         let c = &mut out[*i];
-        c.p = Some(decision.claim.p.min(1.0));
-        c.p_contrary = Some(decision.contrary.p.min(1.0));
-        c.mc_se = Some(decision.claim.se);
-        c.resamples = Some(decision.resamples as u64);
-        c.p_holm = Some(decision.holm.p.min(1.0));
-        c.verdict = decision.verdict().to_string();
-        c.holm_verdict = decision.holm_verdict().to_string();
+        decision.record(c);
         c.interval_disagrees = c.difference.as_ref().is_some_and(|d| {
             super::judge::disagrees(&c.verdict, super::claims::Kind::Better, d.ci90)
         });
