@@ -35,6 +35,16 @@ fn the_committed_sentences_are_the_reports() {
         block_in(&readme, "glance") == Some(glance_block(&file).as_str()),
         "the glance block of README.md is not what results/report.json gives: {regenerate}"
     );
+    // each claim is said once in the summary
+    let block = summary_block(&file);
+    let mut seen = std::collections::HashSet::new();
+    for id in block
+        .lines()
+        .filter_map(|l| l.rsplit_once("[`"))
+        .map(|(_, rest)| rest.trim_end_matches("`]"))
+    {
+        assert!(seen.insert(id), "{id} is said twice in the summary");
+    }
     // each sentence cites a claim, and states its verdicts
     let mut cited = 0;
     for line in [summary_block(&file), glance_block(&file)]

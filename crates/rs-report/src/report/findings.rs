@@ -18,6 +18,13 @@ use std::fmt::Write as _;
 /// One claim as a sentence.
 pub(crate) fn sentence(c: &Claim) -> String {
     if c.p.is_none() {
+        if c.verdict != "not run" {
+            // judged not at all, for a stated reason (the truth family's β = 0 gate)
+            return format!(
+                "**{}** — {}: {}. [`{}`]",
+                c.claim, c.verdict, c.comparison, c.id
+            );
+        }
         return format!(
             "**{}** — not run (no data for it in this experiment). [`{}`]",
             c.claim, c.id
@@ -120,8 +127,13 @@ fn p3(p: f64) -> String {
 /// The sentences of one family's claims, grouped by learner, each line a bullet.
 fn family_sentences(s: &mut String, claims: &[Claim], family: &str, only_decided: bool) {
     let of: Vec<&Claim> = claims.iter().filter(|c| c.family == family).collect();
-    let mut learners: Vec<&str> = of.iter().map(|c| c.learner.as_str()).collect();
-    learners.dedup();
+    // each learner once, in the order of its first claim
+    let mut learners: Vec<&str> = Vec::new();
+    for c in &of {
+        if !learners.contains(&c.learner.as_str()) {
+            learners.push(c.learner.as_str());
+        }
+    }
     let decided = |c: &&&Claim| {
         !only_decided || matches!(c.holm_verdict.as_str(), "supported" | "contradicted")
     };

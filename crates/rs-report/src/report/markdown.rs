@@ -223,7 +223,7 @@ fn verdict_counts(s: &mut String, claims: &[Claim]) {
         "Claims per family: supported / not shown / contradicted, each without and with \
          Holm's adjustment over the family; a claim on the same data as another of its family \
          is counted once; *undecided*: within Monte Carlo error of the level after the most \
-         resamples.\n"
+         resamples; *not judged*: a learner that fails the truth family's β = 0 gate.\n"
     );
     s.push_str(&counts_table(claims));
     let _ = writeln!(s);
@@ -232,7 +232,7 @@ fn verdict_counts(s: &mut String, claims: &[Claim]) {
 /// The verdict counts as a markdown table.
 pub(crate) fn counts_table(claims: &[Claim]) -> String {
     let mut s = String::from(
-        "| family | claims | supported | not shown | contradicted | Holm: supported | not shown | contradicted | undecided |\n|---|---|---|---|---|---|---|---|---|\n",
+        "| family | claims | supported | not shown | contradicted | Holm: supported | not shown | contradicted | undecided | not judged |\n|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let mut families: Vec<&str> = claims.iter().map(|c| c.family.as_str()).collect();
     families.dedup();
@@ -250,9 +250,10 @@ pub(crate) fn counts_table(claims: &[Claim]) -> String {
             .iter()
             .filter(|c| c.verdict == UNDECIDED || c.holm_verdict == UNDECIDED)
             .count();
+        let not_judged = count(super::truth::NOT_JUDGED, false);
         let _ = writeln!(
             s,
-            "| {f} | {} | {} | {} | {} | {} | {} | {} | {undecided} |",
+            "| {f} | {} | {} | {} | {} | {} | {} | {} | {undecided} | {not_judged} |",
             of.len(),
             count("supported", false),
             count("not shown", false),

@@ -22,6 +22,7 @@ pub(crate) const FAMILY: &str = "the learners against the exact optimum";
 /// Every learner × MDP claim, with verdicts and Holm-adjusted verdicts.
 pub(crate) fn truth_claims(file: &TruthFile) -> Vec<Claim> {
     let mut out: Vec<(Claim, f64, f64)> = Vec::new();
+    let mut gated: Vec<Claim> = Vec::new();
     for case in &file.cases {
         for learner in TruthLearner::ALL {
             let clear: Vec<(f64, usize, usize)> = case
@@ -50,7 +51,9 @@ pub(crate) fn truth_claims(file: &TruthFile) -> Vec<Claim> {
                 .iter()
                 .min_by(|a, b| (a.1 * b.2).cmp(&(b.1 * a.2)))
                 .expect("non-empty");
-            let claim = Claim {
+            let n = file.seeds.len();
+            let (power_high, power_low) = (power(n, clear.len(), 0.9), power(n, clear.len(), 0.7));
+            let mut claim = Claim {
                 id: format!(
                     "{}/{}/{}/found",
                     super::judge::slug(FAMILY),
@@ -68,32 +71,83 @@ pub(crate) fn truth_claims(file: &TruthFile) -> Vec<Claim> {
                 metric: "seeds that find the β-optimal policy".into(),
                 baseline: "exact optimum".into(),
                 comparison: format!(
-                    "{} of {} at β = {:.3} ({} clear points)",
+                    "{} of {} at β = {:.3} ({} clear points; the test's power {:.2} at a true \
+                     rate of 0.9 at every point, {:.2} at 0.7)",
                     worst.1,
                     worst.2,
                     worst.0,
-                    clear.len()
+                    clear.len(),
+                    power_high,
+                    power_low
                 ),
                 p: Some(p),
                 p_contrary: Some(p_contrary),
                 mc_se: Some(0.0),
                 exact: true,
+                power: Some(power_high),
                 verdict: verdict(p, p_contrary).into(),
                 ..Claim::default()
             };
+            // the β = 0 gate: a learner that does not solve the risk-neutral problem here on a
+            // majority of seeds has its risk claim not judged (and out of the family)
+            let neutral = case
+                .points
+                .iter()
+                .find(|p| p.multiple == 0.0)
+                .and_then(|p| p.cells.iter().find(|c| c.learner == learner));
+            if let Some(cell) = neutral.filter(|c| 2 * c.found() <= n) {
+                claim.comparison = format!(
+                    "found at β = 0 on {} of {n} seeds: the risk-neutral optimum is not learnt \
+                     on a majority",
+                    cell.found()
+                );
+                claim.p = None;
+                claim.p_contrary = None;
+                claim.power = None;
+                claim.verdict = NOT_JUDGED.into();
+                claim.holm_verdict = NOT_JUDGED.into();
+                gated.push(claim);
+                continue;
+            }
             out.push((claim, p, p_contrary));
         }
     }
-    // Holm over the family's claims and contraries together, as every family
+    // Holm over the family's judged claims and their contraries together, as every family
     let pairs: Vec<(f64, f64)> = out.iter().map(|c| (c.1, c.2)).collect();
-    out.into_iter()
+    let mut judged: Vec<Claim> = out
+        .into_iter()
         .zip(holm_both_ways(&pairs))
         .map(|((mut c, _, _), (p_holm, holm_verdict))| {
             c.p_holm = Some(p_holm);
             c.holm_verdict = holm_verdict;
             c
         })
-        .collect()
+        .collect();
+    judged.extend(gated);
+    // in the order of the MDPs and learners
+    let order = |c: &Claim| {
+        let mdp = file
+            .cases
+            .iter()
+            .position(|m| c.id.ends_with(&format!("/{}/found", m.mdp)));
+        let learner = TruthLearner::ALL.iter().position(|l| l.name() == c.learner);
+        (mdp, learner)
+    };
+    judged.sort_by_key(order);
+    judged
+}
+
+/// The verdict of a claim whose learner fails the β = 0 gate.
+pub const NOT_JUDGED: &str = "not judged";
+
+/// The probability that the claim's test passes at level [`ALPHA`] (unadjusted) when the true
+/// rate of finding the optimum is `rate` at each of `points` clear points with `n` seeds each:
+/// P(X ≥ k)^points, k the least count with P(X ≥ k | n, ½) < α.
+pub(crate) fn power(n: usize, points: usize, rate: f64) -> f64 {
+    let Some(k) = (0..=n).find(|&k| stats::binomial_at_least(n, k, 0.5) < ALPHA) else {
+        return 0.0;
+    };
+    stats::binomial_at_least(n, k, rate).powi(points as i32)
 }
 
 /// The 90% Wilson interval of a proportion k/n.
@@ -199,7 +253,10 @@ pub(crate) fn truth_section(file: &TruthFile, claims: &[Claim]) -> String {
          and Acrobot's returns); `reinforce` is risk-sensitive REINFORCE (eq. 14). Claims: \
          one-sided exact binomial tests of \"more than half the seeds find it\" at every clear \
          point (intersection–union; the contrary Bonferroni-corrected over the points), level \
-         {ALPHA}, Holm over the family.\n",
+         {ALPHA}, Holm over the family's claims and contraries together; each claim states its \
+         power at a true rate of 0.9 and of 0.7 at every clear point. A learner that finds the \
+         β = 0 optimum on at most half the seeds of an MDP is *not judged* there (its risk \
+         claim is left out of the family): it does not solve the risk-neutral problem.\n",
         file.seeds.len(),
         file.seeds.first().copied().unwrap_or(0),
         file.seeds.last().copied().unwrap_or(0),
@@ -387,5 +444,39 @@ mod tests {
         assert_eq!(by("reinforce").holm_verdict, "contradicted");
         assert_eq!(by("authors").holm_verdict, "not shown");
         assert_eq!(by("linear").holm_verdict, "not shown");
+        // power: with 10 seeds the test needs 9 (P(X ≥ 9 | ½) = 0.0107; ≥ 8 is 0.0547), so at
+        // a true 0.9 one point passes with P(X ≥ 9 | 0.9) = 0.7361
+        assert!((d.power.unwrap() - 0.736_098_69).abs() < 1e-6, "{d:?}");
+        // the β = 0 gate: a neutral point where `default` finds it on 5 of 10 seeds (at most
+        // half) leaves its claim not judged, out of the family; `linear` (6 of 10) is judged
+        let mut gated = file.clone();
+        let mut zero = gated.cases[0].points[0].clone();
+        zero.beta = 0.0;
+        zero.multiple = 0.0;
+        zero.cells = vec![
+            cell(TruthLearner::Default, 5),
+            cell(TruthLearner::Linear, 6),
+        ];
+        gated.cases[0].points.push(zero);
+        let claims = truth_claims(&gated);
+        let by = |l: &str| claims.iter().find(|c| c.learner == l).unwrap();
+        assert_eq!(by("default").verdict, NOT_JUDGED);
+        assert_eq!(by("default").p, None);
+        assert_eq!(by("linear").verdict, "not shown");
+        // three hypotheses pairs left: reinforce's contrary 1/1024 × 6
+        assert!((by("reinforce").p_holm.unwrap() - 1.0).abs() < 1e-12);
+        assert_eq!(by("reinforce").holm_verdict, "contradicted");
+        assert_eq!(
+            claims
+                .iter()
+                .map(|c| c.learner.as_str())
+                .collect::<Vec<_>>(),
+            ["default", "linear", "authors", "reinforce"]
+        );
+        assert!(
+            (power(30, 9, 0.7) - 0.0588).abs() < 2e-3,
+            "{}",
+            power(30, 9, 0.7)
+        );
     }
 }

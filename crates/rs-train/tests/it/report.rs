@@ -295,6 +295,13 @@ fn every_claim_is_counted_and_judged() {
         assert_eq!(first.family, d.family);
     }
     for c in &file.claims {
+        // the truth family's β = 0 gate leaves a claim not judged, with no p-value, where the
+        // learner does not find the risk-neutral optimum on a majority (20 episodes: often)
+        if c.verdict == "not judged" {
+            assert!(c.family.contains("exact optimum") && c.p.is_none(), "{c:?}");
+            assert_eq!(c.holm_verdict, "not judged");
+            continue;
+        }
         for v in [&c.verdict, &c.holm_verdict] {
             assert!(
                 ["supported", "not shown", "contradicted"].contains(&v.as_str()),
