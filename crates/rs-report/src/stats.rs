@@ -136,6 +136,18 @@ pub fn sign_flip_p(d: &[f64], shift: f64, seed: u64) -> (f64, f64) {
     ((1 + above) as f64 / b, (1 + below) as f64 / b)
 }
 
+/// The 90% Wilson interval of a proportion k/n.
+pub fn wilson90(k: usize, n: usize) -> (f64, f64) {
+    if n == 0 {
+        return (0.0, 1.0);
+    }
+    let z = 1.644_853_626_951_472_2f64;
+    let (n, p) = (n as f64, k as f64 / n as f64);
+    let centre = (p + z * z / (2.0 * n)) / (1.0 + z * z / n);
+    let half = z / (1.0 + z * z / n) * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt();
+    ((centre - half).max(0.0), (centre + half).min(1.0))
+}
+
 /// P(X ≥ k) for X ~ Binomial(n, p), 0 < p < 1, summed term by term.
 pub fn binomial_at_least(n: usize, k: usize, p: f64) -> f64 {
     (k..=n).map(|i| binomial_pmf(n, i, p)).sum::<f64>().min(1.0)
@@ -330,6 +342,19 @@ mod tests {
         // n = 1: a sign vector flips it half the time, so p_above ≈ ½.
         let (a, _) = super::sign_flip_p(&[2.0], 0.0, 3);
         assert!((a - 0.5).abs() < 0.02, "{a}");
+    }
+
+    #[test]
+    fn wilson_by_hand() {
+        // k = 5, n = 10, z = 1.6449: centre 0.5, half z/(1 + z²/10)·sqrt(0.025 + z²/400)
+        let (lo, hi) = wilson90(5, 10);
+        assert!(
+            (lo - 0.2693).abs() < 1e-3 && (hi - 0.7307).abs() < 1e-3,
+            "{lo} {hi}"
+        );
+        assert_eq!(wilson90(0, 0), (0.0, 1.0));
+        let (lo, hi) = wilson90(10, 10);
+        assert!(hi == 1.0 && (lo - 0.7870).abs() < 1e-3, "{lo}");
     }
 
     #[test]

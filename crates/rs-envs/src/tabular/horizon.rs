@@ -26,18 +26,6 @@ pub enum Objective {
     Return,
 }
 
-impl Objective {
-    /// A short description, for reports.
-    pub fn describe(self) -> &'static str {
-        match self {
-            Objective::Nested => "nested entropic value u_t = ext ln E e^{βr + γu_{t+1}}, capped",
-            Objective::Return => {
-                "certainty equivalent of the discounted return, (1/β) ln E e^{βG}, capped"
-            }
-        }
-    }
-}
-
 /// A policy for [`evaluate_horizon`] and [`reach_probability`].
 #[derive(Debug, Clone, Copy)]
 pub enum Policy<'a> {

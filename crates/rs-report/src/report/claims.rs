@@ -130,12 +130,12 @@ impl Claim {
 /// Cart-Pole 50 on every metric (β = ±0.001 against neutral: +78 training, +57 CVaR10);
 /// Acrobot 5 on the training mean and 10 on the test metrics (β = −0.01: +5.4 training, +13.2
 /// CVaR10).
-pub fn sesoi(env: EnvKind, metric: Metric) -> Option<f64> {
-    Some(match (env, metric) {
+pub fn sesoi(env: EnvKind, metric: Metric) -> f64 {
+    match (env, metric) {
         (EnvKind::Cartpole, _) => 50.0,
         (EnvKind::Acrobot, Metric::Train) => 5.0,
         (EnvKind::Acrobot, _) => 10.0,
-    })
+    }
 }
 
 /// What a claim compares, per seed.

@@ -10,7 +10,6 @@
 use super::analysis::{AcrossSeeds, ConfigResult};
 use super::claims::{Claim, config_of, env_name, holm_both_ways, verdict};
 use super::judge::slug;
-use super::truth::wilson90;
 use crate::experiment::{ACROBOT_BETAS, CARTPOLE_BETAS, Preset};
 use crate::stats;
 use rs_envs::EnvKind;
@@ -175,7 +174,7 @@ pub(crate) fn section(configs: &[ConfigResult], claims: &[Claim]) -> String {
             continue;
         }
         let k = x.iter().filter(|s| s.1).count();
-        let (lo, hi) = wilson90(k, x.len());
+        let (lo, hi) = stats::wilson90(k, x.len());
         let _ = writeln!(
             s,
             "| {} {} | {k}/{} | {:.2} [{lo:.2}, {hi:.2}] |",

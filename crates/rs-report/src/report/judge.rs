@@ -466,7 +466,7 @@ fn fill(
     match spec.kind() {
         Kind::Better => {
             claim.mde = mde(d);
-            claim.sesoi = sesoi(env, spec.metric());
+            claim.sesoi = Some(sesoi(env, spec.metric()));
             claim.sesoi_ruled_out = claim.sesoi.map(|s| interval.is_some_and(|(_, hi)| hi < s));
         }
         kind => {

@@ -503,7 +503,7 @@ pub(crate) fn published_claims(
             ci90: (d - half, d + half),
         });
         claim.mde = Some((stats::t_quantile(1.0 - ALPHA, df) + stats::t_quantile(0.80, df)) * se);
-        claim.sesoi = sesoi(env, metric);
+        claim.sesoi = Some(sesoi(env, metric));
         claim.sesoi_ruled_out = claim.sesoi.map(|s| d + half < s);
         claim.comparison = format!(
             "{} ({} runs against {})",

@@ -150,18 +150,6 @@ pub(crate) fn power(n: usize, points: usize, rate: f64) -> f64 {
     stats::binomial_at_least(n, k, rate).powi(points as i32)
 }
 
-/// The 90% Wilson interval of a proportion k/n.
-pub(crate) fn wilson90(k: usize, n: usize) -> (f64, f64) {
-    if n == 0 {
-        return (0.0, 1.0);
-    }
-    let z = 1.644_853_626_951_472_2f64;
-    let (n, p) = (n as f64, k as f64 / n as f64);
-    let centre = (p + z * z / (2.0 * n)) / (1.0 + z * z / n);
-    let half = z / (1.0 + z * z / n) * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt();
-    ((centre - half).max(0.0), (centre + half).min(1.0))
-}
-
 fn stem(case: &TruthCase) -> String {
     format!("truth-{}", case.mdp)
 }
@@ -183,7 +171,7 @@ pub(crate) fn truth_figures(out: &Path, file: &TruthFile) -> anyhow::Result<Vec<
                         let c = p.cells.iter().find(|c| c.learner == l);
                         // a diverged cell: no agents, the whole interval
                         let (k, n) = c.map_or((0, 0), |c| (c.risky(), c.agents.len()));
-                        let (lo, hi) = wilson90(k, n);
+                        let (lo, hi) = stats::wilson90(k, n);
                         let dots = c.map_or_else(Vec::new, |c| {
                             c.agents.iter().map(|a| a.p_risky).collect()
                         });
@@ -368,19 +356,6 @@ fn case_table(s: &mut String, case: &TruthCase) {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn wilson_by_hand() {
-        // k = 5, n = 10, z = 1.6449: centre 0.5, half z/(1 + z²/10)·sqrt(0.025 + z²/400)
-        let (lo, hi) = wilson90(5, 10);
-        assert!(
-            (lo - 0.2693).abs() < 1e-3 && (hi - 0.7307).abs() < 1e-3,
-            "{lo} {hi}"
-        );
-        assert_eq!(wilson90(0, 0), (0.0, 1.0));
-        let (lo, hi) = wilson90(10, 10);
-        assert!(hi == 1.0 && (lo - 0.7870).abs() < 1e-3, "{lo}");
-    }
 
     /// One MDP, one clear point, 10 seeds: `default` finds it on 9 (p = P(X ≥ 9 | 10, ½) =
     /// 11/1024), `linear` on 8 (56/1024), `authors` on 1 and `reinforce` on 0 (contraries

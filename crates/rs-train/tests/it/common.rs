@@ -69,6 +69,21 @@ pub fn spawn(args: &[&std::ffi::OsStr]) -> std::process::Child {
         .unwrap()
 }
 
+/// An `rs-train` run of a million episodes into `out`, checkpointing every `checkpoint_every`
+/// episodes (0: never), quiet: one that is still training whenever a test looks at it.
+pub fn spawn_endless(out: &Path, checkpoint_every: &str) -> std::process::Child {
+    use std::ffi::OsStr;
+    spawn(&[
+        OsStr::new("--episodes"),
+        OsStr::new("1000000"),
+        OsStr::new("--checkpoint-every"),
+        OsStr::new(checkpoint_every),
+        OsStr::new("--quiet"),
+        OsStr::new("--out"),
+        out.as_os_str(),
+    ])
+}
+
 /// Wait until `dir/metrics.csv` has at least `rows` rows (the run is training).
 pub fn wait_for_rows(child: &mut std::process::Child, dir: &Path, rows: usize) {
     let t0 = std::time::Instant::now();

@@ -1,6 +1,6 @@
 //! Concurrent writers: one writer per run directory, unique default names.
 
-use crate::common::{first_population, refused, signal, spawn, wait_for_rows};
+use crate::common::{first_population, refused, signal, spawn, spawn_endless, wait_for_rows};
 use std::ffi::OsStr;
 use std::path::Path;
 
@@ -9,15 +9,7 @@ use std::path::Path;
 fn one_writer_per_run_and_a_stale_lock_does_not_block() {
     let tmp = tempfile::tempdir().unwrap();
     let run = tmp.path().join("run");
-    let mut first = spawn(&[
-        OsStr::new("--episodes"),
-        OsStr::new("1000000"),
-        OsStr::new("--checkpoint-every"),
-        OsStr::new("3"),
-        OsStr::new("--quiet"),
-        OsStr::new("--out"),
-        run.as_os_str(),
-    ]);
+    let mut first = spawn_endless(&run, "3");
     wait_for_rows(&mut first, &run, 5);
     refused(
         &[OsStr::new("resume"), run.as_os_str()],

@@ -1,7 +1,9 @@
 //! Flags and messages: counts beyond the limits, negative numbers, non-physical constants,
 //! duplicated or inapplicable flags; short messages, readable help.
 
-use crate::common::{os, probe, refused, rs_train, spawn, tiny_run, train_refused, wait_for_rows};
+use crate::common::{
+    os, probe, refused, rs_train, spawn_endless, tiny_run, train_refused, wait_for_rows,
+};
 use predicates::prelude::*;
 use std::ffi::OsStr;
 
@@ -198,15 +200,7 @@ fn messages_are_short_and_say_what_is_wrong() {
     );
     // a run still training before its first checkpoint: said to be running, with its pid
     let live = tmp.path().join("live");
-    let mut child = spawn(&[
-        OsStr::new("--episodes"),
-        OsStr::new("1000000"),
-        OsStr::new("--checkpoint-every"),
-        OsStr::new("0"),
-        OsStr::new("--quiet"),
-        OsStr::new("--out"),
-        live.as_os_str(),
-    ]);
+    let mut child = spawn_endless(&live, "0");
     wait_for_rows(&mut child, &live, 2);
     let (code, stderr) = probe(&[OsStr::new("eval"), live.as_os_str()]);
     let _ = child.kill();

@@ -2,8 +2,8 @@
 //! resume hint quoted for the shell, bounded file names.
 
 use crate::common::{
-    copy_tree, json, make_r, os, probe, refused, rs_train, signal, spawn, tiny_run, tree_bytes,
-    wait_for_rows,
+    copy_tree, json, make_r, os, probe, refused, rs_train, signal, spawn_endless, tiny_run,
+    tree_bytes, wait_for_rows,
 };
 use std::ffi::OsStr;
 use std::path::Path;
@@ -208,15 +208,7 @@ fn the_resume_hint_is_quoted_for_the_shell() {
     let tmp = tempfile::tempdir().unwrap();
     let run = tmp.path().join("my runs").join("run 1");
     std::fs::create_dir_all(run.parent().unwrap()).unwrap();
-    let mut child = spawn(&[
-        OsStr::new("--episodes"),
-        OsStr::new("1000000"),
-        OsStr::new("--checkpoint-every"),
-        OsStr::new("0"),
-        OsStr::new("--quiet"),
-        OsStr::new("--out"),
-        run.as_os_str(),
-    ]);
+    let mut child = spawn_endless(&run, "0");
     wait_for_rows(&mut child, &run, 5);
     signal(&child, "-TERM");
     let out = child.wait_with_output().unwrap();

@@ -2,8 +2,8 @@
 //! resume bit-identical, closed and full output streams.
 
 use crate::common::{
-    actor_weights, latest, os, refused, rs_train, signal, sorted_metrics, spawn, stopped_by,
-    tiny_run, wait_for_rows,
+    actor_weights, latest, os, refused, rs_train, signal, sorted_metrics, spawn, spawn_endless,
+    stopped_by, tiny_run, wait_for_rows,
 };
 use std::ffi::OsStr;
 use std::path::Path;
@@ -215,15 +215,7 @@ fn sigterm_and_sighup_checkpoint_like_ctrl_c() {
     for (sig, code) in [("-TERM", 143), ("-HUP", 129)] {
         let tmp = tempfile::tempdir().unwrap();
         let run = tmp.path().join("run");
-        let mut child = spawn(&[
-            OsStr::new("--episodes"),
-            OsStr::new("1000000"),
-            OsStr::new("--checkpoint-every"),
-            OsStr::new("0"),
-            OsStr::new("--quiet"),
-            OsStr::new("--out"),
-            run.as_os_str(),
-        ]);
+        let mut child = spawn_endless(&run, "0");
         wait_for_rows(&mut child, &run, 5);
         signal(&child, sig);
         let out = child.wait_with_output().unwrap();
