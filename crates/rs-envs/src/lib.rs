@@ -34,6 +34,8 @@ pub mod cartpole;
 pub mod check;
 pub mod f32trig;
 pub mod onehot;
+#[cfg(feature = "render")]
+pub mod render;
 pub mod rng;
 pub mod spec;
 pub mod tabular;

@@ -90,6 +90,15 @@ pub fn request(signal: StopSignal) {
     token().cancel();
 }
 
+/// Forget a stop request that has been handled (the received signal and the cancelled
+/// [`token`]), so that the process can start another run: for a host that stays alive after a
+/// stop (the Python package raises `KeyboardInterrupt` and goes on), never for the command line,
+/// which exits.
+pub fn clear() {
+    RECEIVED.store(0, Ordering::SeqCst);
+    token().flag().store(false, Ordering::SeqCst);
+}
+
 /// The signal with this number, if it is one of the three.
 pub fn from_number(number: i32) -> Option<StopSignal> {
     [

@@ -325,6 +325,17 @@ pub struct EvalArgs {
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Instead of the test, draw `--render-episodes` episodes of the agents side by side into
+    /// this GIF (e.g. `--render play.gif`): one agent per β by default, or `--render-agents`.
+    #[arg(long, value_name = "FILE.gif")]
+    pub render: Option<PathBuf>,
+    /// The agents `--render` draws, by index (e.g. `0,3`; at most 8) [default: the first agent
+    /// of each β, at most 8].
+    #[arg(long, value_delimiter = ',', action = clap::ArgAction::Set, requires = "render")]
+    pub render_agents: Option<Vec<usize>>,
+    /// Episodes per agent `--render` draws, one after another.
+    #[arg(long, default_value_t = 1, requires = "render")]
+    pub render_episodes: usize,
 }
 
 /// Flags of `resume`.
@@ -425,11 +436,20 @@ fn exit_with(e: &clap::Error) -> ! {
 impl Cli {
     /// Parse the process's arguments, remembering which `train` flags were given.
     pub fn parse_args() -> Self {
+        Self::parse_from(std::env::args_os()).unwrap_or_else(|e| exit_with(&e))
+    }
+
+    /// Parse `args` (the program's name first) as the command line, remembering which `train`
+    /// flags were given: what a host of rs-train's commands (the Python package) calls, with
+    /// clap's error (a usage error, or help) returned instead of exiting.
+    pub fn parse_from<I, T>(args: I) -> Result<Self, clap::Error>
+    where
+        I: IntoIterator<Item = T>,
+        T: Into<std::ffi::OsString> + Clone,
+    {
         use clap::{CommandFactory, FromArgMatches};
-        let matches = Cli::command()
-            .try_get_matches()
-            .unwrap_or_else(|e| exit_with(&e));
-        let mut cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
+        let matches = Cli::command().try_get_matches_from(args)?;
+        let mut cli = Cli::from_arg_matches(&matches)?;
         let given = |m: &clap::ArgMatches| -> Vec<String> {
             m.ids()
                 .filter(|id| {
@@ -443,6 +463,6 @@ impl Cli {
             (None, _) => cli.train.explicit = given(&matches),
             _ => {}
         }
-        cli
+        Ok(cli)
     }
 }

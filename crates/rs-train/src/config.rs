@@ -16,6 +16,16 @@ use rs_agent::{
 pub trait RunLearners {
     /// A fresh learner for this run.
     fn learner<B: PopulationBackend>(&self, device: &B::Device) -> AnyLearner<B>;
+    /// A fresh learner with this run's settings for another environment: observations of
+    /// `observation_size` values, `num_actions` actions, rewards never positive where
+    /// `rewards_negative` (what the `authors` sign rule reads).
+    fn learner_for<B: PopulationBackend>(
+        &self,
+        observation_size: usize,
+        num_actions: usize,
+        rewards_negative: bool,
+        device: &B::Device,
+    ) -> AnyLearner<B>;
     /// Which checkpoints the run keeps.
     fn retention(&self) -> Retention;
     /// The TD learner's configuration.
@@ -27,13 +37,27 @@ pub trait RunLearners {
 impl RunLearners for RunConfig {
     fn learner<B: PopulationBackend>(&self, device: &B::Device) -> AnyLearner<B> {
         let env = &self.env;
-        let (d, a) = (env.observation_size(), env.num_actions());
+        self.learner_for(
+            env.observation_size(),
+            env.num_actions(),
+            rs_agent::variant::rewards_are_negative(env.reward_bounds()),
+            device,
+        )
+    }
+
+    fn learner_for<B: PopulationBackend>(
+        &self,
+        d: usize,
+        a: usize,
+        rewards_negative: bool,
+        device: &B::Device,
+    ) -> AnyLearner<B> {
         match self.algo {
             Algo::Ac => AnyLearner::Ac(self.actor_critic().init(
                 &self.agents,
                 d,
                 a,
-                rs_agent::variant::rewards_are_negative(env.reward_bounds()),
+                rewards_negative,
                 device,
             )),
             Algo::Reinforce => {

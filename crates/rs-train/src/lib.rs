@@ -21,6 +21,7 @@ pub mod experiment;
 pub mod lock;
 pub mod logger;
 pub mod progress;
+pub mod render;
 pub mod run_dir;
 pub mod shell;
 

@@ -22,6 +22,17 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         args.episodes,
     )?;
     let backend = args.backend.unwrap_or(checked.run.backend);
+    if let Some(out) = &args.render {
+        let agents =
+            crate::render::agents(&checked.state.payload.config, args.render_agents.as_deref())?;
+        return backend.run(Render {
+            out,
+            checked: &checked,
+            agents: &agents,
+            episodes: args.render_episodes,
+            seed: args.seed.unwrap_or(checked.run.eval_seed),
+        });
+    }
     let sweep = args.perturb.as_ref();
     let opts = checkpoint_eval::EvalOptions {
         episodes: args.episodes,
@@ -50,5 +61,44 @@ impl WithBackend for Eval<'_> {
 
     fn run<B: PopulationOps>(self) -> Self::Output {
         checkpoint_eval::run::<B>(self.path, self.checked, self.opts)
+    }
+}
+
+/// `eval --render`: the GIF of a few episodes, on the backend a name picks.
+struct Render<'a> {
+    out: &'a Path,
+    checked: &'a Checked,
+    agents: &'a [usize],
+    episodes: usize,
+    seed: u64,
+}
+
+impl WithBackend for Render<'_> {
+    type Output = anyhow::Result<()>;
+
+    fn run<B: PopulationOps>(self) -> Self::Output {
+        let device = B::Device::default();
+        let Checked { ckpt, state, .. } = self.checked;
+        let actor = crate::checkpoint::load_actor::<B>(ckpt, state, &device)?;
+        let config = &state.payload.config;
+        let frames = crate::render::write_gif(
+            self.out,
+            config,
+            &actor,
+            self.agents,
+            self.episodes,
+            self.seed,
+        )?;
+        let betas: Vec<String> = self
+            .agents
+            .iter()
+            .map(|&k| format!("agent {k} (beta {})", config.agents[k].beta))
+            .collect();
+        crate::outln!(
+            "wrote {} ({frames} frames: {}, left to right)",
+            self.out.display(),
+            betas.join(", ")
+        );
+        Ok(())
     }
 }

@@ -7,7 +7,7 @@ mod info;
 mod report;
 mod resume;
 pub mod shared;
-mod train;
+pub mod train;
 
 use crate::args::{Cli, Command};
 

@@ -5,7 +5,7 @@ use crate::config::RunConfig;
 use std::path::Path;
 
 /// A checkpoint's state, checked against its run's `config.json` when the run has one.
-pub(crate) fn checked_state(path: &Path) -> anyhow::Result<checkpoint::Checked> {
+pub fn checked_state(path: &Path) -> anyhow::Result<checkpoint::Checked> {
     let (run_dir, ckpt) = checkpoint::resolve(path)?;
     let state = checkpoint::read_state(&ckpt)?;
     let run = if checkpoint::is_library(&run_dir, &ckpt) {

@@ -9,8 +9,16 @@ use anyhow::Context;
 use rs_agent::{AgentSpec, EnvSpec, Variant};
 use std::path::{Path, PathBuf};
 
-/// Run `train`.
+/// Run `train`, with the stop signals routed to the run ([`crate::signals::install`]).
 pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
+    crate::signals::install();
+    start(args).map(|_| ())
+}
+
+/// `train` without installing signal handlers (a host such as the Python package, whose own
+/// interrupt handling asks the run to stop with [`crate::signals::request`]): the new run
+/// directory, once trained.
+pub fn start(args: &TrainArgs) -> anyhow::Result<PathBuf> {
     let config = config(args)?;
     let run_dir = new_run_dir(args, &config)?;
     let _lock = crate::lock::DirLock::acquire(&run_dir)?;
@@ -21,7 +29,6 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
         &serde_json::to_vec_pretty(&config)?,
     )
     .context("writing config.json")?;
-    crate::signals::install();
     train_on(
         &run_dir,
         &config,
@@ -31,7 +38,8 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
             json: args.json,
             shared: None,
         },
-    )
+    )?;
+    Ok(run_dir)
 }
 
 /// `YYYYMMDD-HHMMSS` in UTC, from the system clock.

@@ -8,5 +8,6 @@ mod common;
 mod golden_runs;
 mod guards;
 mod layers;
+mod render;
 mod report;
 mod truth;
