@@ -18,7 +18,7 @@
 //! Anything a kernel does not reproduce — another backend, a shape outside the verified cases,
 //! a CPU without AVX2 and FMA, a non-contiguous tensor — goes through Burn's own operations.
 //!
-//! Which backend runs which kernel is decided in one place, [`crate::backends::PopulationOps`]:
+//! Which backend runs which kernel is decided in one place, [`crate::ops::PopulationOps`]:
 //! the host backends' impls call each kernel's `host`, `Autodiff<B, C>`'s its `autodiff` (one
 //! node with its own `Backward`, over any inner backend whose tensors the kernels read).
 

@@ -235,22 +235,12 @@ fn most_probable(probs: &[f32]) -> usize {
     best
 }
 
-/// The test rollouts of [`evaluate_envs_until`] on borrowed environments; `greedy` plays the
-/// most probable action (the action streams are drawn from all the same, so a greedy and a
-/// sampled test reset the same episodes).
-fn play_tests<B: PopulationOps>(
+/// A test of `actor`'s `p` agents needs one environment per agent, each with the actor's spaces.
+fn check_test<B: PopulationOps>(
     actor: &Actor<B>,
-    envs: &mut [Box<dyn Env + Send>],
-    agent_seeds: &[u64],
-    episodes: usize,
-    seed: u64,
-    greedy: bool,
-    stop: &dyn Fn() -> bool,
-) -> Result<Option<Vec<Vec<f64>>>, EnvError> {
-    let p = agent_seeds.len();
-    if p == 0 && envs.is_empty() {
-        return Ok(Some(Vec::new()));
-    }
+    envs: &[Box<dyn Env + Send>],
+    p: usize,
+) -> Result<(), EnvError> {
     let (d, n_act) = actor.spaces();
     if envs.len() != p || actor.net.layers[0].weight.dims()[0] != p {
         return Err(EnvError::InvalidParameter {
@@ -269,6 +259,27 @@ fn play_tests<B: PopulationOps>(
             reason: "the environments' spaces must be the actor's",
         });
     }
+    Ok(())
+}
+
+/// The test rollouts of [`evaluate_envs_until`] on borrowed environments; `greedy` plays the
+/// most probable action (the action streams are drawn from all the same, so a greedy and a
+/// sampled test reset the same episodes).
+fn play_tests<B: PopulationOps>(
+    actor: &Actor<B>,
+    envs: &mut [Box<dyn Env + Send>],
+    agent_seeds: &[u64],
+    episodes: usize,
+    seed: u64,
+    greedy: bool,
+    stop: &dyn Fn() -> bool,
+) -> Result<Option<Vec<Vec<f64>>>, EnvError> {
+    let p = agent_seeds.len();
+    if p == 0 && envs.is_empty() {
+        return Ok(Some(Vec::new()));
+    }
+    check_test(actor, envs, p)?;
+    let (d, n_act) = actor.spaces();
     let device = actor.net.layers[0].weight.device();
     let mut rngs: Vec<_> = agent_seeds
         .iter()

@@ -20,26 +20,28 @@
 
 pub mod authors;
 pub mod exponential;
+mod learner;
 pub mod neutral;
+mod settings;
 pub mod terms;
 
 pub use exponential::CriticLoss;
 
-use crate::fused::td_loss::{Branch, TdLossPlan, TdLossStep, try_fused_td_loss};
+use crate::fused::td_loss::{TdLossStep, try_fused_td_loss};
 use crate::learner::{PopulationLearner, Transitions, UpdateStats};
 use crate::nn::{Actor, Critic, MlpConfig, init_actor_critic};
 use crate::ops::PopulationBackend;
 use crate::optim::{self, PopulationAdam, PopulationAdamConfig};
 use crate::spec::{AgentError, AgentSpec, float_tensor};
-use crate::variant::{CriticSpace, Variant};
+use crate::variant::Variant;
 use authors::{linear_exponential_td, linear_target};
 use burn::config::Config;
 use burn::module::AutodiffModule;
 use burn::tensor::{Bool, Int, Tensor, TensorData};
 use exponential::{exponential_target, exponential_td};
 use neutral::{neutral_target, neutral_td};
-use std::sync::Arc;
-use terms::{PerAgent, TdTerms};
+use settings::AgentSettings;
+use terms::TdTerms;
 
 /// Everything that defines a TD actor-critic learner except the agents.
 #[derive(Config, Debug, PartialEq)]
@@ -137,140 +139,6 @@ impl ActorCriticConfig {
             negative_rewards,
             device: device.clone(),
             loss_path: LossPath::Fused,
-        }
-    }
-}
-
-/// The per-agent settings of a population, as tensors `[P, 1, 1]` where the update needs them
-/// (the targets, computed without a graph, take their inner tensors).
-#[derive(Debug, Clone)]
-struct AgentSettings<B: PopulationBackend> {
-    /// β (1 for neutral agents when exponential ones share the population).
-    beta: Tensor<B, 3>,
-    /// The factor of the advantage (β, or the `authors` sign rule).
-    actor_scale: Tensor<B, 3>,
-    /// β = 0 (the neutral learner).
-    neutral: Tensor<B, 3, Bool>,
-    /// β ≠ 0 with the critic in linear space (the `authors` critic).
-    linear: Tensor<B, 3, Bool>,
-    /// Agents outside the log-space exponential branch (neutral or linear).
-    not_log: Tensor<B, 3, Bool>,
-    /// Agents outside the linear-space branch (neutral or log).
-    not_linear: Tensor<B, 3, Bool>,
-    any_neutral: bool,
-    any_log: bool,
-    any_linear: bool,
-    /// u' on termination of the log-space agents (ln V̄(terminal)).
-    terminal_log: PerAgent<B::InnerBackend>,
-    /// V̄' on termination of the linear-space agents.
-    terminal_linear: PerAgent<B::InnerBackend>,
-    /// V' on termination of the neutral agents.
-    terminal_neutral: PerAgent<B::InnerBackend>,
-    /// γ^t weighting of the losses, per agent.
-    discount_weighting: Vec<bool>,
-    /// Reward scale, per agent.
-    reward_scale: Vec<f64>,
-    /// The same description for the fused loss.
-    plan: Arc<TdLossPlan>,
-}
-
-impl<B: PopulationBackend> AgentSettings<B> {
-    /// More than one critic branch has agents.
-    fn mixed(&self) -> bool {
-        [self.any_neutral, self.any_log, self.any_linear]
-            .iter()
-            .filter(|&&b| b)
-            .count()
-            > 1
-    }
-
-    fn new(
-        config: &ActorCriticConfig,
-        agents: &[AgentSpec],
-        negative_rewards: bool,
-        device: &B::Device,
-    ) -> Self {
-        let p = agents.len();
-        let variants: Vec<Variant> = agents
-            .iter()
-            .map(|a| a.variant.unwrap_or(config.variant))
-            .collect();
-        let column = |v: Vec<f32>| float_tensor(v, [p, 1, 1], device);
-        let flags = |f: &dyn Fn(usize) -> bool| -> (Tensor<B, 3, Bool>, bool) {
-            let v: Vec<bool> = (0..p).map(f).collect();
-            let any = v.iter().any(|&x| x);
-            (
-                Tensor::from_data(TensorData::new(v, [p, 1, 1]), device),
-                any,
-            )
-        };
-        let neutral_k = |k: usize| agents[k].beta == 0.0;
-        let linear_k = |k: usize| !neutral_k(k) && variants[k].critic_space == CriticSpace::Linear;
-        let log_k = |k: usize| !neutral_k(k) && !linear_k(k);
-        let (neutral, any_neutral) = flags(&neutral_k);
-        let (linear, any_linear) = flags(&linear_k);
-        let (not_log, _) = flags(&|k| !log_k(k));
-        let (not_linear, _) = flags(&|k| !linear_k(k));
-        let any_log = (0..p).any(log_k);
-        // β and the actor scale of neutral agents are 0; the exponential branches, which also
-        // see them (their results are overwritten), get β = 1 there.
-        let exponential_too = any_neutral && (any_log || any_linear);
-        let betas: Vec<f32> = (0..p)
-            .map(|k| {
-                if exponential_too && neutral_k(k) {
-                    1.0
-                } else {
-                    agents[k].beta as f32
-                }
-            })
-            .collect();
-        // Terminal values of the agents outside a branch do not matter; give them the
-        // branch's first agent's so that a branch of one variant stays a scalar.
-        let terminal = |in_branch: &dyn Fn(usize) -> bool, value: &dyn Fn(usize) -> f64| {
-            let first = (0..p).find(|&k| in_branch(k)).map_or(0.0, value);
-            let values: Vec<f64> = (0..p)
-                .map(|k| if in_branch(k) { value(k) } else { first })
-                .collect();
-            PerAgent::from_values(&values, device)
-        };
-        let actor_scale: Vec<f32> = agents
-            .iter()
-            .zip(&variants)
-            .map(|(a, v)| v.sign.actor_scale(a.beta, negative_rewards) as f32)
-            .collect();
-        let plan = TdLossPlan::new(
-            (0..p)
-                .map(|k| match (neutral_k(k), linear_k(k)) {
-                    (true, _) => Branch::Neutral,
-                    (false, true) => Branch::Linear,
-                    (false, false) => Branch::Log,
-                })
-                .collect(),
-            betas.clone(),
-            actor_scale.clone(),
-            config.critic_loss,
-        );
-        AgentSettings {
-            beta: column(betas),
-            actor_scale: column(actor_scale),
-            neutral,
-            linear,
-            not_log,
-            not_linear,
-            any_neutral,
-            any_log,
-            any_linear,
-            terminal_log: terminal(&log_k, &|k| variants[k].terminal.log()),
-            terminal_linear: terminal(&linear_k, &|k| variants[k].terminal.linear()),
-            terminal_neutral: terminal(&neutral_k, &|k| {
-                agents[k].terminal_value.unwrap_or(config.terminal_value)
-            }),
-            discount_weighting: variants.iter().map(|v| v.discount_weighting).collect(),
-            reward_scale: agents
-                .iter()
-                .map(|a| a.reward_scale.unwrap_or(config.reward_scale))
-                .collect(),
-            plan: Arc::new(plan),
         }
     }
 }
@@ -625,134 +493,6 @@ pub fn loss_weights(step_in_episode: &[u64], discount_weighting: &[bool], gamma:
         .zip(discount_weighting)
         .map(|(&s, &w)| if w { gamma.powi(s as i32) as f32 } else { 1.0 })
         .collect()
-}
-
-impl<B: PopulationBackend> PopulationLearner<B> for ActorCritic<B> {
-    /// log π(·|s) with its autodiff graph: the update reuses the acting forward pass.
-    type Pending = Tensor<B, 3>;
-
-    fn select_agents(&self, keep: &[usize]) -> Option<Self> {
-        let agents: Vec<AgentSpec> = keep.iter().map(|&k| self.agents[k]).collect();
-        Some(ActorCritic {
-            actor: self.actor.select(keep),
-            critic: Critic {
-                net: self.critic.net.select(keep),
-            },
-            actor_opt: self.actor_opt.select(keep),
-            critic_opt: self.critic_opt.select(keep),
-            settings: AgentSettings::new(
-                &self.config,
-                &agents,
-                self.negative_rewards,
-                &self.device,
-            ),
-            config: self.config.clone(),
-            agents,
-            negative_rewards: self.negative_rewards,
-            device: self.device.clone(),
-            loss_path: self.loss_path,
-        })
-    }
-
-    fn stop_rules(
-        &self,
-        env: Option<rs_envs::EnvKind>,
-    ) -> Result<Vec<Option<crate::variant::AuthorsStopping>>, String> {
-        use crate::variant::{AuthorsStopping, StopRule};
-        self.agents
-            .iter()
-            .enumerate()
-            .map(|(k, a)| {
-                if a.variant.unwrap_or(self.config.variant).stop_rule != StopRule::Authors {
-                    return Ok(None);
-                }
-                self.config
-                    .stopping
-                    .or_else(|| env.map(AuthorsStopping::for_env))
-                    .map(Some)
-                    .ok_or_else(|| {
-                        format!(
-                            "agent {k}'s variant stops by the published rules, whose thresholds \
-                             come from the environment's returns: give them with \
-                             ActorCriticConfig::with_stopping(Some(AuthorsStopping::for_returns(\
-                             range, goal))) for an environment that is not Cart-Pole or Acrobot"
-                        )
-                    })
-            })
-            .collect()
-    }
-
-    fn absorb(&mut self, part: Self, keep: &[usize]) {
-        self.actor.net.absorb(&part.actor.net, keep);
-        self.critic.net.absorb(&part.critic.net, keep);
-        self.actor_opt.absorb(&part.actor_opt, keep);
-        self.critic_opt.absorb(&part.critic_opt, keep);
-    }
-
-    fn agents(&self) -> &[AgentSpec] {
-        &self.agents
-    }
-
-    fn set_rate_factor(&mut self, agent: usize, factor: f64) {
-        let a = self.agents[agent];
-        self.actor_opt.set_learning_rate(agent, a.lr_actor * factor);
-        self.critic_opt
-            .set_learning_rate(agent, a.lr_critic * factor);
-    }
-
-    fn actor(&self) -> &Actor<B> {
-        &self.actor
-    }
-
-    fn reward_scale(&self, agent: usize) -> f64 {
-        self.settings.reward_scale[agent]
-    }
-
-    fn device(&self) -> &B::Device {
-        &self.device
-    }
-
-    fn act(&mut self, obs: Tensor<B, 3>) -> (Vec<f32>, Tensor<B, 3>) {
-        let log_probs = self.actor.log_probs(obs);
-        let probs = log_probs
-            .clone()
-            .inner()
-            .exp()
-            .into_data()
-            .iter::<f32>()
-            .collect();
-        (probs, log_probs)
-    }
-
-    fn learn(
-        &mut self,
-        log_probs: Tensor<B, 3>,
-        obs: Tensor<B, 3>,
-        t: &Transitions<'_>,
-    ) -> Result<Vec<Option<UpdateStats>>, AgentError> {
-        let p = self.agents.len();
-        let device = self.device.clone();
-        let gamma = self.config.gamma;
-        let weights = loss_weights(t.step_in_episode, &self.settings.discount_weighting, gamma);
-        let batch = TdBatch {
-            log_probs,
-            actions: t.actions.to_vec(),
-            obs,
-            next_obs: float_tensor(t.next_obs.to_vec(), [p, 1, t.obs_size], &device),
-            reward: float_tensor(t.rewards.to_vec(), [p, 1, 1], &device),
-            terminated: Tensor::from_data(
-                TensorData::new(t.terminated.to_vec(), [p, 1, 1]),
-                &device,
-            ),
-            weight: weights.iter().any(|&w| w != 1.0).then_some(weights),
-        };
-        let stats = self.update(batch, t.active);
-        Ok(stats
-            .into_iter()
-            .zip(t.active)
-            .map(|(s, &a)| a.then_some(s))
-            .collect())
-    }
 }
 
 #[cfg(test)]

@@ -23,70 +23,11 @@ pub(crate) const FAMILY: &str = "the learners against the exact optimum";
 pub(crate) fn truth_claims(file: &TruthFile) -> Vec<Claim> {
     let mut out: Vec<(Claim, f64, f64)> = Vec::new();
     let mut gated: Vec<Claim> = Vec::new();
+    let n = file.seeds.len();
     for case in &file.cases {
         for learner in TruthLearner::ALL {
-            let clear: Vec<(f64, usize, usize)> = case
-                .points
-                .iter()
-                .filter(|p| p.clear)
-                .filter_map(|p| {
-                    let c = p.cells.iter().find(|c| c.learner == learner)?;
-                    Some((p.beta, c.found(), file.seeds.len()))
-                })
-                .collect();
-            if clear.is_empty() {
+            let Some((mut claim, p, p_contrary)) = learner_claim(file, case, learner) else {
                 continue;
-            }
-            let p = clear
-                .iter()
-                .map(|&(_, k, n)| stats::binomial_at_least(n, k, 0.5))
-                .fold(0.0, f64::max);
-            let p_contrary = clear
-                .iter()
-                .map(|&(_, k, n)| stats::binomial_at_most(n, k, 0.5))
-                .fold(1.0, f64::min)
-                * clear.len() as f64;
-            let p_contrary = p_contrary.min(1.0);
-            let worst = clear
-                .iter()
-                .min_by(|a, b| (a.1 * b.2).cmp(&(b.1 * a.2)))
-                .expect("non-empty");
-            let n = file.seeds.len();
-            let (power_high, power_low) = (power(n, clear.len(), 0.9), power(n, clear.len(), 0.7));
-            let mut claim = Claim {
-                id: format!(
-                    "{}/{}/{}/found",
-                    super::judge::slug(FAMILY),
-                    learner.name(),
-                    case.mdp
-                ),
-                family: FAMILY.into(),
-                claim: format!(
-                    "`{}` finds the β-optimal policy of {} at every clear β of the grid",
-                    learner.name(),
-                    case.mdp
-                ),
-                learner: learner.name().into(),
-                beta: worst.0,
-                metric: "seeds that find the β-optimal policy".into(),
-                baseline: "exact optimum".into(),
-                comparison: format!(
-                    "{} of {} at β = {:.3} ({} clear points; the test's power {:.2} at a true \
-                     rate of 0.9 at every point, {:.2} at 0.7)",
-                    worst.1,
-                    worst.2,
-                    worst.0,
-                    clear.len(),
-                    power_high,
-                    power_low
-                ),
-                p: Some(p),
-                p_contrary: Some(p_contrary),
-                mc_se: Some(0.0),
-                exact: true,
-                power: Some(power_high),
-                verdict: verdict(p, p_contrary).into(),
-                ..Claim::default()
             };
             // the β = 0 gate: a learner that does not solve the risk-neutral problem here on a
             // majority of seeds has its risk claim not judged (and out of the family)
@@ -135,6 +76,80 @@ pub(crate) fn truth_claims(file: &TruthFile) -> Vec<Claim> {
     };
     judged.sort_by_key(order);
     judged
+}
+
+/// `learner`'s claim on `case` with its p-value and its contrary's (the intersection–union
+/// test over the clear points: found on more than half the seeds at every one); `None` where
+/// the case has no clear point.
+fn learner_claim(
+    file: &TruthFile,
+    case: &TruthCase,
+    learner: TruthLearner,
+) -> Option<(Claim, f64, f64)> {
+    let clear: Vec<(f64, usize, usize)> = case
+        .points
+        .iter()
+        .filter(|p| p.clear)
+        .filter_map(|p| {
+            let c = p.cells.iter().find(|c| c.learner == learner)?;
+            Some((p.beta, c.found(), file.seeds.len()))
+        })
+        .collect();
+    if clear.is_empty() {
+        return None;
+    }
+    let p = clear
+        .iter()
+        .map(|&(_, k, n)| stats::binomial_at_least(n, k, 0.5))
+        .fold(0.0, f64::max);
+    let p_contrary = clear
+        .iter()
+        .map(|&(_, k, n)| stats::binomial_at_most(n, k, 0.5))
+        .fold(1.0, f64::min)
+        * clear.len() as f64;
+    let p_contrary = p_contrary.min(1.0);
+    let worst = clear
+        .iter()
+        .min_by(|a, b| (a.1 * b.2).cmp(&(b.1 * a.2)))
+        .expect("non-empty");
+    let n = file.seeds.len();
+    let (power_high, power_low) = (power(n, clear.len(), 0.9), power(n, clear.len(), 0.7));
+    let claim = Claim {
+        id: format!(
+            "{}/{}/{}/found",
+            super::judge::slug(FAMILY),
+            learner.name(),
+            case.mdp
+        ),
+        family: FAMILY.into(),
+        claim: format!(
+            "`{}` finds the β-optimal policy of {} at every clear β of the grid",
+            learner.name(),
+            case.mdp
+        ),
+        learner: learner.name().into(),
+        beta: worst.0,
+        metric: "seeds that find the β-optimal policy".into(),
+        baseline: "exact optimum".into(),
+        comparison: format!(
+            "{} of {} at β = {:.3} ({} clear points; the test's power {:.2} at a true \
+             rate of 0.9 at every point, {:.2} at 0.7)",
+            worst.1,
+            worst.2,
+            worst.0,
+            clear.len(),
+            power_high,
+            power_low
+        ),
+        p: Some(p),
+        p_contrary: Some(p_contrary),
+        mc_se: Some(0.0),
+        exact: true,
+        power: Some(power_high),
+        verdict: verdict(p, p_contrary).into(),
+        ..Claim::default()
+    };
+    Some((claim, p, p_contrary))
 }
 
 /// The verdict of a claim whose learner fails the β = 0 gate.

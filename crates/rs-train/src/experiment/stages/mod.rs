@@ -209,6 +209,17 @@ pub(super) fn train_populations(
     let next = std::sync::atomic::AtomicUsize::new(0);
     let failed = std::sync::atomic::AtomicBool::new(false);
     let running = std::sync::atomic::AtomicUsize::new(workers);
+    let work = StageWork {
+        opts,
+        stage,
+        manifest,
+        groups,
+        configs,
+        tasks: &tasks,
+        workers,
+        shared: &shared,
+    };
+    let work = &work;
     let errors: Vec<anyhow::Error> = std::thread::scope(|scope| {
         let handles: Vec<_> = (0..workers)
             .map(|_| {
@@ -219,30 +230,7 @@ pub(super) fn train_populations(
                             let Some(&i) = todo.get(next.fetch_add(1, SeqCst)) else {
                                 break;
                             };
-                            let run_dir = opts.out.join(&manifest.populations[i].dir);
-                            if !opts.quiet {
-                                crate::errln!(
-                                    "[{stage:?} {}/{n}] {} ({} agents)",
-                                    i + 1,
-                                    run_dir.display(),
-                                    groups[i].len()
-                                );
-                            }
-                            // With several workers, each population trains in a process
-                            // of its own (see `spawn_population`).
-                            let done = if workers > 1 {
-                                let dir = &manifest.populations[i].dir;
-                                let spec = format!("{}:{dir}", stage_name(stage));
-                                let what = opts.out.join(dir).display().to_string();
-                                spawn_worker("--worker-population", &spec, &what, &shared)
-                            } else {
-                                let out = Output {
-                                    quiet: opts.quiet,
-                                    json: false,
-                                    shared: Some(shared.clone()),
-                                };
-                                tasks[i].run(opts, stage, &run_dir, &groups[i], &configs[i], out)
-                            };
+                            let done = work.run(i);
                             if let Err(e) = done {
                                 failed.store(true, SeqCst);
                                 return Err(e);
@@ -280,6 +268,55 @@ pub(super) fn train_populations(
             .collect()
     });
     first_error(errors)
+}
+
+/// What every worker of a stage reads: the stage's populations and what each still needs.
+struct StageWork<'a> {
+    opts: &'a ExperimentOptions,
+    stage: crate::experiment::Stage,
+    manifest: &'a crate::experiment::Manifest,
+    groups: &'a [Vec<crate::experiment::Job>],
+    configs: &'a [RunConfig],
+    tasks: &'a [PopulationTask],
+    workers: usize,
+    shared: &'a std::sync::Arc<crate::progress::SharedProgress>,
+}
+
+impl StageWork<'_> {
+    /// Train and test population `i`: in a worker process of its own with several workers
+    /// (see `spawn_population`), in this one otherwise.
+    fn run(&self, i: usize) -> anyhow::Result<()> {
+        let (opts, stage, n) = (self.opts, self.stage, self.groups.len());
+        let run_dir = opts.out.join(&self.manifest.populations[i].dir);
+        if !opts.quiet {
+            crate::errln!(
+                "[{stage:?} {}/{n}] {} ({} agents)",
+                i + 1,
+                run_dir.display(),
+                self.groups[i].len()
+            );
+        }
+        if self.workers > 1 {
+            let dir = &self.manifest.populations[i].dir;
+            let spec = format!("{}:{dir}", stage_name(stage));
+            let what = opts.out.join(dir).display().to_string();
+            spawn_worker("--worker-population", &spec, &what, self.shared)
+        } else {
+            let out = Output {
+                quiet: opts.quiet,
+                json: false,
+                shared: Some(self.shared.clone()),
+            };
+            self.tasks[i].run(
+                opts,
+                stage,
+                &run_dir,
+                &self.groups[i],
+                &self.configs[i],
+                out,
+            )
+        }
+    }
 }
 
 /// What a population still needs: training (unless `trained`: finished earlier), then, for an
