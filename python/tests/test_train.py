@@ -36,6 +36,9 @@ def test_same_bits_as_the_command_line(tmp_path, rs_train):
     cli_eval = json.loads((tmp_path / "cli" / "eval.json").read_text())
     py_eval = json.loads((tmp_path / "py" / "eval.json").read_text())
     assert cli_eval["pooled"] == py_eval["pooled"]
+    # A run the command line made loads as one exptd made.
+    cli_run = exptd.load(tmp_path / "cli")
+    assert np.array_equal(cli_run.returns, run.returns) and cli_run.config == run.config
 
 
 def test_train_save_load_evaluate(tmp_path, rs_train):

@@ -78,20 +78,20 @@ impl Canvas {
             }
         }
         pb.close();
-        if let Some(path) = pb.finish() {
-            self.pixmap.fill_path(
-                &path,
-                &Self::paint(rgb),
-                FillRule::Winding,
-                self.transform,
-                None,
-            );
-        }
+        self.fill(pb.finish(), rgb);
     }
 
     /// A filled disc.
     fn disc(&mut self, (x, y): (f64, f64), radius: f64, rgb: [u8; 3]) {
-        if let Some(path) = PathBuilder::from_circle(x as f32, y as f32, radius as f32) {
+        self.fill(
+            PathBuilder::from_circle(x as f32, y as f32, radius as f32),
+            rgb,
+        );
+    }
+
+    /// `path` filled (nothing where the path is degenerate: `None`).
+    fn fill(&mut self, path: Option<tiny_skia::Path>, rgb: [u8; 3]) {
+        if let Some(path) = path {
             self.pixmap.fill_path(
                 &path,
                 &Self::paint(rgb),
