@@ -31,6 +31,15 @@ LEARNERS = {
 }
 
 
+#: ``rs-train train`` flags that take no value: given when True, left out when False.
+_SWITCHES = ("baseline", "quiet", "json")
+
+
+def _as_list(value, scalar_types) -> list:
+    """``value`` as a list: a scalar alone, any iterable (a generator too) read once."""
+    return [value] if isinstance(value, scalar_types) else list(value)
+
+
 def _flag_value(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
@@ -42,17 +51,15 @@ def _flag_value(value: Any) -> str:
 
 
 def _flags(
-    beta, seeds, episodes, lr, learner, backend, settings: dict[str, Any]
+    betas: list, seed_list: list, episodes, lrs: list | None, learner, backend, settings: dict[str, Any]
 ) -> list[str]:
     if learner not in LEARNERS:
         raise ValueError(f"learner={learner!r}: one of {', '.join(LEARNERS)}")
     algo, variant = LEARNERS[learner]
-    betas = [beta] if isinstance(beta, (int, float, np.number)) else list(beta)
     if not betas:
         raise ValueError("beta: give a number or a non-empty list")
-    seed_list = [seeds] if isinstance(seeds, (int, np.integer)) else list(seeds)
     if not seed_list or any(not isinstance(s, (int, np.integer)) or isinstance(s, bool) for s in seed_list):
-        raise ValueError(f"seeds: give an integer or an iterable of integers, got {seeds!r}")
+        raise ValueError(f"seeds: give an integer or an iterable of integers, got {seed_list!r}")
     args = [
         f"--algo={algo}",
         f"--variant={variant}",
@@ -61,8 +68,7 @@ def _flags(
     ]
     if episodes is not None:
         args.append(f"--episodes={int(episodes)}")
-    if lr is not None:
-        lrs = [lr] if isinstance(lr, (int, float, np.number)) else list(lr)
+    if lrs is not None:
         args.append("--lr=" + ",".join(repr(float(v)) for v in lrs))
     if backend is not None:
         args.append(f"--backend={backend}")
@@ -72,9 +78,10 @@ def _flags(
                 args.append(f"--set={name}={_flag_value(float(v))}")
             continue
         flag = "--" + key.replace("_", "-")
-        if value is True and key in ("baseline", "quiet", "json"):
-            args.append(flag)
-        elif value is not False or key not in ("baseline", "quiet", "json"):
+        if key in _SWITCHES:
+            if value:
+                args.append(flag)
+        else:
             args.append(f"{flag}={_flag_value(value)}")
     return args
 
@@ -111,7 +118,11 @@ def train(
     Ctrl-C stops the run cleanly (native environments: after writing a checkpoint, which
     ``rs-train resume`` continues) and raises ``KeyboardInterrupt``.
     """
-    args = _flags(beta, seeds, episodes, lr, learner, backend, settings)
+    numbers = (int, float, np.number)
+    betas = _as_list(beta, numbers)
+    seed_list = _as_list(seeds, (int, np.integer))
+    lrs = None if lr is None else _as_list(lr, numbers)
+    args = _flags(betas, seed_list, episodes, lrs, learner, backend, settings)
     if isinstance(env, str) and env in _NATIVE:
         args.append(f"--env={_NATIVE[env]}")
         if out is not None:
@@ -122,10 +133,8 @@ def train(
     if out is not None:
         raise ValueError("out= saves native runs; a run on a Python environment is returned in memory")
     make = _maker(env)
-    seed_count = 1 if isinstance(seeds, (int, np.integer)) else len(list(seeds))
-    betas = 1 if isinstance(beta, (int, float, np.number)) else len(list(beta))
-    lrs = 1 if lr is None or isinstance(lr, (int, float, np.number)) else len(list(lr))
-    envs = [make() for _ in range(seed_count * betas * lrs)]
+    # one agent per (seed, beta, lr), as rs-train builds the population
+    envs = [make() for _ in range(len(seed_list) * len(betas) * len(lrs or [None]))]
     observation_size, num_actions = _check_spaces(envs[0])
     for e in envs[1:]:
         if _check_spaces(e) != (observation_size, num_actions):
@@ -236,7 +245,7 @@ class Run:
             if constants:
                 raise ValueError("constants change a native environment; make the Python environment with them instead")
             envs = [self._make_env() for _ in range(self.agents)]
-            seed = 12345 if seed is None else int(seed)
+            seed = self.config["eval_seed"] if seed is None else int(seed)
             return json.loads(self._policy.evaluate_python(envs, int(episodes), seed))
         sets = [(k, float(v)) for k, v in constants.items()]
         return json.loads(self._policy.evaluate_native(int(episodes), seed, sets))

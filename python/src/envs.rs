@@ -121,8 +121,8 @@ pub fn bounds(low: Option<f64>, high: Option<f64>, default: (f64, f64)) -> Optio
 /// The default reset bounds of `kind` (Gymnasium's).
 pub fn default_bounds(kind: EnvKind) -> (f64, f64) {
     match kind {
-        EnvKind::Cartpole => (-0.05, 0.05),
-        EnvKind::Acrobot => (-0.1, 0.1),
+        EnvKind::Cartpole => CartPole::RESET_BOUNDS,
+        EnvKind::Acrobot => Acrobot::RESET_BOUNDS,
     }
 }
 
@@ -222,22 +222,9 @@ impl NativeEnv {
         height: Option<u32>,
     ) -> PyResult<Bound<'py, PyArray3<u8>>> {
         let state = self.env.env().state();
-        let size = match (width, height) {
-            (None, None) => None,
-            (w, h) => {
-                let (dw, dh) = match self.spec.kind() {
-                    EnvKind::Cartpole => rs_envs::render::CARTPOLE_SIZE,
-                    EnvKind::Acrobot => rs_envs::render::ACROBOT_SIZE,
-                };
-                Some((w.unwrap_or(dw), h.unwrap_or(dh)))
-            }
-        };
+        let (dw, dh) = rs_envs::render::default_size(self.spec.kind());
+        let size = Some((width.unwrap_or(dw), height.unwrap_or(dh)));
         frame(py, &self.spec, &state, size)
-    }
-
-    /// The environment's settings as `config.json` holds them (a JSON string).
-    fn spec_json(&self) -> PyResult<String> {
-        serde_json::to_string(&self.spec).map_err(|e| value_error(e.to_string()))
     }
 
     /// Length of the observation.

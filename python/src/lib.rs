@@ -31,7 +31,6 @@ fn _exptd(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(training::train_cli, m)?)?;
     m.add_function(wrap_pyfunction!(training::train_python, m)?)?;
     m.add_function(wrap_pyfunction!(policy::load_policy, m)?)?;
-    m.add_function(wrap_pyfunction!(policy::evaluate_run, m)?)?;
     m.add_function(wrap_pyfunction!(envs::param_names, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -261,18 +261,6 @@ pub fn load_policy(path: PathBuf) -> PyResult<Policy> {
     ))
 }
 
-/// `rs-train eval PATH --episodes N [--seed S]` without the table: the report as JSON.
-#[pyfunction]
-#[pyo3(signature = (path, episodes, seed=None))]
-pub fn evaluate_run(
-    py: Python<'_>,
-    path: PathBuf,
-    episodes: usize,
-    seed: Option<u64>,
-) -> PyResult<String> {
-    load_policy(path)?.evaluate_native(py, episodes, seed, None)
-}
-
 /// A checkpoint's actor on backend B.
 struct Load<'a> {
     checked: &'a rs_train::checkpoint::Checked,

@@ -4,7 +4,7 @@
 //! another shape, a NaN), stops the run; the trainer's error then gives way to the Python
 //! exception, which [`Failure::take`] hands back.
 
-use numpy::{PyReadonlyArray1, PyUntypedArrayMethods};
+use numpy::{PyArrayMethods, PyReadonlyArray1, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -58,33 +58,51 @@ impl PyEnv {
         }
     }
 
-    /// `obs` as f32 values, refused unless it has the observation space's size.
+    /// `obs` as f32 values, refused unless it has the observation space's size; `action` names
+    /// the call that returned it in a message (`None`: `reset()`).
     fn observation(
         &self,
         py: Python<'_>,
         obs: &Bound<'_, PyAny>,
-        call: &str,
+        action: Option<usize>,
     ) -> PyResult<Observation> {
-        let np = py.import("numpy")?;
-        let kwargs = PyDict::new(py);
-        kwargs.set_item("dtype", np.getattr("float32")?)?;
-        let flat = np
-            .call_method("asarray", (obs,), Some(&kwargs))?
-            .call_method0("ravel")?;
-        let arr: PyReadonlyArray1<'_, f32> = flat.extract()?;
+        // A flat float32 array (what a Box space of float32 gives) is read as it is; anything
+        // else goes through numpy.asarray(obs, dtype=float32).ravel().
+        let arr: PyReadonlyArray1<'_, f32> = match obs.extract() {
+            Ok(a) => a,
+            Err(_) => {
+                let np = py.import("numpy")?;
+                let kwargs = PyDict::new(py);
+                kwargs.set_item("dtype", np.getattr("float32")?)?;
+                np.call_method("asarray", (obs,), Some(&kwargs))?
+                    .call_method0("ravel")?
+                    .extract()?
+            }
+        };
+        let call = || action.map_or_else(|| "reset()".to_string(), |a| format!("step({a})"));
         if arr.len() != self.observation_size {
             return Err(PyValueError::new_err(format!(
-                "agent {}'s environment returned an observation of {} values from {call}; its observation space has {}",
+                "agent {}'s environment returned an observation of {} values from {}; its observation space has {}",
                 self.agent,
                 arr.len(),
+                call(),
                 self.observation_size
             )));
         }
-        let values = arr.as_slice()?;
+        // A strided view (a column of a larger array) is copied rather than refused.
+        let owned;
+        let values: &[f32] = match arr.as_slice() {
+            Ok(v) => v,
+            Err(_) => {
+                owned = arr.to_vec()?;
+                &owned
+            }
+        };
         if let Some(v) = values.iter().find(|v| !v.is_finite()) {
             return Err(PyValueError::new_err(format!(
-                "agent {}'s environment returned an observation holding {v} from {call}: observations must be finite",
-                self.agent
+                "agent {}'s environment returned an observation holding {v} from {}: observations must be finite",
+                self.agent,
+                call()
             )));
         }
         Ok(Observation::from_slice(values))
@@ -102,7 +120,7 @@ impl PyEnv {
                         self.agent
                     ))
                 })?;
-            self.observation(py, &obs, "reset()")
+            self.observation(py, &obs, None)
         })
     }
 
@@ -123,7 +141,7 @@ impl PyEnv {
                 )));
             }
             Ok(Step {
-                observation: self.observation(py, &obs, &format!("step({action})"))?,
+                observation: self.observation(py, &obs, Some(action))?,
                 reward,
                 terminated,
                 truncated,

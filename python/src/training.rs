@@ -53,19 +53,25 @@ pub fn interruptible<R: Send>(py: Python<'_>, job: impl FnOnce() -> R + Send) ->
     }
 }
 
+/// `rs-train train ARGS…`'s flags, parsed by the command line's own parser (clap's message as a
+/// `ValueError`).
+fn train_args(args: Vec<String>) -> PyResult<rs_train::args::TrainArgs> {
+    let argv = ["rs-train".to_string(), "train".to_string()]
+        .into_iter()
+        .chain(args);
+    let cli = rs_train::args::Cli::parse_from(argv)
+        .map_err(|e| value_error(e.render().to_string().trim_end().to_string()))?;
+    match cli.command {
+        Some(rs_train::args::Command::Train(train)) => Ok(train),
+        _ => Err(value_error("not a train command")),
+    }
+}
+
 /// `rs-train train ARGS…` (the flags as the command line takes them, `train` implied): the run
 /// directory it trained.
 #[pyfunction]
 pub fn train_cli(py: Python<'_>, args: Vec<String>) -> PyResult<PathBuf> {
-    let cli = rs_train::args::Cli::parse_from(
-        std::iter::once("rs-train".to_string())
-            .chain(std::iter::once("train".to_string()))
-            .chain(args),
-    )
-    .map_err(|e| value_error(e.render().to_string().trim_end().to_string()))?;
-    let Some(rs_train::args::Command::Train(train)) = cli.command else {
-        return Err(value_error("not a train command"));
-    };
+    let train = train_args(args)?;
     interruptible(py, move || rs_train::commands::train::start(&train))?.map_err(cli_error)
 }
 
@@ -83,15 +89,7 @@ pub fn train_python<'py>(
     num_actions: usize,
     progress: bool,
 ) -> PyResult<(Bound<'py, PyArray2<f64>>, Policy)> {
-    let cli = rs_train::args::Cli::parse_from(
-        ["rs-train".to_string(), "train".to_string()]
-            .into_iter()
-            .chain(args),
-    )
-    .map_err(|e| value_error(e.render().to_string().trim_end().to_string()))?;
-    let Some(rs_train::args::Command::Train(train)) = cli.command else {
-        return Err(value_error("not a train command"));
-    };
+    let train = train_args(args)?;
     let config = rs_train::commands::train::config(&train).map_err(|e| cli_error(e.into()))?;
     if envs.len() != config.agents.len() {
         return Err(value_error(format!(
@@ -184,11 +182,7 @@ impl WithBackend for TrainPython<'_> {
             returns.push((e.agent, e.episode as usize, e.episode_return));
         }
         bar.finish_and_clear();
-        if signals::token().is_cancelled() {
-            return Err(pyo3::exceptions::PyKeyboardInterrupt::new_err(
-                "training stopped by Ctrl-C",
-            ));
-        }
+        // A run stopped by Ctrl-C ends here early; `interruptible` raises the interrupt.
         let actor = trainer.into_learner().actor().valid();
         Ok((returns, Box::new(actor)))
     }

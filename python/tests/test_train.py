@@ -153,6 +153,14 @@ def test_a_gymnasium_id_trains(tmp_path):
     assert run.returns.shape == (2, 3) and np.all(run.returns >= 1)
 
 
+def test_seeds_and_betas_may_be_generators():
+    # Read once: a generator of seeds gives as many agents (and environments) as a list.
+    run = exptd.train(
+        env="CartPole-v1", seeds=(s for s in [3, 4]), beta=(b for b in [0.0, 0.01]), episodes=2, progress=False
+    )
+    assert run.returns.shape == (4, 2) and list(run.seeds) == [3, 3, 4, 4]
+
+
 def test_ctrl_c_checkpoints_raises_and_leaves_the_interpreter_usable(tmp_path):
     out = tmp_path / "long"
     timer = threading.Timer(1.5, lambda: os.kill(os.getpid(), signal.SIGINT))

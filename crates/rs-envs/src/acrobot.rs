@@ -360,6 +360,10 @@ impl Acrobot {
         Ok(())
     }
 
+    /// The bounds of `reset`'s uniform draws without `options` (Gymnasium's: every state value
+    /// in [-0.1, 0.1]).
+    pub const RESET_BOUNDS: (f64, f64) = (-0.1, 0.1);
+
     /// Reset with each state component uniform in `[low, high]` (Gymnasium's
     /// `options={"low": low, "high": high}`), rounded to f32 as numpy does.
     pub fn reset_with_bounds(
@@ -450,7 +454,8 @@ impl Env for Acrobot {
     }
 
     fn reset(&mut self, seed: Option<u64>) -> Observation {
-        self.reset_with_bounds(seed, -0.1, 0.1)
+        let (low, high) = Self::RESET_BOUNDS;
+        self.reset_with_bounds(seed, low, high)
             .expect("the default bounds are valid")
     }
 

@@ -281,6 +281,10 @@ impl CartPole {
         Ok(())
     }
 
+    /// The bounds of `reset`'s uniform draws without `options` (Gymnasium's: every state value
+    /// in [-0.05, 0.05]).
+    pub const RESET_BOUNDS: (f64, f64) = (-0.05, 0.05);
+
     /// Reset with each state component uniform in `[low, high]` (Gymnasium's
     /// `options={"low": low, "high": high}`).
     pub fn reset_with_bounds(
@@ -334,7 +338,8 @@ impl Env for CartPole {
     }
 
     fn reset(&mut self, seed: Option<u64>) -> Observation {
-        self.reset_with_bounds(seed, -0.05, 0.05)
+        let (low, high) = Self::RESET_BOUNDS;
+        self.reset_with_bounds(seed, low, high)
             .expect("the default bounds are valid")
     }
 

@@ -244,15 +244,18 @@ pub fn draw(
     state: &[f64],
     size: Option<(u32, u32)>,
 ) -> Result<Frame, EnvError> {
+    let (w, h) = size.unwrap_or(default_size(spec.kind()));
     match spec {
-        crate::EnvSpec::Cartpole(c) => {
-            let (w, h) = size.unwrap_or(CARTPOLE_SIZE);
-            cartpole(c, state, w, h)
-        }
-        crate::EnvSpec::Acrobot(c) => {
-            let (w, h) = size.unwrap_or(ACROBOT_SIZE);
-            acrobot(c, state, w, h)
-        }
+        crate::EnvSpec::Cartpole(c) => cartpole(c, state, w, h),
+        crate::EnvSpec::Acrobot(c) => acrobot(c, state, w, h),
+    }
+}
+
+/// Gymnasium's picture size of environment `kind` ([`CARTPOLE_SIZE`], [`ACROBOT_SIZE`]).
+pub fn default_size(kind: crate::EnvKind) -> (u32, u32) {
+    match kind {
+        crate::EnvKind::Cartpole => CARTPOLE_SIZE,
+        crate::EnvKind::Acrobot => ACROBOT_SIZE,
     }
 }
 

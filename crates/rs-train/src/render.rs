@@ -74,20 +74,19 @@ pub fn write_gif<B: PopulationOps>(
     }
     let actor = actor.select(agents);
     let spec = &config.env;
-    let (w, h) = match spec.kind() {
-        EnvKind::Cartpole => rs_envs::render::CARTPOLE_SIZE,
-        EnvKind::Acrobot => rs_envs::render::ACROBOT_SIZE,
-    };
+    let (w, h) = rs_envs::render::default_size(spec.kind());
     // A 2,400-pixel-wide strip at most: each picture shrinks with more agents.
     let scale = (2400.0 / (w as f64 * agents.len() as f64)).min(1.0);
     let (fw, fh) = (
         ((w as f64 * scale) as u32).max(1),
         ((h as f64 * scale) as u32).max(1),
     );
-    let (fps, d) = match spec.kind() {
-        EnvKind::Cartpole => (50, 4),
-        EnvKind::Acrobot => (15, 6),
+    // Gymnasium's `render_fps`
+    let fps = match spec.kind() {
+        EnvKind::Cartpole => 50,
+        EnvKind::Acrobot => 15,
     };
+    let d = spec.observation_size();
     let mut envs: Vec<_> = agents.iter().map(|_| spec.make()).collect();
     let mut rngs: Vec<NumpyRng> = agents
         .iter()
