@@ -162,7 +162,7 @@ pub fn binomial_at_most(n: usize, k: usize, p: f64) -> f64 {
 }
 
 /// P(X = i) for X ~ Binomial(n, p), through ln Γ.
-fn binomial_pmf(n: usize, i: usize, p: f64) -> f64 {
+pub fn binomial_pmf(n: usize, i: usize, p: f64) -> f64 {
     let (n, i) = (n as f64, i as f64);
     let ln_choose = ln_gamma(n + 1.0) - ln_gamma(i + 1.0) - ln_gamma(n - i + 1.0);
     (ln_choose + i * p.ln() + (n - i) * (1.0 - p).ln()).exp()

@@ -24,6 +24,54 @@ pub enum Objective {
     Nested,
     /// The certainty equivalent of the episode's discounted return (REINFORCE).
     Return,
+    /// What the published code's losses target (the `authors` variant): its critic V̄ = e^u
+    /// has the fixed point V̄(s) = E[e^{βr}·(ε + V̄(s′))^γ] with V̄ = 0 at an end and
+    /// ε = [`AUTHORS_FLOOR`], i.e. u(s) = ln Σ p·exp(β·r + γ·ln(ε + e^{u(s′)})) — the nested
+    /// recursion with an end worth ln ε ≈ −34.5 instead of 0, so that the episode's length
+    /// weighs in (γ^τ·ln ε); and its actor ascends V̄ scaled by |β|, negated for β < 0 only
+    /// where every reward is ≤ 0 (`negative_rewards`): there it minimises u (maximises the
+    /// certainty equivalent), elsewhere it maximises u — for β < 0 that is the *least*
+    /// certainty equivalent. At β = 0 it is [`Objective::Nested`]'s.
+    Authors {
+        /// Every reward of the MDP is ≤ 0 (the sign rule's condition).
+        negative_rewards: bool,
+    },
+}
+
+/// ε of the published code's critic target exp(βr + γ·ln(ε + relu(V̄(s′)))).
+pub const AUTHORS_FLOOR: f64 = 1e-15;
+
+impl Objective {
+    /// Whether the objective's optimum minimises the value u at `beta` (β < 0 for the nested
+    /// and return objectives; for the published code's, β < 0 on an MDP of costs only).
+    pub fn minimises(self, beta: f64) -> bool {
+        match self {
+            Objective::Nested | Objective::Return => beta < 0.0,
+            Objective::Authors { negative_rewards } => beta < 0.0 && negative_rewards,
+        }
+    }
+
+    /// How far `value` falls short of the optimum's `best`, in reward units (≥ 0 where `best`
+    /// is the optimum): (best − value)/|β| in the optimum's direction, best − value at β = 0.
+    pub fn shortfall(self, best: f64, value: f64, beta: f64) -> f64 {
+        if beta == 0.0 {
+            best - value
+        } else if self.minimises(beta) {
+            (value - best) / beta.abs()
+        } else {
+            (best - value) / beta.abs()
+        }
+    }
+}
+
+/// ln(ε + e^u), stably (u = −∞ gives ln ε).
+fn ln_floor_plus_exp(u: f64) -> f64 {
+    let floor = AUTHORS_FLOOR.ln();
+    if u > floor {
+        u + (floor - u).exp().ln_1p()
+    } else {
+        floor + (u - floor).exp().ln_1p()
+    }
 }
 
 /// A policy for [`evaluate_horizon`] and [`reach_probability`].
@@ -78,19 +126,25 @@ fn action_value(
 ) -> f64 {
     let outs = &mdp.transitions[s][a];
     let (weight, carry) = match objective {
-        Objective::Nested => (1.0, gamma),
+        Objective::Nested | Objective::Authors { .. } => (1.0, gamma),
         Objective::Return => (gamma.powi(t as i32), 1.0),
     };
     if beta == 0.0 {
-        outs.iter()
+        return outs
+            .iter()
             .map(|o| o.prob * (weight * o.reward + carry * next[o.next]))
-            .sum()
-    } else {
-        log_sum_exp(
-            outs.iter()
-                .map(|o| (o.prob, beta * weight * o.reward + carry * next[o.next])),
-        )
+            .sum();
     }
+    // the published code's critic: an end is V̄ = 0, every next state ε + V̄
+    let after = |o: &super::Outcome| match objective {
+        Objective::Authors { .. } if mdp.terminal[o.next] => AUTHORS_FLOOR.ln(),
+        Objective::Authors { .. } => ln_floor_plus_exp(next[o.next]),
+        _ => next[o.next],
+    };
+    log_sum_exp(
+        outs.iter()
+            .map(|o| (o.prob, beta * weight * o.reward + carry * after(o))),
+    )
 }
 
 /// The optimum of `objective` under the cap, by backward induction over t = T−1..0.
@@ -101,7 +155,8 @@ pub fn solve_horizon(
     objective: Objective,
 ) -> HorizonSolution {
     let (n, horizon) = (mdp.num_states(), mdp.max_steps as usize);
-    let better = |x: f64, y: f64| if beta < 0.0 { x < y } else { x > y };
+    let minimise = objective.minimises(beta);
+    let better = |x: f64, y: f64| if minimise { x < y } else { x > y };
     let mut value = vec![vec![0.0; n]; horizon + 1];
     let mut policy = vec![vec![0usize; n]; horizon];
     for t in (0..horizon).rev() {
@@ -229,229 +284,90 @@ pub fn switching_points_horizon(
     super::solve::switches(action, lo, hi, steps, tol)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::super::{evaluate, solve, switching_points};
-    use super::*;
-    use crate::NumpyRng;
-    use crate::onehot::DiscreteEnv;
+/// The optimum of an objective on a layered MDP ([`TabularMdp::layers`]) as the stationary
+/// policy it is: each state's value, action and action values at the one step it occurs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Optimum {
+    /// u or w of each state at its step (0 in terminal states).
+    pub value: Vec<f64>,
+    /// An optimal action per non-terminal state (ties: the lowest index); 0 in terminal states.
+    pub policy: Vec<usize>,
+    /// Per non-terminal state, each action's value at its step (empty in terminal states).
+    pub q: Vec<Vec<f64>>,
+}
 
-    fn uniform(mdp: &TabularMdp) -> Vec<Vec<f64>> {
-        let k = mdp.num_actions();
-        vec![vec![1.0 / k as f64; k]; mdp.num_states()]
-    }
-
-    /// The shortcut's switching point from its explicit formulas: the safe path's u is
-    /// β·Σ_{k<8} −γ^k; the short path's u_k = ln(0.95·e^{−β + γu_{k+1}} + 0.05·e^{−20β}),
-    /// u_3 = 0, from step 3 back to the start; bisected on their difference.
-    #[test]
-    fn the_shortcut_switches_where_its_formulas_say() {
-        let gamma = 0.99f64;
-        let diff = |beta: f64| {
-            let safe = beta * -(0..8).map(|k| gamma.powi(k)).sum::<f64>();
-            let mut u = 0.0;
-            for _ in 0..3 {
-                u = (0.95 * (-beta + gamma * u).exp() + 0.05 * (-20.0 * beta).exp()).ln();
-            }
-            // the certainty equivalents' difference (short − safe)
-            (u - safe) / beta
-        };
-        let (mut lo, mut hi) = (-0.2, -0.01);
-        for _ in 0..200 {
-            let m = 0.5 * (lo + hi);
-            if (diff(m) > 0.0) == (diff(lo) > 0.0) {
-                lo = m;
-            } else {
-                hi = m;
-            }
-        }
-        assert!((lo - -0.082_192_683_3).abs() < 1e-9, "{lo}");
-        let mdp = TabularMdp::risky_shortcut_default();
-        for found in [
-            switching_points(&mdp, 0, gamma, -0.2, -0.01, 19, 1e-11),
-            switching_points_horizon(
-                &mdp,
-                (0, 0),
-                gamma,
-                Objective::Nested,
-                -0.2,
-                -0.01,
-                19,
-                1e-11,
-            ),
-        ] {
-            assert_eq!(found.len(), 1, "{found:?}");
-            assert!((found[0] - lo).abs() < 1e-9, "{found:?} {lo}");
-        }
-    }
-
-    /// REINFORCE's objective switches elsewhere: −0.083179 at γ = 0.99 (−0.088087 at γ = 1),
-    /// by the certainty equivalent of the short path's return distribution (a crash at step t
-    /// pays −Σ_{k<t} γ^k − 20γ^t) against the safe path's −Σ_{k<8} γ^k.
-    #[test]
-    fn reinforces_objective_has_its_own_switching_point() {
-        let mdp = TabularMdp::risky_shortcut_default();
-        for (gamma, want) in [(0.99, -0.083_179), (1.0, -0.088_087)] {
-            let found = switching_points_horizon(
-                &mdp,
-                (0, 0),
-                gamma,
-                Objective::Return,
-                -0.2,
-                -0.01,
-                19,
-                1e-11,
-            );
-            assert_eq!(found.len(), 1, "{found:?}");
-            assert!((found[0] - want).abs() < 1e-5, "γ {gamma}: {found:?}");
-        }
-        // a gamble is one step: both objectives and the unbounded solve agree
-        let g = TabularMdp::gamble_default();
-        let want = (0.4f64 / 0.6).ln();
-        for objective in [Objective::Nested, Objective::Return] {
-            let found = switching_points_horizon(&g, (0, 0), 0.99, objective, -2.0, 2.0, 40, 1e-12);
-            assert!(
-                found.len() == 1 && (found[0] - want).abs() < 1e-9,
-                "{found:?}"
-            );
-        }
-    }
-
-    /// Where every policy ends before the cap (the gambles and the shortcut), the capped nested
-    /// values are the unbounded ones, for the optimum and for uniform play, at every sign of β;
-    /// on the cliff uniform play reaches the cap, so there they differ.
-    #[test]
-    fn the_cap_binds_on_the_cliff_only() {
-        let gamma = 0.99;
-        for mdp in [
-            TabularMdp::gamble_default(),
-            TabularMdp::gamble_costs(),
-            TabularMdp::risky_shortcut_default(),
-        ] {
-            let pi = uniform(&mdp);
-            assert_eq!(
-                cap_probability(&mdp, Policy::Stationary(&pi)),
-                0.0,
-                "{}",
-                mdp.name
-            );
-            for beta in [-1.0, -0.1, 0.0, 0.3] {
-                let capped = solve_horizon(&mdp, beta, gamma, Objective::Nested);
-                let free = solve(&mdp, beta, gamma, 1e-14);
-                let s = mdp.start;
-                assert!(
-                    (capped.value[0][s] - free.u[s]).abs() < 1e-12,
-                    "{} {beta}",
-                    mdp.name
-                );
-                let e = evaluate_horizon(
-                    &mdp,
-                    Policy::Stationary(&pi),
-                    beta,
-                    gamma,
-                    Objective::Nested,
-                );
-                let f = evaluate(&mdp, &pi, beta, gamma, 1e-14);
-                assert!((e[s] - f[s]).abs() < 1e-12, "{} {beta}", mdp.name);
-            }
-        }
-        let cliff = TabularMdp::slippery_cliff_default();
-        let pi = uniform(&cliff);
-        let p_cap = cap_probability(&cliff, Policy::Stationary(&pi));
-        assert!(p_cap > 1e-9 && p_cap < 0.1, "{p_cap}");
-    }
-
-    /// The finite-horizon evaluation against Monte Carlo of the environment itself: uniform
-    /// play on the slippery cliff, 200,000 episodes, the certainty equivalent of the discounted
-    /// return at β = 0.2 and the mean return at β = 0, each within 4 standard errors.
-    #[test]
-    fn the_finite_horizon_values_are_the_environments() {
-        let mut env = TabularMdp::slippery_cliff_default();
-        let gamma = 0.99f64;
-        let pi = uniform(&env);
-        let mut rng = NumpyRng::from_seed(7);
-        let episodes = 200_000;
-        let returns: Vec<f64> = (0..episodes)
-            .map(|i| {
-                env.reset(Some(i));
-                let (mut g, mut t) = (0.0, 0);
-                loop {
-                    let a = ((rng.next_double() * 4.0) as usize).min(3);
-                    let step = env.step(a).expect("a valid action");
-                    g += gamma.powi(t) * step.reward;
-                    t += 1;
-                    if step.terminated || step.truncated {
-                        break;
-                    }
-                }
-                g
+impl Optimum {
+    /// The policy as π(a|s) (one-hot rows), for [`reach_probability`] and
+    /// [`evaluate_horizon`].
+    pub fn pi(&self, mdp: &TabularMdp) -> Vec<Vec<f64>> {
+        (0..mdp.num_states())
+            .map(|s| {
+                (0..mdp.num_actions())
+                    .map(|a| f64::from(u8::from(self.policy[s] == a)))
+                    .collect()
             })
-            .collect();
-        let n = episodes as f64;
-        // β = 0: the mean discounted return
-        let mean = returns.iter().sum::<f64>() / n;
-        let sd = (returns.iter().map(|g| (g - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
-        let exact = evaluate_horizon(&env, Policy::Stationary(&pi), 0.0, gamma, Objective::Return);
-        assert!(
-            (mean - exact[env.start]).abs() < 4.0 * sd / n.sqrt(),
-            "{mean} {}",
-            exact[env.start]
-        );
-        // β = 0.2: E e^{βG}, by the delta method on its logarithm
-        let beta = 0.2;
-        let e: Vec<f64> = returns.iter().map(|g| (beta * g).exp()).collect();
-        let m = e.iter().sum::<f64>() / n;
-        let se = (e.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt() / n.sqrt();
-        let exact = evaluate_horizon(
-            &env,
-            Policy::Stationary(&pi),
-            beta,
-            gamma,
-            Objective::Return,
-        );
-        assert!(
-            (m.ln() - exact[env.start]).abs() < 4.0 * se / m,
-            "{} {}",
-            m.ln(),
-            exact[env.start]
-        );
-    }
-
-    /// What the default cliff's optimum does (its documentation): the decision state switches
-    /// from "right" to "down" at β* ≈ −1.05, the start from "up" to jumping ("right", into the
-    /// cliff) at β ≈ −0.5487, and no state of the top row is reached by the optimum at these β.
-    #[test]
-    fn the_default_cliffs_optimum_jumps_rather_than_detours() {
-        let mdp = TabularMdp::slippery_cliff_default();
-        let decision = switching_points(&mdp, mdp.decision_state, 0.99, -2.0, 1.0, 30, 1e-9);
-        assert_eq!(decision.len(), 1, "{decision:?}");
-        assert!((decision[0] - -1.05).abs() < 0.01, "{decision:?}");
-        let below = solve(&mdp, decision[0] - 0.05, 0.99, 1e-13);
-        let above = solve(&mdp, decision[0] + 0.05, 0.99, 1e-13);
-        assert_eq!(
-            (
-                above.policy[mdp.decision_state],
-                below.policy[mdp.decision_state]
-            ),
-            (1, 2)
-        );
-        let start = switching_points(&mdp, mdp.start, 0.99, -2.0, 1.0, 30, 1e-9);
-        assert_eq!(start.len(), 1, "{start:?}");
-        assert!((start[0] - -0.548_656).abs() < 1e-4, "{start:?}");
-        assert_eq!(solve(&mdp, -0.6, 0.99, 1e-13).policy[mdp.start], 1);
-        assert_eq!(solve(&mdp, -0.5, 0.99, 1e-13).policy[mdp.start], 0);
-        for beta in [-2.0, -1.5, -1.0, -0.5, 0.0, 0.5, 1.0] {
-            let sol = solve_horizon(&mdp, beta, 0.99, Objective::Nested);
-            let reach = reach_probability(&mdp, Policy::ByStep(&sol.policy));
-            // the top row (states 0..5) is never stepped into by the optimum's own moves from
-            // the row below it ("up" is never optimal there), only reached by slips
-            assert!(
-                (5..10).all(|s| sol.policy[0][s] != 0),
-                "β {beta}: {:?}",
-                sol.policy[0]
-            );
-            let top: f64 = reach[..5].iter().copied().fold(0.0, f64::max);
-            assert!(top < 0.2, "β {beta}: {reach:?}");
-        }
+            .collect()
     }
 }
+
+/// The optimum of `objective` on a layered MDP, read off [`solve_horizon`] at each state's
+/// step; `None` where the MDP is not layered.
+pub fn solve_layered(
+    mdp: &TabularMdp,
+    beta: f64,
+    gamma: f64,
+    objective: Objective,
+) -> Option<Optimum> {
+    let layers = mdp.layers()?;
+    let sol = solve_horizon(mdp, beta, gamma, objective);
+    let n = mdp.num_states();
+    let q = (0..n)
+        .map(|s| {
+            if mdp.terminal[s] {
+                return Vec::new();
+            }
+            let t = layers[s];
+            (0..mdp.num_actions())
+                .map(|a| action_value(mdp, (s, a, t), beta, gamma, objective, &sol.value[t + 1]))
+                .collect()
+        })
+        .collect();
+    Some(Optimum {
+        value: (0..n).map(|s| sol.value[layers[s]][s]).collect(),
+        policy: (0..n).map(|s| sol.policy[layers[s]][s]).collect(),
+        q,
+    })
+}
+
+/// Every state's switching points of `objective` on a layered MDP: per state, the β in
+/// `[lo, hi]` at which its optimal action changes, each to within `tol` (one scan of `steps`
+/// points for all states, then a bisection per change); empty for terminal states; `None`
+/// where the MDP is not layered.
+pub fn state_switches(
+    mdp: &TabularMdp,
+    gamma: f64,
+    objective: Objective,
+    (lo, hi): (f64, f64),
+    steps: usize,
+    tol: f64,
+) -> Option<Vec<Vec<f64>>> {
+    let policy = |beta: f64| solve_layered(mdp, beta, gamma, objective).map(|o| o.policy);
+    let grid: Vec<f64> = (0..=steps)
+        .map(|i| lo + (hi - lo) * i as f64 / steps as f64)
+        .collect();
+    let scanned: Vec<Vec<usize>> = grid.iter().map(|&b| policy(b)).collect::<Option<_>>()?;
+    let mut out = vec![Vec::new(); mdp.num_states()];
+    for (s, found) in out.iter_mut().enumerate() {
+        for (w, acts) in grid.windows(2).zip(scanned.windows(2)) {
+            if acts[0][s] == acts[1][s] {
+                continue;
+            }
+            let action = |beta: f64| policy(beta).map_or(usize::MAX, |p| p[s]);
+            found.extend(super::solve::switches(action, w[0], w[1], 1, tol));
+        }
+    }
+    Some(out)
+}
+
+#[cfg(test)]
+mod tests;

@@ -40,6 +40,7 @@ use crate::{EnvError, NumpyRng};
 use serde::{Deserialize, Serialize};
 
 pub mod horizon;
+mod mdps;
 mod solve;
 pub use solve::{MAX_ITERATIONS, Solution, evaluate, solve, switching_points};
 
@@ -64,7 +65,7 @@ pub struct Outcome {
 ///   [`TabularMdp::max_steps`] steps.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TabularMdp {
-    /// A short name (`gamble`, `risky-shortcut`, `slippery-cliff`).
+    /// A short name (`gamble`, `risky-shortcut`, `cliff-edge`, `slippery-cliff`).
     pub name: String,
     /// `transitions[s][a]`: the outcomes of action a in state s (probabilities summing to 1).
     /// Terminal states have none.
@@ -83,6 +84,9 @@ pub struct TabularMdp {
     /// The state in which reports read the risky choice: the start, except on the cliff (the
     /// state above the start, where "right" runs along the edge).
     pub decision_state: usize,
+    /// Names of the states, for reports (`s0`, `s1`, … unless the constructor names them).
+    #[serde(default)]
+    pub state_names: Vec<String>,
     #[serde(skip)]
     play: Play,
 }
@@ -105,6 +109,7 @@ impl TabularMdp {
         max_steps: u32,
     ) -> Result<Self, String> {
         let n_actions = transitions.iter().map(Vec::len).max().unwrap_or(0);
+        let n = transitions.len();
         let mdp = TabularMdp {
             name: name.to_string(),
             transitions,
@@ -114,6 +119,7 @@ impl TabularMdp {
             risky_action: 0,
             action_names: (0..n_actions).map(|a| format!("action {a}")).collect(),
             decision_state: start,
+            state_names: (0..n).map(|s| format!("s{s}")).collect(),
             play: Play::default(),
         };
         mdp.validate()?;
@@ -169,6 +175,14 @@ impl TabularMdp {
         Ok(())
     }
 
+    /// The name of state `s` (its index where it has none).
+    pub fn state_name(&self, s: usize) -> String {
+        self.state_names
+            .get(s)
+            .cloned()
+            .unwrap_or_else(|| format!("s{s}"))
+    }
+
     /// Number of states.
     pub fn num_states(&self) -> usize {
         self.transitions.len()
@@ -179,196 +193,47 @@ impl TabularMdp {
         self.transitions.iter().map(Vec::len).max().unwrap_or(0)
     }
 
-    /// **Gamble.** One decision, then the episode ends: action 0 pays `sure` for certain,
-    /// action 1 (the lottery) pays `win` with probability `p` and `lose` otherwise.
-    ///
-    /// With `win = sure + d` and `lose = sure − d` (d = win − sure > 0), p·e^{βd} + (1 − p)·e^{−βd}
-    /// = 1 at the switch, whose root other than β = 0 is the closed form
-    /// β* = ln((1 − p)/p) / (win − sure); shifting every reward by a constant (the costs
-    /// version) shifts both certainty equivalents alike and leaves β* where it is.
-    pub fn gamble(sure: f64, win: f64, lose: f64, p: f64) -> Self {
-        let t = vec![
-            vec![
-                vec![Outcome {
-                    prob: 1.0,
-                    next: 1,
-                    reward: sure,
-                }],
-                vec![
-                    Outcome {
-                        prob: p,
-                        next: 1,
-                        reward: win,
-                    },
-                    Outcome {
-                        prob: 1.0 - p,
-                        next: 1,
-                        reward: lose,
-                    },
-                ],
-            ],
-            vec![],
-        ];
-        let mut mdp = TabularMdp::new("gamble", t, vec![false, true], 0, 1)
-            .expect("a valid gamble for 0 < p < 1");
-        mdp.risky_action = 1;
-        mdp.action_names = vec!["sure".into(), "lottery".into()];
-        mdp
-    }
-
-    /// The paper-sized gamble: a sure 1, or 2 with probability 0.6 and 0 otherwise (mean 1.2).
-    /// The risk-neutral choice is the lottery; below β* = ln(0.4/0.6) ≈ −0.405 the sure 1.
-    pub fn gamble_default() -> Self {
-        Self::gamble(1.0, 2.0, 0.0, 0.6)
-    }
-
-    /// The costs version of [`TabularMdp::gamble_default`], every reward less 2 (as Acrobot's
-    /// rewards are costs): a sure −1, or 0 with probability 0.6 and −2 otherwise. The switching
-    /// β is the same (the certainty equivalent shifts by the constant).
-    pub fn gamble_costs() -> Self {
-        let mut m = Self::gamble(-1.0, 0.0, -2.0, 0.6);
-        m.name = "gamble-costs".into();
-        m
-    }
-
-    /// **Risky shortcut.** From the start (state 0), action 0 takes the short path of `short`
-    /// steps, each of which crashes with probability `q` (terminal, reward `−crash`) and
-    /// otherwise moves on at −1; action 1 takes the safe path of `long` steps at −1 each. Both
-    /// paths end in the goal (terminal). Along a path both actions do the same.
-    ///
-    /// States: 0 start, 1..short the short path's, then the long path's, then the goal and the
-    /// crash.
-    pub fn risky_shortcut(short: usize, long: usize, q: f64, crash: f64) -> Self {
-        let n = 1 + (short - 1) + (long - 1) + 2;
-        let goal = n - 2;
-        let wreck = n - 1;
-        let mut t = vec![Vec::new(); n];
-        let mut terminal = vec![false; n];
-        terminal[goal] = true;
-        terminal[wreck] = true;
-        let on_short = |k: usize| if k == short { goal } else { k }; // short-path state k (1-based)
-        let on_long = |k: usize| if k == long { goal } else { short - 1 + k };
-        let risky = |next: usize| {
-            vec![
-                Outcome {
-                    prob: 1.0 - q,
-                    next,
-                    reward: -1.0,
-                },
-                Outcome {
-                    prob: q,
-                    next: wreck,
-                    reward: -crash,
-                },
-            ]
-        };
-        let safe = |next: usize| {
-            vec![Outcome {
-                prob: 1.0,
-                next,
-                reward: -1.0,
-            }]
-        };
-        t[0] = vec![risky(on_short(1)), safe(on_long(1))];
-        for (k, slot) in t.iter_mut().enumerate().take(short).skip(1) {
-            let row = risky(on_short(k + 1));
-            *slot = vec![row.clone(), row];
-        }
-        for k in 1..long {
-            let row = safe(on_long(k + 1));
-            t[short - 1 + k] = vec![row.clone(), row];
-        }
-        let mut mdp = TabularMdp::new("risky-shortcut", t, terminal, 0, 100)
-            .expect("a valid shortcut for short, long >= 1 and 0 < q < 1");
-        mdp.risky_action = 0;
-        mdp.action_names = vec!["short".into(), "safe".into()];
-        mdp
-    }
-
-    /// The default shortcut: 3 steps with a crash probability of 0.05 each (reward −20)
-    /// against 8 safe steps; γ = 0.99 in its tests.
-    pub fn risky_shortcut_default() -> Self {
-        Self::risky_shortcut(3, 8, 0.05, 20.0)
-    }
-
-    /// **Slippery cliff.** A grid of `rows` × `cols` (row 0 at the top) with the start at the
-    /// bottom left, the goal at the bottom right and the cliff between them on the bottom row.
-    /// Actions 0 up, 1 right, 2 down, 3 left; each step costs −1, and with probability `slip`
-    /// the move goes in one of the two perpendicular directions instead (half each). Moving
-    /// off the grid stays in place; entering the cliff ends the episode with reward −`fall`;
-    /// entering the goal ends it.
-    ///
-    /// The route along the cliff is shortest. [`TabularMdp::risky_action`] is "right" (along the
-    /// cliff edge) and [`TabularMdp::decision_state`] the state above the start. What the
-    /// default cliff's optimum does as β decreases is not a safer route: see
-    /// [`TabularMdp::slippery_cliff_default`].
-    pub fn slippery_cliff(rows: usize, cols: usize, slip: f64, fall: f64) -> Self {
-        let n = rows * cols;
-        let id = |r: usize, c: usize| r * cols + c;
-        let start = id(rows - 1, 0);
-        let goal = id(rows - 1, cols - 1);
-        let is_cliff = |r: usize, c: usize| r == rows - 1 && c > 0 && c < cols - 1;
-        let mut terminal = vec![false; n];
-        terminal[goal] = true;
-        for c in 1..cols - 1 {
-            terminal[id(rows - 1, c)] = true;
-        }
-        let moves: [(isize, isize); 4] = [(-1, 0), (0, 1), (1, 0), (0, -1)];
-        let mut t = vec![Vec::new(); n];
-        for r in 0..rows {
-            for c in 0..cols {
-                let s = id(r, c);
-                if terminal[s] {
+    /// The step at which each state occurs, where that is one step only: `Some(layer)` when
+    /// every non-terminal state the start can reach (under any actions) is reached at exactly
+    /// one step t
+    /// and every episode enters a terminal state within the cap (the deepest reachable
+    /// non-terminal state's step + 1 ≤ [`TabularMdp::max_steps`]); terminal states and states
+    /// the start cannot reach get 0. In such a *layered* MDP the step is a function of the state, so every
+    /// finite-horizon optimum ([`horizon`]) is a stationary policy and the cap never binds.
+    pub fn layers(&self) -> Option<Vec<usize>> {
+        let n = self.num_states();
+        let mut layer: Vec<Option<usize>> = vec![None; n];
+        layer[self.start] = Some(0);
+        let mut frontier = vec![self.start];
+        while !frontier.is_empty() {
+            let mut next = Vec::new();
+            for &s in &frontier {
+                let t = layer[s].expect("a state of the frontier has its step");
+                if self.terminal[s] {
                     continue;
                 }
-                t[s] = (0..4)
-                    .map(|a| {
-                        let dirs = [
-                            (a, 1.0 - slip),
-                            ((a + 1) % 4, slip / 2.0),
-                            ((a + 3) % 4, slip / 2.0),
-                        ];
-                        let mut outs: Vec<Outcome> = Vec::new();
-                        for (d, prob) in dirs {
-                            if prob <= 0.0 {
-                                continue;
-                            }
-                            let (dr, dc) = moves[d];
-                            let (nr, nc) = (r as isize + dr, c as isize + dc);
-                            let (nr, nc) =
-                                if nr < 0 || nc < 0 || nr >= rows as isize || nc >= cols as isize {
-                                    (r, c)
-                                } else {
-                                    (nr as usize, nc as usize)
-                                };
-                            let next = id(nr, nc);
-                            let reward = if is_cliff(nr, nc) { -fall } else { -1.0 };
-                            match outs.iter_mut().find(|o| o.next == next) {
-                                Some(o) => o.prob += prob,
-                                None => outs.push(Outcome { prob, next, reward }),
-                            }
+                if t + 1 > self.max_steps as usize {
+                    return None;
+                }
+                for o in self.transitions[s].iter().flatten() {
+                    if self.terminal[o.next] {
+                        continue; // an end may come at any step
+                    }
+                    match layer[o.next] {
+                        Some(u) if u != t + 1 => return None,
+                        Some(_) => {}
+                        None => {
+                            layer[o.next] = Some(t + 1);
+                            next.push(o.next);
                         }
-                        outs
-                    })
-                    .collect();
+                    }
+                }
             }
+            next.sort_unstable();
+            next.dedup();
+            frontier = next;
         }
-        let mut mdp = TabularMdp::new("slippery-cliff", t, terminal, start, 100)
-            .expect("a valid cliff for rows >= 2, cols >= 3 and 0 <= slip < 1");
-        mdp.risky_action = 1;
-        mdp.action_names = vec!["up".into(), "right".into(), "down".into(), "left".into()];
-        mdp.decision_state = id(rows - 2, 0);
-        mdp
-    }
-
-    /// The default cliff: 3 × 5, slip 0.1, a fall costs −10. With γ = 0.99 the risk-neutral
-    /// route runs along the edge. Under the nested recursion the decision state (above the
-    /// start) switches once in β ∈ [−2, 1], at β* ≈ −1.05, from "right" to "down": back to the
-    /// start, to jump into the cliff (a sure −10 ends the episode). The start state itself
-    /// switches from "up" to jumping at β ≈ −0.5487. The route along the top row is never
-    /// optimal in that range (the tests assert each of these).
-    pub fn slippery_cliff_default() -> Self {
-        Self::slippery_cliff(3, 5, 0.1, 10.0)
+        Some(layer.into_iter().map(|l| l.unwrap_or(0)).collect())
     }
 }
 

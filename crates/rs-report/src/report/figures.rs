@@ -204,6 +204,7 @@ fn cvar_beta_figures(
                 y_label: "test CVaR10".into(),
                 categories: betas.iter().map(|b| format!("{b}")).collect(),
                 series,
+                spread: 0.25,
             },
         )?;
         figures.push((stem, format!("{env_name}: CVaR10 against β, per learner")));

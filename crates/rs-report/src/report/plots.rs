@@ -71,6 +71,9 @@ pub struct CategoryChart {
     pub categories: Vec<String>,
     /// The series.
     pub series: Vec<CategorySeries>,
+    /// The distance between neighbouring series' markers within a category (0.25 suits up to
+    /// four series; a category is 1 wide).
+    pub spread: f64,
 }
 
 /// One row of a forest plot: label, estimate, interval, colour group.
@@ -408,7 +411,7 @@ fn draw_categories<DB: DrawingBackend>(
     let k = c.series.len().max(1) as f64;
     for (si, s) in c.series.iter().enumerate() {
         let col = color(si);
-        let offset = |i: usize| i as f64 + (si as f64 - (k - 1.0) / 2.0) * 0.25;
+        let offset = |i: usize| i as f64 + (si as f64 - (k - 1.0) / 2.0) * c.spread;
         // every seed, spread a little across the slot
         chart
             .draw_series(

@@ -1,17 +1,21 @@
-//! The report's "learners against the exact optimum" ([`crate::experiment::truth`]): the registered claims,
-//! the plot per MDP and the section of `report.md`, all from `truth.json`.
+//! The report's "learners against the exact optimum" (rs-train's `experiment::truth`): the
+//! registered claims, the plots per MDP and the section of `report.md`, all from `truth.json`.
 //!
-//! Claim "`L` finds the β-optimal policy of M at every clear β of the grid": at each clear
-//! point, with k of n seeds finding it, the one-sided exact binomial p of "more than half of
-//! the seeds find it" is P(X ≥ k | n, ½). The claim holds only where every point's does, so
-//! its p is the largest of them (an intersection–union test, which needs no multiplicity
-//! correction). Its contrary, "at some clear β at most half find it", has the smallest point
-//! p of P(X ≤ k | n, ½), Bonferroni-corrected over the clear points. Verdicts as every
-//! claim's ([`super::claims::verdict`]), Holm over the family.
+//! Claim "`L` finds the optimum of its objective on M": over the clear points of its grid
+//! (k_i of n seeds finding it at point i, K of N pooled), (i) more than [`RATE`] of the seeds
+//! pooled, one-sided exact binomial P(X ≥ K | N, 0.8) — valid for unequal rates across points
+//! (Hoeffding 1956: a sum of independent Bernoulli variables of mean rate p̄ has tails no
+//! heavier than Binomial(N, p̄)'s beyond its mean) — and (ii) more than half at every clear
+//! point, P(X ≥ k_i | n, ½) each; the claim holds where every part does, so its p is the
+//! largest (an intersection–union test). Its contrary, "the pooled rate is at most 0.8 or at
+//! some clear point at most half find it", takes the smallest of the lower tails,
+//! Bonferroni-corrected over the parts. Verdicts as every claim's ([`super::claims::verdict`]),
+//! Holm over the family's claims and contraries together; each claim states its power at a
+//! true rate of 0.9 and of 0.7 at every clear point (exact, [`power`]).
 
 use super::claims::{ALPHA, Claim, holm_both_ways, verdict};
 use super::plots::{self, CategoryChart, CategorySeries};
-use crate::run_files::{TruthCase, TruthFile, TruthLearner};
+use crate::run_files::{TruthCase, TruthCell, TruthFile, TruthLearner, TruthTrack};
 use crate::stats;
 use std::fmt::Write;
 use std::path::Path;
@@ -19,23 +23,25 @@ use std::path::Path;
 /// The claims' family.
 pub(crate) const FAMILY: &str = "the learners against the exact optimum";
 
+/// The pooled rate a claim must show it exceeds.
+pub(crate) const RATE: f64 = 0.8;
+
+/// The verdict of a claim whose learner fails the β = 0 gate.
+pub const NOT_JUDGED: &str = "not judged";
+
 /// Every learner × MDP claim, with verdicts and Holm-adjusted verdicts.
 pub(crate) fn truth_claims(file: &TruthFile) -> Vec<Claim> {
     let mut out: Vec<(Claim, f64, f64)> = Vec::new();
     let mut gated: Vec<Claim> = Vec::new();
     let n = file.seeds.len();
     for case in &file.cases {
-        for learner in TruthLearner::ALL {
-            let Some((mut claim, p, p_contrary)) = learner_claim(file, case, learner) else {
+        for track in &case.tracks {
+            let Some((mut claim, p, p_contrary)) = learner_claim(file, case, track) else {
                 continue;
             };
             // the β = 0 gate: a learner that does not solve the risk-neutral problem here on a
             // majority of seeds has its risk claim not judged (and out of the family)
-            let neutral = case
-                .points
-                .iter()
-                .find(|p| p.multiple == 0.0)
-                .and_then(|p| p.cells.iter().find(|c| c.learner == learner));
+            let neutral = track.cells.iter().find(|c| c.multiple == 0.0);
             if let Some(cell) = neutral.filter(|c| 2 * c.found() <= n) {
                 claim.comparison = format!(
                     "found at β = 0 on {} of {n} seeds: the risk-neutral optimum is not learnt \
@@ -78,68 +84,69 @@ pub(crate) fn truth_claims(file: &TruthFile) -> Vec<Claim> {
     judged
 }
 
-/// `learner`'s claim on `case` with its p-value and its contrary's (the intersection–union
-/// test over the clear points: found on more than half the seeds at every one); `None` where
-/// the case has no clear point.
+/// The clear points' (β, seeds that found it, seeds) of a track (a diverged cell counts every
+/// seed as not finding it).
+fn clear_counts(file: &TruthFile, track: &TruthTrack) -> Vec<(f64, usize, usize)> {
+    (track.cells.iter())
+        .filter(|c| c.clear)
+        .map(|c| (c.beta, c.found(), file.seeds.len()))
+        .collect()
+}
+
+/// `learner`'s claim on `case` with its p-value and its contrary's; `None` where the track
+/// has no clear point.
 fn learner_claim(
     file: &TruthFile,
     case: &TruthCase,
-    learner: TruthLearner,
+    track: &TruthTrack,
 ) -> Option<(Claim, f64, f64)> {
-    let clear: Vec<(f64, usize, usize)> = case
-        .points
-        .iter()
-        .filter(|p| p.clear)
-        .filter_map(|p| {
-            let c = p.cells.iter().find(|c| c.learner == learner)?;
-            Some((p.beta, c.found(), file.seeds.len()))
-        })
-        .collect();
+    let clear = clear_counts(file, track);
     if clear.is_empty() {
         return None;
     }
-    let p = clear
-        .iter()
+    let (k_all, n_all) = clear.iter().fold((0, 0), |(k, n), c| (k + c.1, n + c.2));
+    let pooled = stats::binomial_at_least(n_all, k_all, RATE);
+    let per_point = (clear.iter())
         .map(|&(_, k, n)| stats::binomial_at_least(n, k, 0.5))
         .fold(0.0, f64::max);
-    let p_contrary = clear
-        .iter()
+    let p = pooled.max(per_point);
+    let contrary = (clear.iter())
         .map(|&(_, k, n)| stats::binomial_at_most(n, k, 0.5))
-        .fold(1.0, f64::min)
-        * clear.len() as f64;
-    let p_contrary = p_contrary.min(1.0);
+        .fold(stats::binomial_at_most(n_all, k_all, RATE), f64::min);
+    let p_contrary = ((clear.len() + 1) as f64 * contrary).min(1.0);
     let worst = clear
         .iter()
         .min_by(|a, b| (a.1 * b.2).cmp(&(b.1 * a.2)))
         .expect("non-empty");
     let n = file.seeds.len();
     let (power_high, power_low) = (power(n, clear.len(), 0.9), power(n, clear.len(), 0.7));
+    let learner = track.learner.name();
     let claim = Claim {
         id: format!(
-            "{}/{}/{}/found",
+            "{}/{learner}/{}/found",
             super::judge::slug(FAMILY),
-            learner.name(),
             case.mdp
         ),
         family: FAMILY.into(),
         claim: format!(
-            "`{}` finds the β-optimal policy of {} at every clear β of the grid",
-            learner.name(),
-            case.mdp
+            "`{learner}` finds the optimum of its objective ({}) on {}: on more than {:.0}% of \
+             the seeds over the clear points and on a majority at each",
+            objective_name(track),
+            case.mdp,
+            100.0 * RATE
         ),
-        learner: learner.name().into(),
+        learner: learner.into(),
         beta: worst.0,
-        metric: "seeds that find the β-optimal policy".into(),
+        metric: "seeds that find the optimum of the learner's objective".into(),
         baseline: "exact optimum".into(),
         comparison: format!(
-            "{} of {} at β = {:.3} ({} clear points; the test's power {:.2} at a true \
-             rate of 0.9 at every point, {:.2} at 0.7)",
+            "{k_all} of {n_all} over {} clear points, fewest {} of {} at β = {:.3} (the \
+             test's power {power_high:.2} at a true rate of 0.9 at every clear point, \
+             {power_low:.2} at 0.7)",
+            clear.len(),
             worst.1,
             worst.2,
             worst.0,
-            clear.len(),
-            power_high,
-            power_low
         ),
         p: Some(p),
         p_contrary: Some(p_contrary),
@@ -152,88 +159,160 @@ fn learner_claim(
     Some((claim, p, p_contrary))
 }
 
-/// The verdict of a claim whose learner fails the β = 0 gate.
-pub const NOT_JUDGED: &str = "not judged";
+/// The objective's short name (the word before its colon).
+fn objective_name(track: &TruthTrack) -> &str {
+    track
+        .objective
+        .split(':')
+        .next()
+        .unwrap_or(&track.objective)
+}
 
 /// The probability that the claim's test passes at level [`ALPHA`] (unadjusted) when the true
 /// rate of finding the optimum is `rate` at each of `points` clear points with `n` seeds each:
-/// P(X ≥ k)^points, k the least count with P(X ≥ k | n, ½) < α.
+/// every point's count at least k (the least with P(X ≥ k | n, ½) < α) and the pooled count at
+/// least K (the least with P(X ≥ K | n·points, 0.8) < α), summed exactly over the points'
+/// counts.
 pub(crate) fn power(n: usize, points: usize, rate: f64) -> f64 {
-    let Some(k) = (0..=n).find(|&k| stats::binomial_at_least(n, k, 0.5) < ALPHA) else {
+    let least = |n: usize, p: f64| (0..=n).find(|&k| stats::binomial_at_least(n, k, p) < ALPHA);
+    let (Some(k_point), Some(k_pool)) = (least(n, 0.5), least(n * points, RATE)) else {
         return 0.0;
     };
-    stats::binomial_at_least(n, k, rate).powi(points as i32)
+    // the distribution of the pooled count, every point at least k_point
+    let mut pooled = vec![1.0f64];
+    for _ in 0..points {
+        let mut next = vec![0.0; pooled.len() + n];
+        for (sum, &w) in pooled.iter().enumerate() {
+            for k in k_point..=n {
+                next[sum + k] += w * stats::binomial_pmf(n, k, rate);
+            }
+        }
+        pooled = next;
+    }
+    pooled.iter().skip(k_pool).sum::<f64>().min(1.0)
 }
 
 fn stem(case: &TruthCase) -> String {
     format!("truth-{}", case.mdp)
 }
 
-/// Per MDP, the fraction of agents taking the risky action in the decision state against β,
-/// one series per learner (90% Wilson interval, each agent's π(risky) a dot) and the DP's
-/// optimal choice; returns (stem, caption) per plot.
+/// The grid's categories ("c = 3", …).
+fn categories(case: &TruthCase) -> Vec<String> {
+    case.multiples()
+        .iter()
+        .map(|c| format!("c = {c}"))
+        .collect()
+}
+
+/// Per MDP two plots against the grid's multiples c of each learner's β*: the share of agents
+/// taking the risky action in the decision state (90% Wilson interval, each agent's π(risky)
+/// a dot, and each objective's optimum), and each agent's value gap over δ (log10; below 0:
+/// within δ); returns (stem, caption) per plot.
 pub(crate) fn truth_figures(out: &Path, file: &TruthFile) -> anyhow::Result<Vec<(String, String)>> {
     let mut figures = Vec::new();
     for case in &file.cases {
-        let mut series: Vec<CategorySeries> = TruthLearner::ALL
-            .iter()
-            .map(|&l| CategorySeries {
-                label: format!("{} (share taking '{}')", l.name(), case.actions.1),
-                values: case
-                    .points
-                    .iter()
-                    .map(|p| {
-                        let c = p.cells.iter().find(|c| c.learner == l);
-                        // a diverged cell: no agents, the whole interval
-                        let (k, n) = c.map_or((0, 0), |c| (c.risky(), c.agents.len()));
-                        let (lo, hi) = stats::wilson90(k, n);
-                        let dots = c.map_or_else(Vec::new, |c| {
-                            c.agents.iter().map(|a| a.p_risky).collect()
-                        });
-                        (k as f64 / n.max(1) as f64, lo, hi, dots)
-                    })
-                    .collect(),
+        let share = |c: &TruthCell| {
+            let (k, n) = (c.risky(), c.agents.len());
+            let (lo, hi) = stats::wilson90(k, n);
+            let dots = c.agents.iter().map(|a| a.p_risky).collect();
+            (k as f64 / n.max(1) as f64, lo, hi, dots)
+        };
+        let mut series: Vec<CategorySeries> = (case.tracks.iter())
+            .map(|t| CategorySeries {
+                label: format!("{} (share taking '{}')", t.learner.name(), case.actions.1),
+                values: t.cells.iter().map(share).collect(),
             })
             .collect();
-        series.push(CategorySeries {
-            label: format!("DP optimum (switches at β* = {:.3})", case.beta_star),
-            values: case
-                .points
-                .iter()
-                .map(|p| {
-                    let v = f64::from(u8::from(p.optimal_risky));
-                    (v, v, v, Vec::new())
-                })
-                .collect(),
-        });
+        // each objective's optimum once, named by the learners it is the optimum of
+        let mut optima: Vec<(Vec<bool>, Vec<&str>)> = Vec::new();
+        for t in &case.tracks {
+            let choice: Vec<bool> = t.cells.iter().map(|c| c.optimal_risky).collect();
+            match optima.iter_mut().find(|o| o.0 == choice) {
+                Some(o) => o.1.push(t.learner.name()),
+                None => optima.push((choice, vec![t.learner.name()])),
+            }
+        }
+        for (choice, learners) in optima {
+            series.push(CategorySeries {
+                label: format!("optimum of {}'s objective", learners.join(", ")),
+                values: (choice.iter())
+                    .map(|&r| {
+                        let v = f64::from(u8::from(r));
+                        (v, v, v, Vec::new())
+                    })
+                    .collect(),
+            });
+        }
+        let spread = 0.8 / series.len() as f64;
         let stem = stem(case);
         plots::category_chart(
             out,
             &stem,
             &CategoryChart {
                 title: format!(
-                    "{}: share of agents taking '{}' against β (90% Wilson interval; dots: each agent's probability)",
+                    "{}: share of agents taking '{}' against c = β/β* (90% Wilson interval; dots: each agent's probability)",
                     case.mdp, case.actions.1
                 ),
-                x_label: "β (categorical; multiples of β*)".into(),
+                x_label: "c = β / β* (each learner's own β*)".into(),
                 y_label: format!("share taking '{}'", case.actions.1),
-                categories: case
-                    .points
-                    .iter()
-                    .map(|p| format!("{:.3}", p.beta))
-                    .collect(),
+                categories: categories(case),
                 series,
+                spread,
             },
         )?;
         figures.push((
-            stem,
+            stem.clone(),
             format!(
-                "{}: the risky choice against β, per learner and the DP",
+                "{}: the risky choice against β, per learner and optimum",
                 case.mdp
             ),
         ));
+        let gap_stem = format!("{stem}-gap");
+        plots::category_chart(out, &gap_stem, &gap_chart(case))?;
+        figures.push((
+            gap_stem,
+            format!("{}: each agent's value gap over δ, per learner", case.mdp),
+        ));
     }
     Ok(figures)
+}
+
+/// The value-gap chart of one MDP: per learner and grid point the median of log10(gap / δ)
+/// with its quartiles, each agent a dot (gaps below 1e-9 drawn at 1e-9).
+fn gap_chart(case: &TruthCase) -> CategoryChart {
+    let ratio = |gap: f64, delta: f64| (gap.max(1e-9) / delta.max(1e-12)).log10();
+    let series = (case.tracks.iter())
+        .map(|t| CategorySeries {
+            label: t.learner.name().to_string(),
+            values: (t.cells.iter())
+                .map(|c| {
+                    let mut r: Vec<f64> = c
+                        .agents
+                        .iter()
+                        .map(|a| ratio(a.value_gap, c.delta))
+                        .collect();
+                    r.sort_by(f64::total_cmp);
+                    let q = |f: f64| r.get(((r.len() as f64 - 1.0) * f).round() as usize);
+                    match (q(0.25), q(0.5), q(0.75)) {
+                        (Some(&lo), Some(&mid), Some(&hi)) => (mid, lo, hi, r.clone()),
+                        // a diverged cell: nothing to draw, a marker at δ itself
+                        _ => (0.0, 0.0, 0.0, Vec::new()),
+                    }
+                })
+                .collect(),
+        })
+        .collect();
+    CategoryChart {
+        title: format!(
+            "{}: value gap over δ, log10 (median and quartiles; dots: each agent; below 0: within δ)",
+            case.mdp
+        ),
+        x_label: "c = β / β* (each learner's own β*)".into(),
+        y_label: "log10(value gap / δ)".into(),
+        categories: categories(case),
+        spread: 0.2,
+        series,
+    }
 }
 
 /// The section of `report.md`.
@@ -242,33 +321,46 @@ pub(crate) fn truth_section(file: &TruthFile, claims: &[Claim]) -> String {
     let _ = writeln!(s, "## The learners against the exact optimum\n");
     let _ = writeln!(
         s,
-        "Small MDPs of `rs_envs::tabular` (one-hot observations), solved exactly by value \
-         iteration on u*(s) = ext_a ln Σ p(s′|s,a) exp(β·r + γ·u*(s′)) (max for β > 0, min for \
-         β < 0; Bellman's equation at β = 0). Each learner trains {} seeds ({}–{}, disjoint from \
-         the seeds 0–9 its rates and budgets were chosen on) at every β = c·β* of a grid of \
-         {} multiples c of the MDP's switching point β*. An agent *finds* the β-optimal policy \
-         when it puts at least {} on the optimal actions in every state the optimal policy \
-         reaches. *Value gap*: CE*(start) − CE^π(start), the certainty equivalents u/β (V at \
-         β = 0) of the optimum and of the exact evaluation of the learned policy, in reward \
-         units. *Clear* points (|c − 1| ≥ ½, marked ✓) are those the claims are judged on; the \
-         others lie close to the switch, where the two actions' values nearly tie. `authors` \
-         is the published code's variant without its stopping rules (those are for Cart-Pole's \
-         and Acrobot's returns); `reinforce` is risk-sensitive REINFORCE (eq. 14). Claims: \
-         one-sided exact binomial tests of \"more than half the seeds find it\" at every clear \
-         point (intersection–union; the contrary Bonferroni-corrected over the points), level \
-         {ALPHA}, Holm over the family's claims and contraries together; each claim states its \
-         power at a true rate of 0.9 and of 0.7 at every clear point. A learner that finds the \
-         β = 0 optimum on at most half the seeds of an MDP is *not judged* there (its risk \
-         claim is left out of the family): it does not solve the risk-neutral problem.\n",
+        "Small layered MDPs of `rs_envs::tabular` (one-hot observations; each state occurs at \
+         one step only and every episode ends before the cap, so each optimum is a stationary \
+         policy and every value below is exact). Each learner is judged against the optimum of \
+         its own objective: `default` and `linear` against the nested recursion their critic \
+         learns, u(s) = ext_a ln Σ p(s′|s,a) exp(β·r + γ·u(s′)) (max for β > 0, min for β < 0, \
+         Bellman's equation at β = 0); `reinforce` (risk-sensitive REINFORCE, eq. 14) against \
+         the certainty equivalent of the episode's discounted return, ln E exp(β·G); \
+         `authors` (the published code's variant without its stopping rules) against what its \
+         losses target, the nested recursion with V̄ = 0 at an end under its ε = 1e-15 floor, \
+         maximised or minimised as its sign rule says. Each learner trains {} seeds ({}–{}, \
+         disjoint from the seeds 0–9 its rates and budgets were chosen on) at every β = c·β* \
+         of {} multiples c, β* the decision state's switch of its objective (the nested one for \
+         `authors`, whose own switches at β = 0). An agent *finds* the optimum when (a) its \
+         *value gap*, the exact shortfall of its policy's certainty equivalent at the start, is \
+         at most δ = {} of the difference between the optimum and the best policy of the other \
+         class (the other choice in the decision state), and (b) it puts at least {} on the \
+         optimal actions in every state the optimum reaches with probability ≥ {}. A grid point \
+         is *clear* (✓) when it lies at least 25% (in β) from every switch of every state the \
+         optimum reaches with probability ≥ {}; the claims are judged on clear points only. \
+         Claims: more than {:.0}% of the seeds pooled over the clear points (exact binomial, \
+         valid for unequal rates by Hoeffding's bound) and a majority at each clear point \
+         (exact binomial), an intersection–union test whose contrary is Bonferroni-corrected \
+         over its parts, level {ALPHA}, Holm over the family's claims and contraries together; \
+         each claim states its power at a true rate of 0.9 and of 0.7 at every clear point. A \
+         learner that finds the β = 0 optimum on at most half the seeds of an MDP is *not \
+         judged* there (its risk claim is left out of the family): it does not solve the \
+         risk-neutral problem.\n",
         file.seeds.len(),
         file.seeds.first().copied().unwrap_or(0),
         file.seeds.last().copied().unwrap_or(0),
-        file.cases.first().map_or(0, |c| c.points.len()),
-        file.found
+        file.cases.first().map_or(0, |c| c.multiples().len()),
+        file.delta_fraction,
+        file.found,
+        file.reached,
+        file.reached,
+        100.0 * RATE,
     );
     let _ = writeln!(
         s,
-        "| claim | fewest seeds | p | verdict | Holm |\n|---|---|---|---|---|"
+        "| claim | seeds that find it | p | verdict | Holm |\n|---|---|---|---|---|"
     );
     for c in claims.iter().filter(|c| c.family == FAMILY) {
         let _ = writeln!(
@@ -292,69 +384,58 @@ pub(crate) fn truth_section(file: &TruthFile, claims: &[Claim]) -> String {
     s
 }
 
-/// One MDP's table: per grid point, each learner's seeds that find the optimum and its mean
-/// value gap; then `default`'s critic against the exact value of its own policy.
+/// One MDP's objectives with their switches, then a table: per grid point c, each learner's
+/// β, clear mark, the optimum's choice, seeds that find it ((a) and (b) apart) and the
+/// median value gap; then `default`'s critic against the exact value of its own policy.
 fn case_table(s: &mut String, case: &TruthCase) {
     let _ = writeln!(
         s,
-        "### {} (γ = {}, {} episodes, rate {:e}, β* = {:.4}; risky action '{}')\n",
-        case.mdp, case.gamma, case.episodes, case.lr, case.beta_star, case.actions.1
+        "### {} (γ = {}, {} episodes, rate {:e}; risky action '{}')\n",
+        case.mdp, case.gamma, case.episodes, case.lr, case.actions.1
     );
-    let _ = writeln!(
-        s,
-        "Cells: seeds that find the β-optimal policy / seeds; mean value gap.\n"
-    );
-    let _ = writeln!(
-        s,
-        "| β | c | clear | DP takes '{}' | {} |",
-        case.actions.1,
-        TruthLearner::ALL
-            .iter()
-            .map(|l| format!("`{}`", l.name()))
-            .collect::<Vec<_>>()
-            .join(" | ")
-    );
-    let _ = writeln!(
-        s,
-        "|---|---|---|---|{}",
-        "---|".repeat(TruthLearner::ALL.len())
-    );
-    for p in &case.points {
-        let cells: Vec<String> = TruthLearner::ALL
-            .iter()
-            .map(|&l| {
-                p.cells
-                    .iter()
-                    .find(|c| c.learner == l)
-                    .map_or("-".into(), |c| {
-                        if let Some(why) = &c.diverged {
-                            return format!("diverged: {why}");
-                        }
-                        let gaps: Vec<f64> = c.agents.iter().map(|a| a.value_gap).collect();
-                        format!(
-                            "{}/{}; {:.3}",
-                            c.found(),
-                            c.agents.len(),
-                            stats::mean(&gaps)
-                        )
-                    })
+    for t in &case.tracks {
+        let switches: Vec<String> = (t.switches.iter())
+            .map(|w| {
+                let b: Vec<String> = w.betas.iter().map(|b| format!("{b:.4}")).collect();
+                format!("{} {}", w.state, b.join(", "))
             })
             .collect();
         let _ = writeln!(
             s,
-            "| {:.3} | {} | {} | {} | {} |",
-            p.beta,
-            p.multiple,
-            if p.clear { "✓" } else { "" },
-            if p.optimal_risky { "yes" } else { "no" },
-            cells.join(" | ")
+            "- `{}`: {}; β* = {:.4}; switches: {}.",
+            t.learner.name(),
+            t.objective,
+            t.beta_star,
+            if switches.is_empty() {
+                "none in the grid's range".into()
+            } else {
+                switches.join("; ")
+            }
         );
     }
-    let critic: Vec<f64> = case
-        .points
-        .iter()
-        .flat_map(|p| p.cells.iter())
-        .filter(|c| c.learner == TruthLearner::Default)
+    let _ = writeln!(
+        s,
+        "\nCells: β (✓ clear), the optimum's choice (R: '{}', S: '{}'), seeds that find it / \
+         seeds (within δ, acting optimally), median value gap / δ.\n",
+        case.actions.1, case.actions.0
+    );
+    let names: Vec<String> = (case.tracks.iter())
+        .map(|t| format!("`{}`", t.learner.name()))
+        .collect();
+    let _ = writeln!(
+        s,
+        "| c | {} |\n|---|{}",
+        names.join(" | "),
+        "---|".repeat(names.len())
+    );
+    for (i, c) in case.multiples().iter().enumerate() {
+        let cells: Vec<String> = (case.tracks.iter())
+            .map(|t| t.cells.get(i).map_or("-".into(), cell_text))
+            .collect();
+        let _ = writeln!(s, "| {c} | {} |", cells.join(" | "));
+    }
+    let critic: Vec<f64> = (case.track(TruthLearner::Default).into_iter())
+        .flat_map(|t| t.cells.iter())
         .flat_map(|c| c.agents.iter().filter_map(|a| a.critic_gap))
         .collect();
     if !critic.is_empty() {
@@ -368,36 +449,89 @@ fn case_table(s: &mut String, case: &TruthCase) {
     }
 }
 
+/// One learner's cell of [`case_table`].
+fn cell_text(c: &TruthCell) -> String {
+    let head = format!(
+        "{:.3}{} {}",
+        c.beta,
+        if c.clear { " ✓" } else { "" },
+        if c.optimal_risky { "R" } else { "S" }
+    );
+    if let Some(why) = &c.diverged {
+        return format!("{head}; diverged: {why}");
+    }
+    let mut gaps: Vec<f64> = c.agents.iter().map(|a| a.value_gap).collect();
+    gaps.sort_by(f64::total_cmp);
+    let median = gaps.get(gaps.len() / 2).copied().unwrap_or(f64::NAN);
+    let over = if c.delta > 0.0 {
+        format!("{:.2}", median / c.delta)
+    } else {
+        "-".into()
+    };
+    format!(
+        "{head}; {}/{} ({}, {}); {over}",
+        c.found(),
+        c.agents.len(),
+        c.within_delta(),
+        c.acts_optimally()
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::run_files::{TruthAgent, TruthCell, TruthTrack};
 
-    /// One MDP, one clear point, 10 seeds: `default` finds it on 9 (p = P(X ≥ 9 | 10, ½) =
-    /// 11/1024), `linear` on 8 (56/1024), `authors` on 1 and `reinforce` on 0 (contraries
-    /// 11/1024 and 1/1024). Holm over the 8 hypotheses together: the sorted p 1/1024, 11/1024,
-    /// 11/1024, 56/1024, … give 8/1024 = 0.0078 (reinforce contradicted), max(7·11, 8)/1024 =
-    /// 0.0752 for `default` and `authors`: not shown. Split into two families of 4 (claims,
-    /// contraries), `default` would be 4·11/1024 = 0.043: supported — the split this test
-    /// forbids.
-    #[test]
-    fn the_truth_family_adjusts_claims_and_contraries_together() {
-        use crate::run_files::{TruthAgent, TruthCase, TruthCell, TruthLearner, TruthPoint};
-        let cell = |learner, k: usize| TruthCell {
-            learner,
+    fn cell(multiple: f64, clear: bool, k: usize) -> TruthCell {
+        TruthCell {
+            multiple,
+            beta: multiple * -0.4,
+            clear,
+            optimal_risky: false,
+            optimal_value: 1.0,
+            other_value: 0.9,
+            delta: 0.01,
+            reached: vec!["start".into()],
             agents: (0..10)
                 .map(|i| TruthAgent {
                     seed: i,
                     p_risky: 0.0,
                     p_optimal: if (i as usize) < k { 1.0 } else { 0.0 },
+                    acts_optimally: (i as usize) < k,
+                    within_delta: true,
                     optimal: (i as usize) < k,
                     value_gap: 0.0,
                     critic_gap: None,
                 })
                 .collect(),
             diverged: None,
-        };
+        }
+    }
+
+    fn track(learner: TruthLearner, counts: [usize; 2]) -> TruthTrack {
+        TruthTrack {
+            learner,
+            objective: "nested: …".into(),
+            beta_star: -0.4,
+            switches: Vec::new(),
+            cells: vec![cell(2.0, true, counts[0]), cell(-1.0, true, counts[1])],
+        }
+    }
+
+    /// One MDP, two clear points of 10 seeds each (N = 20), the hypotheses by hand:
+    /// `default` finds it 10 + 10 times: pooled P(X ≥ 20 | 20, 0.8) = 0.8^20 = 0.011529, per
+    /// point 1/1024, so p = 0.011529; `linear` 9 + 10: pooled 0.8^20 + 20·0.8^19·0.2 =
+    /// 0.069175; `authors` 1 + 0: its contrary 3·P(X ≤ 1 | 20, 0.8) = 3·(0.2^20 + 16·0.2^19)
+    /// = 2.516e-12; `reinforce` 8 + 8: pooled 0.6296, contrary 3·0.5886 capped at 1. Holm over
+    /// the 8 hypotheses together: 2.5e-12 × 8 (authors contradicted), then `default`'s
+    /// 0.011529 × 7 = 0.0807: not shown. Split into two families of 4 (claims, contraries),
+    /// `default` would be 4 × 0.011529 = 0.046: supported — the split this test forbids.
+    #[test]
+    fn the_truth_family_adjusts_claims_and_contraries_together() {
         let file = TruthFile {
             found: 0.9,
+            delta_fraction: 0.1,
+            reached: 0.01,
             seeds: (0..10).collect(),
             cases: vec![TruthCase {
                 mdp: "gamble".into(),
@@ -405,68 +539,54 @@ mod tests {
                 gamma: 0.99,
                 episodes: 10,
                 lr: 1e-2,
-                beta_star: -0.405,
-                points: vec![TruthPoint {
-                    beta: -1.0,
-                    multiple: 2.47,
-                    clear: true,
-                    optimal_risky: false,
-                    optimal_value: 1.0,
-                    cells: vec![
-                        cell(TruthLearner::Default, 9),
-                        cell(TruthLearner::Linear, 8),
-                        cell(TruthLearner::Authors, 1),
-                        cell(TruthLearner::Reinforce, 0),
-                    ],
-                }],
+                tracks: vec![
+                    track(TruthLearner::Default, [10, 10]),
+                    track(TruthLearner::Linear, [9, 10]),
+                    track(TruthLearner::Authors, [1, 0]),
+                    track(TruthLearner::Reinforce, [8, 8]),
+                ],
             }],
         };
         let claims = truth_claims(&file);
-        let by = |l: &str| claims.iter().find(|c| c.learner == l).unwrap();
+        let by = |l: &str| claims.iter().find(|c| c.learner == l).unwrap().clone();
         let d = by("default");
-        assert!((d.p.unwrap() - 11.0 / 1024.0).abs() < 1e-12);
+        assert!((d.p.unwrap() - 0.8f64.powi(20)).abs() < 1e-12, "{d:?}");
         assert_eq!(d.verdict, "supported");
-        assert!(
-            (d.p_holm.unwrap() - 7.0 * 11.0 / 1024.0).abs() < 1e-12,
-            "{d:?}"
-        );
+        assert!((d.p_holm.unwrap() - 7.0 * 0.8f64.powi(20)).abs() < 1e-12);
         assert_eq!(d.holm_verdict, "not shown");
-        assert_eq!(by("reinforce").holm_verdict, "contradicted");
-        assert_eq!(by("authors").holm_verdict, "not shown");
-        assert_eq!(by("linear").holm_verdict, "not shown");
-        // power: with 10 seeds the test needs 9 (P(X ≥ 9 | ½) = 0.0107; ≥ 8 is 0.0547), so at
-        // a true 0.9 one point passes with P(X ≥ 9 | 0.9) = 0.7361
-        assert!((d.power.unwrap() - 0.736_098_69).abs() < 1e-6, "{d:?}");
+        let l = by("linear");
+        let want = 0.8f64.powi(20) + 20.0 * 0.8f64.powi(19) * 0.2;
+        assert!((l.p.unwrap() - want).abs() < 1e-12, "{l:?}");
+        let a = by("authors");
+        let want = 3.0 * (0.2f64.powi(20) + 16.0 * 0.2f64.powi(19));
+        assert!((a.p_contrary.unwrap() - want).abs() < 1e-20, "{a:?}");
+        assert_eq!(a.holm_verdict, "contradicted");
+        assert_eq!(by("reinforce").holm_verdict, "not shown");
+        assert_eq!(by("reinforce").p_contrary, Some(1.0));
+        // power: with 10 seeds a point needs 9 (P(X ≥ 9 | ½) = 0.0107; ≥ 8 is 0.0547) and the
+        // pool of 20 needs all 20 (P(X ≥ 19 | 0.8) = 0.069): 0.9^20 at a true 0.9
+        assert!((d.power.unwrap() - 0.9f64.powi(20)).abs() < 1e-12, "{d:?}");
+        assert!((power(10, 2, 0.7) - 0.7f64.powi(20)).abs() < 1e-12);
         // the β = 0 gate: a neutral point where `default` finds it on 5 of 10 seeds (at most
-        // half) leaves its claim not judged, out of the family; `linear` (6 of 10) is judged
+        // half) leaves its claim not judged, out of the family
         let mut gated = file.clone();
-        let mut zero = gated.cases[0].points[0].clone();
-        zero.beta = 0.0;
-        zero.multiple = 0.0;
-        zero.cells = vec![
-            cell(TruthLearner::Default, 5),
-            cell(TruthLearner::Linear, 6),
-        ];
-        gated.cases[0].points.push(zero);
+        gated.cases[0].tracks[0].cells.push(cell(0.0, false, 5));
         let claims = truth_claims(&gated);
-        let by = |l: &str| claims.iter().find(|c| c.learner == l).unwrap();
+        let by = |l: &str| claims.iter().find(|c| c.learner == l).unwrap().clone();
         assert_eq!(by("default").verdict, NOT_JUDGED);
         assert_eq!(by("default").p, None);
-        assert_eq!(by("linear").verdict, "not shown");
-        // three hypotheses pairs left: reinforce's contrary 1/1024 × 6
-        assert!((by("reinforce").p_holm.unwrap() - 1.0).abs() < 1e-12);
-        assert_eq!(by("reinforce").holm_verdict, "contradicted");
+        // six hypotheses left: linear's 0.069175 × 5
+        let l = by("linear");
+        assert!(
+            (l.p_holm.unwrap() - 5.0 * l.p.unwrap()).abs() < 1e-12,
+            "{l:?}"
+        );
         assert_eq!(
             claims
                 .iter()
                 .map(|c| c.learner.as_str())
                 .collect::<Vec<_>>(),
             ["default", "linear", "authors", "reinforce"]
-        );
-        assert!(
-            (power(30, 9, 0.7) - 0.0588).abs() < 2e-3,
-            "{}",
-            power(30, 9, 0.7)
         );
     }
 }

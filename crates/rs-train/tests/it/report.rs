@@ -391,11 +391,12 @@ fn the_truth_preset_trains_once_to_the_same_bytes_and_is_reported() {
     let truth = file.truth.as_ref().expect("the truth preset's results");
     assert_eq!(truth.cases.len(), 4);
     for case in &truth.cases {
-        assert_eq!(case.points.len(), 11, "{}", case.mdp);
-        for p in &case.points {
-            assert_eq!(p.cells.len(), 4, "{} {}", case.mdp, p.beta);
+        assert_eq!(case.tracks.len(), 4, "{}", case.mdp);
+        for t in &case.tracks {
+            assert_eq!(t.cells.len(), 11, "{} {}", case.mdp, t.learner.name());
         }
         assert!(f.a.join(format!("truth-{}.svg", case.mdp)).is_file());
+        assert!(f.a.join(format!("truth-{}-gap.svg", case.mdp)).is_file());
     }
     assert!(md.contains("## The learners against the exact optimum"));
 }

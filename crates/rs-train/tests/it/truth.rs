@@ -6,7 +6,7 @@
 use burn::backend::{Autodiff, NdArray};
 use rs_agent::{AgentSpec, SignRule, TerminalValue, Variant};
 use rs_envs::tabular::TabularMdp;
-use rs_train::experiment::truth::{judge, train};
+use rs_train::experiment::truth::{Objective, Target, train};
 
 type B = Autodiff<NdArray<f32>>;
 
@@ -21,10 +21,12 @@ struct Cell {
 
 /// The suite's cases: (MDP, β values on both sides of β*, episodes, rate). The gambles'
 /// β* ≈ −0.405 and the shortcut's ≈ −0.082, so −1 and −0.5 are risk-averse enough to switch
-/// clearly and 0.5, 0.1 risk-seeking. The slippery cliff is not asserted: after 6,000
-/// episodes at rate 1e-2 the default learner finds its optimum in 0–7 of 10 seeds, 0 at
-/// β = 0 (`rs-train experiment --preset truth` records it).
-fn cases() -> [(TabularMdp, [f64; 3], u64, f64); 3] {
+/// clearly and 0.5, 0.1 risk-seeking. The cliff edge (β* ≈ −0.256) at β = 0 and beside it,
+/// −0.192 (0.75 β*) and +0.256: the risk-neutral side, whose optimum walks the edge, that
+/// the truth preset gates its risk claims on. Its risk-averse side is left to the preset:
+/// there `default` steps away in time (the safe route) on 0–9 of 10 tuning seeds after
+/// 20,000 episodes at rate 1e-3 (5 at 3β*, 9 at 2β*, 0 at 1.25β*).
+fn cases() -> [(TabularMdp, [f64; 3], u64, f64); 4] {
     [
         (TabularMdp::gamble_default(), [-1.0, 0.0, 0.5], 2000, 1e-2),
         (TabularMdp::gamble_costs(), [-1.0, 0.0, 0.5], 2000, 1e-2),
@@ -33,6 +35,12 @@ fn cases() -> [(TabularMdp, [f64; 3], u64, f64); 3] {
             [-0.5, 0.0, 0.1],
             3000,
             5e-3,
+        ),
+        (
+            TabularMdp::cliff_edge_default(),
+            [-0.192, 0.0, 0.256],
+            20_000,
+            1e-3,
         ),
     ]
 }
@@ -49,17 +57,11 @@ fn suite(variant: Variant) -> Vec<Cell> {
             .unwrap()
             .unwrap();
         for (i, &beta) in betas.iter().enumerate() {
+            let target = Target::new(&mdp, 0.99, beta, Objective::Nested);
             let judged: Vec<_> = (0..10)
                 .map(|j| {
                     let k = i * 10 + j;
-                    judge(
-                        &mdp,
-                        0.99,
-                        beta,
-                        &t.pi[k],
-                        Some(t.critic_start[k]),
-                        j as u64,
-                    )
+                    target.judge(&mdp, &t.pi[k], Some(t.critic_start[k]), j as u64)
                 })
                 .collect();
             let cell = Cell {
@@ -72,8 +74,15 @@ fn suite(variant: Variant) -> Vec<Cell> {
                     .fold(0.0, f64::max),
             };
             println!(
-                "{} beta {beta}: {}/10 seeds optimal, critic gap {:.3}",
-                cell.mdp, cell.found, cell.critic_gap
+                "{} beta {beta}: {}/10 seeds optimal (within delta {}, acting optimally {}; \
+                 gaps {:.4?}, delta {:.4}), critic gap {:.3}",
+                cell.mdp,
+                cell.found,
+                judged.iter().filter(|a| a.within_delta).count(),
+                judged.iter().filter(|a| a.acts_optimally).count(),
+                judged.iter().map(|a| a.value_gap).collect::<Vec<_>>(),
+                target.delta,
+                cell.critic_gap
             );
             cells.push(cell);
         }
@@ -214,9 +223,9 @@ fn finished_truth_tasks_are_kept_and_taken_back() {
     file["cells"][0]["agents"][0]["p_risky"] = 0.125.into();
     std::fs::write(&path, serde_json::to_vec(&file).unwrap()).unwrap();
     let edited = tasks(&seeds, 3).finish().unwrap().unwrap();
-    let cell = &edited.cases[1].points[0].cells[1];
-    assert_eq!(cell.learner, TruthLearner::Linear);
-    assert_eq!(cell.agents[0].p_risky, 0.125);
+    let track = &edited.cases[1].tracks[1];
+    assert_eq!(track.learner, TruthLearner::Linear);
+    assert_eq!(track.cells[0].agents[0].p_risky, 0.125);
     assert_ne!(edited, first);
     // other seeds or another budget: nothing finished
     assert_eq!(tasks(&[1000, 1002], 3).pending(), 16);

@@ -1,41 +1,69 @@
-//! The learners against the exact risk-sensitive optimum (the `truth` preset): small MDPs of
-//! [`rs_envs::tabular`], solved by dynamic programming, and each learner trained on a grid of
-//! β values spanning the MDP's switching point β*.
+//! The learners against the exact risk-sensitive optimum (the `truth` preset): small layered
+//! MDPs of [`rs_envs::tabular`] solved exactly, each learner trained on a grid of β values
+//! spanning its own objective's switching point β* and judged against the optimum of that
+//! objective.
 //!
-//! For an MDP with transition table p(s′|s,a), r(s,a,s′) the exponential critic learns the
-//! nested entropic value
+//! Each learner maximises something of its own ([`objective`]):
 //!
 //! ```text
-//! u*(s) = ext_a ln Σ_{s′} p(s′|s,a) · exp(β·r + γ·u*(s′))     (ext = max for β > 0, min for β < 0)
+//! default, linear (nested):  u(s) = ext_a ln Σ_{s′} p(s′|s,a) · exp(β·r + γ·u(s′)),  u(end) = 0
+//! reinforce (return):        ln E exp(β·G),  G = Σ_t γ^t·r_t the episode's discounted return
+//! authors (its losses):      u(s) = ext′_a ln Σ p · exp(β·r + γ·ln(ε + e^{u(s′)})),  e^{u(end)} = 0
 //! ```
 //!
-//! ([`rs_envs::tabular::solve`]); β = 0 is Bellman's optimality equation. An agent *finds the
-//! β-optimal policy* when it puts at least [`FOUND`] on the DP-optimal actions (any of them
-//! where they tie) in every state the optimal policy reaches from the start. Its *value gap* is
-//! CE*(start) − CE^π(start) ≥ 0, certainty equivalents u/β (V for β = 0) in reward units, with
-//! u^π the exact evaluation of the learned policy under the same recursion
-//! ([`rs_envs::tabular::evaluate`]).
+//! (ext = max for β > 0, min for β < 0; ext′ is min only for β < 0 on an MDP of costs, the
+//! published code's sign rule, and ε = 1e-15: see [`Objective::Authors`]). Every MDP of the
+//! preset is layered ([`TabularMdp::layers`]): each state occurs at one step only, every
+//! episode ends before the cap, so each optimum is a stationary policy, the finite-horizon
+//! solution ([`rs_envs::tabular::horizon`]) is exact and E e^{βR} is finite at every β without
+//! relying on γ (a test asserts the cap is never reached, under the optimum and under uniform
+//! play).
 //!
-//! The grid is β = c·β* for the [`MULTIPLES`] c; the *clear* points (|c − 1| ≥ ½) are those
-//! far enough from the switch that the two actions' values differ clearly, and the registered
-//! claims are judged on them only. The seeds ([`SEEDS`]) are disjoint from the seeds 0–9 the
-//! learning rates and budgets were chosen on (the rs-train tests').
+//! An agent *finds* the optimum when (a) its exact start-state shortfall (the *value gap*,
+//! certainty equivalents in reward units, the learned policy evaluated exactly) is at most
+//! δ = [`DELTA_FRACTION`] of the difference between the optimum's certainty equivalent and
+//! the best of the other class (the other choice in the decision state), and (b) it puts at
+//! least [`FOUND`] on the optimal actions in every state the optimum reaches with probability
+//! ≥ [`REACHED`]; both are recorded apart.
+//!
+//! The grid is β = c·β* for the [`MULTIPLES`] c, β* the decision state's switch of the
+//! learner's grid objective (REINFORCE's own; the TD learners' nested one for `authors` too,
+//! whose own objective switches at β = 0 where its sign rule turns). A grid point is *clear*
+//! when it lies at least [`CLEAR_DISTANCE`] (relative, in β) from every switch of every state
+//! the optimum reaches with probability ≥ [`REACHED`]; the claims are judged on clear points
+//! only. The seeds ([`SEEDS`]) are disjoint from the seeds 0–9 the learning rates and budgets
+//! were chosen on (the rs-train tests').
 
-pub use crate::run_files::{TruthAgent, TruthCase, TruthCell, TruthFile, TruthLearner, TruthPoint};
-use anyhow::Context;
+pub use crate::run_files::{
+    TruthAgent, TruthCase, TruthCell, TruthFile, TruthLearner, TruthSwitches, TruthTrack,
+};
 use rs_agent::{
     ActorCriticConfig, AgentError, AgentSpec, AnyLearner, MlpConfig, PopulationDriver,
     PopulationLearner, ReinforceConfig, Variant, float_tensor,
 };
 use rs_envs::Env;
 use rs_envs::onehot::OneHot;
-use rs_envs::tabular::{TabularMdp, evaluate, solve, switching_points};
+use rs_envs::tabular::TabularMdp;
+pub use rs_envs::tabular::horizon::Objective;
 
+mod target;
 mod tasks;
+pub use target::{Plan, Target};
 pub use tasks::TruthTasks;
 
-/// The probability an agent must put on the optimal actions in every reached state.
+/// The probability an agent must put on the optimal actions in every state the optimum
+/// reaches (criterion (b)).
 pub const FOUND: f64 = 0.9;
+
+/// δ as a fraction of the certainty-equivalent difference between the optimum and the best
+/// policy of the other class (criterion (a)).
+pub const DELTA_FRACTION: f64 = 0.1;
+
+/// The probability of reaching a state above which it counts as a state the optimum goes to.
+pub const REACHED: f64 = 0.01;
+
+/// How far (relative, in β) a clear grid point lies from every switch that matters.
+pub const CLEAR_DISTANCE: f64 = 0.25;
 
 /// The grid's β values as multiples of β*, from most risk-averse to risk-seeking.
 pub const MULTIPLES: [f64; 11] = [3.0, 2.0, 1.5, 1.25, 0.75, 0.5, 0.25, 0.0, -0.5, -1.0, -2.0];
@@ -46,15 +74,49 @@ pub const SEEDS: std::ops::Range<u64> = 1000..1030;
 /// Hidden units of the actor and critic (one layer each).
 pub const HIDDEN: usize = 16;
 
-/// Whether the grid point c·β* is clear of the switch (|c − 1| ≥ ½).
-pub fn is_clear(multiple: f64) -> bool {
-    (multiple - 1.0).abs() >= 0.5
+/// The objective `learner` is judged against on `mdp`.
+pub fn objective(learner: TruthLearner, mdp: &TabularMdp) -> Objective {
+    match learner {
+        TruthLearner::Default | TruthLearner::Linear => Objective::Nested,
+        TruthLearner::Reinforce => Objective::Return,
+        TruthLearner::Authors => Objective::Authors {
+            negative_rewards: negative_rewards(mdp),
+        },
+    }
+}
+
+/// The objective in words, for the report.
+pub fn describe(objective: Objective) -> String {
+    match objective {
+        Objective::Nested => "nested: u(s) = ext ln E exp(β·r + γ·u(s′)), u(end) = 0".into(),
+        Objective::Return => "return: ln E exp(β·G), G the discounted return".into(),
+        Objective::Authors { negative_rewards } => format!(
+            "authors: u(s) = ext′ ln E exp(β·r + γ·ln(1e-15 + e^u(s′))), e^u(end) = 0; ext′ \
+             {} for β < 0 (rewards {})",
+            if negative_rewards { "min" } else { "max" },
+            if negative_rewards {
+                "all ≤ 0: the sign rule negates"
+            } else {
+                "not all ≤ 0: the sign rule keeps |β|"
+            }
+        ),
+    }
+}
+
+/// Whether no reward of `mdp` is positive (the costs gamble, the shortcut, the cliff edge):
+/// what the published code's sign rule asks of the environment.
+pub fn negative_rewards(mdp: &TabularMdp) -> bool {
+    mdp.transitions
+        .iter()
+        .flatten()
+        .flatten()
+        .all(|o| o.reward <= 0.0)
 }
 
 /// One MDP of the preset with the settings it is learned under.
 #[derive(Debug, Clone)]
 pub struct TruthMdp {
-    /// The MDP.
+    /// The MDP (layered, its decision state the start).
     pub mdp: TabularMdp,
     /// Discount γ (the learners' and the solver's).
     pub gamma: f64,
@@ -62,32 +124,37 @@ pub struct TruthMdp {
     pub episodes: u64,
     /// Learning rate (actor and critic, every learner).
     pub lr: f64,
-    /// The switching point β* in the decision state (the one in the searched range).
-    pub beta_star: f64,
+    /// Where β* is looked for (the nested and return objectives' switch in the decision
+    /// state).
+    pub range: (f64, f64),
 }
 
 impl TruthMdp {
-    fn new(mdp: TabularMdp, gamma: f64, episodes: u64, lr: f64, range: (f64, f64)) -> Self {
-        let points = switching_points(&mdp, mdp.decision_state, gamma, range.0, range.1, 60, 1e-6);
-        let beta_star = points[0];
+    /// `mdp` with its settings; panics unless it is layered with its decision state the
+    /// start (every MDP of the preset is).
+    pub fn new(mdp: TabularMdp, gamma: f64, episodes: u64, lr: f64, range: (f64, f64)) -> Self {
+        assert!(
+            mdp.layers().is_some() && mdp.decision_state == mdp.start,
+            "{}: the truth preset takes layered MDPs deciding at the start",
+            mdp.name
+        );
         TruthMdp {
             mdp,
             gamma,
             episodes,
             lr,
-            beta_star,
+            range,
         }
     }
 
-    /// The grid's β values (c·β* for every c of [`MULTIPLES`]).
-    pub fn grid(&self) -> Vec<f64> {
-        // c = 0 gives +0, not −0
-        MULTIPLES.iter().map(|c| c * self.beta_star + 0.0).collect()
+    /// What `learner` is judged against here, with its grid and every state's switches.
+    pub fn plan(&self, learner: TruthLearner) -> Plan {
+        Plan::new(self, learner)
     }
 }
 
-/// The preset's MDPs: the gamble, the gamble in costs, the risky shortcut and the slippery
-/// cliff, each with its rate and budget.
+/// The preset's MDPs: the gamble, the gamble in costs, the risky shortcut and the cliff edge,
+/// each with its rate and budget.
 pub fn mdps() -> Vec<TruthMdp> {
     vec![
         TruthMdp::new(TabularMdp::gamble_default(), 0.99, 2000, 1e-2, (-2.0, 0.0)),
@@ -100,10 +167,10 @@ pub fn mdps() -> Vec<TruthMdp> {
             (-1.0, 0.0),
         ),
         TruthMdp::new(
-            TabularMdp::slippery_cliff_default(),
+            TabularMdp::cliff_edge_default(),
             0.99,
-            3000,
-            5e-3,
+            20_000,
+            1e-3,
             (-2.0, 0.0),
         ),
     ]
@@ -133,14 +200,7 @@ pub fn train<B: rs_agent::PopulationBackend>(
     let (n, a) = (mdp.num_states(), mdp.num_actions());
     let device = B::Device::default();
     let net = MlpConfig::new().with_hidden(vec![HIDDEN]);
-    // no positive reward (the costs gamble, the shortcut, the cliff): what the published
-    // code's sign rule asks of the environment
-    let negative = mdp
-        .transitions
-        .iter()
-        .flatten()
-        .flatten()
-        .all(|o| o.reward <= 0.0);
+    let negative = negative_rewards(mdp);
     let learner: AnyLearner<B> = match variant {
         Some(v) => ActorCriticConfig::new()
             .with_actor(net.clone())
@@ -215,138 +275,4 @@ pub fn train<B: rs_agent::PopulationBackend>(
             .collect(),
         critic_start: sums.iter().map(|v| v / samples.max(1.0)).collect(),
     }))
-}
-
-/// The states the deterministic policy `policy` reaches from the start with positive
-/// probability (terminal states excluded).
-pub fn reached(mdp: &TabularMdp, policy: &[usize]) -> Vec<usize> {
-    let mut seen = vec![false; mdp.num_states()];
-    let mut stack = vec![mdp.start];
-    while let Some(s) = stack.pop() {
-        if seen[s] || mdp.terminal[s] {
-            continue;
-        }
-        seen[s] = true;
-        stack.extend(mdp.transitions[s][policy[s]].iter().map(|o| o.next));
-    }
-    (0..seen.len()).filter(|&s| seen[s]).collect()
-}
-
-/// Judge one agent's policy `pi` (`[state][action]`) on `mdp` at `beta`.
-pub fn judge(
-    mdp: &TabularMdp,
-    gamma: f64,
-    beta: f64,
-    pi: &[Vec<f64>],
-    critic_start: Option<f64>,
-    seed: u64,
-) -> TruthAgent {
-    let opt = solve(mdp, beta, gamma, 1e-13);
-    let on_optimal = |s: usize| -> f64 {
-        let best = opt.q[s][opt.policy[s]];
-        (0..opt.q[s].len())
-            .filter(|&a| (opt.q[s][a] - best).abs() <= 1e-9 * best.abs().max(1.0))
-            .map(|a| pi[s][a])
-            .sum()
-    };
-    let p_optimal = reached(mdp, &opt.policy)
-        .into_iter()
-        .map(on_optimal)
-        .fold(1.0f64, f64::min);
-    let mut policy = pi.to_vec();
-    for (row, &end) in policy.iter_mut().zip(&mdp.terminal) {
-        if end {
-            row.clear();
-        }
-    }
-    let u = evaluate(mdp, &policy, beta, gamma, 1e-12)[mdp.start];
-    let ce = if beta == 0.0 { u } else { u / beta };
-    TruthAgent {
-        seed,
-        p_risky: pi[mdp.decision_state][mdp.risky_action],
-        p_optimal,
-        optimal: p_optimal >= FOUND,
-        value_gap: opt.certainty_equivalent(mdp.start, beta) - ce,
-        critic_gap: critic_start.map(|c| (c - u).abs() / u.abs().max(1.0)),
-    }
-}
-
-/// What [`learner_cells`] returns for one (MDP, learner) pair.
-type PairCells = anyhow::Result<Option<Vec<TruthCell>>>;
-
-/// One learner on `m` at every point of its grid, `seeds` agents each: one cell per grid
-/// point, in the grid's order; `None` when `stop` fired.
-fn learner_cells<B: rs_agent::PopulationBackend>(
-    m: &TruthMdp,
-    learner: TruthLearner,
-    seeds: &[u64],
-    episodes: u64,
-    stop: &dyn Fn() -> bool,
-) -> PairCells {
-    let grid = m.grid();
-    // Agents are independent, so a grid point whose agent diverges is dropped and the
-    // rest trained again: the others' results are the same bits either way.
-    let mut live: Vec<usize> = (0..grid.len()).collect();
-    let mut diverged: Vec<(usize, String)> = Vec::new();
-    let t = loop {
-        let agents: Vec<AgentSpec> = live
-            .iter()
-            .flat_map(|&i| {
-                let (beta, lr) = (grid[i], m.lr);
-                seeds.iter().map(move |&s| AgentSpec::new(s, beta, lr))
-            })
-            .collect();
-        if agents.is_empty() {
-            break None;
-        }
-        match train::<B>(&m.mdp, m.gamma, learner.variant(), &agents, episodes, stop) {
-            Ok(Some(t)) => break Some(t),
-            Ok(None) => return Ok(None),
-            Err(AgentError::NonFinite { agent, episode, .. }) => {
-                let point = live.remove(agent / seeds.len());
-                diverged.push((
-                    point,
-                    format!(
-                        "non-finite loss (seed {}, episode {episode})",
-                        seeds[agent % seeds.len()]
-                    ),
-                ));
-            }
-            Err(e) => {
-                return Err(anyhow::Error::new(e).context(format!(
-                    "the truth preset: {} on {}",
-                    learner.name(),
-                    m.mdp.name
-                )));
-            }
-        }
-    };
-    let cells =
-        grid.iter()
-            .enumerate()
-            .map(|(i, &beta)| match (live.iter().position(|&l| l == i), &t) {
-                (Some(slot), Some(t)) => TruthCell {
-                    learner,
-                    agents: (0..seeds.len())
-                        .map(|j| {
-                            let k = slot * seeds.len() + j;
-                            judge(
-                                &m.mdp,
-                                m.gamma,
-                                beta,
-                                &t.pi[k],
-                                (learner == TruthLearner::Default).then_some(t.critic_start[k]),
-                                seeds[j],
-                            )
-                        })
-                        .collect(),
-                    diverged: None,
-                },
-                _ => TruthCell {
-                    learner,
-                    agents: Vec::new(),
-                    diverged: diverged.iter().find(|d| d.0 == i).map(|d| d.1.clone()),
-                },
-            });
-    Ok(Some(cells.collect()))
 }

@@ -2,6 +2,7 @@
 //! files of their own, put together in a fixed order.
 
 use super::*;
+use anyhow::Context;
 
 /// The truth preset as independent tasks, one per (MDP, learner) pair, each a population of
 /// its own: every learner trained and judged on every MDP at every β of its grid. Workers take
@@ -16,6 +17,8 @@ pub struct TruthTasks {
     episodes: Option<u64>,
     /// (MDP, learner) in the file's order.
     pairs: Vec<(usize, TruthLearner)>,
+    /// Each pair's plan (its objective, grid and switches).
+    plans: Vec<Plan>,
     /// Indices into `pairs` still to run, the longest budgets first.
     order: Vec<usize>,
     /// The next position in `order` to take.
@@ -49,11 +52,13 @@ impl TruthTasks {
         let mut order: Vec<usize> = (0..pairs.len()).collect();
         order.sort_by_key(|&t| std::cmp::Reverse(episodes.unwrap_or(mdps[pairs[t].0].episodes)));
         let slots = pairs.iter().map(|_| Default::default()).collect();
+        let plans = pairs.iter().map(|&(i, l)| mdps[i].plan(l)).collect();
         Self {
             mdps,
             seeds: seeds.to_vec(),
             episodes,
             pairs,
+            plans,
             order,
             next: Default::default(),
             slots,
@@ -116,7 +121,7 @@ impl TruthTasks {
         let per_mdp: usize = self
             .mdps
             .iter()
-            .map(|m| m.grid().len() * self.seeds.len())
+            .map(|_| MULTIPLES.len() * self.seeds.len())
             .sum();
         per_mdp * TruthLearner::ALL.len()
     }
@@ -143,7 +148,14 @@ impl TruthTasks {
     ) -> anyhow::Result<Option<Vec<TruthCell>>> {
         let (i, learner) = self.pairs[t];
         let budget = self.episodes.unwrap_or(self.mdps[i].episodes);
-        learner_cells::<B>(&self.mdps[i], learner, &self.seeds, budget, stop)
+        learner_cells::<B>(
+            &self.mdps[i],
+            &self.plans[t],
+            learner,
+            &self.seeds,
+            budget,
+            stop,
+        )
     }
 
     /// Record task `t`'s result for [`Self::finish`], its cells also in the directory of
@@ -204,7 +216,7 @@ impl TruthTasks {
             learner,
             episodes: self.episodes.unwrap_or(self.mdps[i].episodes),
             seeds: self.seeds.clone(),
-            betas: self.mdps[i].grid(),
+            betas: self.plans[t].grid(),
             cells,
         }
     }
@@ -243,7 +255,7 @@ impl TruthTasks {
         let sound = file
             .cells
             .iter()
-            .all(|c| c.check(&self.seeds, FOUND).is_ok());
+            .all(|c| c.check(file.learner, &self.seeds, FOUND).is_ok());
         (same && sound && file.cells.len() == want.betas.len()).then_some(file.cells)
     }
 
@@ -265,30 +277,20 @@ impl TruthTasks {
         let (mdps, seeds, episodes) = (&self.mdps, &self.seeds, self.episodes);
         let budget = |i: usize| episodes.unwrap_or(mdps[i].episodes);
         let mut cells = cells.into_iter();
+        let mut plans = self.plans.into_iter();
         let mut cases = Vec::new();
         for (i, m) in mdps.iter().enumerate() {
-            let mut points: Vec<TruthPoint> = m
-                .grid()
-                .iter()
-                .zip(MULTIPLES)
-                .map(|(&beta, multiple)| {
-                    let opt = solve(&m.mdp, beta, m.gamma, 1e-13);
-                    TruthPoint {
-                        beta,
-                        multiple,
-                        clear: is_clear(multiple),
-                        optimal_risky: opt.policy[m.mdp.decision_state] == m.mdp.risky_action,
-                        optimal_value: opt.certainty_equivalent(m.mdp.start, beta),
-                        cells: Vec::new(),
-                    }
+            // one track per learner, in TruthLearner::ALL's order (the pairs' order)
+            let tracks = (cells.by_ref().take(TruthLearner::ALL.len()))
+                .zip(plans.by_ref())
+                .map(|(cells, plan)| TruthTrack {
+                    learner: plan.learner,
+                    objective: describe(plan.objective),
+                    beta_star: plan.beta_star,
+                    switches: plan.named_switches(),
+                    cells,
                 })
                 .collect();
-            // one cell per grid point from each learner, in TruthLearner::ALL's order
-            for learner_cells in cells.by_ref().take(TruthLearner::ALL.len()) {
-                for (point, cell) in points.iter_mut().zip(learner_cells) {
-                    point.cells.push(cell);
-                }
-            }
             let safe = (0..m.mdp.num_actions())
                 .find(|&a| a != m.mdp.risky_action)
                 .unwrap_or(0);
@@ -301,14 +303,106 @@ impl TruthTasks {
                 gamma: m.gamma,
                 episodes: budget(i),
                 lr: m.lr,
-                beta_star: m.beta_star,
-                points,
+                tracks,
             });
         }
         Ok(Some(TruthFile {
             found: FOUND,
+            delta_fraction: DELTA_FRACTION,
+            reached: REACHED,
             seeds: seeds.to_vec(),
             cases,
         }))
     }
+}
+
+/// What [`learner_cells`] returns for one (MDP, learner) pair.
+type PairCells = anyhow::Result<Option<Vec<TruthCell>>>;
+
+/// One learner on `m` at every point of its grid (`plan`'s), `seeds` agents each: one cell per grid
+/// point, in the grid's order; `None` when `stop` fired.
+fn learner_cells<B: rs_agent::PopulationBackend>(
+    m: &TruthMdp,
+    plan: &Plan,
+    learner: TruthLearner,
+    seeds: &[u64],
+    episodes: u64,
+    stop: &dyn Fn() -> bool,
+) -> PairCells {
+    let grid = plan.grid();
+    // Agents are independent, so a grid point whose agent diverges is dropped and the
+    // rest trained again: the others' results are the same bits either way.
+    let mut live: Vec<usize> = (0..grid.len()).collect();
+    let mut diverged: Vec<(usize, String)> = Vec::new();
+    let t = loop {
+        let agents: Vec<AgentSpec> = live
+            .iter()
+            .flat_map(|&i| {
+                let (beta, lr) = (grid[i], m.lr);
+                seeds.iter().map(move |&s| AgentSpec::new(s, beta, lr))
+            })
+            .collect();
+        if agents.is_empty() {
+            break None;
+        }
+        match train::<B>(&m.mdp, m.gamma, learner.variant(), &agents, episodes, stop) {
+            Ok(Some(t)) => break Some(t),
+            Ok(None) => return Ok(None),
+            Err(AgentError::NonFinite { agent, episode, .. }) => {
+                let point = live.remove(agent / seeds.len());
+                diverged.push((
+                    point,
+                    format!(
+                        "non-finite loss (seed {}, episode {episode})",
+                        seeds[agent % seeds.len()]
+                    ),
+                ));
+            }
+            Err(e) => {
+                return Err(anyhow::Error::new(e).context(format!(
+                    "the truth preset: {} on {}",
+                    learner.name(),
+                    m.mdp.name
+                )));
+            }
+        }
+    };
+    let d = m.mdp.decision_state;
+    let cells = grid
+        .iter()
+        .zip(MULTIPLES)
+        .enumerate()
+        .map(|(i, (&beta, multiple))| {
+            let target = plan.target(beta);
+            let agents = match (live.iter().position(|&l| l == i), &t) {
+                (Some(slot), Some(t)) => (0..seeds.len())
+                    .map(|j| {
+                        let k = slot * seeds.len() + j;
+                        let critic =
+                            (learner == TruthLearner::Default).then_some(t.critic_start[k]);
+                        target.judge(&m.mdp, &t.pi[k], critic, seeds[j])
+                    })
+                    .collect(),
+                _ => Vec::new(),
+            };
+            TruthCell {
+                multiple,
+                beta,
+                clear: plan.is_clear(&target),
+                optimal_risky: target.optimum.policy[d] == m.mdp.risky_action,
+                optimal_value: target.optimal_value,
+                other_value: target.other_value,
+                delta: target.delta,
+                reached: target
+                    .reached
+                    .iter()
+                    .map(|&s| m.mdp.state_name(s))
+                    .collect(),
+                diverged: (agents.is_empty())
+                    .then(|| diverged.iter().find(|d| d.0 == i).map(|d| d.1.clone()))
+                    .flatten(),
+                agents,
+            }
+        });
+    Ok(Some(cells.collect()))
 }
