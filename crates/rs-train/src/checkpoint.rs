@@ -78,22 +78,7 @@ fn cli_error(e: CheckpointError) -> CliError {
     }
 }
 
-/// The parameter shapes a population network `input → hidden… → output` of `agents` agents
-/// has: per layer the weight `[P, in, out]` and the bias `[P, 1, out]`.
-pub fn expected_shapes(
-    agents: usize,
-    input: usize,
-    hidden: &[usize],
-    output: usize,
-) -> Vec<[usize; 3]> {
-    let mut widths = vec![input];
-    widths.extend_from_slice(hidden);
-    widths.push(output);
-    widths
-        .windows(2)
-        .flat_map(|w| [[agents, w[0], w[1]], [agents, 1, w[1]]])
-        .collect()
-}
+pub use rs_agent::checkpoint::expected_shapes;
 
 /// The copy of the run's config each checkpoint holds beside the library's files.
 pub const CONFIG_FILE: &str = "config.json";

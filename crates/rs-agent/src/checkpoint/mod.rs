@@ -31,6 +31,7 @@ pub mod mpk;
 mod read;
 pub mod settings;
 pub mod store;
+mod validate;
 pub use read::{
     find_checkpoint, load_net, read_learner, read_state_file, restore_envs, saved_settings,
 };
@@ -38,6 +39,7 @@ pub use read::{
 pub use atomic::{parent_and_name, sync_dir, sync_file, write_atomic};
 pub use settings::{FromSettings, LearnerConfig, LearnerSettings};
 pub use store::{CheckpointStore, Retention, checkpoint_order};
+pub use validate::{Expected, expected_shapes};
 
 use crate::learner::PopulationLearner;
 use crate::nn::{Actor, Critic, PopulationMlp};

@@ -450,7 +450,29 @@ fn state_json_is_checked_against_config_json() {
     let r = tmp.path().join("R");
     make_r(&r);
     type Edit = fn(&mut serde_json::Value);
-    let edits: [(Edit, &str); 5] = [
+    // the learner's state is checked by rs-agent's one validator (LearnerState::validate), the
+    // payload's min_episodes by rs-train: each refusal names its field
+    let edits: [(Edit, &str); 10] = [
+        (
+            |s| s["driver"]["obs"] = serde_json::json!([0.0]),
+            "driver.obs has 1 entries, the run's",
+        ),
+        (
+            |s| s["shapes"][0][0][0] = 7.into(),
+            "are not those of the config's networks",
+        ),
+        (
+            |s| s["actor_adam"]["time"] = serde_json::json!([]),
+            "actor_adam does not match the networks",
+        ),
+        (
+            |s| s["learner_state"] = serde_json::json!([[], []]),
+            "the state is not that of the config's algorithm (Ac)",
+        ),
+        (
+            |s| s["min_episodes"] = 3.into(),
+            "min_episodes is 3, but the agents' least episodes_done is 4",
+        ),
         (
             |s| s["driver"]["envs"][0]["config"]["length"] = 1e300.into(),
             "driver.envs[0]: its constants differ",
