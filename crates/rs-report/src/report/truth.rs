@@ -396,7 +396,12 @@ fn case_table(s: &mut String, case: &TruthCase) {
     for t in &case.tracks {
         let switches: Vec<String> = (t.switches.iter())
             .map(|w| {
-                let b: Vec<String> = w.betas.iter().map(|b| format!("{b:.4}")).collect();
+                // a switch at β → 0 (where `authors`' sign rule turns) in full, not as ±0.0000
+                let text = |b: &f64| match b.abs() < 1e-4 {
+                    true => format!("{b:.1e}"),
+                    false => format!("{b:.4}"),
+                };
+                let b: Vec<String> = w.betas.iter().map(text).collect();
                 format!("{} {}", w.state, b.join(", "))
             })
             .collect();
