@@ -252,8 +252,20 @@ impl TruthFile {
     /// Read an experiment's `truth.json`.
     pub fn read(path: &std::path::Path) -> Result<Self, CliError> {
         let text = crate::files::read_input_text(path, crate::files::Input::Truth)?;
-        let file: Self = serde_json::from_str(&text)
-            .map_err(|e| CliError::bad_run(path, format!("not a truth.json: {e}")))?;
+        let file: Self = serde_json::from_str(&text).map_err(|e| {
+            // the layout before each learner had a track of its own: cells under `points`
+            let earlier = serde_json::from_str::<serde_json::Value>(&text)
+                .is_ok_and(|v| v["cases"][0].get("points").is_some());
+            let reason = if earlier {
+                "a truth.json of an earlier rs-train (its cases have `points`, not a track per \
+                 learner): delete it and run `rs-train experiment truth` (or `experiment all`, \
+                 which trains only what is missing) again"
+                    .to_string()
+            } else {
+                format!("not a truth.json: {e}")
+            };
+            CliError::bad_run(path, reason)
+        })?;
         file.check().map_err(|e| CliError::bad_run(path, e))?;
         Ok(file)
     }
@@ -331,6 +343,24 @@ mod tests {
             agents,
             diverged,
         }
+    }
+
+    /// A truth.json of the layout before tracks (cells under `points`) is refused with what to
+    /// do about it; another file that does not parse says what serde found.
+    #[test]
+    fn an_earlier_truth_json_says_to_train_it_again() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(TruthFile::NAME);
+        let old = r#"{"found": 0.9, "seeds": [1000], "cases": [{"mdp": "gamble", "points": []}]}"#;
+        std::fs::write(&path, old).unwrap();
+        let err = TruthFile::read(&path).unwrap_err().to_string();
+        assert!(
+            err.contains("an earlier rs-train") && err.contains("experiment truth"),
+            "{err}"
+        );
+        std::fs::write(&path, r#"{"found": 0.9}"#).unwrap();
+        let err = TruthFile::read(&path).unwrap_err().to_string();
+        assert!(err.contains("not a truth.json: missing field"), "{err}");
     }
 
     /// A truth cell that is not what the preset writes is refused by name, before a
