@@ -15,7 +15,7 @@
 //! here is exact (a finite recursion, no iteration to a tolerance).
 
 use super::TabularMdp;
-use super::solve::log_sum_exp;
+use super::solve::{Solution, log_sum_exp};
 
 /// What a learner maximises, under the episode cap.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -154,7 +154,18 @@ pub fn solve_horizon(
     gamma: f64,
     objective: Objective,
 ) -> HorizonSolution {
-    let (n, horizon) = (mdp.num_states(), mdp.max_steps as usize);
+    solve_to(mdp, beta, gamma, objective, mdp.max_steps as usize)
+}
+
+/// Backward induction over t = `horizon`−1..0 (values 0 at `horizon`).
+fn solve_to(
+    mdp: &TabularMdp,
+    beta: f64,
+    gamma: f64,
+    objective: Objective,
+    horizon: usize,
+) -> HorizonSolution {
+    let n = mdp.num_states();
     let minimise = objective.minimises(beta);
     let better = |x: f64, y: f64| if minimise { x < y } else { x > y };
     let mut value = vec![vec![0.0; n]; horizon + 1];
@@ -284,42 +295,20 @@ pub fn switching_points_horizon(
     super::solve::switches(action, lo, hi, steps, tol)
 }
 
-/// The optimum of an objective on a layered MDP ([`TabularMdp::layers`]) as the stationary
-/// policy it is: each state's value, action and action values at the one step it occurs.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Optimum {
-    /// u or w of each state at its step (0 in terminal states).
-    pub value: Vec<f64>,
-    /// An optimal action per non-terminal state (ties: the lowest index); 0 in terminal states.
-    pub policy: Vec<usize>,
-    /// Per non-terminal state, each action's value at its step (empty in terminal states).
-    pub q: Vec<Vec<f64>>,
-}
-
-impl Optimum {
-    /// The policy as π(a|s) (one-hot rows), for [`reach_probability`] and
-    /// [`evaluate_horizon`].
-    pub fn pi(&self, mdp: &TabularMdp) -> Vec<Vec<f64>> {
-        (0..mdp.num_states())
-            .map(|s| {
-                (0..mdp.num_actions())
-                    .map(|a| f64::from(u8::from(self.policy[s] == a)))
-                    .collect()
-            })
-            .collect()
-    }
-}
-
-/// The optimum of `objective` on a layered MDP, read off [`solve_horizon`] at each state's
-/// step; `None` where the MDP is not layered.
+/// The optimum of `objective` on a layered MDP ([`TabularMdp::layers`]) as the stationary
+/// policy it is: each state's value (`u`: u, or w for [`Objective::Return`]), action and
+/// action values at the one step it occurs; `None` where the MDP is not layered. Backward
+/// induction runs over the MDP's depth only (every episode has ended by then, so the steps up
+/// to the cap would add nothing).
 pub fn solve_layered(
     mdp: &TabularMdp,
     beta: f64,
     gamma: f64,
     objective: Objective,
-) -> Option<Optimum> {
+) -> Option<Solution> {
     let layers = mdp.layers()?;
-    let sol = solve_horizon(mdp, beta, gamma, objective);
+    let depth = layers.iter().max().map_or(0, |d| d + 1);
+    let sol = solve_to(mdp, beta, gamma, objective, depth);
     let n = mdp.num_states();
     let q = (0..n)
         .map(|s| {
@@ -332,8 +321,8 @@ pub fn solve_layered(
                 .collect()
         })
         .collect();
-    Some(Optimum {
-        value: (0..n).map(|s| sol.value[layers[s]][s]).collect(),
+    Some(Solution {
+        u: (0..n).map(|s| sol.value[layers[s]][s]).collect(),
         policy: (0..n).map(|s| sol.policy[layers[s]][s]).collect(),
         q,
     })

@@ -4,10 +4,12 @@
 
 use super::TabularMdp;
 
-/// A state's value and action: the solution of the optimality recursion.
+/// A state's value and action: the solution of the optimality recursion ([`solve`]), or of an
+/// objective on a layered MDP ([`super::horizon::solve_layered`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Solution {
-    /// u*(s) (for β = 0: V*(s)); 0 in terminal states.
+    /// u*(s) (for β = 0: V*(s)), or the objective's value at the state's step; 0 in terminal
+    /// states.
     pub u: Vec<f64>,
     /// The optimal action in each non-terminal state (ties: the lowest index); 0 in terminal
     /// states.
@@ -17,6 +19,18 @@ pub struct Solution {
 }
 
 impl Solution {
+    /// The policy as π(a|s) (one-hot rows), for [`super::horizon::reach_probability`] and
+    /// [`super::horizon::evaluate_horizon`].
+    pub fn pi(&self, mdp: &TabularMdp) -> Vec<Vec<f64>> {
+        (0..mdp.num_states())
+            .map(|s| {
+                (0..mdp.num_actions())
+                    .map(|a| f64::from(u8::from(self.policy[s] == a)))
+                    .collect()
+            })
+            .collect()
+    }
+
     /// The certainty equivalent u*(s)/β (V*(s) for β = 0) in reward units.
     pub fn certainty_equivalent(&self, s: usize, beta: f64) -> f64 {
         if beta == 0.0 {

@@ -289,7 +289,7 @@ fn the_cliff_edges_switches_per_state_and_objective() {
         let reached: Vec<usize> = (0..10).filter(|&s| reach[s] > 0.0).collect();
         assert_eq!(reached, [0, 6, 7, 8, 9], "{objective:?}");
         assert_eq!(reach[11], 0.0, "never the cliff");
-        let ce = certainty_equivalent(averse.value[0], 3.0 * nested[0]);
+        let ce = certainty_equivalent(averse.u[0], 3.0 * nested[0]);
         assert!((ce - safe).abs() < 1e-9, "{objective:?}: {ce}");
     }
 }
@@ -342,12 +342,12 @@ fn the_authors_objective_by_hand() {
         let u0 = beta + gamma * (AUTHORS_FLOOR + u1.exp()).ln();
         let o = solve_layered(&chain, beta, gamma, authors(true)).unwrap();
         assert!(
-            (o.value[1] - u1).abs() < 1e-12 && (o.value[0] - u0).abs() < 1e-12,
+            (o.u[1] - u1).abs() < 1e-12 && (o.u[0] - u0).abs() < 1e-12,
             "{o:?}"
         );
     }
     let zero = solve_layered(&chain, 0.0, gamma, authors(true)).unwrap();
-    assert!((zero.value[0] - (1.0 + gamma * 2.0)).abs() < 1e-12);
+    assert!((zero.u[0] - (1.0 + gamma * 2.0)).abs() < 1e-12);
     // not layered: a state reached at two steps
     let mut looped = TabularMdp::slippery_cliff_default();
     assert!(

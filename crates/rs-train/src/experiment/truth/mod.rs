@@ -44,6 +44,7 @@ use rs_agent::{
 use rs_envs::Env;
 use rs_envs::onehot::OneHot;
 use rs_envs::tabular::TabularMdp;
+use rs_envs::tabular::horizon::AUTHORS_FLOOR;
 pub use rs_envs::tabular::horizon::Objective;
 
 mod target;
@@ -91,8 +92,8 @@ pub fn describe(objective: Objective) -> String {
         Objective::Nested => "nested: u(s) = ext ln E exp(β·r + γ·u(s′)), u(end) = 0".into(),
         Objective::Return => "return: ln E exp(β·G), G the discounted return".into(),
         Objective::Authors { negative_rewards } => format!(
-            "authors: u(s) = ext′ ln E exp(β·r + γ·ln(1e-15 + e^u(s′))), e^u(end) = 0; ext′ \
-             {} for β < 0 (rewards {})",
+            "authors: u(s) = ext′ ln E exp(β·r + γ·ln({AUTHORS_FLOOR:e} + e^u(s′))), e^u(end) = 0; \
+             ext′ {} for β < 0 (rewards {})",
             if negative_rewards { "min" } else { "max" },
             if negative_rewards {
                 "all ≤ 0: the sign rule negates"

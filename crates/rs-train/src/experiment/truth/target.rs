@@ -5,11 +5,11 @@ use super::{
     CLEAR_DISTANCE, DELTA_FRACTION, FOUND, MULTIPLES, Objective, REACHED, TruthAgent, TruthLearner,
     TruthMdp, TruthSwitches, objective,
 };
-use rs_envs::tabular::TabularMdp;
 use rs_envs::tabular::horizon::{
-    Optimum, Policy, certainty_equivalent, evaluate_horizon, reach_probability, solve_layered,
+    Policy, certainty_equivalent, evaluate_horizon, reach_probability, solve_layered,
     state_switches,
 };
+use rs_envs::tabular::{Solution, TabularMdp};
 
 /// Scan points of the switching-point searches.
 const SCAN: usize = 400;
@@ -104,7 +104,7 @@ pub struct Target {
     /// γ.
     pub gamma: f64,
     /// The optimum (a stationary policy: the MDP is layered).
-    pub optimum: Optimum,
+    pub optimum: Solution,
     /// The non-terminal states the optimum reaches with probability ≥ [`REACHED`].
     pub reached: Vec<usize>,
     /// The optimum's certainty equivalent at the start.
@@ -133,7 +133,7 @@ impl Target {
             .map(|a| optimum.q[d][a])
             .reduce(|x, y| if minimise { x.min(y) } else { x.max(y) })
             .expect("two classes of action in the decision state");
-        let best = optimum.value[mdp.start];
+        let best = optimum.u[mdp.start];
         Target {
             objective,
             beta,
@@ -173,7 +173,7 @@ impl Target {
         let (beta, gamma) = (self.beta, self.gamma);
         let u =
             evaluate_horizon(mdp, Policy::Stationary(pi), beta, gamma, self.objective)[mdp.start];
-        let value_gap = (self.objective).shortfall(self.optimum.value[mdp.start], u, beta);
+        let value_gap = (self.objective).shortfall(self.optimum.u[mdp.start], u, beta);
         let acts_optimally = p_optimal >= FOUND;
         let within_delta = value_gap <= self.delta;
         TruthAgent {
