@@ -6,52 +6,16 @@ use crate::pyenv::{Failure, PyEnv};
 use crate::training::interruptible;
 use numpy::{PyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
-use rs_agent::nn::Prediction;
-use rs_agent::runner::evaluation;
-use rs_agent::{Actor, PopulationOps, RunOn, WithBackend};
-use rs_envs::{Env, EnvError, NumpyRng};
+use rs_envs::{Env, NumpyRng};
 use rs_train::config::RunConfig;
+use rs_train::policy::BoxedPolicy;
 use std::path::PathBuf;
 use std::sync::Mutex;
-
-/// What a policy does, whatever backend its actor lives on.
-pub trait Acts {
-    /// Each agent's action for its own observation (`obs`: agent k's at `k·d..(k+1)·d`).
-    fn act(&self, obs: &[f32], rngs: Option<&mut [NumpyRng]>) -> Vec<usize>;
-    /// The test returns of each agent in its own environment (`None`: stopped).
-    fn test(
-        &self,
-        envs: Vec<Box<dyn Env + Send>>,
-        agent_seeds: &[u64],
-        episodes: usize,
-        seed: u64,
-    ) -> Result<Option<Vec<Vec<f64>>>, EnvError>;
-}
-
-impl<B: PopulationOps> Acts for Actor<B> {
-    fn act(&self, obs: &[f32], rngs: Option<&mut [NumpyRng]>) -> Vec<usize> {
-        match rngs {
-            Some(r) => self.predict(obs, Prediction::Sampled(r)),
-            None => self.predict(obs, Prediction::Greedy),
-        }
-    }
-
-    fn test(
-        &self,
-        envs: Vec<Box<dyn Env + Send>>,
-        agent_seeds: &[u64],
-        episodes: usize,
-        seed: u64,
-    ) -> Result<Option<Vec<Vec<f64>>>, EnvError> {
-        let stop = || rs_train::signals::token().is_cancelled();
-        evaluation::evaluate_envs_until(self, envs, agent_seeds, episodes, seed, &stop)
-    }
-}
 
 /// A population's actor with the run's configuration (the Python class `exptd.Run` holds one).
 #[pyclass(module = "exptd._exptd")]
 pub struct Policy {
-    actor: Mutex<Box<dyn Acts + Send>>,
+    actor: Mutex<BoxedPolicy>,
     config: RunConfig,
     /// The checkpoint it was loaded from (`None`: trained in this process, not saved).
     checkpoint: Option<PathBuf>,
@@ -65,7 +29,7 @@ impl Policy {
     /// A policy of `config`'s agents, for observations of `spaces.0` values and `spaces.1`
     /// actions.
     pub fn new(
-        actor: Box<dyn Acts + Send>,
+        actor: BoxedPolicy,
         config: RunConfig,
         checkpoint: Option<PathBuf>,
         spaces: (usize, usize),
@@ -84,7 +48,7 @@ impl Policy {
         }
     }
 
-    fn actor(&self) -> std::sync::MutexGuard<'_, Box<dyn Acts + Send>> {
+    fn actor(&self) -> std::sync::MutexGuard<'_, BoxedPolicy> {
         self.actor.lock().unwrap_or_else(|p| p.into_inner())
     }
 
@@ -249,8 +213,7 @@ impl Policy {
 #[pyfunction]
 pub fn load_policy(path: PathBuf) -> PyResult<Policy> {
     let checked = rs_train::commands::shared::checked_state(&path).map_err(cli_error)?;
-    let backend = checked.run.backend;
-    let actor = backend.run(Load { checked: &checked })?;
+    let actor = rs_train::policy::load(&checked).map_err(cli_error)?;
     let config = checked.state.payload.config.clone();
     let spaces = (config.env.observation_size(), config.env.num_actions());
     Ok(Policy::new(
@@ -259,21 +222,4 @@ pub fn load_policy(path: PathBuf) -> PyResult<Policy> {
         Some(checked.ckpt.clone()),
         spaces,
     ))
-}
-
-/// A checkpoint's actor on backend B.
-struct Load<'a> {
-    checked: &'a rs_train::checkpoint::Checked,
-}
-
-impl WithBackend for Load<'_> {
-    type Output = PyResult<Box<dyn Acts + Send>>;
-
-    fn run<B: PopulationOps>(self) -> Self::Output {
-        let device = B::Device::default();
-        let actor =
-            rs_train::checkpoint::load_actor::<B>(&self.checked.ckpt, &self.checked.state, &device)
-                .map_err(|e| cli_error(e.into()))?;
-        Ok(Box::new(actor))
-    }
 }

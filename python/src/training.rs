@@ -7,13 +7,11 @@
 //! the run has stopped. No signal handler is installed; SIGTERM keeps its Python meaning.
 
 use crate::errors::{cli_error, value_error};
-use crate::policy::{Acts, Policy};
+use crate::policy::Policy;
 use crate::pyenv::{Failure, PyEnv};
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
-use rs_agent::{PopulationOps, RunOn, Trainer, WithBackend};
-use rs_train::config::{RunConfig, RunLearners};
 use rs_train::signals::{self, StopSignal};
 use std::path::PathBuf;
 use std::time::Duration;
@@ -112,17 +110,34 @@ pub fn train_python<'py>(
             )) as _
         })
         .collect();
-    let job = TrainPython {
-        config: &config,
-        envs,
-        spaces: (observation_size, num_actions),
-        progress,
-    };
-    let result = interruptible(py, move || config.backend.run(job))?;
+    let spaces = (observation_size, num_actions);
+    let total = config.episodes * config.agents.len() as u64;
+    let run = &config;
+    let result = interruptible(py, move || {
+        let bar = if progress {
+            indicatif::ProgressBar::new(total)
+        } else {
+            indicatif::ProgressBar::hidden()
+        };
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} episodes  {elapsed_precise} (eta {eta})",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        let mut returns = Vec::new();
+        // A run stopped by Ctrl-C ends early; `interruptible` raises the interrupt.
+        let actor = rs_train::policy::train(run, envs, spaces, &mut |e| {
+            bar.inc(1);
+            returns.push((e.agent, e.episode as usize, e.episode_return));
+        });
+        bar.finish_and_clear();
+        actor.map(|actor| (returns, actor))
+    })?;
     if let Some(e) = failure.take() {
         return Err(e);
     }
-    let (returns, actor) = result?;
+    let (returns, actor) = result.map_err(|e| value_error(e.to_string()))?;
     let episodes = usize::try_from(config.episodes).unwrap_or(usize::MAX);
     let agents = config.agents.len();
     let mut flat = vec![f64::NAN; agents * episodes];
@@ -136,54 +151,4 @@ pub fn train_python<'py>(
         array,
         Policy::new(actor, config, None, (observation_size, num_actions)),
     ))
-}
-
-/// The learners of `config` on Python environments, on backend B.
-struct TrainPython<'a> {
-    config: &'a RunConfig,
-    envs: Vec<Box<dyn rs_envs::Env + Send>>,
-    spaces: (usize, usize),
-    progress: bool,
-}
-
-/// Every finished episode as (agent, episode, return), and the trained actor.
-type Trained = (Vec<(usize, usize, f64)>, Box<dyn Acts + Send>);
-
-impl WithBackend for TrainPython<'_> {
-    type Output = PyResult<Trained>;
-
-    fn run<B: PopulationOps>(self) -> Self::Output {
-        use burn::module::AutodiffModule;
-        use rs_agent::PopulationLearner;
-        type AD<B> = burn::backend::Autodiff<B>;
-        let device = Default::default();
-        let (d, a) = self.spaces;
-        let learner = self.config.learner_for::<AD<B>>(d, a, false, &device);
-        let fail = |e: rs_agent::AgentError| value_error(e.to_string());
-        let mut trainer = Trainer::new(learner, self.envs, self.config.episodes)
-            .map_err(fail)?
-            .with_cancel_token(signals::token());
-        let total = self.config.episodes * self.config.agents.len() as u64;
-        let bar = if self.progress {
-            indicatif::ProgressBar::new(total)
-        } else {
-            indicatif::ProgressBar::hidden()
-        };
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{bar:40} {pos}/{len} episodes  {elapsed_precise} (eta {eta})",
-            )
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        let mut returns = Vec::new();
-        for e in trainer.episodes() {
-            let e = e.map_err(fail)?;
-            bar.inc(1);
-            returns.push((e.agent, e.episode as usize, e.episode_return));
-        }
-        bar.finish_and_clear();
-        // A run stopped by Ctrl-C ends here early; `interruptible` raises the interrupt.
-        let actor = trainer.into_learner().actor().valid();
-        Ok((returns, Box::new(actor)))
-    }
 }

@@ -20,6 +20,7 @@ pub mod config;
 pub mod experiment;
 pub mod lock;
 pub mod logger;
+pub mod policy;
 pub mod progress;
 pub mod render;
 pub mod run_dir;

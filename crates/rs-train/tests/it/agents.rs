@@ -1,9 +1,8 @@
 //! Agents that carry their own variant, reward scale and episodes (as the experiment's
 //! merged populations do) train as one run, each for its own episodes.
 
-use burn::backend::{Autodiff, NdArray};
 use rs_agent::{AgentSpec, CriticLoss, EnvSpec, Variant};
-use rs_train::run_dir::{Output, train};
+use rs_train::run_dir::{Output, train_on};
 use rs_train::{Algo, BackendKind, RunConfig};
 
 #[test]
@@ -53,7 +52,7 @@ fn agents_carry_their_own_setup() {
         quiet: true,
         ..Output::default()
     };
-    train::<Autodiff<NdArray<f32>>>(dir.path(), &config, None, quiet).unwrap();
+    train_on(dir.path(), &config, None, quiet).unwrap();
     let metrics = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();
     let rows = |k: &str| {
         metrics

@@ -4,7 +4,6 @@
 use crate::common::{
     actor_weights, rs_train, short_run, signal, sorted_metrics, spawn, wait_for_rows,
 };
-use burn::backend::{Flex, NdArray};
 use predicates::prelude::*;
 use std::ffi::OsStr;
 use std::path::Path;
@@ -144,16 +143,31 @@ fn a_checkpoint_evaluates_the_same_on_either_backend() {
     let run = tmp.path().join("run");
     short_run(&run, &[]);
     let ckpt = run.join("checkpoints/ep-000030");
-    let state = rs_train::checkpoint::read_state(&ckpt).unwrap();
-    let seeds: Vec<u64> = state.payload.config.agents.iter().map(|a| a.seed).collect();
-    let nd = rs_train::checkpoint::load_actor::<NdArray<f32>>(&ckpt, &state, &Default::default())
-        .unwrap();
-    let fx = rs_train::checkpoint::load_actor::<Flex>(&ckpt, &state, &Default::default()).unwrap();
-    let env = &state.payload.config.env;
-    let r_nd = rs_agent::runner::evaluation::evaluate(&nd, env, &seeds, 200, 7).unwrap();
-    let r_fx = rs_agent::runner::evaluation::evaluate(&fx, env, &seeds, 200, 7).unwrap();
+    // Every test return, agent by agent, of `eval --backend <name> --json`.
+    let returns = |dir: &Path, backend: &str| -> Vec<Vec<u64>> {
+        let out = rs_train()
+            .arg("eval")
+            .arg(dir)
+            .args([
+                "--backend",
+                backend,
+                "--episodes",
+                "200",
+                "--seed",
+                "7",
+                "--json",
+            ])
+            .assert()
+            .success();
+        let rep: rs_train::run_files::EvalReport =
+            serde_json::from_slice(&out.get_output().stdout).unwrap();
+        assert!(rep.agents.iter().all(|a| a.returns.len() == 200));
+        (rep.agents.iter())
+            .map(|a| a.returns.iter().map(|r| r.to_bits()).collect())
+            .collect()
+    };
     // Same weights; the two backends' f32 kernels agreed on every sampled action here.
-    assert_eq!(r_nd, r_fx);
+    assert_eq!(returns(&ckpt, "ndarray"), returns(&ckpt, "flex"));
 
     // And a run trained on flex evaluates on ndarray.
     let flex_run = tmp.path().join("flex");
@@ -650,224 +664,35 @@ fn train_from_a_config_file_repeats_the_run_and_flags_override_it() {
         .stderr(predicate::str::contains("not a run's config.json"));
 }
 
-/// Format 2 keeps Adam's moments in `optimizer.mpk` (a Burn record); a format-1 checkpoint
-/// (moments as JSON numbers in `state.json`) still resumes, to the same rows as the format-2
-/// one; a truncated `optimizer.mpk` is refused by `resume` and does not matter to `eval`.
+/// A truncated `optimizer.mpk` (Adam's moments, format 2) is refused by `resume`, naming the
+/// file, and does not matter to `eval`, which reads only the actor. (That a format-1
+/// checkpoint, moments in `state.json`, resumes like a format-2 one is the umbrella crate's
+/// `interop` test, beside the library's `Trainer`.)
 #[test]
-fn checkpoints_of_both_formats_resume_alike() {
-    use burn::backend::Autodiff;
+fn a_truncated_optimizer_record_is_refused_by_resume_not_by_eval() {
     let tmp = tempfile::tempdir().unwrap();
-    let (new, old) = (tmp.path().join("new"), tmp.path().join("old"));
-    for dir in [&new, &old] {
-        rs_train()
-            .args(["--env", "cartpole", "--beta", "0.001", "--seeds", "0..2"])
-            .args([
-                "--episodes",
-                "10",
-                "--checkpoint-every",
-                "10",
-                "--eval-episodes",
-                "3",
-            ])
-            .arg("--quiet")
-            .arg("--out")
-            .arg(dir)
-            .assert()
-            .success();
-    }
-    let ckpt = old.join("checkpoints").join("ep-000010");
-    assert!(ckpt.join("optimizer.mpk").is_file());
-    // Rewrite `old`'s checkpoint as format 1: the moments back into state.json.
-    let state = rs_train::checkpoint::read_state(&ckpt).unwrap();
-    assert_eq!(state.format, rs_train::checkpoint::FORMAT_VERSION);
-    assert!(
-        state.learner.actor_adam.m.is_empty(),
-        "format 2 keeps no moments in JSON"
-    );
-    let mut trainer = rs_train::checkpoint::load_trainer::<Autodiff<NdArray<f32>>>(
-        &ckpt,
-        state,
-        &Default::default(),
-    )
-    .unwrap();
-    let learner = trainer.learner();
-    let (actor_opt, critic_opt) = learner.optimizers();
-    let mut json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(ckpt.join("state.json")).unwrap()).unwrap();
-    json["format"] = 1.into();
-    json["actor_adam"] = serde_json::to_value(actor_opt.snapshot()).unwrap();
-    json["critic_adam"] = serde_json::to_value(critic_opt.snapshot()).unwrap();
-    assert!(!actor_opt.snapshot().m.is_empty());
-    std::fs::write(ckpt.join("state.json"), serde_json::to_vec(&json).unwrap()).unwrap();
-    std::fs::remove_file(ckpt.join("optimizer.mpk")).unwrap();
-    for dir in [&new, &old] {
-        rs_train()
-            .arg("resume")
-            .arg(dir)
-            .args(["--episodes", "20", "--quiet"])
-            .assert()
-            .success();
-    }
-    assert_eq!(sorted_metrics(&new), sorted_metrics(&old));
-    // A truncated optimizer record: resume refuses it, eval does not need it.
-    let ckpt = new.join("checkpoints").join("ep-000020");
+    let run = tmp.path().join("run");
+    rs_train()
+        .args(["--env", "cartpole", "--beta", "0.001", "--seeds", "0..2"])
+        .args(["--episodes", "10", "--checkpoint-every", "10"])
+        .args(["--eval-episodes", "3", "--quiet", "--out"])
+        .arg(&run)
+        .assert()
+        .success();
+    let ckpt = run.join("checkpoints").join("ep-000010");
     let bytes = std::fs::read(ckpt.join("optimizer.mpk")).unwrap();
     std::fs::write(ckpt.join("optimizer.mpk"), &bytes[..bytes.len() / 2]).unwrap();
     rs_train()
         .args(["resume"])
-        .arg(&new)
-        .args(["--episodes", "30", "--quiet"])
+        .arg(&run)
+        .args(["--episodes", "20", "--quiet"])
         .assert()
         .code(2)
         .stderr(predicate::str::contains("optimizer.mpk"));
     rs_train()
         .arg("eval")
-        .arg(&new)
+        .arg(&run)
         .args(["--episodes", "3"])
         .assert()
         .success();
-}
-
-/// A command-line checkpoint is a library checkpoint: `rs_agent::Trainer::resume` continues it
-/// and writes exactly the rows the command line wrote after that checkpoint.
-#[test]
-fn the_library_resumes_a_command_line_checkpoint() {
-    use burn::backend::Autodiff;
-    let tmp = tempfile::tempdir().unwrap();
-    let run = tmp.path().join("run");
-    rs_train()
-        .args([
-            "--env",
-            "cartpole",
-            "--beta",
-            "-0.001,0.001",
-            "--seeds",
-            "0..2",
-        ])
-        .args([
-            "--episodes",
-            "12",
-            "--checkpoint-every",
-            "6",
-            "--eval-episodes",
-            "2",
-        ])
-        .arg("--quiet")
-        .arg("--out")
-        .arg(&run)
-        .assert()
-        .success();
-    let ckpt = run.join("checkpoints").join("ep-000006");
-    let state = rs_train::checkpoint::read_state(&ckpt).unwrap();
-    let device = Default::default();
-    use rs_train::config::RunLearners;
-    let learner = state
-        .payload
-        .config
-        .learner::<Autodiff<NdArray<f32>>>(&device);
-    let envs = rs_envs::boxed_envs(
-        state
-            .payload
-            .config
-            .agents
-            .iter()
-            .map(|_| state.payload.config.env.make()),
-    );
-    let mut trainer = rs_agent::Trainer::resume(&ckpt, learner, envs, &device)
-        .unwrap()
-        .with_episode_budgets(&state.payload.config.budgets());
-    let mut got = Vec::new();
-    trainer.run_episodes(|e| got.push(*e)).unwrap();
-    let bytes = std::fs::read(run.join("metrics.csv")).unwrap();
-    let after: Vec<rs_train::run_files::MetricsRow> = csv::ReaderBuilder::new()
-        .has_headers(false)
-        .from_reader(&bytes[state.payload.metrics_bytes as usize..])
-        .deserialize()
-        .collect::<Result<_, _>>()
-        .unwrap();
-    assert!(!after.is_empty());
-    let key = |agent: usize, episode: u64, ret: f64, len: u64| (agent, episode, ret.to_bits(), len);
-    let got: Vec<_> = got
-        .iter()
-        .map(|e| key(e.agent, e.episode, e.episode_return, e.length))
-        .collect();
-    let want: Vec<_> = after
-        .iter()
-        .map(|r| key(r.agent, r.episode, r.episode_return, r.length))
-        .collect();
-    assert_eq!(got, want);
-}
-
-/// A library checkpoint (`rs_agent::Trainer::save`, no run around it) is read by `info` and
-/// `eval`, whose test returns are `rs_agent::evaluate_envs`'s; `resume` refuses it; and the
-/// library's `Trainer::load` continues a command-line checkpoint from the file alone.
-#[test]
-fn the_command_line_and_the_library_read_each_others_checkpoints() {
-    use burn::backend::Autodiff;
-    use rs_agent::prelude::*;
-    type B = Autodiff<NdArray<f32>>;
-    let tmp = tempfile::tempdir().unwrap();
-    let env = EnvSpec::paper_acrobot();
-    let agents: Vec<AgentSpec> = (0..2).map(|s| AgentSpec::new(s, -0.01, 7e-4)).collect();
-    let learner = ActorCriticConfig::new()
-        .with_actor(MlpConfig::new().with_hidden(vec![8]))
-        .with_critic(MlpConfig::new().with_hidden(vec![8]))
-        .init_for::<B>(&agents, &*env.make(), &Default::default());
-    let mut t = Trainer::new(learner, boxed_envs((0..2).map(|_| env.make())), 2).unwrap();
-    t.run(|_, _| {}).unwrap();
-    let ckpt = tmp.path().join("lib-ckpt");
-    t.save(&ckpt).unwrap();
-
-    let out = rs_train().arg("info").arg(&ckpt).assert().success();
-    let text = String::from_utf8(out.get_output().stdout.clone()).unwrap();
-    assert!(text.contains("acrobot") && text.contains("8"), "{text}");
-    let out = rs_train()
-        .arg("eval")
-        .arg(&ckpt)
-        .args(["--episodes", "3", "--json"])
-        .assert()
-        .success();
-    let report: serde_json::Value = serde_json::from_slice(&out.get_output().stdout).unwrap();
-    let want = evaluate_envs(
-        &t.policy(),
-        boxed_envs((0..2).map(|_| env.make())),
-        &[0, 1],
-        3,
-        12_345,
-    )
-    .unwrap();
-    for (k, returns) in want.iter().enumerate() {
-        let got: Vec<f64> = report["agents"][k]["returns"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_f64().unwrap())
-            .collect();
-        assert_eq!(&got, returns, "agent {k}");
-    }
-    rs_train()
-        .arg("resume")
-        .arg(&ckpt)
-        .assert()
-        .code(2)
-        .stderr(predicate::str::contains("library checkpoint"));
-    assert!(
-        !ckpt.join(".rs-train.lock").exists(),
-        "resume wrote nothing there"
-    );
-
-    // the other way: a command-line checkpoint loaded by the library alone
-    let run = tmp.path().join("run");
-    short_run(&run, &[]);
-    let ckpt = run.join("checkpoints/ep-000020");
-    let state = rs_train::checkpoint::read_state(&ckpt).unwrap();
-    let c = &state.payload.config;
-    let mut loaded = Trainer::<B>::load(
-        &ckpt,
-        boxed_envs(c.agents.iter().map(|_| c.env.make())),
-        &Default::default(),
-    )
-    .unwrap();
-    assert_eq!(loaded.learner().agents(), &c.agents[..]);
-    assert_eq!(loaded.episodes_range(), (20, 20));
 }

@@ -2,7 +2,6 @@
 #![allow(dead_code)] // each test binary uses its own subset
 
 use assert_cmd::Command;
-use burn::backend::NdArray;
 use predicates::prelude::*;
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
@@ -49,13 +48,20 @@ pub fn sorted_metrics(dir: &Path) -> Vec<String> {
     rows
 }
 
-/// Every agent's actor parameters in a checkpoint.
+/// Every actor parameter in a checkpoint, tensor by tensor as `actor.mpk` stores them (f32
+/// values, all agents'), read without loading the network.
 pub fn actor_weights(ckpt: &Path) -> Vec<Vec<f32>> {
-    let state = rs_train::checkpoint::read_state(ckpt).unwrap();
-    let actor = rs_train::checkpoint::load_actor::<NdArray<f32>>(ckpt, &state, &Default::default())
-        .unwrap();
-    (0..state.payload.config.agents.len())
-        .map(|k| actor.net.agent_parameters(k))
+    let bytes = std::fs::read(ckpt.join("actor.mpk")).unwrap();
+    let tensors = rs_agent::checkpoint::mpk::tensors(&bytes).unwrap();
+    assert!(!tensors.is_empty(), "{}: no tensors", ckpt.display());
+    tensors
+        .iter()
+        .map(|t| {
+            assert_eq!(t.dtype.as_deref(), Some("F32"));
+            (bytes[t.bytes.clone().unwrap()].chunks_exact(4))
+                .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
+                .collect()
+        })
         .collect()
 }
 

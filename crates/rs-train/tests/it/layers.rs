@@ -161,6 +161,7 @@ fn the_training_layer_knows_no_part_above_it() {
         "config.rs",
         "shell.rs",
         "progress.rs",
+        "policy.rs",
     ] {
         let text = std::fs::read_to_string(root.join(file)).unwrap();
         for f in [

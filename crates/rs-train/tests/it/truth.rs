@@ -3,12 +3,13 @@
 //! `default` learner (the neutral one at β = 0) find the β-optimal policy, and the suite fails
 //! when V̄(terminal) = 0 or when the actor's sign flips for β < 0.
 
-use burn::backend::{Autodiff, NdArray};
 use rs_agent::{AgentSpec, SignRule, TerminalValue, Variant};
 use rs_envs::tabular::TabularMdp;
+use rs_train::BackendKind;
 use rs_train::experiment::truth::{Objective, Target, train};
 
-type B = Autodiff<NdArray<f32>>;
+/// The backend the suite trains on.
+const B: BackendKind = BackendKind::Ndarray;
 
 /// One (MDP, β) cell of the suite: seeds that found the β-optimal policy (of 10), and the
 /// worst critic gap |critic − u^π| / max(1, |u^π|) at the start.
@@ -53,7 +54,7 @@ fn suite(variant: Variant) -> Vec<Cell> {
             .iter()
             .flat_map(|&b| (0..10).map(move |s| AgentSpec::new(s, b, lr)))
             .collect();
-        let t = train::<B>(&mdp, 0.99, Some(variant), &agents, episodes, &|| false)
+        let t = train(B, &mdp, 0.99, Some(variant), &agents, episodes, &|| false)
             .unwrap()
             .unwrap();
         for (i, &beta) in betas.iter().enumerate() {
@@ -165,7 +166,7 @@ fn the_authors_sign_rule_against_the_exact_optimum() {
         (TabularMdp::gamble_costs(), true),
     ] {
         let agents: Vec<AgentSpec> = (0..10).map(|s| AgentSpec::new(s, -1.0, 1e-2)).collect();
-        let t = train::<B>(&mdp, 0.99, Some(variant), &agents, 2000, &|| false)
+        let t = train(B, &mdp, 0.99, Some(variant), &agents, 2000, &|| false)
             .unwrap()
             .unwrap();
         // P(sure) in the start state, per seed
@@ -200,12 +201,12 @@ fn finished_truth_tasks_are_kept_and_taken_back() {
     };
     // stopped at once: no task finished, nothing kept
     let stopped = tasks(&seeds, 3);
-    assert_eq!(stopped.run_next::<B>(&|| true), Some(true));
+    assert_eq!(stopped.run_next(B, &|| true), Some(true));
     assert!(stopped.finish().unwrap().is_none());
     assert!(!keep.exists());
     let all = tasks(&seeds, 3);
     assert_eq!((all.len(), all.pending()), (16, 16));
-    while let Some(ok) = all.run_next::<B>(&|| false) {
+    while let Some(ok) = all.run_next(B, &|| false) {
         assert!(ok);
     }
     let first = all.finish().unwrap().unwrap();

@@ -7,7 +7,6 @@ use crate::error::CliError;
 use crate::experiment::ExperimentOptions;
 use crate::shell::command_line;
 use anyhow::Context;
-use rs_agent::RunOn;
 
 /// The truth preset's tasks ([`crate::experiment::truth`]) where this invocation owes
 /// `truth.json`: the plan has the preset, this is the unsharded run or the first shard, and no
@@ -106,12 +105,7 @@ pub(super) fn truth_worker(
                 Err(e) => tasks.record(t, Err(e)),
             }
         } else {
-            let result = opts.backend.run(TruthTask {
-                tasks,
-                task: t,
-                stop: &stop,
-            });
-            tasks.record(t, result)
+            tasks.record(t, tasks.train_task(opts.backend, t, &stop))
         };
         if !ok {
             failed.store(true, SeqCst);
@@ -140,12 +134,7 @@ pub(crate) fn run_truth_worker(
             return Ok(());
         }
         let stop = || crate::signals::received().is_some();
-        let run = TruthTask {
-            tasks: &tasks,
-            task: t,
-            stop: &stop,
-        };
-        match opts.backend.run(run)? {
+        match tasks.train_task(opts.backend, t, &stop)? {
             Some(cells) => tasks.keep(t, &cells),
             None => Err(CliError::Stopped {
                 signal: crate::signals::received().unwrap_or(crate::signals::StopSignal::Terminate),
@@ -179,20 +168,4 @@ pub(super) fn write_truth(
         std::fs::remove_dir_all(&dir).with_context(|| format!("removing {}", dir.display()))?;
     }
     Ok(())
-}
-
-/// [`TruthTasks::train_task`](crate::experiment::truth::TruthTasks::train_task) on the
-/// backend a name picks.
-pub(super) struct TruthTask<'a> {
-    pub(super) tasks: &'a crate::experiment::truth::TruthTasks,
-    pub(super) task: usize,
-    pub(super) stop: &'a dyn Fn() -> bool,
-}
-
-impl rs_agent::WithBackend for TruthTask<'_> {
-    type Output = anyhow::Result<Option<Vec<crate::experiment::truth::TruthCell>>>;
-
-    fn run<B: rs_agent::PopulationOps>(self) -> Self::Output {
-        (self.tasks).train_task::<burn::backend::Autodiff<B>>(self.task, self.stop)
-    }
 }

@@ -38,8 +38,8 @@ pub use crate::run_files::{
     TruthAgent, TruthCase, TruthCell, TruthFile, TruthLearner, TruthSwitches, TruthTrack,
 };
 use rs_agent::{
-    ActorCriticConfig, AgentError, AgentSpec, AnyLearner, MlpConfig, PopulationDriver,
-    PopulationLearner, ReinforceConfig, Variant, float_tensor,
+    ActorCriticConfig, AgentError, AgentSpec, AnyLearner, BackendKind, MlpConfig, PopulationDriver,
+    PopulationLearner, ReinforceConfig, RunOn, Variant, WithBackend, float_tensor,
 };
 use rs_envs::Env;
 use rs_envs::onehot::OneHot;
@@ -189,8 +189,55 @@ pub struct Trained {
 }
 
 /// Train `agents` (a TD learner of `variant`, or REINFORCE where `variant` is `None`) on
-/// `mdp` with discount `gamma` for `episodes` each; `stop` is asked between steps.
-pub fn train<B: rs_agent::PopulationBackend>(
+/// `mdp` with discount `gamma` for `episodes` each, on `backend` (with autodiff); `stop` is
+/// asked between steps.
+pub fn train(
+    backend: BackendKind,
+    mdp: &TabularMdp,
+    gamma: f64,
+    variant: Option<Variant>,
+    agents: &[AgentSpec],
+    episodes: u64,
+    stop: &dyn Fn() -> bool,
+) -> Result<Option<Trained>, AgentError> {
+    backend.run(TrainOn {
+        mdp,
+        gamma,
+        variant,
+        agents,
+        episodes,
+        stop,
+    })
+}
+
+/// [`train`]'s arguments, for the backend a name picks.
+struct TrainOn<'a> {
+    mdp: &'a TabularMdp,
+    gamma: f64,
+    variant: Option<Variant>,
+    agents: &'a [AgentSpec],
+    episodes: u64,
+    stop: &'a dyn Fn() -> bool,
+}
+
+impl WithBackend for TrainOn<'_> {
+    type Output = Result<Option<Trained>, AgentError>;
+
+    fn run<B: rs_agent::PopulationOps>(self) -> Self::Output {
+        let TrainOn {
+            mdp,
+            gamma,
+            variant,
+            agents,
+            episodes,
+            stop,
+        } = self;
+        train_with::<burn::backend::Autodiff<B>>(mdp, gamma, variant, agents, episodes, stop)
+    }
+}
+
+/// [`train`] on the autodiff backend `B`.
+fn train_with<B: rs_agent::PopulationBackend>(
     mdp: &TabularMdp,
     gamma: f64,
     variant: Option<Variant>,

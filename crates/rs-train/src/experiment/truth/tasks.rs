@@ -140,15 +140,17 @@ impl TruthTasks {
     }
 
     /// Train task `t` (an index [`Self::take`] gave, or any below [`Self::len`]) in this
-    /// thread, checking `stop` between steps: its cells, `None` if stopped.
-    pub fn train_task<B: rs_agent::PopulationBackend>(
+    /// thread on `backend`, checking `stop` between steps: its cells, `None` if stopped.
+    pub fn train_task(
         &self,
+        backend: BackendKind,
         t: usize,
         stop: &dyn Fn() -> bool,
     ) -> anyhow::Result<Option<Vec<TruthCell>>> {
         let (i, learner) = self.pairs[t];
         let budget = self.episodes.unwrap_or(self.mdps[i].episodes);
-        learner_cells::<B>(
+        learner_cells(
+            backend,
             &self.mdps[i],
             &self.plans[t],
             learner,
@@ -188,12 +190,9 @@ impl TruthTasks {
     /// Take the next task not yet taken and train it in this thread, checking `stop` between
     /// steps: `None` when every task is taken, else whether it succeeded (its error is
     /// [`Self::finish`]'s).
-    pub fn run_next<B: rs_agent::PopulationBackend>(
-        &self,
-        stop: &dyn Fn() -> bool,
-    ) -> Option<bool> {
+    pub fn run_next(&self, backend: BackendKind, stop: &dyn Fn() -> bool) -> Option<bool> {
         let t = self.take()?;
-        Some(self.record(t, self.train_task::<B>(t, stop)))
+        Some(self.record(t, self.train_task(backend, t, stop)))
     }
 
     /// The file of task `t` in the directory of [`Self::keep_in`].
@@ -321,7 +320,8 @@ type PairCells = anyhow::Result<Option<Vec<TruthCell>>>;
 
 /// One learner on `m` at every point of its grid (`plan`'s), `seeds` agents each: one cell per grid
 /// point, in the grid's order; `None` when `stop` fired.
-fn learner_cells<B: rs_agent::PopulationBackend>(
+fn learner_cells(
+    backend: BackendKind,
     m: &TruthMdp,
     plan: &Plan,
     learner: TruthLearner,
@@ -345,7 +345,15 @@ fn learner_cells<B: rs_agent::PopulationBackend>(
         if agents.is_empty() {
             break None;
         }
-        match train::<B>(&m.mdp, m.gamma, learner.variant(), &agents, episodes, stop) {
+        match train(
+            backend,
+            &m.mdp,
+            m.gamma,
+            learner.variant(),
+            &agents,
+            episodes,
+            stop,
+        ) {
             Ok(Some(t)) => break Some(t),
             Ok(None) => return Ok(None),
             Err(AgentError::NonFinite { agent, episode, .. }) => {

@@ -283,7 +283,6 @@ fn a_failed_write_names_its_file() {
 /// never pruned.
 #[test]
 fn mixed_budgets_keep_their_newest_checkpoint() {
-    use burn::backend::{Autodiff, NdArray};
     use rs_agent::{AgentSpec, EnvKind};
     use rs_train::RunConfig;
     let tmp = tempfile::tempdir().unwrap();
@@ -313,7 +312,7 @@ fn mixed_budgets_keep_their_newest_checkpoint() {
         quiet: true,
         ..Default::default()
     };
-    rs_train::run_dir::train::<Autodiff<NdArray<f32>>>(&run, &config, None, quiet).unwrap();
+    rs_train::run_dir::train_on(&run, &config, None, quiet).unwrap();
     let mut names: Vec<String> = std::fs::read_dir(run.join("checkpoints"))
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
