@@ -163,11 +163,17 @@ def test_seeds_and_betas_may_be_generators():
 
 def test_ctrl_c_checkpoints_raises_and_leaves_the_interpreter_usable(tmp_path):
     out = tmp_path / "long"
+    # Python's own Ctrl-C handler, whatever this process inherited: a shell starts a background
+    # job with SIGINT ignored, and Python then keeps ignoring it (the run would not stop).
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(1.5, lambda: os.kill(os.getpid(), signal.SIGINT))
     timer.start()
-    with pytest.raises(KeyboardInterrupt):
-        exptd.train(env="cartpole", seeds=range(4), episodes=100000, out=out, progress=False, checkpoint_every=1000000)
-    timer.cancel()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            exptd.train(env="cartpole", seeds=range(4), episodes=100000, out=out, progress=False, checkpoint_every=1000000)
+    finally:
+        timer.cancel()
+        signal.signal(signal.SIGINT, inherited)
     assert list((out / "checkpoints").glob("ep-*")), "a checkpoint is written on Ctrl-C"
     # The stop request is cleared: the next run trains to its end.
     run = exptd.train(env="cartpole", seeds=[0], episodes=3, out=tmp_path / "next", progress=False)
