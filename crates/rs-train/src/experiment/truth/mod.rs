@@ -224,27 +224,22 @@ impl WithBackend for TrainOn<'_> {
     type Output = Result<Option<Trained>, AgentError>;
 
     fn run<B: rs_agent::PopulationOps>(self) -> Self::Output {
-        let TrainOn {
-            mdp,
-            gamma,
-            variant,
-            agents,
-            episodes,
-            stop,
-        } = self;
-        train_with::<burn::backend::Autodiff<B>>(mdp, gamma, variant, agents, episodes, stop)
+        train_with::<burn::backend::Autodiff<B>>(self)
     }
 }
 
 /// [`train`] on the autodiff backend `B`.
 fn train_with<B: rs_agent::PopulationBackend>(
-    mdp: &TabularMdp,
-    gamma: f64,
-    variant: Option<Variant>,
-    agents: &[AgentSpec],
-    episodes: u64,
-    stop: &dyn Fn() -> bool,
+    job: TrainOn<'_>,
 ) -> Result<Option<Trained>, AgentError> {
+    let TrainOn {
+        mdp,
+        gamma,
+        variant,
+        agents,
+        episodes,
+        stop,
+    } = job;
     let (n, a) = (mdp.num_states(), mdp.num_actions());
     let device = B::Device::default();
     let net = MlpConfig::new().with_hidden(vec![HIDDEN]);
