@@ -672,20 +672,14 @@ fn train_from_a_config_file_repeats_the_run_and_flags_override_it() {
 fn a_truncated_optimizer_record_is_refused_by_resume_not_by_eval() {
     let tmp = tempfile::tempdir().unwrap();
     let run = tmp.path().join("run");
-    rs_train()
-        .args(["--env", "cartpole", "--beta", "0.001", "--seeds", "0..2"])
-        .args(["--episodes", "10", "--checkpoint-every", "10"])
-        .args(["--eval-episodes", "3", "--quiet", "--out"])
-        .arg(&run)
-        .assert()
-        .success();
-    let ckpt = run.join("checkpoints").join("ep-000010");
+    short_run(&run, &[]);
+    let ckpt = run.join("checkpoints").join("ep-000030");
     let bytes = std::fs::read(ckpt.join("optimizer.mpk")).unwrap();
     std::fs::write(ckpt.join("optimizer.mpk"), &bytes[..bytes.len() / 2]).unwrap();
     rs_train()
         .args(["resume"])
         .arg(&run)
-        .args(["--episodes", "20", "--quiet"])
+        .args(["--episodes", "40", "--quiet"])
         .assert()
         .code(2)
         .stderr(predicate::str::contains("optimizer.mpk"));
